@@ -1,0 +1,42 @@
+cmake_minimum_required(VERSION 3.18)
+project(plumeseek LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+find_package(Eigen3 3.3 REQUIRED CONFIG)
+
+add_library(plume STATIC
+  cpp/plume/src/config.cpp
+  cpp/plume/src/grid.cpp
+  cpp/plume/src/plume_model.cpp
+  cpp/plume/src/env.cpp
+  cpp/plume/src/vec_env.cpp
+)
+target_include_directories(plume PUBLIC cpp/plume/include)
+target_link_libraries(plume PUBLIC Eigen3::Eigen)
+target_compile_options(plume PRIVATE -Wall -Wextra)
+
+if(SKBUILD)
+  # pip install .: only the Python module.
+  find_package(Python REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 3 REQUIRED CONFIG)
+  pybind11_add_module(_core cpp/bindings/module.cpp)
+  target_link_libraries(_core PRIVATE plume)
+  install(TARGETS _core DESTINATION plumeseek)
+else()
+  # Plain CMake: the C++ library and its GoogleTest suite.
+  include(CTest)
+  if(BUILD_TESTING)
+    find_package(GTest REQUIRED)
+    file(GLOB PLUME_TEST_SOURCES CONFIGURE_DEPENDS tests/cpp/*.cpp)
+    add_executable(plume_tests ${PLUME_TEST_SOURCES})
+    target_link_libraries(plume_tests PRIVATE plume GTest::gtest GTest::gtest_main)
+    include(GoogleTest)
+    gtest_discover_tests(plume_tests)
+  endif()
+endif()

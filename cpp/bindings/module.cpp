@@ -1,0 +1,361 @@
+// Thin pybind11 layer over cpp/plume: numpy views of the C++ buffers, the GIL released while stepping.
+#include <pybind11/eigen.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <map>
+#include <stdexcept>
+#include <string>
+
+#include "plume/config.hpp"
+#include "plume/env.hpp"
+#include "plume/grid.hpp"
+#include "plume/plume_model.hpp"
+#include "plume/vec_env.hpp"
+
+namespace py = pybind11;
+using namespace plume;
+
+namespace {
+
+const std::map<std::string, WallMode> kWallModes = {
+    {"random", WallMode::kRandom}, {"none", WallMode::kNone}, {"fixed", WallMode::kFixed}};
+const std::map<std::string, StartMode> kStartModes = {{"random", StartMode::kRandom}, {"fixed", StartMode::kFixed}};
+const std::map<std::string, SeedStream> kStreams = {
+    {"train", SeedStream::kTrain}, {"validation", SeedStream::kValidation}, {"test", SeedStream::kTest}};
+
+template <typename Enum>
+Enum parse(const std::map<std::string, Enum>& names, const char* what, const std::string& name) {
+  const auto it = names.find(name);
+  if (it != names.end()) return it->second;
+  std::string expected;
+  for (const auto& [key, value] : names) expected += (expected.empty() ? "" : ", ") + key;
+  throw std::invalid_argument(std::string(what) + " must be one of " + expected + ", got '" + name + "'");
+}
+
+template <typename Enum>
+std::string name_of(const std::map<std::string, Enum>& names, Enum value) {
+  for (const auto& [key, v] : names)
+    if (v == value) return key;
+  return "?";
+}
+
+WallMap to_wall_map(const py::handle& value) {
+  const py::array array = py::array::ensure(value);
+  if (!array || array.ndim() != 2)
+    throw std::invalid_argument("EnvConfig.fixed_walls must be a 2-D array of 0/1 or bool, got " +
+                                std::string(py::str(py::type::handle_of(value))) +
+                                (array ? " with " + std::to_string(array.ndim()) + " dimensions" : ""));
+  const char kind = array.dtype().kind();
+  if (kind != 'b' && kind != 'i' && kind != 'u')
+    throw std::invalid_argument("EnvConfig.fixed_walls must hold bool or integer 0/1, got dtype " +
+                                std::string(py::str(array.dtype())));
+  const auto cells = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(array);
+  WallMap walls(array.shape(0), array.shape(1));
+  const std::int64_t* data = cells.data();
+  for (py::ssize_t i = 0; i < cells.size(); ++i) {
+    if (data[i] != 0 && data[i] != 1)
+      throw std::invalid_argument("EnvConfig.fixed_walls must hold only 0 and 1, got " + std::to_string(data[i]));
+    walls.data()[i] = static_cast<std::uint8_t>(data[i]);
+  }
+  return walls;
+}
+
+py::array_t<bool> wall_array(const WallMap& walls) {
+  py::array_t<bool> out({walls.rows(), walls.cols()});
+  auto view = out.mutable_unchecked<2>();
+  for (Eigen::Index r = 0; r < walls.rows(); ++r)
+    for (Eigen::Index c = 0; c < walls.cols(); ++c) view(r, c) = walls(r, c) != 0;
+  return out;
+}
+
+// Field setters by name, shared by the keyword constructor and the properties.
+using Setter = void (*)(EnvConfig&, const py::handle&);
+#define PLUME_FIELD(name, type) {#name, [](EnvConfig& c, const py::handle& v) { c.name = v.cast<type>(); }}
+const std::map<std::string, Setter> kSetters = {
+    PLUME_FIELD(height, int), PLUME_FIELD(width, int), PLUME_FIELD(episode_length, int),
+    PLUME_FIELD(a_w, double), PLUME_FIELD(a_d, double), PLUME_FIELD(a_c, double), PLUME_FIELD(a_r, double),
+    PLUME_FIELD(a_s, double), PLUME_FIELD(wall_segments_min, int), PLUME_FIELD(wall_segments_max, int),
+    PLUME_FIELD(wall_length_min, int), PLUME_FIELD(wall_length_max, int), PLUME_FIELD(start_row, int),
+    PLUME_FIELD(start_col, int), PLUME_FIELD(min_start_distance, int), PLUME_FIELD(success_distance, int),
+    PLUME_FIELD(reward_success, double), PLUME_FIELD(reward_failure, double), PLUME_FIELD(reward_step, double),
+    {"wall_mode", [](EnvConfig& c, const py::handle& v) { c.wall_mode = parse(kWallModes, "EnvConfig.wall_mode", v.cast<std::string>()); }},
+    {"start_mode", [](EnvConfig& c, const py::handle& v) { c.start_mode = parse(kStartModes, "EnvConfig.start_mode", v.cast<std::string>()); }},
+    {"fixed_walls", [](EnvConfig& c, const py::handle& v) { c.fixed_walls = to_wall_map(v); }},
+};
+#undef PLUME_FIELD
+
+void set_field(EnvConfig& config, const std::string& name, const py::handle& value) {
+  const auto it = kSetters.find(name);
+  if (it == kSetters.end()) throw std::invalid_argument("EnvConfig has no field '" + name + "'");
+  try {
+    it->second(config, value);
+  } catch (const py::cast_error&) {
+    throw std::invalid_argument("EnvConfig." + name + " got " + std::string(py::repr(value)) +
+                                " of type " + std::string(py::str(py::type::handle_of(value))));
+  }
+}
+
+py::dict to_dict(const EnvConfig& c) {
+  py::dict d;
+  d["height"] = c.height;
+  d["width"] = c.width;
+  d["episode_length"] = c.episode_length;
+  d["a_w"] = c.a_w;
+  d["a_d"] = c.a_d;
+  d["a_c"] = c.a_c;
+  d["a_r"] = c.a_r;
+  d["a_s"] = c.a_s;
+  d["wall_mode"] = name_of(kWallModes, c.wall_mode);
+  d["wall_segments_min"] = c.wall_segments_min;
+  d["wall_segments_max"] = c.wall_segments_max;
+  d["wall_length_min"] = c.wall_length_min;
+  d["wall_length_max"] = c.wall_length_max;
+  d["fixed_walls"] = c.wall_mode == WallMode::kFixed ? py::object(wall_array(c.fixed_walls).attr("tolist")()) : py::none();
+  d["start_mode"] = name_of(kStartModes, c.start_mode);
+  d["start_row"] = c.start_row;
+  d["start_col"] = c.start_col;
+  d["min_start_distance"] = c.min_start_distance;
+  d["success_distance"] = c.success_distance;
+  d["reward_success"] = c.reward_success;
+  d["reward_failure"] = c.reward_failure;
+  d["reward_step"] = c.reward_step;
+  return d;
+}
+
+EnvConfig from_kwargs(const py::dict& kwargs) {
+  EnvConfig config;
+  for (const auto& [key, value] : kwargs) {
+    if (value.is_none() && key.cast<std::string>() == "fixed_walls") continue;
+    set_field(config, key.cast<std::string>(), value);
+  }
+  config.validate();
+  return config;
+}
+
+// A read-only numpy view of C++ memory owned by `owner`: no copy, valid while owner lives.
+template <typename T>
+py::array view(T* data, std::vector<py::ssize_t> shape, const py::object& owner) {
+  py::array out(py::dtype::of<T>(), shape, data, owner);
+  py::detail::array_proxy(out.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
+  return out;
+}
+
+py::array bool_view(std::uint8_t* data, py::ssize_t n, const py::object& owner) {
+  py::array out(py::dtype("bool"), {n}, data, owner);
+  py::detail::array_proxy(out.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
+  return out;
+}
+
+// Checks a caller's observation buffer: float32, C-contiguous, writable, (N, 4, H, W).
+float* obs_buffer(const py::object& buffer, const EnvConfig& config, int num_envs) {
+  if (!py::isinstance<py::array>(buffer))
+    throw std::invalid_argument("obs_buffer must be a numpy array, got " +
+                                std::string(py::str(py::type::handle_of(buffer))));
+  py::array array = buffer.cast<py::array>();
+  if (!array.dtype().is(py::dtype::of<float>()))
+    throw std::invalid_argument("obs_buffer must have dtype float32, got " + std::string(py::str(array.dtype())));
+  const std::vector<py::ssize_t> expected = {num_envs, kNumChannels, config.height, config.width};
+  std::vector<py::ssize_t> shape(array.shape(), array.shape() + array.ndim());
+  if (shape != expected) {
+    std::string got = "(";
+    for (std::size_t i = 0; i < shape.size(); ++i) got += (i ? ", " : "") + std::to_string(shape[i]);
+    throw std::invalid_argument("obs_buffer must have shape (" + std::to_string(num_envs) + ", 4, " +
+                                std::to_string(config.height) + ", " + std::to_string(config.width) + "), got " +
+                                got + (shape.size() == 1 ? ",)" : ")"));
+  }
+  if (!(array.flags() & py::array::c_style)) throw std::invalid_argument("obs_buffer must be C-contiguous");
+  if (!array.writeable()) throw std::invalid_argument("obs_buffer must be writable");
+  return static_cast<float*>(array.mutable_data());
+}
+
+template <typename Action>
+void step_with(VecEnv& env, const py::array& actions) {
+  const Action* data = static_cast<const Action*>(actions.data());
+  py::gil_scoped_release release;
+  env.step(data);
+}
+
+void step_vec(VecEnv& env, const py::object& actions_in) {
+  const py::array actions = py::array::ensure(actions_in);
+  if (!actions) throw std::invalid_argument("actions must be an integer array");
+  if (actions.ndim() != 1 || actions.shape(0) != env.num_envs())
+    throw std::invalid_argument("actions must have shape (" + std::to_string(env.num_envs()) + ",), got " +
+                                std::string(py::str(py::tuple(actions.attr("shape")))));
+  if (!(actions.flags() & py::array::c_style)) throw std::invalid_argument("actions must be C-contiguous");
+  if (actions.dtype().is(py::dtype::of<std::int64_t>())) return step_with<std::int64_t>(env, actions);
+  if (actions.dtype().is(py::dtype::of<std::int32_t>())) return step_with<std::int32_t>(env, actions);
+  throw std::invalid_argument("actions must have dtype int64 or int32, got " + std::string(py::str(actions.dtype())));
+}
+
+int checked_action(const py::handle& action) {
+  if (py::isinstance<py::bool_>(action) || !(py::isinstance<py::int_>(action) || py::hasattr(action, "__index__")))
+    throw std::invalid_argument("action must be an integer in 0..3, got " + std::string(py::repr(action)));
+  const long long value = py::reinterpret_steal<py::int_>(PyNumber_Index(action.ptr())).cast<long long>();
+  if (value < 0 || value >= kNumActions)
+    throw std::invalid_argument("action must be in 0..3, got " + std::to_string(value));
+  return static_cast<int>(value);
+}
+
+Cell checked_cell(const WallMap& walls, const char* name, int row, int col) {
+  if (!in_bounds(walls, {row, col}))
+    throw std::invalid_argument(std::string(name) + " (" + std::to_string(row) + ", " + std::to_string(col) +
+                                ") is off the " + std::to_string(walls.rows()) + " x " +
+                                std::to_string(walls.cols()) + " grid");
+  return {row, col};
+}
+
+py::tuple cell_tuple(Cell c) { return py::make_tuple(c.row, c.col); }
+
+}  // namespace
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "plumeseek's C++ gas-plume simulator";
+  m.attr("NUM_ACTIONS") = kNumActions;
+  m.attr("NUM_CHANNELS") = kNumChannels;
+  m.attr("MIN_GRID_SIZE") = kMinGridSize;
+  m.attr("MAX_GRID_SIZE") = kMaxGridSize;
+  m.attr("MAX_STREAM_SEED") = kMaxStreamSeed;
+
+  py::class_<EnvConfig> config(m, "EnvConfig");
+  config.def(py::init([](const py::kwargs& kwargs) { return from_kwargs(kwargs); }))
+      .def_static("preset", &EnvConfig::preset, py::arg("name"))
+      .def_static("preset_names", &EnvConfig::preset_names)
+      .def("validate", &EnvConfig::validate)
+      .def("to_dict", &to_dict)
+      .def_static("from_dict", [](const py::dict& d) { return from_kwargs(d); })
+      .def("replace", [](const EnvConfig& c, const py::kwargs& kwargs) {
+        EnvConfig out = c;
+        for (const auto& [key, value] : kwargs) set_field(out, key.cast<std::string>(), value);
+        out.validate();
+        return out;
+      })
+      .def("__copy__", [](const EnvConfig& c) { return c; })
+      .def("__deepcopy__", [](const EnvConfig& c, const py::dict&) { return c; })
+      .def("__eq__", [](const EnvConfig& a, const EnvConfig& b) { return to_dict(a).equal(to_dict(b)); })
+      .def("__repr__", [](const EnvConfig& c) {
+        std::string out = "EnvConfig(";
+        bool first = true;
+        for (const auto& [key, value] : to_dict(c)) {
+          if (value.is_none()) continue;
+          out += (first ? "" : ", ") + key.cast<std::string>() + "=" + std::string(py::repr(value));
+          first = false;
+        }
+        return out + ")";
+      })
+      .def(py::pickle([](const EnvConfig& c) { return to_dict(c); },
+                      [](const py::dict& d) { return from_kwargs(d); }))
+      .def_property_readonly("obs_shape", [](const EnvConfig& c) {
+        return py::make_tuple(kNumChannels, c.height, c.width);
+      });
+  for (const auto& [name, setter] : kSetters) {
+    const std::string field = name;
+    config.def_property(
+        name.c_str(),
+        [field](const EnvConfig& c) -> py::object {
+          if (field == "fixed_walls") return wall_array(c.fixed_walls);
+          return to_dict(c)[field.c_str()];
+        },
+        [field](EnvConfig& c, const py::handle& value) { set_field(c, field, value); });
+  }
+
+  py::class_<Env>(m, "Env")
+      .def(py::init<const EnvConfig&>(), py::arg("config"))
+      .def("reset", &Env::reset, py::arg("episode_seed"))
+      .def("step", [](Env& env, const py::handle& action) {
+        const StepResult r = env.step(checked_action(action));
+        return py::make_tuple(r.reward, r.terminated, r.truncated, r.success);
+      }, py::arg("action"), "Returns (reward, terminated, truncated, success).")
+      .def_property_readonly("obs", [](py::object self) {
+        Env& env = self.cast<Env&>();
+        return view(const_cast<float*>(env.obs()), {kNumChannels, env.config().height, env.config().width}, self);
+      })
+      .def_property_readonly("config", &Env::config)
+      .def_property_readonly("walls", [](const Env& env) { return wall_array(env.walls()); })
+      .def_property_readonly("source", [](const Env& env) { return cell_tuple(env.source()); })
+      .def_property_readonly("start", [](const Env& env) { return cell_tuple(env.start()); })
+      .def_property_readonly("position", [](const Env& env) { return cell_tuple(env.position()); })
+      .def_property_readonly("wind_angle", &Env::wind_angle)
+      .def_property_readonly("steps", &Env::steps)
+      .def_property_readonly("done", &Env::done)
+      .def_property_readonly("episode_seed", &Env::episode_seed)
+      .def_property_readonly("last_reading", &Env::last_reading)
+      .def("expected_reading", [](Env& env, int row, int col) { return env.expected_reading({row, col}); },
+           py::arg("row"), py::arg("col"))
+      .def("expected_reading_field", &Env::expected_reading_field);
+
+  py::class_<VecEnv>(m, "VecEnv")
+      .def(py::init([](const EnvConfig& config, int num_envs, std::uint64_t seed, const std::string& stream,
+                       const py::object& buffer) {
+             config.validate();
+             if (num_envs < 1) throw std::invalid_argument("num_envs must be >= 1, got " + std::to_string(num_envs));
+             float* obs = buffer.is_none() ? nullptr : obs_buffer(buffer, config, num_envs);
+             return std::make_unique<VecEnv>(config, num_envs, seed, parse(kStreams, "stream", stream), obs);
+           }),
+           py::arg("config"), py::arg("num_envs"), py::arg("seed") = 0, py::arg("stream") = "train",
+           py::arg("obs_buffer") = py::none(), py::keep_alive<1, 6>())
+      .def("reset", &VecEnv::reset, py::call_guard<py::gil_scoped_release>())
+      .def("step", &step_vec, py::arg("actions"))
+      .def_property_readonly("num_envs", &VecEnv::num_envs)
+      .def_property_readonly("config", &VecEnv::config)
+      .def_property_readonly("seed", &VecEnv::seed)
+      .def_property_readonly("stream", [](const VecEnv& v) { return name_of(kStreams, v.stream()); })
+      .def_property_readonly("obs", [](py::object self) {
+        VecEnv& v = self.cast<VecEnv&>();
+        return view(v.obs(), {v.num_envs(), kNumChannels, v.config().height, v.config().width}, self);
+      })
+      .def_property_readonly("final_obs", [](py::object self) {
+        VecEnv& v = self.cast<VecEnv&>();
+        return view(v.final_obs(), {v.num_envs(), kNumChannels, v.config().height, v.config().width}, self);
+      })
+      .def_property_readonly("rewards", [](py::object self) {
+        VecEnv& v = self.cast<VecEnv&>();
+        return view(v.rewards(), {v.num_envs()}, self);
+      })
+      .def_property_readonly("terminated", [](py::object self) {
+        VecEnv& v = self.cast<VecEnv&>();
+        return bool_view(v.terminated(), v.num_envs(), self);
+      })
+      .def_property_readonly("truncated", [](py::object self) {
+        VecEnv& v = self.cast<VecEnv&>();
+        return bool_view(v.truncated(), v.num_envs(), self);
+      })
+      .def_property_readonly("success", [](py::object self) {
+        VecEnv& v = self.cast<VecEnv&>();
+        return bool_view(v.success(), v.num_envs(), self);
+      })
+      .def_property_readonly("episode_steps", [](py::object self) {
+        VecEnv& v = self.cast<VecEnv&>();
+        return view(v.episode_steps(), {v.num_envs()}, self);
+      })
+      .def_property_readonly("episode_seeds", [](py::object self) {
+        VecEnv& v = self.cast<VecEnv&>();
+        return view(v.episode_seeds(), {v.num_envs()}, self);
+      })
+      .def("env", [](VecEnv& v, int i) -> Env& {
+        if (i < 0 || i >= v.num_envs())
+          throw std::invalid_argument("env index must be in 0.." + std::to_string(v.num_envs() - 1) + ", got " +
+                                      std::to_string(i));
+        return v.env(i);
+      }, py::arg("index"), py::return_value_policy::reference_internal);
+
+  m.def("stream_episode_seed", [](const std::string& stream, std::uint64_t seed, std::uint64_t index) {
+    return stream_episode_seed(parse(kStreams, "stream", stream), seed, index);
+  }, py::arg("stream"), py::arg("seed"), py::arg("index"));
+  m.def("train_episode_seed", &train_episode_seed, py::arg("seed"), py::arg("env_index"), py::arg("episode"));
+  m.def("seed_stream_of", [](std::uint64_t s) { return name_of(kStreams, seed_stream_of(s)); }, py::arg("episode_seed"));
+  m.def("segment_blocked", [](const py::handle& walls_in, std::pair<int, int> a, std::pair<int, int> b) {
+    const WallMap walls = to_wall_map(walls_in);
+    return segment_blocked(walls, checked_cell(walls, "a", a.first, a.second), checked_cell(walls, "b", b.first, b.second));
+  }, py::arg("walls"), py::arg("a"), py::arg("b"));
+  m.def("bfs_distances", [](const py::handle& walls_in, std::pair<int, int> from) {
+    const WallMap walls = to_wall_map(walls_in);
+    const Cell c = checked_cell(walls, "from", from.first, from.second);
+    if (!is_free(walls, c)) throw std::invalid_argument("from must be a free cell");
+    const std::vector<int> d = bfs_distances(walls, c);
+    py::array_t<int> out({walls.rows(), walls.cols()});
+    std::copy(d.begin(), d.end(), out.mutable_data());
+    return out;
+  }, py::arg("walls"), py::arg("from_cell"), "BFS distances in moves; -1 where unreachable.");
+}

@@ -1,0 +1,65 @@
+// One struct holds every number of the simulated world: shapes, plume parameters, rewards.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace plume {
+
+// Row-major H x W map; 1 marks a wall cell.
+using WallMap = Eigen::Array<std::uint8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+// Row-major H x W field of doubles (expected readings, for plots and model-based searchers).
+using Field = Eigen::Array<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+enum class WallMode { kRandom, kNone, kFixed };
+enum class StartMode { kRandom, kFixed };
+
+constexpr int kMinGridSize = 3;
+constexpr int kMaxGridSize = 128;
+constexpr int kNumActions = 4;    // 0 up (row-1), 1 down (row+1), 2 left (col-1), 3 right (col+1)
+constexpr int kNumChannels = 4;   // trajectory, reading, wind (turns), walls
+
+struct EnvConfig {
+  int height = 10;
+  int width = 10;
+  int episode_length = 100;
+
+  // Plume model, the paper's Eq. 4-7 (calibrated defaults: docs/calibration.md).
+  double a_w = 1.0;  // plume width at the source
+  double a_d = 0.4;  // plume widening per cell downwind
+  double a_c = 0.01; // decay along the wind: r_x = 1 - a_c x^2
+  double a_r = 1.5;  // random-walk (molecular) term: r_m = 1 / (a_r (x^2 + y^2 + 1))
+  double a_s = 1.0;  // release rate
+
+  WallMode wall_mode = WallMode::kRandom;
+  int wall_segments_min = 1;
+  int wall_segments_max = 3;
+  int wall_length_min = 2;
+  int wall_length_max = 5;
+  WallMap fixed_walls;  // used when wall_mode == kFixed; must be height x width
+
+  StartMode start_mode = StartMode::kRandom;
+  int start_row = 3;
+  int start_col = 3;
+
+  int min_start_distance = 2;  // Manhattan distance from start to source, at least
+  int success_distance = 1;    // success when the robot is this close (Manhattan) to the source
+
+  double reward_success = 20.0;
+  double reward_failure = -10.0;
+  double reward_step = -0.5;
+
+  // Throws std::invalid_argument naming the first invalid field and its value.
+  void validate() const;
+
+  // "all_random", "no_walls" or "fixed_start"; throws std::invalid_argument otherwise.
+  static EnvConfig preset(const std::string& name);
+  static const std::vector<std::string>& preset_names();
+
+  int cells() const { return height * width; }
+  int obs_size() const { return kNumChannels * height * width; }
+};
+
+}  // namespace plume

@@ -1,0 +1,101 @@
+// One gas-source search episode at a time: the paper's Eq. 1 rewards, Eq. 8 readings, and the
+// 4 x H x W observation written in place into a buffer that may belong to the caller.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "plume/config.hpp"
+#include "plume/grid.hpp"
+#include "plume/plume_model.hpp"
+#include "plume/rng.hpp"
+
+namespace plume {
+
+struct StepResult {
+  float reward = 0.0f;
+  bool terminated = false;  // crash (off the grid or into a wall) or success
+  bool truncated = false;   // episode_length steps without success
+  bool success = false;
+};
+
+// Observation channels, each H x W, in this order.
+enum Channel : int { kTrajectory = 0, kReading = 1, kWind = 2, kWalls = 3 };
+constexpr float kCurrentCell = 1.0f;
+constexpr float kVisitedCell = 0.5f;
+
+// Episode seeds fall into disjoint ranges by their top two bits, so training never meets a
+// validation or test episode: 00 training, 01 validation, 10 test.
+enum class SeedStream : std::uint8_t { kTrain = 0, kValidation = 1, kTest = 2 };
+constexpr std::uint64_t kMaxStreamSeed = (1ULL << 30) - 1;   // validation/test `seed` argument
+constexpr std::uint64_t kMaxStreamIndex = (1ULL << 32) - 1;  // validation/test episode index
+
+// Validation and test: (stream << 62) | (seed << 32) | index, the same episode for the same
+// (seed, index) whoever runs it. Training: a hash of (seed, env_index, episode) in the low 62 bits.
+std::uint64_t stream_episode_seed(SeedStream stream, std::uint64_t seed, std::uint64_t index);
+std::uint64_t train_episode_seed(std::uint64_t seed, std::uint64_t env_index, std::uint64_t episode);
+SeedStream seed_stream_of(std::uint64_t episode_seed);
+
+class Env {
+ public:
+  // obs: the caller's buffer of config.obs_size() floats, or nullptr for one owned by the Env.
+  explicit Env(const EnvConfig& config, float* obs = nullptr);
+  Env(const Env&) = delete;
+  Env& operator=(const Env&) = delete;
+  Env(Env&&) = delete;
+
+  // Draws walls, source, start and wind from the episode seed alone, and the readings from a
+  // second stream of the same seed, so an episode is the same whatever policy plays it.
+  void reset(std::uint64_t episode_seed);
+  // Throws std::invalid_argument for an action outside 0..3, std::logic_error after the end.
+  StepResult step(int action);
+
+  const EnvConfig& config() const { return config_; }
+  const float* obs() const { return obs_; }
+  const WallMap& walls() const { return walls_; }
+  bool has_walls() const { return has_walls_; }
+  Cell source() const { return source_; }
+  Cell start() const { return start_; }
+  Cell position() const { return position_; }
+  double wind_angle() const { return wind_angle_; }
+  int steps() const { return steps_; }
+  bool done() const { return done_; }
+  bool started() const { return started_; }
+  std::uint64_t episode_seed() const { return episode_seed_; }
+  int last_reading() const { return last_reading_; }
+
+  // Lambda of the current episode at one cell or over the grid (0 on walls).
+  double expected_reading(Cell c);
+  Field expected_reading_field();
+
+ private:
+  void draw_layout(Rng& rng);
+  void draw_random_walls(Rng& rng);
+  bool draw_free_cell(Rng& rng, Cell* out);
+  bool reachable(Cell from, Cell to);
+  void observe_current_cell();
+
+  EnvConfig config_;
+  PlumeParams params_;
+  std::vector<float> owned_obs_;
+  float* obs_;
+  int cells_;
+
+  WallMap walls_;
+  bool has_walls_ = false;
+  PlumeField plume_;
+  Rng reading_rng_;
+  Cell source_, start_, position_;
+  double wind_angle_ = 0.0;
+  float wind_turns_ = 0.0f;
+  int steps_ = 0;
+  int last_reading_ = 0;
+  bool done_ = false;
+  bool started_ = false;
+  std::uint64_t episode_seed_ = 0;
+  std::vector<Cell> bfs_queue_;
+  std::vector<std::uint32_t> bfs_seen_;
+  std::uint32_t bfs_epoch_ = 0;
+};
+
+}  // namespace plume

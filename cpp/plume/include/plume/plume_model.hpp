@@ -1,0 +1,67 @@
+// The expected gas reading lambda of the paper's Eq. 4-7, for one episode's walls, source and wind.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "plume/config.hpp"
+#include "plume/grid.hpp"
+
+namespace plume {
+
+struct PlumeParams {
+  double a_w, a_d, a_c, a_r, a_s;
+  static PlumeParams from(const EnvConfig& c) { return {c.a_w, c.a_d, c.a_c, c.a_r, c.a_s}; }
+};
+
+// Eq. 4-7 for a cell at downwind distance x and crosswind distance y from the source.
+// airflow (A_b) and around_edge (A_o) are the wall indicators. r_y is evaluated only where
+// r_x > 0, so the plume width a_w + a_d x is never divided by where x < 0.
+double expected_reading(const PlumeParams& p, double x, double y, bool airflow, bool around_edge);
+
+// Wind angle convention: radians counter-clockwise from the +column direction ("east"), with
+// rows growing downward ("south"); the wind blows toward that direction.
+struct WindFrame {
+  double cos_angle, sin_angle;
+  explicit WindFrame(double angle);
+  // Downwind (x) and crosswind (y) distances, in cells, of `cell` from `source`.
+  void coordinates(Cell source, Cell cell, double* x, double* y) const;
+};
+
+// Lambda over one episode, computed lazily and cached per cell: an episode needs it only at the
+// cells the robot visits, while model-based searchers and plots ask for the whole field.
+class PlumeField {
+ public:
+  PlumeField(const PlumeParams& params, int height, int width);
+
+  // Starts a new episode; `walls` must outlive the episode. Invalidates every cached value.
+  void set_episode(const WallMap* walls, bool has_walls, Cell source, double wind_angle);
+
+  double at(Cell c);
+  // A_b for a cell: whether the straight line from the source centre reaches it unblocked.
+  bool airflow(Cell c);
+  // A_o for a cell: no direct airflow, but a free 4-neighbour has it.
+  bool around_edge(Cell c);
+  Field field();
+
+  Cell source() const { return source_; }
+  double wind_angle() const { return wind_angle_; }
+
+ private:
+  std::size_t index(Cell c) const { return static_cast<std::size_t>(c.row * width_ + c.col); }
+
+  PlumeParams params_;
+  int width_;
+  const WallMap* walls_ = nullptr;
+  bool has_walls_ = false;
+  Cell source_;
+  double wind_angle_ = 0.0;
+  WindFrame wind_{0.0};
+  // Epoch stamps make invalidation O(1) per episode, whatever the grid size.
+  std::uint32_t epoch_ = 0;
+  std::vector<std::uint32_t> lambda_epoch_, airflow_epoch_;
+  std::vector<double> lambda_;
+  std::vector<std::uint8_t> airflow_;
+};
+
+}  // namespace plume

@@ -1,0 +1,148 @@
+#include "plume/config.hpp"
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include "plume/grid.hpp"
+
+namespace plume {
+namespace {
+
+template <typename T>
+[[noreturn]] void fail(const char* field, const T& value, const std::string& rule) {
+  std::ostringstream message;
+  message.precision(17);
+  message << "EnvConfig." << field << " " << rule << ", got " << value;
+  throw std::invalid_argument(message.str());
+}
+
+void require_range(const char* field, int value, int lo, int hi) {
+  if (value < lo || value > hi)
+    fail(field, value, "must be in " + std::to_string(lo) + ".." + std::to_string(hi));
+}
+
+void require_positive(const char* field, double value) {
+  if (!std::isfinite(value) || value <= 0.0) fail(field, value, "must be finite and > 0");
+}
+
+void require_non_negative(const char* field, double value) {
+  if (!std::isfinite(value) || value < 0.0) fail(field, value, "must be finite and >= 0");
+}
+
+void require_finite(const char* field, double value) {
+  if (!std::isfinite(value)) fail(field, value, "must be finite");
+}
+
+// Largest Manhattan distance between two cells of `cells`: the spread of row+col or row-col.
+int manhattan_diameter(const std::vector<Cell>& cells) {
+  int lo_sum = 1 << 30, hi_sum = -(1 << 30), lo_diff = 1 << 30, hi_diff = -(1 << 30);
+  for (const Cell c : cells) {
+    lo_sum = std::min(lo_sum, c.row + c.col);
+    hi_sum = std::max(hi_sum, c.row + c.col);
+    lo_diff = std::min(lo_diff, c.row - c.col);
+    hi_diff = std::max(hi_diff, c.row - c.col);
+  }
+  return cells.empty() ? -1 : std::max(hi_sum - lo_sum, hi_diff - lo_diff);
+}
+
+// A fixed wall map must leave a connected pair of free cells far enough apart to start and finish.
+void validate_fixed_walls(const EnvConfig& c) {
+  const WallMap& walls = c.fixed_walls;
+  if (walls.rows() != c.height || walls.cols() != c.width) {
+    std::ostringstream shape;
+    shape << walls.rows() << " x " << walls.cols();
+    fail("fixed_walls", shape.str(),
+         "must be height x width = " + std::to_string(c.height) + " x " + std::to_string(c.width));
+  }
+  if ((walls > 1).any()) fail("fixed_walls", "a value above 1", "must hold only 0 (free) and 1 (wall)");
+  const Cell start{c.start_row, c.start_col};
+  if (c.start_mode == StartMode::kFixed) {
+    if (walls(start.row, start.col) != 0) {
+      std::ostringstream where;
+      where << "(" << start.row << ", " << start.col << ")";
+      fail("start_row/start_col", where.str(), "must be a free cell of fixed_walls, not a wall");
+    }
+    const std::vector<int> distance = bfs_distances(walls, start);
+    for (int i = 0; i < c.cells(); ++i)
+      if (distance[i] != kUnreachable && manhattan(start, {i / c.width, i % c.width}) >= c.min_start_distance)
+        return;
+    fail("fixed_walls", "this map", "must leave a free cell reachable from the fixed start at distance >= min_start_distance");
+  }
+  std::vector<int> component(static_cast<std::size_t>(c.cells()), -1);
+  for (int i = 0; i < c.cells(); ++i) {
+    if (walls.data()[i] != 0 || component[i] != -1) continue;
+    const std::vector<int> distance = bfs_distances(walls, {i / c.width, i % c.width});
+    std::vector<Cell> members;
+    for (int j = 0; j < c.cells(); ++j) {
+      if (distance[j] == kUnreachable) continue;
+      component[j] = i;
+      members.push_back({j / c.width, j % c.width});
+    }
+    if (manhattan_diameter(members) >= c.min_start_distance) return;
+  }
+  fail("fixed_walls", "this map", "must leave two connected free cells at distance >= min_start_distance");
+}
+
+}  // namespace
+
+void EnvConfig::validate() const {
+  require_range("height", height, kMinGridSize, kMaxGridSize);
+  require_range("width", width, kMinGridSize, kMaxGridSize);
+  if (episode_length < 1) fail("episode_length", episode_length, "must be >= 1");
+  require_non_negative("a_w", a_w);
+  require_non_negative("a_d", a_d);
+  require_positive("a_c", a_c);
+  require_positive("a_r", a_r);
+  require_non_negative("a_s", a_s);
+  require_finite("reward_success", reward_success);
+  require_finite("reward_failure", reward_failure);
+  require_finite("reward_step", reward_step);
+  if (success_distance < 0) fail("success_distance", success_distance, "must be >= 0");
+  if (min_start_distance <= success_distance)
+    fail("min_start_distance", min_start_distance,
+         "must exceed success_distance (" + std::to_string(success_distance) + ")");
+  if (min_start_distance > height + width - 2)
+    fail("min_start_distance", min_start_distance,
+         "must be at most height + width - 2 = " + std::to_string(height + width - 2));
+  if (start_mode == StartMode::kFixed) {
+    require_range("start_row", start_row, 0, height - 1);
+    require_range("start_col", start_col, 0, width - 1);
+  }
+  if (wall_mode == WallMode::kRandom) {
+    if (wall_segments_min < 0) fail("wall_segments_min", wall_segments_min, "must be >= 0");
+    if (wall_segments_max < wall_segments_min)
+      fail("wall_segments_max", wall_segments_max,
+           "must be >= wall_segments_min (" + std::to_string(wall_segments_min) + ")");
+    if (wall_segments_max > height * width) fail("wall_segments_max", wall_segments_max, "must be <= height * width");
+    require_range("wall_length_min", wall_length_min, 1, std::min(height, width));
+    if (wall_length_max < wall_length_min)
+      fail("wall_length_max", wall_length_max,
+           "must be >= wall_length_min (" + std::to_string(wall_length_min) + ")");
+  }
+  if (wall_mode == WallMode::kFixed) validate_fixed_walls(*this);
+}
+
+const std::vector<std::string>& EnvConfig::preset_names() {
+  static const std::vector<std::string> names = {"all_random", "no_walls", "fixed_start"};
+  return names;
+}
+
+EnvConfig EnvConfig::preset(const std::string& name) {
+  EnvConfig config;
+  if (name == "all_random") return config;
+  if (name == "no_walls") {
+    config.wall_mode = WallMode::kNone;
+    return config;
+  }
+  if (name == "fixed_start") {
+    config.wall_mode = WallMode::kNone;
+    config.start_mode = StartMode::kFixed;
+    config.start_row = 3;
+    config.start_col = 3;
+    return config;
+  }
+  throw std::invalid_argument("unknown preset '" + name + "': expected one of all_random, no_walls, fixed_start");
+}
+
+}  // namespace plume

@@ -1,0 +1,217 @@
+#include "plume/env.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace plume {
+namespace {
+
+constexpr int kMaxLayoutAttempts = 10000;
+constexpr int kMaxCellDraws = 1000;
+constexpr double kTwoPi = 6.283185307179586476925286766559;
+// Domain separation of the streams drawn from one episode seed.
+constexpr std::uint64_t kLayoutStream = 0x6c61796f75745f5fULL;
+constexpr std::uint64_t kReadingStream = 0x72656164696e6773ULL;
+
+const EnvConfig& validated(const EnvConfig& config) {
+  config.validate();
+  return config;
+}
+
+}  // namespace
+
+std::uint64_t stream_episode_seed(SeedStream stream, std::uint64_t seed, std::uint64_t index) {
+  if (stream == SeedStream::kTrain)
+    throw std::invalid_argument("stream_episode_seed: use train_episode_seed for the training stream");
+  if (seed > kMaxStreamSeed)
+    throw std::invalid_argument("seed must be in 0.." + std::to_string(kMaxStreamSeed) + ", got " +
+                                std::to_string(seed));
+  if (index > kMaxStreamIndex)
+    throw std::invalid_argument("episode index must be in 0.." + std::to_string(kMaxStreamIndex) +
+                                ", got " + std::to_string(index));
+  return (static_cast<std::uint64_t>(stream) << 62) | (seed << 32) | index;
+}
+
+std::uint64_t train_episode_seed(std::uint64_t seed, std::uint64_t env_index, std::uint64_t episode) {
+  const std::uint64_t h = splitmix64(splitmix64(splitmix64(seed) ^ env_index) ^ episode);
+  return h & ((1ULL << 62) - 1);
+}
+
+SeedStream seed_stream_of(std::uint64_t episode_seed) {
+  return static_cast<SeedStream>(episode_seed >> 62);
+}
+
+Env::Env(const EnvConfig& config, float* obs)
+    : config_(validated(config)),
+      params_(PlumeParams::from(config)),
+      cells_(config.cells()),
+      walls_(WallMap::Zero(config.height, config.width)),
+      plume_(params_, config.height, config.width),
+      bfs_seen_(static_cast<std::size_t>(config.cells()), 0) {
+  if (obs == nullptr) {
+    owned_obs_.assign(static_cast<std::size_t>(config_.obs_size()), 0.0f);
+    obs_ = owned_obs_.data();
+  } else {
+    obs_ = obs;
+  }
+  bfs_queue_.reserve(static_cast<std::size_t>(cells_));
+}
+
+bool Env::draw_free_cell(Rng& rng, Cell* out) {
+  for (int i = 0; i < kMaxCellDraws; ++i) {
+    const Cell c{rng.between(0, config_.height - 1), rng.between(0, config_.width - 1)};
+    if (walls_(c.row, c.col) == 0) {
+      *out = c;
+      return true;
+    }
+  }
+  return false;
+}
+
+void Env::draw_random_walls(Rng& rng) {
+  walls_.setZero();
+  const int segments = rng.between(config_.wall_segments_min, config_.wall_segments_max);
+  for (int s = 0; s < segments; ++s) {
+    const bool horizontal = rng.below(2) == 0;
+    const int extent = horizontal ? config_.width : config_.height;
+    const int length = rng.between(config_.wall_length_min, std::min(config_.wall_length_max, extent));
+    if (horizontal) {
+      const int row = rng.between(0, config_.height - 1);
+      const int col = rng.between(0, config_.width - length);
+      walls_.row(row).segment(col, length).setConstant(1);
+    } else {
+      const int row = rng.between(0, config_.height - length);
+      const int col = rng.between(0, config_.width - 1);
+      walls_.col(col).segment(row, length).setConstant(1);
+    }
+  }
+}
+
+bool Env::reachable(Cell from, Cell to) {
+  if (++bfs_epoch_ == 0) {
+    std::fill(bfs_seen_.begin(), bfs_seen_.end(), 0);
+    bfs_epoch_ = 1;
+  }
+  bfs_queue_.clear();
+  bfs_queue_.push_back(from);
+  bfs_seen_[static_cast<std::size_t>(from.row * config_.width + from.col)] = bfs_epoch_;
+  for (std::size_t head = 0; head < bfs_queue_.size(); ++head) {
+    const Cell c = bfs_queue_[head];
+    if (c == to) return true;
+    for (int a = 0; a < kNumActions; ++a) {
+      const Cell n = moved(c, a);
+      if (!is_free(walls_, n)) continue;
+      auto& seen = bfs_seen_[static_cast<std::size_t>(n.row * config_.width + n.col)];
+      if (seen == bfs_epoch_) continue;
+      seen = bfs_epoch_;
+      bfs_queue_.push_back(n);
+    }
+  }
+  return false;
+}
+
+void Env::draw_layout(Rng& rng) {
+  for (int attempt = 0; attempt < kMaxLayoutAttempts; ++attempt) {
+    switch (config_.wall_mode) {
+      case WallMode::kNone: walls_.setZero(); break;
+      case WallMode::kFixed: walls_ = config_.fixed_walls; break;
+      case WallMode::kRandom: draw_random_walls(rng); break;
+    }
+    has_walls_ = (walls_ != 0).any();
+    if (!draw_free_cell(rng, &source_)) continue;
+    if (config_.start_mode == StartMode::kFixed) {
+      start_ = {config_.start_row, config_.start_col};
+      if (walls_(start_.row, start_.col) != 0) continue;
+    } else if (!draw_free_cell(rng, &start_)) {
+      continue;
+    }
+    if (manhattan(start_, source_) < config_.min_start_distance) continue;
+    if (has_walls_ && !reachable(start_, source_)) continue;
+    wind_angle_ = rng.uniform() * kTwoPi;
+    return;
+  }
+  throw std::runtime_error("could not draw a valid episode (free, reachable source and start at distance >= " +
+                           std::to_string(config_.min_start_distance) + ") in " +
+                           std::to_string(kMaxLayoutAttempts) + " attempts: check the wall and start settings");
+}
+
+void Env::reset(std::uint64_t episode_seed) {
+  Rng layout_rng(splitmix64(episode_seed ^ kLayoutStream));
+  draw_layout(layout_rng);
+  reading_rng_.reseed(splitmix64(episode_seed ^ kReadingStream));
+  episode_seed_ = episode_seed;
+  plume_.set_episode(&walls_, has_walls_, source_, wind_angle_);
+  wind_turns_ = static_cast<float>(wind_angle_ / kTwoPi);
+  if (wind_turns_ >= 1.0f) wind_turns_ = 0.0f;  // float rounding of angles just below 2 pi
+  position_ = start_;
+  steps_ = 0;
+  done_ = false;
+  started_ = true;
+
+  std::fill(obs_, obs_ + kWalls * cells_, 0.0f);
+  float* wall_channel = obs_ + kWalls * cells_;
+  if (has_walls_) {
+    for (int i = 0; i < cells_; ++i) wall_channel[i] = walls_.data()[i] != 0 ? 1.0f : 0.0f;
+  } else {
+    std::fill(wall_channel, wall_channel + cells_, 0.0f);
+  }
+  observe_current_cell();
+}
+
+void Env::observe_current_cell() {
+  const int i = position_.row * config_.width + position_.col;
+  last_reading_ = reading_rng_.poisson(plume_.at(position_));
+  obs_[kTrajectory * cells_ + i] = kCurrentCell;
+  obs_[kReading * cells_ + i] = static_cast<float>(last_reading_);
+  obs_[kWind * cells_ + i] = wind_turns_;
+}
+
+StepResult Env::step(int action) {
+  if (action < 0 || action >= kNumActions)
+    throw std::invalid_argument("action must be in 0..3, got " + std::to_string(action));
+  if (!started_) throw std::logic_error("step() before reset()");
+  if (done_) throw std::logic_error("step() after the episode ended: call reset() first");
+  ++steps_;
+  StepResult result;
+  const Cell next = moved(position_, action);
+  if (!is_free(walls_, next)) {
+    // A crash leaves the robot, and the observation, where they were.
+    result.reward = static_cast<float>(config_.reward_failure);
+    result.terminated = true;
+    done_ = true;
+    return result;
+  }
+  obs_[kTrajectory * cells_ + position_.row * config_.width + position_.col] = kVisitedCell;
+  position_ = next;
+  observe_current_cell();
+  if (manhattan(position_, source_) <= config_.success_distance) {
+    result.reward = static_cast<float>(config_.reward_success);
+    result.terminated = true;
+    result.success = true;
+  } else if (steps_ >= config_.episode_length) {
+    result.reward = static_cast<float>(config_.reward_failure);
+    result.truncated = true;
+  } else {
+    result.reward = static_cast<float>(config_.reward_step);
+  }
+  done_ = result.terminated || result.truncated;
+  return result;
+}
+
+double Env::expected_reading(Cell c) {
+  if (!started_) throw std::logic_error("expected_reading() before reset()");
+  if (!in_bounds(walls_, c))
+    throw std::invalid_argument("cell (" + std::to_string(c.row) + ", " + std::to_string(c.col) +
+                                ") is off the " + std::to_string(config_.height) + " x " +
+                                std::to_string(config_.width) + " grid");
+  return plume_.at(c);
+}
+
+Field Env::expected_reading_field() {
+  if (!started_) throw std::logic_error("expected_reading_field() before reset()");
+  return plume_.field();
+}
+
+}  // namespace plume

@@ -1,0 +1,49 @@
+"""plumeseek: robotic gas source localization on a grid with walls and wind.
+
+The simulator is C++ (``plumeseek._core``); this package re-exports it and adds the
+gymnasium environment, the baselines and the trainer.
+"""
+
+from plumeseek._core import (
+    MAX_GRID_SIZE,
+    MAX_STREAM_SEED,
+    MIN_GRID_SIZE,
+    NUM_ACTIONS,
+    NUM_CHANNELS,
+    Env,
+    EnvConfig,
+    VecEnv,
+    bfs_distances,
+    seed_stream_of,
+    segment_blocked,
+    stream_episode_seed,
+    train_episode_seed,
+)
+
+from plumeseek.gym_env import GasSourceEnv  # noqa: E402
+
+__version__ = "0.1.0"
+
+ACTIONS = ("up", "down", "left", "right")
+CHANNELS = ("trajectory", "reading", "wind_turns", "walls")
+PRESETS = tuple(EnvConfig.preset_names())
+
+__all__ = [
+    "ACTIONS",
+    "CHANNELS",
+    "MAX_GRID_SIZE",
+    "MAX_STREAM_SEED",
+    "MIN_GRID_SIZE",
+    "NUM_ACTIONS",
+    "NUM_CHANNELS",
+    "PRESETS",
+    "Env",
+    "EnvConfig",
+    "GasSourceEnv",
+    "VecEnv",
+    "bfs_distances",
+    "seed_stream_of",
+    "segment_blocked",
+    "stream_episode_seed",
+    "train_episode_seed",
+]
