@@ -16,6 +16,7 @@ add_library(plume STATIC
   cpp/plume/src/plume_model.cpp
   cpp/plume/src/env.cpp
   cpp/plume/src/vec_env.cpp
+  cpp/plume/src/policies.cpp
 )
 target_include_directories(plume PUBLIC cpp/plume/include)
 target_link_libraries(plume PUBLIC Eigen3::Eigen)

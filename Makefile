@@ -25,24 +25,20 @@ system-deps:
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(APT_PACKAGES); \
 	fi
 
-# The virtual environment with the build tools and the package's dependencies; rebuilt only when
-# pyproject.toml changes.
-$(VENV)/.stamp-deps: pyproject.toml
+# The virtual environment with the build tools; made once, then reused.
+$(VENV)/.stamp-venv:
 	@[ -x $(PY) ] || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "scikit-build-core>=0.10" "pybind11>=3"
-	$(PY) -c 'import tomllib, subprocess, sys; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; \
-	  deps = p["dependencies"] + sum(p.get("optional-dependencies", {}).values(), []); \
-	  subprocess.check_call([sys.executable, "-m", "pip", "install", "-q", *deps])'
+	$(PY) -m pip install -q --upgrade pip "scikit-build-core>=0.10" "pybind11>=3"
 	touch $@
 
-# The package itself (the C++ module built by scikit-build-core), rebuilt when a source changes.
-$(VENV)/.stamp-installed: $(VENV)/.stamp-deps CMakeLists.txt $(SOURCES)
-	$(PY) -m pip install -q --no-build-isolation --no-deps .
+# The package (its C++ module built by scikit-build-core) and its dependencies, reinstalled when
+# a source or pyproject.toml changes; pip skips dependencies that are already current.
+$(VENV)/.stamp-installed: $(VENV)/.stamp-venv pyproject.toml CMakeLists.txt $(SOURCES)
+	$(PY) -m pip install -q --no-build-isolation ".[test]"
 	touch $@
 
-ctest: system-deps $(VENV)/.stamp-deps
-	cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -Dpybind11_DIR=$$($(PY) -m pybind11 --cmakedir) >/dev/null
+ctest: system-deps
+	cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
 	cmake --build $(BUILD)
 	ctest --test-dir $(BUILD) --output-on-failure
 

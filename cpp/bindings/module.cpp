@@ -12,6 +12,7 @@
 #include "plume/env.hpp"
 #include "plume/grid.hpp"
 #include "plume/plume_model.hpp"
+#include "plume/policies.hpp"
 #include "plume/vec_env.hpp"
 
 namespace py = pybind11;
@@ -154,7 +155,8 @@ float* obs_buffer(const py::object& buffer, const EnvConfig& config, int num_env
     throw std::invalid_argument("obs_buffer must be a numpy array, got " +
                                 std::string(py::str(py::type::handle_of(buffer))));
   py::array array = buffer.cast<py::array>();
-  if (!array.dtype().is(py::dtype::of<float>()))
+  // Dtype equivalence, not identity: an equal native float32 descriptor may be another object.
+  if (!py::isinstance<py::array_t<float>>(array))
     throw std::invalid_argument("obs_buffer must have dtype float32, got " + std::string(py::str(array.dtype())));
   const std::vector<py::ssize_t> expected = {num_envs, kNumChannels, config.height, config.width};
   std::vector<py::ssize_t> shape(array.shape(), array.shape() + array.ndim());
@@ -184,8 +186,8 @@ void step_vec(VecEnv& env, const py::object& actions_in) {
     throw std::invalid_argument("actions must have shape (" + std::to_string(env.num_envs()) + ",), got " +
                                 std::string(py::str(py::tuple(actions.attr("shape")))));
   if (!(actions.flags() & py::array::c_style)) throw std::invalid_argument("actions must be C-contiguous");
-  if (actions.dtype().is(py::dtype::of<std::int64_t>())) return step_with<std::int64_t>(env, actions);
-  if (actions.dtype().is(py::dtype::of<std::int32_t>())) return step_with<std::int32_t>(env, actions);
+  if (py::isinstance<py::array_t<std::int64_t>>(actions)) return step_with<std::int64_t>(env, actions);
+  if (py::isinstance<py::array_t<std::int32_t>>(actions)) return step_with<std::int32_t>(env, actions);
   throw std::invalid_argument("actions must have dtype int64 or int32, got " + std::string(py::str(actions.dtype())));
 }
 
@@ -207,6 +209,23 @@ Cell checked_cell(const WallMap& walls, const char* name, int row, int col) {
 }
 
 py::tuple cell_tuple(Cell c) { return py::make_tuple(c.row, c.col); }
+
+std::vector<std::uint64_t> seed_vector(const py::object& seeds_in) {
+  const py::array seeds = py::array::ensure(seeds_in);
+  if (!seeds || seeds.ndim() != 1) throw std::invalid_argument("episode_seeds must be a 1-D array of uint64");
+  if (!seeds.dtype().is(py::dtype::of<std::uint64_t>()))
+    throw std::invalid_argument("episode_seeds must have dtype uint64, got " + std::string(py::str(seeds.dtype())));
+  const auto contiguous = py::array_t<std::uint64_t, py::array::c_style>::ensure(seeds);
+  return {contiguous.data(), contiguous.data() + contiguous.size()};
+}
+
+py::array_t<double> field_array(const std::vector<double>& values, int width) {
+  if (width == 0) throw std::logic_error("SourceBelief: call reset(env) first");
+  const py::ssize_t height = static_cast<py::ssize_t>(values.size()) / width;
+  py::array_t<double> out({height, static_cast<py::ssize_t>(width)});
+  std::copy(values.begin(), values.end(), out.mutable_data());
+  return out;
+}
 
 }  // namespace
 
@@ -358,4 +377,62 @@ PYBIND11_MODULE(_core, m) {
     std::copy(d.begin(), d.end(), out.mutable_data());
     return out;
   }, py::arg("walls"), py::arg("from_cell"), "BFS distances in moves; -1 where unreachable.");
+
+  py::class_<Policy>(m, "Policy", "A C++ baseline searcher: begin_episode(env, seed) after env.reset, then act(env).")
+      .def("begin_episode", &Policy::begin_episode, py::arg("env"), py::arg("seed"))
+      .def("act", &Policy::act, py::arg("env"));
+  m.def("make_policy", [](const std::string& name, bool greedy_random_ties) {
+    return make_policy(name, PolicyOptions{greedy_random_ties});
+  }, py::arg("name"), py::arg("greedy_random_ties") = false);
+  m.def("policy_names", &policy_names);
+  m.def("policy_seed", &policy_seed, py::arg("episode_seed"));
+  m.def("evaluate_baseline", [](const std::string& name, const EnvConfig& config, const py::object& seeds_in,
+                                bool greedy_random_ties) {
+    config.validate();
+    const std::vector<std::uint64_t> seeds = seed_vector(seeds_in);
+    auto policy = make_policy(name, PolicyOptions{greedy_random_ties});
+    std::vector<EpisodeOutcome> outcomes;
+    {
+      py::gil_scoped_release release;
+      outcomes = evaluate_policy(config, *policy, seeds);
+    }
+    const auto n = static_cast<py::ssize_t>(outcomes.size());
+    py::array_t<double> reward(n);
+    py::array_t<std::int32_t> steps(n);
+    py::array_t<bool> success(n), crashed(n);
+    for (py::ssize_t i = 0; i < n; ++i) {
+      reward.mutable_at(i) = outcomes[static_cast<std::size_t>(i)].reward;
+      steps.mutable_at(i) = outcomes[static_cast<std::size_t>(i)].steps;
+      success.mutable_at(i) = outcomes[static_cast<std::size_t>(i)].success;
+      crashed.mutable_at(i) = outcomes[static_cast<std::size_t>(i)].crashed;
+    }
+    py::dict out;
+    out["reward"] = reward;
+    out["steps"] = steps;
+    out["success"] = success;
+    out["crashed"] = crashed;
+    return out;
+  }, py::arg("name"), py::arg("config"), py::arg("episode_seeds"), py::arg("greedy_random_ties") = false,
+     "Plays one episode per seed with a C++ baseline; returns per-episode reward, steps, success, crashed.");
+
+  py::class_<SourceBelief>(m, "SourceBelief", "The infotaxis posterior over source cells.")
+      .def(py::init<>())
+      .def("reset", &SourceBelief::reset, py::arg("env"), py::keep_alive<1, 2>())
+      .def("observe", [](SourceBelief& b, int row, int col, int reading) { b.observe({row, col}, reading); },
+           py::arg("row"), py::arg("col"), py::arg("reading"))
+      .def_property_readonly("probabilities", [](const SourceBelief& b) { return field_array(b.probabilities(), b.width()); })
+      .def("set_probabilities", [](SourceBelief& b, const py::array_t<double, py::array::c_style | py::array::forcecast>& p) {
+        b.set_probabilities(std::vector<double>(p.data(), p.data() + p.size()));
+      }, py::arg("probabilities"))
+      .def("entropy_bits", &SourceBelief::entropy_bits)
+      .def("lambda_at", [](SourceBelief& b, int row, int col) { return field_array(b.lambda_at({row, col}), b.width()); },
+           py::arg("row"), py::arg("col"))
+      .def("score_move", [](SourceBelief& b, int row, int col) {
+        const MoveScores s = score_move(b, {row, col});
+        py::dict out;
+        out["expected_entropy"] = s.expected_entropy;
+        out["expected_space_aware"] = s.expected_space_aware;
+        out["p_found"] = s.p_found;
+        return out;
+      }, py::arg("row"), py::arg("col"));
 }

@@ -1,0 +1,304 @@
+#include "plume/policies.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace plume {
+namespace {
+
+constexpr std::uint64_t kPolicyStream = 0x706f6c6963795f5fULL;
+
+// Actions that keep the robot on the grid and off walls, in action order.
+int legal_moves(const Env& env, int* out) {
+  int n = 0;
+  for (int a = 0; a < kNumActions; ++a)
+    if (is_free(env.walls(), moved(env.position(), a))) out[n++] = a;
+  return n;
+}
+
+class RandomPolicy final : public Policy {
+ public:
+  void begin_episode(Env&, std::uint64_t seed) override { rng_.reseed(seed); }
+  int act(Env&) override { return static_cast<int>(rng_.below(kNumActions)); }
+
+ private:
+  Rng rng_;
+};
+
+// The paper's gradient ascent: sample a reading at each free neighbour, move to the highest.
+class GreedyPolicy final : public Policy {
+ public:
+  explicit GreedyPolicy(bool random_ties) : random_ties_(random_ties) {}
+  void begin_episode(Env&, std::uint64_t seed) override { rng_.reseed(seed); }
+  int act(Env& env) override {
+    int best_action = 0, best_reading = -1, ties = 0;
+    for (int a = 0; a < kNumActions; ++a) {
+      const Cell n = moved(env.position(), a);
+      if (!is_free(env.walls(), n)) continue;
+      const int reading = rng_.poisson(env.expected_reading(n));
+      if (reading > best_reading) {
+        best_reading = reading;
+        best_action = a;
+        ties = 1;
+      } else if (reading == best_reading && random_ties_ && rng_.below(static_cast<std::uint32_t>(++ties)) == 0) {
+        best_action = a;  // reservoir sampling: each tied move kept with probability 1/ties
+      }
+    }
+    return best_action;
+  }
+
+ private:
+  bool random_ties_;
+  Rng rng_;
+};
+
+// Knows the source: follows a BFS shortest path around the walls.
+class OraclePolicy final : public Policy {
+ public:
+  void begin_episode(Env& env, std::uint64_t) override { distance_ = bfs_distances(env.walls(), env.source()); }
+  int act(Env& env) override {
+    const int width = env.config().width;
+    const Cell p = env.position();
+    const int here = distance_[static_cast<std::size_t>(p.row * width + p.col)];
+    for (int a = 0; a < kNumActions; ++a) {
+      const Cell n = moved(p, a);
+      if (is_free(env.walls(), n) && distance_[static_cast<std::size_t>(n.row * width + n.col)] == here - 1) return a;
+    }
+    throw std::logic_error("oracle: no shortest-path move from the current cell");
+  }
+
+ private:
+  std::vector<int> distance_;
+};
+
+class InfotaxisPolicy final : public Policy {
+ public:
+  explicit InfotaxisPolicy(bool space_aware) : space_aware_(space_aware) {}
+  void begin_episode(Env& env, std::uint64_t) override { belief_.reset(env); }
+  int act(Env& env) override {
+    belief_.observe(env.position(), env.last_reading());
+    int moves[kNumActions];
+    const int n = legal_moves(env, moves);
+    if (n == 0) throw std::logic_error("infotaxis: the robot is walled in");
+    int best = moves[0];
+    double best_score = std::numeric_limits<double>::infinity();
+    for (int i = 0; i < n; ++i) {
+      const MoveScores s = score_move(belief_, moved(env.position(), moves[i]));
+      const double score = space_aware_ ? s.expected_space_aware : s.expected_entropy;
+      if (score < best_score) {
+        best_score = score;
+        best = moves[i];
+      }
+    }
+    return best;
+  }
+
+ private:
+  bool space_aware_;
+  SourceBelief belief_;
+};
+
+double poisson_pmf(int k, double lambda) {
+  if (lambda <= 0.0) return k == 0 ? 1.0 : 0.0;
+  return std::exp(k * std::log(lambda) - lambda - std::lgamma(k + 1.0));
+}
+
+}  // namespace
+
+const std::vector<std::string>& policy_names() {
+  static const std::vector<std::string> names = {"random", "greedy", "oracle", "infotaxis", "space_aware_infotaxis"};
+  return names;
+}
+
+std::unique_ptr<Policy> make_policy(const std::string& name, const PolicyOptions& options) {
+  if (name == "random") return std::make_unique<RandomPolicy>();
+  if (name == "greedy") return std::make_unique<GreedyPolicy>(options.greedy_random_ties);
+  if (name == "oracle") return std::make_unique<OraclePolicy>();
+  if (name == "infotaxis") return std::make_unique<InfotaxisPolicy>(false);
+  if (name == "space_aware_infotaxis") return std::make_unique<InfotaxisPolicy>(true);
+  throw std::invalid_argument("unknown policy '" + name +
+                              "': expected one of random, greedy, oracle, infotaxis, space_aware_infotaxis");
+}
+
+std::uint64_t policy_seed(std::uint64_t episode_seed) { return splitmix64(episode_seed ^ kPolicyStream); }
+
+void SourceBelief::reset(Env& env) {
+  const EnvConfig& config = env.config();
+  params_ = PlumeParams::from(config);
+  walls_ = &env.walls();
+  has_walls_ = env.has_walls();
+  width_ = config.width;
+  success_distance_ = config.success_distance;
+  wind_ = WindFrame(env.wind_angle());
+  const auto cells = static_cast<std::size_t>(config.cells());
+  belief_.assign(cells, 0.0);
+  if (columns_.size() != cells) {
+    columns_.assign(cells, {});  // each column allocated on first use: visited cells are few
+    column_epoch_.assign(cells, 0);
+    epoch_ = 0;
+  }
+  invalidate_columns();
+  const Cell start = env.position();
+  const std::vector<int> distance = bfs_distances(*walls_, start);
+  double total = 0.0;
+  for (std::size_t i = 0; i < cells; ++i) {
+    const Cell s{static_cast<int>(i) / width_, static_cast<int>(i) % width_};
+    if (distance[i] != kUnreachable && manhattan(start, s) >= config.min_start_distance) {
+      belief_[i] = 1.0;
+      total += 1.0;
+    }
+  }
+  for (double& b : belief_) b /= total;
+}
+
+const std::vector<double>& SourceBelief::lambda_at(Cell cell) {
+  if (walls_ == nullptr) throw std::logic_error("SourceBelief: call reset(env) first");
+  if (!in_bounds(*walls_, cell))
+    throw std::invalid_argument("cell (" + std::to_string(cell.row) + ", " + std::to_string(cell.col) + ") is off the grid");
+  const std::size_t c = static_cast<std::size_t>(cell.row * width_ + cell.col);
+  std::vector<double>& column = columns_[c];
+  if (column_epoch_[c] == epoch_) return column;
+  column_epoch_[c] = epoch_;
+  column.resize(belief_.size());
+  for (std::size_t i = 0; i < column.size(); ++i) {
+    if (belief_[i] <= 0.0) {
+      column[i] = 0.0;  // ruled out for good: beliefs only ever shrink to zero
+      continue;
+    }
+    const Cell s{static_cast<int>(i) / width_, static_cast<int>(i) % width_};
+    double x, y;
+    wind_.coordinates(s, cell, &x, &y);
+    const bool plume_possible = x >= 0.0 && x * x * params_.a_c <= 1.0;
+    bool flow = true, edge = false;
+    if (has_walls_ && plume_possible) {
+      flow = !segment_blocked(*walls_, s, cell);
+      if (!flow) {
+        for (int a = 0; a < kNumActions && !edge; ++a) {
+          const Cell n = moved(cell, a);
+          edge = is_free(*walls_, n) && !segment_blocked(*walls_, s, n);
+        }
+      }
+    }
+    column[i] = expected_reading(params_, x, y, plume_possible && flow, plume_possible && edge);
+  }
+  return column;
+}
+
+void SourceBelief::observe(Cell position, int reading) {
+  const std::vector<double>& lambda = lambda_at(position);
+  std::vector<double> updated(belief_.size(), 0.0);
+  double total = 0.0;
+  for (std::size_t i = 0; i < belief_.size(); ++i) {
+    if (belief_[i] <= 0.0) continue;
+    const Cell s{static_cast<int>(i) / width_, static_cast<int>(i) % width_};
+    if (manhattan(s, position) <= success_distance_) continue;
+    updated[i] = belief_[i] * poisson_pmf(reading, lambda[i]);
+    total += updated[i];
+  }
+  // A reading every candidate finds impossible (underflow) carries no usable information.
+  if (total <= 0.0 || !std::isfinite(total)) return;
+  for (std::size_t i = 0; i < belief_.size(); ++i) belief_[i] = updated[i] / total;
+}
+
+double SourceBelief::entropy_bits() const {
+  double h = 0.0;
+  for (const double p : belief_)
+    if (p > 0.0) h -= p * std::log2(p);
+  return h;
+}
+
+void SourceBelief::set_probabilities(const std::vector<double>& p) {
+  if (p.size() != belief_.size())
+    throw std::invalid_argument("belief must have " + std::to_string(belief_.size()) + " entries, got " +
+                                std::to_string(p.size()));
+  double total = 0.0;
+  for (const double v : p) {
+    if (!(v >= 0.0) || !std::isfinite(v)) throw std::invalid_argument("belief entries must be finite and >= 0");
+    total += v;
+  }
+  if (total <= 0.0) throw std::invalid_argument("belief must have a positive sum");
+  for (std::size_t i = 0; i < p.size(); ++i) belief_[i] = p[i] / total;
+  invalidate_columns();  // cached columns hold zeros outside the old support
+}
+
+void SourceBelief::invalidate_columns() {
+  if (++epoch_ == 0) {
+    std::fill(column_epoch_.begin(), column_epoch_.end(), 0);
+    epoch_ = 1;
+  }
+}
+
+MoveScores score_move(SourceBelief& belief, Cell cell) {
+  const std::vector<double>& b = belief.probabilities();
+  const std::vector<double>& lambda = belief.lambda_at(cell);
+  const int width = belief.width();
+  MoveScores out;
+  std::vector<std::size_t> live;
+  std::vector<double> pmf, distance;
+  double lambda_max = 0.0, p_continue = 0.0;
+  for (std::size_t i = 0; i < b.size(); ++i) {
+    if (b[i] <= 0.0) continue;
+    const Cell s{static_cast<int>(i) / width, static_cast<int>(i) % width};
+    const int d = manhattan(s, cell);
+    if (d <= belief.success_distance()) {
+      out.p_found += b[i];
+      continue;
+    }
+    live.push_back(i);
+    pmf.push_back(std::exp(-lambda[i]));  // P(k = 0), advanced to P(k) below
+    distance.push_back(d);
+    lambda_max = std::max(lambda_max, lambda[i]);
+    p_continue += b[i];
+  }
+  if (live.empty()) return out;
+  // Readings beyond this bound carry less than ~1e-12 of the predictive mass.
+  const int k_max = static_cast<int>(lambda_max + 12.0 * std::sqrt(lambda_max) + 30.0);
+  double covered = 0.0;
+  for (int k = 0; k <= k_max && covered < p_continue * (1.0 - 1e-12); ++k) {
+    if (k > 0)
+      for (std::size_t j = 0; j < live.size(); ++j) pmf[j] *= lambda[live[j]] / k;
+    double p_k = 0.0, weighted_log = 0.0, weighted_distance = 0.0;
+    for (std::size_t j = 0; j < live.size(); ++j) {
+      const double w = b[live[j]] * pmf[j];
+      if (w <= 0.0) continue;
+      p_k += w;
+      weighted_log += w * std::log2(w);
+      weighted_distance += w * distance[j];
+    }
+    if (p_k <= 0.0) continue;
+    covered += p_k;
+    const double entropy = std::max(0.0, std::log2(p_k) - weighted_log / p_k);
+    out.expected_entropy += p_k * entropy;
+    out.expected_space_aware += p_k * std::log2(weighted_distance / p_k + std::exp2(entropy - 1.0) - 0.5);
+  }
+  return out;
+}
+
+std::vector<EpisodeOutcome> evaluate_policy(const EnvConfig& config, Policy& policy,
+                                            const std::vector<std::uint64_t>& episode_seeds) {
+  Env env(config);
+  std::vector<EpisodeOutcome> outcomes;
+  outcomes.reserve(episode_seeds.size());
+  for (const std::uint64_t seed : episode_seeds) {
+    env.reset(seed);
+    policy.begin_episode(env, policy_seed(seed));
+    EpisodeOutcome outcome;
+    for (;;) {
+      const StepResult r = env.step(policy.act(env));
+      outcome.reward += r.reward;
+      if (r.terminated || r.truncated) {
+        outcome.success = r.success;
+        outcome.crashed = r.terminated && !r.success;
+        break;
+      }
+    }
+    outcome.steps = env.steps();
+    outcomes.push_back(outcome);
+  }
+  return outcomes;
+}
+
+}  // namespace plume

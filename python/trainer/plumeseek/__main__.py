@@ -1,0 +1,5 @@
+import sys
+
+from plumeseek.cli import main
+
+sys.exit(main())

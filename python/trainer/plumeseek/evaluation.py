@@ -1,0 +1,206 @@
+"""Paired evaluation: every policy meets the same seeded test episodes.
+
+Episode seeds come from ``plumeseek.stream_episode_seed(stream, seed, index)``: the top two bits
+of a 64-bit episode seed name its stream (00 training, 01 validation, 10 test), so training,
+validation and test episodes never overlap. ``evaluate(..., seed=S)`` plays test episodes
+0 .. episodes-1 of seed S; the trainer's periodic checks use the validation stream.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from plumeseek._core import EnvConfig, Env, VecEnv, evaluate_baseline, policy_names, stream_episode_seed
+from plumeseek.gym_env import resolve_config
+
+BASELINES = tuple(policy_names())
+STREAMS = ("validation", "test")
+
+
+def episode_seeds(seed: int, episodes: int, stream: str = "test") -> np.ndarray:
+    """Seeds of episodes 0 .. episodes-1 of `stream` for `seed`, as uint64."""
+    check_episodes(episodes)
+    if stream not in STREAMS:
+        raise ValueError(f"stream must be one of {STREAMS}, got {stream!r}")
+    return np.array([stream_episode_seed(stream, seed, i) for i in range(episodes)], dtype=np.uint64)
+
+
+def check_episodes(episodes: Any) -> None:
+    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+
+
+@dataclass
+class EvaluationResult:
+    """Tables II-IV statistics (population std) plus the per-episode arrays behind them."""
+
+    policy: str
+    config: str
+    episodes: int
+    seed: int
+    rewards: np.ndarray
+    steps: np.ndarray
+    successes: np.ndarray
+    crashes: np.ndarray
+    stream: str = "test"
+    wall_seconds: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def success_rate(self) -> float:
+        return float(np.mean(self.successes))
+
+    @property
+    def crash_rate(self) -> float:
+        return float(np.mean(self.crashes))
+
+    @property
+    def steps_mean(self) -> float:
+        return float(np.mean(self.steps))
+
+    @property
+    def steps_std(self) -> float:
+        return float(np.std(self.steps))
+
+    @property
+    def reward_mean(self) -> float:
+        return float(np.mean(self.rewards))
+
+    @property
+    def reward_std(self) -> float:
+        return float(np.std(self.rewards))
+
+    @property
+    def success_steps_mean(self) -> float:
+        """Mean steps of the successful episodes only (nan if none)."""
+        return float(np.mean(self.steps[self.successes])) if self.successes.any() else math.nan
+
+    def summary(self) -> dict:
+        """The JSON-ready numbers (no per-episode arrays)."""
+        return {
+            "policy": self.policy,
+            "config": self.config,
+            "episodes": self.episodes,
+            "seed": self.seed,
+            "stream": self.stream,
+            "success_rate": self.success_rate,
+            "steps_mean": self.steps_mean,
+            "steps_std": self.steps_std,
+            "reward_mean": self.reward_mean,
+            "reward_std": self.reward_std,
+            "crash_rate": self.crash_rate,
+            "success_steps_mean": self.success_steps_mean,
+            "wall_seconds": self.wall_seconds,
+            **self.extra,
+        }
+
+
+def evaluate(
+    policy: str | os.PathLike | Callable | Any,
+    config: EnvConfig | str = "all_random",
+    episodes: int = 1000,
+    seed: int = 0,
+    *,
+    stream: str = "test",
+    greedy_random_ties: bool = False,
+) -> EvaluationResult:
+    """Plays `episodes` seeded episodes of `config` with `policy`.
+
+    policy: a baseline name (see BASELINES); a trained policy file (``.pt`` or ``.onnx``); an
+    object with ``reset(batch)`` and ``act(obs) -> actions`` acting on a (batch, 4, H, W) array
+    (the recurrent policies); or any callable ``f(obs) -> action`` for one (4, H, W) observation.
+    """
+    import time
+
+    check_episodes(episodes)
+    env_config = resolve_config(config)
+    config_name = config if isinstance(config, str) else "custom"
+    seeds = episode_seeds(seed, episodes, stream)
+    started = time.perf_counter()
+    name, outcome = _play(policy, env_config, seeds, seed, stream, greedy_random_ties)
+    elapsed = time.perf_counter() - started
+    return EvaluationResult(
+        policy=name,
+        config=config_name,
+        episodes=int(episodes),
+        seed=int(seed),
+        stream=stream,
+        rewards=np.asarray(outcome["reward"], dtype=np.float64),
+        steps=np.asarray(outcome["steps"], dtype=np.int32),
+        successes=np.asarray(outcome["success"], dtype=bool),
+        crashes=np.asarray(outcome["crashed"], dtype=bool),
+        wall_seconds=elapsed,
+    )
+
+
+def _play(policy, config, seeds, seed, stream, greedy_random_ties):
+    if isinstance(policy, str) and policy in BASELINES:
+        return policy, evaluate_baseline(policy, config, seeds, greedy_random_ties)
+    if isinstance(policy, (str, os.PathLike)):
+        path = os.fspath(policy)
+        if not os.path.exists(path):
+            raise ValueError(
+                f"policy {path!r} is neither a baseline ({', '.join(BASELINES)}) nor an existing policy file"
+            )
+        from plumeseek.policy_files import load_policy
+
+        return os.path.basename(path), _play_batched(load_policy(path, config), config, seed, stream, len(seeds))
+    if hasattr(policy, "reset") and hasattr(policy, "act"):
+        return type(policy).__name__, _play_batched(policy, config, seed, stream, len(seeds))
+    if callable(policy):
+        return getattr(policy, "__name__", type(policy).__name__), _play_single(policy, config, seeds)
+    raise ValueError(f"policy must be a baseline name, a policy file or a callable, got {policy!r}")
+
+
+def _checked_action(action, where: str) -> int:
+    if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)) or not 0 <= action < 4:
+        raise ValueError(f"policy returned {action!r} {where}; expected an action in 0..3 (up, down, left, right)")
+    return int(action)
+
+
+def _play_single(policy: Callable, config: EnvConfig, seeds: np.ndarray) -> dict:
+    env = Env(config)
+    n = len(seeds)
+    out = {"reward": np.zeros(n), "steps": np.zeros(n, np.int32), "success": np.zeros(n, bool), "crashed": np.zeros(n, bool)}
+    for i, episode_seed in enumerate(seeds):
+        env.reset(int(episode_seed))
+        total = 0.0
+        while True:
+            action = _checked_action(policy(env.obs), f"at step {env.steps} of episode {i}")
+            reward, terminated, truncated, success = env.step(action)
+            total += reward
+            if terminated or truncated:
+                break
+        out["reward"][i], out["steps"][i], out["success"][i] = total, env.steps, success
+        out["crashed"][i] = terminated and not success
+    return out
+
+
+def _play_batched(policy, config: EnvConfig, seed: int, stream: str, episodes: int) -> dict:
+    """All episodes side by side in one VecEnv: env i plays episode i of the stream; once it ends,
+    its later (autoreset) episodes are ignored, so a recurrent policy needs only one reset."""
+    envs = VecEnv(config, episodes, seed, stream)
+    envs.reset()
+    policy.reset(episodes)
+    active = np.ones(episodes, bool)
+    out = {"reward": np.zeros(episodes), "steps": np.zeros(episodes, np.int32), "success": np.zeros(episodes, bool), "crashed": np.zeros(episodes, bool)}
+    while active.any():
+        actions = np.asarray(policy.act(envs.obs))
+        if actions.shape != (episodes,) or actions.dtype.kind not in "iu":
+            raise ValueError(f"policy.act returned {actions.dtype} array of shape {actions.shape}; expected integer actions of shape ({episodes},)")
+        if ((actions < 0) | (actions > 3)).any():
+            bad = int(actions[(actions < 0) | (actions > 3)][0])
+            raise ValueError(f"policy returned {bad}; expected an action in 0..3 (up, down, left, right)")
+        envs.step(actions.astype(np.int64, copy=False))
+        out["reward"][active] += envs.rewards[active]
+        ended = active & (envs.terminated | envs.truncated)
+        out["steps"][ended] = envs.episode_steps[ended]
+        out["success"][ended] = envs.success[ended]
+        out["crashed"][ended] = envs.terminated[ended] & ~envs.success[ended]
+        active &= ~ended
+    return out

@@ -1,0 +1,65 @@
+"""The paper's Tables II-IV (Kulbaka et al., as published) and ours, in the paper's layout."""
+
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from importlib import resources
+
+from plumeseek.evaluation import EvaluationResult
+
+CONFIG_TITLES = {"all_random": "All Random", "no_walls": "No Walls", "fixed_start": "Set Robot Position"}
+PAPER_ROWS = {"random": "Random", "greedy": "Greedy", "drqn": "Ours (DRQN)"}
+TABLES = (
+    ("II", "Average reward during 1000-episode testing", "reward"),
+    ("III", "Average steps during 1000-episode testing", "steps"),
+    ("IV", "Success rate (%) during 1000-episode testing", "success"),
+)
+
+
+@lru_cache(maxsize=1)
+def paper_tables() -> dict:
+    """The paper's Tables I-IV, from the copy shipped as package data."""
+    return json.loads(resources.files("plumeseek").joinpath("data/paper_tables.json").read_text())
+
+
+def paper_cell(row: str, config: str, metric: str) -> str:
+    """The paper's number for a row ('random', 'greedy', 'drqn'), or '' where it has none."""
+    tables = paper_tables()
+    key = {"reward": "table_II_reward_mean_std", "steps": "table_III_steps_mean_std", "success": "table_IV_success_percent"}[metric]
+    value = tables[key].get(row, {}).get(config)
+    if value is None:
+        return ""
+    if metric == "success":
+        return f"{value:g}"
+    return f"{value[0]:g} ± {value[1]:.2f}"
+
+
+def our_cell(result: EvaluationResult, metric: str) -> str:
+    if metric == "reward":
+        return f"{result.reward_mean:.1f} ± {result.reward_std:.2f}"
+    if metric == "steps":
+        return f"{result.steps_mean:.1f} ± {result.steps_std:.2f}"
+    return f"{100 * result.success_rate:.1f}"
+
+
+def format_tables(results: dict[tuple[str, str], EvaluationResult], configs: list[str], policies: list[str], with_paper: bool = True) -> str:
+    """Tables II, III and IV as aligned text: one column per configuration, paper rows first."""
+    lines = []
+    for number, title, metric in TABLES:
+        header = ["Policy"] + [CONFIG_TITLES.get(c, c) for c in configs]
+        rows = []
+        if with_paper:
+            for key, label in PAPER_ROWS.items():
+                cells = [paper_cell(key, c, metric) for c in configs]
+                if any(cells):
+                    rows.append([f"{label} (paper)"] + cells)
+        for policy in policies:
+            rows.append([f"{policy} (ours)"] + [our_cell(results[(policy, c)], metric) if (policy, c) in results else "" for c in configs])
+        widths = [max(len(r[i]) for r in [header] + rows) for i in range(len(header))]
+        lines.append(f"TABLE {number}: {title}")
+        lines.append("  ".join(h.ljust(w) for h, w in zip(header, widths)))
+        lines.append("  ".join("-" * w for w in widths))
+        lines.extend("  ".join(cell.ljust(w) for cell, w in zip(row, widths)) for row in rows)
+        lines.append("")
+    return "\n".join(lines)
