@@ -213,7 +213,7 @@ py::tuple cell_tuple(Cell c) { return py::make_tuple(c.row, c.col); }
 std::vector<std::uint64_t> seed_vector(const py::object& seeds_in) {
   const py::array seeds = py::array::ensure(seeds_in);
   if (!seeds || seeds.ndim() != 1) throw std::invalid_argument("episode_seeds must be a 1-D array of uint64");
-  if (!seeds.dtype().is(py::dtype::of<std::uint64_t>()))
+  if (!py::isinstance<py::array_t<std::uint64_t>>(seeds))
     throw std::invalid_argument("episode_seeds must have dtype uint64, got " + std::string(py::str(seeds.dtype())));
   const auto contiguous = py::array_t<std::uint64_t, py::array::c_style>::ensure(seeds);
   return {contiguous.data(), contiguous.data() + contiguous.size()};
@@ -252,7 +252,8 @@ PYBIND11_MODULE(_core, m) {
       })
       .def("__copy__", [](const EnvConfig& c) { return c; })
       .def("__deepcopy__", [](const EnvConfig& c, const py::dict&) { return c; })
-      .def("__eq__", [](const EnvConfig& a, const EnvConfig& b) { return to_dict(a).equal(to_dict(b)); })
+      .def("__eq__", [](const EnvConfig& a, const EnvConfig& b) { return to_dict(a).equal(to_dict(b)); },
+           py::is_operator())  // NotImplemented, so == with another type is False, not TypeError
       .def("__repr__", [](const EnvConfig& c) {
         std::string out = "EnvConfig(";
         bool first = true;
@@ -300,20 +301,22 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("done", &Env::done)
       .def_property_readonly("episode_seed", &Env::episode_seed)
       .def_property_readonly("last_reading", &Env::last_reading)
+      .def("source_distance", &Env::source_distance, "BFS moves from the robot to the source (for shaping and analysis).")
       .def("expected_reading", [](Env& env, int row, int col) { return env.expected_reading({row, col}); },
            py::arg("row"), py::arg("col"))
       .def("expected_reading_field", &Env::expected_reading_field);
 
   py::class_<VecEnv>(m, "VecEnv")
       .def(py::init([](const EnvConfig& config, int num_envs, std::uint64_t seed, const std::string& stream,
-                       const py::object& buffer) {
+                       const py::object& buffer, bool track_distances) {
              config.validate();
              if (num_envs < 1) throw std::invalid_argument("num_envs must be >= 1, got " + std::to_string(num_envs));
              float* obs = buffer.is_none() ? nullptr : obs_buffer(buffer, config, num_envs);
-             return std::make_unique<VecEnv>(config, num_envs, seed, parse(kStreams, "stream", stream), obs);
+             return std::make_unique<VecEnv>(config, num_envs, seed, parse(kStreams, "stream", stream), obs,
+                                             track_distances);
            }),
            py::arg("config"), py::arg("num_envs"), py::arg("seed") = 0, py::arg("stream") = "train",
-           py::arg("obs_buffer") = py::none(), py::keep_alive<1, 6>())
+           py::arg("obs_buffer") = py::none(), py::arg("track_distances") = false, py::keep_alive<1, 6>())
       .def("reset", &VecEnv::reset, py::call_guard<py::gil_scoped_release>())
       .def("step", &step_vec, py::arg("actions"))
       .def_property_readonly("num_envs", &VecEnv::num_envs)
@@ -351,6 +354,16 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("episode_seeds", [](py::object self) {
         VecEnv& v = self.cast<VecEnv&>();
         return view(v.episode_seeds(), {v.num_envs()}, self);
+      })
+      .def_property_readonly("step_distances", [](py::object self) {
+        VecEnv& v = self.cast<VecEnv&>();
+        if (!v.tracks_distances()) throw std::logic_error("VecEnv was made with track_distances=False");
+        return view(v.step_distances(), {v.num_envs()}, self);
+      })
+      .def_property_readonly("distances", [](py::object self) {
+        VecEnv& v = self.cast<VecEnv&>();
+        if (!v.tracks_distances()) throw std::logic_error("VecEnv was made with track_distances=False");
+        return view(v.distances(), {v.num_envs()}, self);
       })
       .def("env", [](VecEnv& v, int i) -> Env& {
         if (i < 0 || i >= v.num_envs())

@@ -1,5 +1,6 @@
 #include "plume/config.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -108,6 +109,11 @@ void EnvConfig::validate() const {
   if (start_mode == StartMode::kFixed) {
     require_range("start_row", start_row, 0, height - 1);
     require_range("start_col", start_col, 0, width - 1);
+    // Without this, reset() could never draw a source far enough away and would throw.
+    const int farthest = std::max(start_row, height - 1 - start_row) + std::max(start_col, width - 1 - start_col);
+    if (min_start_distance > farthest)
+      fail("min_start_distance", min_start_distance,
+           "must be at most the farthest distance from the fixed start = " + std::to_string(farthest));
   }
   if (wall_mode == WallMode::kRandom) {
     if (wall_segments_min < 0) fail("wall_segments_min", wall_segments_min, "must be >= 0");

@@ -57,6 +57,7 @@ Env::Env(const EnvConfig& config, float* obs)
     obs_ = obs;
   }
   bfs_queue_.reserve(static_cast<std::size_t>(cells_));
+  visited_.reserve(static_cast<std::size_t>(std::min(cells_, config_.episode_length + 1)));
 }
 
 bool Env::draw_free_cell(Rng& rng, Cell* out) {
@@ -146,16 +147,27 @@ void Env::reset(std::uint64_t episode_seed) {
   wind_turns_ = static_cast<float>(wind_angle_ / kTwoPi);
   if (wind_turns_ >= 1.0f) wind_turns_ = 0.0f;  // float rounding of angles just below 2 pi
   position_ = start_;
+  source_distances_ready_ = false;
   steps_ = 0;
   done_ = false;
   started_ = true;
 
-  std::fill(obs_, obs_ + kWalls * cells_, 0.0f);
+  // Channels 0-2 are non-zero only at cells the last episode visited: clear just those (a full
+  // clear on the first reset), and rewrite the wall channel only when there are walls to change.
+  if (visited_.empty() && !obs_initialised_) {
+    std::fill(obs_, obs_ + kNumChannels * cells_, 0.0f);
+    obs_initialised_ = true;
+  }
+  for (const int i : visited_) {
+    obs_[kTrajectory * cells_ + i] = 0.0f;
+    obs_[kReading * cells_ + i] = 0.0f;
+    obs_[kWind * cells_ + i] = 0.0f;
+  }
+  visited_.clear();
   float* wall_channel = obs_ + kWalls * cells_;
-  if (has_walls_) {
+  if (has_walls_ || wall_channel_dirty_) {
     for (int i = 0; i < cells_; ++i) wall_channel[i] = walls_.data()[i] != 0 ? 1.0f : 0.0f;
-  } else {
-    std::fill(wall_channel, wall_channel + cells_, 0.0f);
+    wall_channel_dirty_ = has_walls_;
   }
   observe_current_cell();
 }
@@ -163,6 +175,7 @@ void Env::reset(std::uint64_t episode_seed) {
 void Env::observe_current_cell() {
   const int i = position_.row * config_.width + position_.col;
   last_reading_ = reading_rng_.poisson(plume_.at(position_));
+  if (obs_[kTrajectory * cells_ + i] == 0.0f) visited_.push_back(i);
   obs_[kTrajectory * cells_ + i] = kCurrentCell;
   obs_[kReading * cells_ + i] = static_cast<float>(last_reading_);
   obs_[kWind * cells_ + i] = wind_turns_;
@@ -198,6 +211,16 @@ StepResult Env::step(int action) {
   }
   done_ = result.terminated || result.truncated;
   return result;
+}
+
+int Env::source_distance() {
+  if (!started_) throw std::logic_error("source_distance() before reset()");
+  if (!has_walls_) return manhattan(position_, source_);
+  if (!source_distances_ready_) {
+    source_distances_ = bfs_distances(walls_, source_);
+    source_distances_ready_ = true;
+  }
+  return source_distances_[static_cast<std::size_t>(position_.row * config_.width + position_.col)];
 }
 
 double Env::expected_reading(Cell c) {

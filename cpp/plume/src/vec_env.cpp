@@ -6,8 +6,10 @@
 
 namespace plume {
 
-VecEnv::VecEnv(const EnvConfig& config, int num_envs, std::uint64_t seed, SeedStream stream, float* obs)
-    : config_(config), num_envs_(num_envs), seed_(seed), stream_(stream), obs_size_(0) {
+VecEnv::VecEnv(const EnvConfig& config, int num_envs, std::uint64_t seed, SeedStream stream, float* obs,
+               bool track_distances)
+    : config_(config), num_envs_(num_envs), seed_(seed), stream_(stream), obs_size_(0),
+      track_distances_(track_distances) {
   config_.validate();
   if (num_envs < 1) throw std::invalid_argument("num_envs must be >= 1, got " + std::to_string(num_envs));
   if (stream != SeedStream::kTrain) {
@@ -35,6 +37,8 @@ VecEnv::VecEnv(const EnvConfig& config, int num_envs, std::uint64_t seed, SeedSt
   success_.assign(n, 0);
   episode_steps_.assign(n, 0);
   episode_seeds_.assign(n, 0);
+  step_distances_.assign(n, 0);
+  distances_.assign(n, 0);
 }
 
 std::uint64_t VecEnv::next_seed(int env_index) {
@@ -50,7 +54,9 @@ void VecEnv::reset() {
     const std::uint64_t episode_seed = next_seed(i);
     envs_[static_cast<std::size_t>(i)]->reset(episode_seed);
     episode_seeds_[static_cast<std::size_t>(i)] = episode_seed;
+    if (track_distances_) distances_[static_cast<std::size_t>(i)] = envs_[static_cast<std::size_t>(i)]->source_distance();
   }
+  std::copy(distances_.begin(), distances_.end(), step_distances_.begin());
   std::fill(rewards_.begin(), rewards_.end(), 0.0f);
   std::fill(terminated_.begin(), terminated_.end(), 0);
   std::fill(truncated_.begin(), truncated_.end(), 0);
@@ -76,11 +82,13 @@ void VecEnv::step_impl(const Action* actions) {
     truncated_[u] = r.truncated;
     success_[u] = r.success;
     episode_steps_[u] = env.steps();
+    if (track_distances_) step_distances_[u] = env.source_distance();
     if (r.terminated || r.truncated) {
       const float* current = obs_ + u * static_cast<std::size_t>(obs_size_);
       std::copy(current, current + obs_size_, final_obs_.data() + u * static_cast<std::size_t>(obs_size_));
       env.reset(next_seed(i));
     }
+    if (track_distances_) distances_[u] = r.terminated || r.truncated ? env.source_distance() : step_distances_[u];
   }
 }
 

@@ -81,6 +81,57 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_train_settings(parser: argparse.ArgumentParser) -> None:
+    """One --option per TrainConfig field, so every setting is overridable."""
+    import dataclasses
+
+    from plumeseek.train import TrainConfig
+
+    shown = {"config", "preset", "minutes", "seed"}
+    group = parser.add_argument_group("training settings (defaults from the preset)")
+    for f in dataclasses.fields(TrainConfig):
+        if f.name in shown:
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        if isinstance(f.default, bool):
+            group.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None)
+        else:
+            group.add_argument(flag, dest=f.name, type=type(f.default), default=None, metavar=type(f.default).__name__.upper())
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from plumeseek.train import TrainConfig, preset_config, RunDirectory, train
+
+    overrides = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig)
+                 if f.name not in ("config", "preset") and getattr(args, f.name, None) is not None}
+    if args.resume:
+        from pathlib import Path
+
+        run = RunDirectory(Path(args.resume))
+        if not run.path.is_dir():
+            raise ValueError(f"--resume {args.resume!r}: no such run directory")
+        cfg = run.load_config()
+        if args.minutes is not None:  # a resumed run may be given a longer budget
+            cfg = dataclasses.replace(cfg, minutes=args.minutes)
+        out = train(cfg, run.path, resume=True, progress=not args.quiet)
+    else:
+        cfg = preset_config(args.preset, config=args.config, **overrides)
+        out = args.out or f"runs/{cfg.config}-{cfg.preset}-seed{cfg.seed}-{__import__('time').strftime('%Y%m%d-%H%M%S')}"
+        out = train(cfg, out, progress=not args.quiet)
+    print(f"run directory: {out}  (policy: {out}/policy.pt)")
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from plumeseek.export import export_onnx
+
+    path = export_onnx(args.source, args.output, test_episodes=args.test_episodes, test_seed=args.seed)
+    print(f"wrote {path} (checked, verified against PyTorch, {args.test_episodes} test episodes in its metadata)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="plumeseek", description="Robotic gas source localization: simulator, baselines, learner.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -107,6 +158,24 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--policies", nargs="+", default=list(BASELINES), help="baselines or policy files")
     cmp_.add_argument("--json", action="store_true")
     cmp_.set_defaults(run=cmd_compare)
+
+    tr = sub.add_parser("train", help="train the CNN-LSTM deep recurrent Q-network")
+    tr.add_argument("--config", choices=PRESETS, default="all_random")
+    tr.add_argument("--preset", choices=("fast", "paper"), default="fast")
+    tr.add_argument("--minutes", type=float, default=None, help="wall-clock budget (default: the preset's)")
+    tr.add_argument("--seed", type=seed_int, default=None)
+    tr.add_argument("--out", default=None, help="run directory (default: runs/CONFIG-PRESET-seedS-TIME)")
+    tr.add_argument("--resume", metavar="DIR", default=None, help="continue the run in DIR from its last checkpoint")
+    tr.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_train_settings(tr)
+    tr.set_defaults(run=cmd_train)
+
+    ex = sub.add_parser("export", help="export a trained policy to ONNX for robots")
+    ex.add_argument("source", help="a run directory or its policy.pt")
+    ex.add_argument("-o", "--output", required=True, help="the .onnx file to write")
+    ex.add_argument("--test-episodes", type=int, default=1000, help="test episodes whose results go into the metadata (0: none)")
+    ex.add_argument("--seed", type=seed_int, default=0, help="test seed")
+    ex.set_defaults(run=cmd_export)
     return parser
 
 

@@ -11,9 +11,9 @@ from plumeseek.evaluation import EvaluationResult
 CONFIG_TITLES = {"all_random": "All Random", "no_walls": "No Walls", "fixed_start": "Set Robot Position"}
 PAPER_ROWS = {"random": "Random", "greedy": "Greedy", "drqn": "Ours (DRQN)"}
 TABLES = (
-    ("II", "Average reward during 1000-episode testing", "reward"),
-    ("III", "Average steps during 1000-episode testing", "steps"),
-    ("IV", "Success rate (%) during 1000-episode testing", "success"),
+    ("II", "Average reward per test episode (mean ± std)", "reward"),
+    ("III", "Average steps per test episode (mean ± std)", "steps"),
+    ("IV", "Success rate (%) on the test episodes", "success"),
 )
 
 

@@ -39,6 +39,7 @@ SeedStream seed_stream_of(std::uint64_t episode_seed);
 class Env {
  public:
   // obs: the caller's buffer of config.obs_size() floats, or nullptr for one owned by the Env.
+  // The Env owns the buffer's contents from its first reset on: it updates them incrementally.
   explicit Env(const EnvConfig& config, float* obs = nullptr);
   Env(const Env&) = delete;
   Env& operator=(const Env&) = delete;
@@ -63,6 +64,9 @@ class Env {
   bool started() const { return started_; }
   std::uint64_t episode_seed() const { return episode_seed_; }
   int last_reading() const { return last_reading_; }
+  // Moves from the robot to the source around the walls (BFS; Manhattan without walls). For
+  // reward shaping and analysis: no policy input.
+  int source_distance();
 
   // Lambda of the current episode at one cell or over the grid (0 on walls).
   double expected_reading(Cell c);
@@ -93,6 +97,11 @@ class Env {
   bool done_ = false;
   bool started_ = false;
   std::uint64_t episode_seed_ = 0;
+  std::vector<int> visited_;  // cells with non-zero trajectory/reading/wind entries
+  bool obs_initialised_ = false;
+  bool wall_channel_dirty_ = false;  // the wall channel holds the previous episode's walls
+  std::vector<int> source_distances_;  // BFS map from the source, filled on first use per episode
+  bool source_distances_ready_ = false;
   std::vector<Cell> bfs_queue_;
   std::vector<std::uint32_t> bfs_seen_;
   std::uint32_t bfs_epoch_ = 0;

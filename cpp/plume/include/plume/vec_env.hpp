@@ -17,8 +17,10 @@ class VecEnv {
   // given env plays the same episodes whatever num_envs is; on the validation and test streams it
   // is stream_episode_seed(stream, seed, i + k * num_envs), so num_envs envs together play
   // episodes 0, 1, 2, ... of that stream. obs: the caller's (N, 4, H, W) float buffer, or nullptr.
+  // track_distances fills distances() and step_distances() (BFS moves to the source), which
+  // costs a BFS per episode with walls: meant for reward shaping in training.
   VecEnv(const EnvConfig& config, int num_envs, std::uint64_t seed, SeedStream stream = SeedStream::kTrain,
-         float* obs = nullptr);
+         float* obs = nullptr, bool track_distances = false);
 
   // Starts every env on its first episode (k = 0).
   void reset();
@@ -42,6 +44,11 @@ class VecEnv {
   std::int32_t* episode_steps() { return episode_steps_.data(); }
   // Seed of the episode the last step belonged to (of the new episode right after reset()).
   std::uint64_t* episode_seeds() { return episode_seeds_.data(); }
+  bool tracks_distances() const { return track_distances_; }
+  // Distance to the source where the last step left the robot (before any autoreset) ...
+  std::int32_t* step_distances() { return step_distances_.data(); }
+  // ... and from the robot's current cell (the new episode's start where one just began).
+  std::int32_t* distances() { return distances_.data(); }
 
  private:
   template <typename Action>
@@ -62,6 +69,8 @@ class VecEnv {
   std::vector<std::uint8_t> terminated_, truncated_, success_;
   std::vector<std::int32_t> episode_steps_;
   std::vector<std::uint64_t> episode_seeds_;
+  bool track_distances_;
+  std::vector<std::int32_t> step_distances_, distances_;
 };
 
 }  // namespace plume

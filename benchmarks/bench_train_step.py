@@ -1,0 +1,78 @@
+"""Updates per second of one DRQN training step (minibatch 32 sequences x 20 steps, 3-step
+returns) for both convolution modes, on the CPU (and CUDA when present)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+
+import plumeseek
+from plumeseek.train import EpisodeReplay, TrainConfig, preset_config, q_loss
+from plumeseek.model import DRQN
+
+
+def filled_replay(cfg: TrainConfig, env_config, rng) -> EpisodeReplay:
+    """A replay holding random-walk episodes of the configuration."""
+    replay = EpisodeReplay(20_000, env_config.obs_shape, cfg.gamma, cfg.n_step, None, rng)
+    env = plumeseek.Env(env_config)
+    for k in range(400):
+        env.reset(plumeseek.train_episode_seed(1, 0, k))
+        obs, actions, rewards = [env.obs.copy()], [], []
+        while True:
+            a = int(rng.integers(4))
+            r, terminated, truncated, _ = env.step(a)
+            obs.append(env.obs.copy()); actions.append(a); rewards.append(r)
+            if terminated or truncated:
+                break
+        replay.add(np.array(obs), np.array(actions), np.array(rewards, np.float32), terminated)
+    return replay
+
+
+def time_updates(conv: str, device: str, threads: int, seconds: float) -> float:
+    torch.set_num_threads(threads)
+    cfg = preset_config("fast", conv=conv, device=device)
+    env_config = plumeseek.EnvConfig.preset("no_walls")
+    rng = np.random.default_rng(0)
+    replay = filled_replay(cfg, env_config, rng)
+    online = DRQN(cfg.network(env_config)).to(device)
+    target = DRQN(cfg.network(env_config)).to(device)
+    optimizer = torch.optim.Adam(online.parameters(), lr=cfg.lr)
+
+    def update():
+        loss = q_loss(online, target, replay.sample(cfg.batch_size, cfg.trace, cfg.burn_in), cfg, torch.device(device))
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+
+    for _ in range(5):
+        update()
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+    count, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        update()
+        count += 1
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+    return count / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--seconds", type=float, default=10.0)
+    args = parser.parse_args()
+    devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
+    print(f"torch {torch.__version__}; minibatch 32 x 20 (+3 bootstrap steps); updates/s")
+    print(f"{'conv':8} {'device':6} {'threads':>7} {'updates/s':>10}")
+    for conv in ("valid", "padded"):
+        for device in devices:
+            for threads in ((1, 2) if device == "cpu" else (1,)):
+                rate = time_updates(conv, device, threads, args.seconds)
+                print(f"{conv:8} {device:6} {threads:>7} {rate:>10.1f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,121 @@
+"""Run an exported plumeseek policy on a robot: numpy and ONNX Runtime only, no torch.
+
+The contract of a ``policy.onnx`` (docs/deploy.md):
+
+======== ======== =================== =================================================
+name     dtype    shape               meaning
+======== ======== =================== =================================================
+obs      float32  [batch, 4, H, W]    the simulator's raw observation (trajectory,
+                                      latest reading, wind in turns, walls)
+h, c     float32  [2, batch, 128]     LSTM state in (zeros at the start of an episode)
+q        float32  [batch, 4]          Q-values of up, down, left, right; -inf for a
+                                      move into a known wall or off the grid
+h_out,   float32  [2, batch, 128]     LSTM state out: feed back as h, c next step
+c_out
+======== ======== =================== =================================================
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import onnxruntime as ort
+
+INPUTS = {"obs": 4, "h": 3, "c": 3}  # name -> rank
+OUTPUTS = ("q", "h_out", "c_out")
+NUM_ACTIONS = 4
+
+
+class OnnxPolicy:
+    """A recurrent policy from a plumeseek ``policy.onnx``: ``reset(batch)`` at the start of
+    an episode, then ``act(obs)`` once per sensor reading; (h, c) are kept between calls."""
+
+    def __init__(self, path: str | os.PathLike, threads: int = 1):
+        path = os.fspath(path)
+        if not os.path.isfile(path):
+            raise ValueError(f"ONNX policy file {path!r} does not exist")
+        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+            raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = threads
+        options.inter_op_num_threads = 1
+        try:
+            self.session = ort.InferenceSession(path, options, providers=["CPUExecutionProvider"])
+        except Exception as error:
+            raise ValueError(f"{path!r} is not a loadable ONNX model: {error}") from None
+        self.path = path
+        self.metadata = dict(self.session.get_modelmeta().custom_metadata_map)
+        self._check_contract()
+        self.height = int(self.metadata["grid_height"])
+        self.width = int(self.metadata["grid_width"])
+        self.layers, self.hidden = self._state_shape
+        self.h = self.c = None
+        self.reset(1)
+
+    def _check_contract(self) -> None:
+        inputs = {i.name: i for i in self.session.get_inputs()}
+        outputs = [o.name for o in self.session.get_outputs()]
+        if set(inputs) != set(INPUTS) or any(len(inputs[n].shape) != r for n, r in INPUTS.items()):
+            got = {n: i.shape for n, i in inputs.items()}
+            raise ValueError(f"{self.path!r}: inputs must be obs [batch, 4, H, W], h and c [layers, batch, hidden]; got {got}")
+        if any(inputs[n].type != "tensor(float)" for n in INPUTS):
+            raise ValueError(f"{self.path!r}: inputs must be float32 tensors")
+        if tuple(outputs) != OUTPUTS:
+            raise ValueError(f"{self.path!r}: outputs must be {OUTPUTS}, got {tuple(outputs)}")
+        missing = {"grid_height", "grid_width"} - set(self.metadata)
+        if missing:
+            raise ValueError(f"{self.path!r}: metadata lacks {sorted(missing)} (not a plumeseek export?)")
+        obs_shape = inputs["obs"].shape
+        if obs_shape[1] != 4 or obs_shape[2:] != [int(self.metadata["grid_height"]), int(self.metadata["grid_width"])]:
+            raise ValueError(f"{self.path!r}: obs shape {obs_shape} disagrees with the metadata grid "
+                             f"{self.metadata['grid_height']} x {self.metadata['grid_width']}")
+        h_shape = inputs["h"].shape
+        if not all(isinstance(d, int) for d in (h_shape[0], h_shape[2])):
+            raise ValueError(f"{self.path!r}: h must have static layers and hidden sizes, got {h_shape}")
+        self._state_shape = (h_shape[0], h_shape[2])
+
+    @property
+    def batch(self) -> int:
+        return self.h.shape[1]
+
+    def reset(self, batch: int = 1) -> None:
+        """Zero LSTM state for `batch` robots (or episodes) stepped together."""
+        if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
+            raise ValueError(f"batch must be an integer >= 1, got {batch!r}")
+        self.h = np.zeros((self.layers, int(batch), self.hidden), np.float32)
+        self.c = np.zeros_like(self.h)
+
+    def _batched(self, obs) -> tuple[np.ndarray, bool]:
+        if not isinstance(obs, np.ndarray):
+            raise ValueError(f"obs must be a numpy float32 array, got {type(obs).__name__}")
+        if obs.dtype != np.float32:
+            raise ValueError(f"obs must have dtype float32, got {obs.dtype}")
+        single = obs.ndim == 3
+        batched = obs[None] if single else obs
+        expected = (self.batch, 4, self.height, self.width)
+        if batched.shape != expected:
+            raise ValueError(f"obs must have shape {expected} (or {expected[1:]} with batch 1), got {obs.shape}")
+        return np.ascontiguousarray(batched), single
+
+    def q_values(self, obs: np.ndarray) -> np.ndarray:
+        """Q-values (batch, 4), advancing the recurrent state by one step."""
+        batched, single = self._batched(obs)
+        q, self.h, self.c = self.session.run(None, {"obs": batched, "h": self.h, "c": self.c})
+        return q[0] if single else q
+
+    def act(self, obs: np.ndarray):
+        """Greedy action(s): an int for one (4, H, W) observation, else an int64 array (batch,)."""
+        q = self.q_values(obs)
+        return int(np.argmax(q)) if q.ndim == 1 else q.argmax(axis=1)
+
+    def describe(self) -> dict:
+        """The metadata the file carries, with its JSON fields decoded."""
+        out = {}
+        for key, value in self.metadata.items():
+            try:
+                out[key] = json.loads(value)
+            except ValueError:
+                out[key] = value
+        return out

@@ -1,0 +1,130 @@
+"""Export a trained policy to ONNX with the recurrent state as explicit inputs and outputs.
+
+Exporter: torch's TorchScript-based ``torch.onnx.export(dynamo=False)`` at opset 17. It turns
+``nn.LSTM`` into one ONNX ``LSTM`` node (which ONNX Runtime runs as a fused kernel) and needs no
+package beyond torch and onnx; opset 17 is supported by every ONNX Runtime since 1.11, so the
+file also loads on older robot images.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import onnx
+import torch
+
+import plumeseek
+from plumeseek.model import DRQN
+from plumeseek.train import TorchPolicy, load_policy_file
+
+OPSET = 17
+EQUIVALENCE_TOLERANCE = 1e-4
+
+
+class _StepGraph(torch.nn.Module):
+    def __init__(self, model: DRQN):
+        super().__init__()
+        self.model = model
+
+    def forward(self, obs, h, c):
+        return self.model.step(obs, h, c)
+
+
+def resolve_policy_path(source: str | os.PathLike) -> Path:
+    """A run directory or a policy.pt file -> the policy.pt path."""
+    path = Path(source)
+    if path.is_dir():
+        path = path / "policy.pt"
+    if not path.is_file():
+        raise ValueError(f"{os.fspath(source)!r} is neither a run directory with a policy.pt nor a policy.pt file")
+    return path
+
+
+def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episodes: int = 1000, test_seed: int = 0) -> Path:
+    """Writes `output` from a run directory or policy.pt, checks it with the ONNX checker,
+    verifies ONNX Runtime against PyTorch on seeded validation episodes, and records the
+    policy's results on `test_episodes` test episodes (through ONNX Runtime) in its metadata."""
+    model, payload = load_policy_file(resolve_policy_path(source))
+    net = model.config
+    batch = 2
+    obs = torch.zeros(batch, 4, net.height, net.width)
+    h, c = model.initial_state(batch)
+    output = Path(output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    tmp = output.with_suffix(".onnx.tmp")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and LSTM batch notes
+        torch.onnx.export(
+            _StepGraph(model), (obs, h, c), tmp, dynamo=False, opset_version=OPSET,
+            input_names=["obs", "h", "c"], output_names=["q", "h_out", "c_out"],
+            dynamic_axes={"obs": {0: "batch"}, "h": {1: "batch"}, "c": {1: "batch"},
+                          "q": {0: "batch"}, "h_out": {1: "batch"}, "c_out": {1: "batch"}},
+        )
+    graph = onnx.load(tmp)
+    metadata = {
+        "plumeseek_version": plumeseek.__version__,
+        "grid_height": str(net.height),
+        "grid_width": str(net.width),
+        "channels": json.dumps(["trajectory: 1 current cell, 0.5 visited, 0 elsewhere",
+                                "reading: latest Poisson count at each visited cell (raw)",
+                                "wind: direction at each visited cell in turns (angle / 2 pi, counter-clockwise from +column)",
+                                "walls: 1 wall, 0 free"]),
+        "actions": json.dumps(["up (row - 1)", "down (row + 1)", "left (col - 1)", "right (col + 1)"]),
+        "masked_q": "-inf" if net.mask_illegal else "none (no mask)",
+        "state": json.dumps({"layers": net.lstm_layers, "hidden": net.lstm_hidden, "reset": "zeros at each episode start"}),
+        "network_config": json.dumps(net.to_dict()),
+        "env_config": json.dumps(payload["env_config"]),
+        "train_config": json.dumps(payload["train_config"]),
+        "validation": json.dumps(payload["validation"]),
+    }
+    graph.producer_name = "plumeseek"
+    graph.doc_string = "plumeseek CNN-LSTM DRQN policy: one call per sensor reading; feed h_out, c_out back as h, c."
+    write_metadata(graph, metadata, tmp)
+    verify_equivalence(model, tmp, payload)
+    if test_episodes:
+        from plumeseek.deploy import OnnxPolicy
+        from plumeseek.evaluation import evaluate
+
+        config = plumeseek.EnvConfig.from_dict(payload["env_config"])
+        result = evaluate(OnnxPolicy(tmp), config, episodes=test_episodes, seed=test_seed).summary()
+        result["config"] = payload["train_config"]["config"]
+        write_metadata(graph, {"test_results": json.dumps(result)}, tmp)
+    os.replace(tmp, output)
+    return output
+
+
+def write_metadata(graph: onnx.ModelProto, entries: dict, path: Path) -> None:
+    for key, value in entries.items():
+        entry = graph.metadata_props.add()
+        entry.key, entry.value = key, value
+    onnx.checker.check_model(graph, full_check=True)
+    onnx.save(graph, path)
+
+
+def verify_equivalence(model: DRQN, onnx_path: str | os.PathLike, payload: dict, episodes: int = 20) -> float:
+    """Plays seeded validation episodes with the PyTorch policy, feeding every observation to
+    both; raises if ONNX Runtime's Q-values differ by more than 1e-4 or an action differs."""
+    from plumeseek.deploy import OnnxPolicy
+
+    config = plumeseek.EnvConfig.from_dict(payload["env_config"])
+    envs = plumeseek.VecEnv(config, episodes, seed=0, stream="validation")
+    envs.reset()
+    torch_policy, onnx_policy = TorchPolicy(model), OnnxPolicy(onnx_path)
+    torch_policy.reset(episodes)
+    onnx_policy.reset(episodes)
+    worst = 0.0
+    for _ in range(config.episode_length):
+        q_torch = torch_policy.q_values(envs.obs)
+        q_onnx = onnx_policy.q_values(np.array(envs.obs))
+        finite = np.isfinite(q_torch)
+        if (finite != np.isfinite(q_onnx)).any() or not np.array_equal(q_torch.argmax(1), q_onnx.argmax(1)):
+            raise RuntimeError("ONNX export disagrees with PyTorch on a masked move or a chosen action")
+        worst = max(worst, float(np.abs(q_torch[finite] - q_onnx[finite]).max(initial=0.0)))
+        envs.step(q_torch.argmax(1).astype(np.int64))
+    if worst > EQUIVALENCE_TOLERANCE:
+        raise RuntimeError(f"ONNX export differs from PyTorch by {worst:.2e} > {EQUIVALENCE_TOLERANCE:g}")
+    return worst

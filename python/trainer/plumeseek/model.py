@@ -1,0 +1,142 @@
+"""The paper's CNN-LSTM deep recurrent Q-network (Section IV-A), taking raw observations.
+
+Everything between the simulator's raw (4, H, W) observation and the Q-values lives in the
+graph (input encoding, the grid-edge walls, the mask of moves into walls or off the grid), so an
+exported policy takes exactly what the robot measures.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+CONV_MODES = ("valid", "padded")
+NUM_ACTIONS = 4
+MASKED_Q = -math.inf  # Q-value of a move into a wall or off the grid when masking is on
+
+
+@dataclass(frozen=True)
+class NetworkConfig:
+    height: int = 10
+    width: int = 10
+    conv: str = "valid"  # "valid": 10 -> 6 -> 4 -> 2; "padded": H x W kept, then a projection
+    channels: int = 16
+    lstm_hidden: int = 128
+    lstm_layers: int = 2
+    padded_features: int = 100  # the paper's "1 x trace x 100" LSTM input, for conv="padded"
+    edge_walls: bool = True  # pad the wall channel with one ring of walls beyond the grid edge
+    mask_illegal: bool = True  # Q = -inf for moves into known walls or off the grid
+
+    def __post_init__(self):
+        if self.conv not in CONV_MODES:
+            raise ValueError(f"conv must be one of {CONV_MODES}, got {self.conv!r}")
+        for name in ("height", "width", "channels", "lstm_hidden", "lstm_layers", "padded_features"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"NetworkConfig.{name} must be an integer >= 1, got {value!r}")
+        if self.conv == "valid":
+            side = min(self.height, self.width) + 2 * self.edge_ring
+            if side < 9:
+                raise ValueError(
+                    f"conv='valid' needs a grid of at least 9 x 9 (with the edge ring: {9 - 2 * self.edge_ring}), "
+                    f"got {self.height} x {self.width}; use conv='padded'"
+                )
+
+    @property
+    def edge_ring(self) -> int:
+        return 1 if self.edge_walls else 0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class DRQN(nn.Module):
+    """Three convolutions (16 channels; kernels 5, 3, 3; stride 1; ReLU), two stacked LSTMs of
+    128 units, a linear head to 4 Q-values."""
+
+    def __init__(self, config: NetworkConfig):
+        super().__init__()
+        self.config = config
+        padding = (2, 1, 1) if config.conv == "padded" else (0, 0, 0)
+        in_channels = 6  # current cell, visited, log1p(reading), wind cos, wind sin, walls
+        self.convs = nn.ModuleList(
+            nn.Conv2d(c_in, config.channels, kernel, stride=1, padding=p)
+            for c_in, kernel, p in zip((in_channels, config.channels, config.channels), (5, 3, 3), padding)
+        )
+        h = config.height + 2 * config.edge_ring
+        w = config.width + 2 * config.edge_ring
+        if config.conv == "valid":
+            h, w = h - 8, w - 8
+        flat = config.channels * h * w
+        if config.conv == "padded":
+            self.project = nn.Linear(flat, config.padded_features)
+            lstm_input = config.padded_features
+        else:
+            self.project = None
+            lstm_input = flat
+        self.lstm = nn.LSTM(lstm_input, config.lstm_hidden, num_layers=config.lstm_layers, batch_first=True)
+        self.head = nn.Linear(config.lstm_hidden, NUM_ACTIONS)
+
+    def initial_state(self, batch: int, device=None) -> tuple[torch.Tensor, torch.Tensor]:
+        shape = (self.config.lstm_layers, batch, self.config.lstm_hidden)
+        return torch.zeros(shape, device=device), torch.zeros(shape, device=device)
+
+    def encode(self, obs: torch.Tensor) -> torch.Tensor:
+        """(N, 4, H, W) raw observations -> (N, 6, H', W') network inputs."""
+        trajectory, reading, wind, walls = obs[:, 0], obs[:, 1], obs[:, 2], obs[:, 3]
+        current = (trajectory > 0.75).float()
+        visited = (trajectory > 0.25).float()
+        angle = wind * (2 * math.pi)
+        planes = torch.stack(
+            (current, visited, torch.log1p(reading), torch.cos(angle) * visited, torch.sin(angle) * visited), dim=1
+        )
+        ring = self.config.edge_ring
+        if ring:
+            planes = F.pad(planes, (ring, ring, ring, ring), value=0.0)
+            walls = F.pad(walls, (ring, ring, ring, ring), value=1.0)
+        return torch.cat((planes, walls.unsqueeze(1)), dim=1)
+
+    @staticmethod
+    def legal_actions(obs: torch.Tensor) -> torch.Tensor:
+        """(N, 4, H, W) -> (N, 4) bool: the move from the current cell stays on the grid and off
+        walls. An observation with no current cell (padding past an episode's end) allows all."""
+        current = (obs[:, 0] > 0.75).float()
+        blocked = F.pad(obs[:, 3], (1, 1, 1, 1), value=1.0)
+        h, w = obs.shape[-2], obs.shape[-1]
+        neighbours = (
+            blocked[:, 0:h, 1 : w + 1],  # up
+            blocked[:, 2 : h + 2, 1 : w + 1],  # down
+            blocked[:, 1 : h + 1, 0:w],  # left
+            blocked[:, 1 : h + 1, 2 : w + 2],  # right
+        )
+        hits = torch.stack([(current * n).sum(dim=(1, 2)) for n in neighbours], dim=1)
+        return hits < 0.5
+
+    def forward(self, obs: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor] | None = None):
+        """obs (B, T, 4, H, W) -> Q (B, T, 4) and the final (h, c), each (layers, B, hidden).
+        Masked moves get MASKED_Q when mask_illegal is on."""
+        q, state = self.q_unmasked(obs, state)
+        if self.config.mask_illegal:
+            legal = self.legal_actions(obs.flatten(0, 1)).view(q.shape)
+            q = q.masked_fill(~legal, MASKED_Q)
+        return q, state
+
+    def q_unmasked(self, obs: torch.Tensor, state=None):
+        batch, time = obs.shape[:2]
+        x = self.encode(obs.flatten(0, 1))
+        for conv in self.convs:
+            x = F.relu(conv(x))
+        x = x.flatten(1)
+        if self.project is not None:
+            x = self.project(x)
+        out, state = self.lstm(x.view(batch, time, -1), state)
+        return self.head(out), state
+
+    def step(self, obs: torch.Tensor, h: torch.Tensor, c: torch.Tensor):
+        """One time step: obs (B, 4, H, W), h and c (layers, B, hidden) -> q (B, 4), h, c."""
+        q, (h, c) = self(obs.unsqueeze(1), (h, c))
+        return q.squeeze(1), h, c
