@@ -126,8 +126,12 @@ class DRQN(nn.Module):
         return q, state
 
     def q_unmasked(self, obs: torch.Tensor, state=None):
-        batch, time = obs.shape[:2]
-        x = self.encode(obs.flatten(0, 1))
+        return self.q_from_planes(self.encode(obs.flatten(0, 1)), obs.shape[0], state)
+
+    def q_from_planes(self, x: torch.Tensor, batch: int, state=None):
+        """Q-values from encode()d inputs (batch * time, 6, H', W'): lets the online and target
+        networks share one encoding of a minibatch."""
+        time = x.shape[0] // batch
         for conv in self.convs:
             x = F.relu(conv(x))
         x = x.flatten(1)

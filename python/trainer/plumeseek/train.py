@@ -38,6 +38,8 @@ class TrainConfig:
     """Every setting of a run; saved as config.json and overridable from the command line."""
 
     config: str = "all_random"  # environment preset
+    height: int = 10  # grid size applied to the preset
+    width: int = 10
     preset: str = "fast"
     seed: int = 0
     minutes: float = 10.0  # wall-clock budget of the training loop
@@ -85,6 +87,10 @@ class TrainConfig:
             raise ValueError(f"loss must be one of {LOSSES}, got {self.loss!r}")
         if self.sequence_state not in SEQUENCE_STATES:
             raise ValueError(f"sequence_state must be one of {SEQUENCE_STATES}, got {self.sequence_state!r}")
+        for name in ("height", "width"):
+            value = getattr(self, name)
+            if not plumeseek.MIN_GRID_SIZE <= value <= plumeseek.MAX_GRID_SIZE:
+                raise ValueError(f"{name} must be in {plumeseek.MIN_GRID_SIZE}..{plumeseek.MAX_GRID_SIZE}, got {value!r}")
         positive = ("lr", "batch_size", "trace", "num_envs", "replay_size", "n_step", "threads", "replay_ratio", "eval_episodes")
         for name in positive:
             value = getattr(self, name)
@@ -105,6 +111,10 @@ class TrainConfig:
             raise ValueError(f"shaping must be >= 0, got {self.shaping!r}")
         if not 0 <= self.seed <= plumeseek.MAX_STREAM_SEED:
             raise ValueError(f"seed must be in 0..{plumeseek.MAX_STREAM_SEED}, got {self.seed!r}")
+        self.network(self.env_config())  # refuses grids too small for conv="valid"
+
+    def env_config(self) -> EnvConfig:
+        return EnvConfig.preset(self.config).replace(height=self.height, width=self.width)
 
     def network(self, env: EnvConfig) -> NetworkConfig:
         return NetworkConfig(
@@ -255,9 +265,10 @@ def q_loss(online: DRQN, target: DRQN, batch: dict, cfg: TrainConfig, device) ->
     if batch["state"] is not None:
         s = torch.as_tensor(batch["state"], device=device)  # (B, 2, layers, hidden)
         state = (s[:, 0].transpose(0, 1).contiguous(), s[:, 1].transpose(0, 1).contiguous())
-    q, _ = online.q_unmasked(obs, state)
+    planes = online.encode(obs.flatten(0, 1))
+    q, _ = online.q_from_planes(planes, obs.shape[0], state)
     with torch.no_grad():
-        q_target, _ = target.q_unmasked(obs, state)
+        q_target, _ = target.q_from_planes(planes, obs.shape[0], state)
         choice = q.detach()
         if cfg.mask_illegal:
             legal = DRQN.legal_actions(obs.flatten(0, 1)).view(q.shape)
@@ -394,7 +405,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     """Trains until the budget (minutes, max_episodes, max_updates) runs out; returns the run dir."""
     cfg.validate()
     run = RunDirectory(Path(out))
-    env_config = EnvConfig.preset(cfg.config)
+    env_config = cfg.env_config()
     network = cfg.network(env_config)
     device = pick_device(cfg.device)
     torch.set_num_threads(cfg.threads)
@@ -545,7 +556,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
                         torch.nn.utils.clip_grad_norm_(online.parameters(), cfg.grad_clip)
                     optimizer.step()
                     counters.updates += 1
-                    recent_loss = float(loss)
+                    recent_loss = loss.item()
                     if cfg.target_update_updates and counters.updates % cfg.target_update_updates == 0:
                         target.load_state_dict(online.state_dict())
             now = time.perf_counter()

@@ -1,0 +1,85 @@
+"""Play one seeded episode with any policy and draw it: walls, source, trajectory, readings (the
+paper's Fig. 1), for `plumeseek render` and the reproduction report."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from plumeseek._core import Env, EnvConfig, make_policy, policy_seed
+from plumeseek.evaluation import BASELINES
+
+
+@dataclass
+class EpisodeTrace:
+    walls: np.ndarray
+    source: tuple
+    wind_angle: float
+    positions: list  # robot cell at each observation, start first
+    readings: list  # reading at each of those cells
+    success: bool
+    reward: float
+    field: np.ndarray  # expected reading lambda, for the background
+
+    @property
+    def steps(self) -> int:
+        return len(self.positions) - 1 if self.success or len(self.positions) > 1 else 0
+
+
+def play_episode(policy, config: EnvConfig, episode_seed: int) -> EpisodeTrace:
+    """policy: a baseline name, a policy file path, or a batch policy (reset(batch), act(obs))."""
+    env = Env(config)
+    env.reset(int(episode_seed))
+    if isinstance(policy, str) and policy in BASELINES:
+        baseline = make_policy(policy)
+        baseline.begin_episode(env, policy_seed(env.episode_seed))
+        choose = lambda: baseline.act(env)  # noqa: E731
+    else:
+        if isinstance(policy, (str, os.PathLike)):
+            from plumeseek.policy_files import load_policy
+
+            policy = load_policy(policy, config)
+        policy.reset(1)
+        choose = lambda: int(np.asarray(policy.act(np.array(env.obs)[None]))[0])  # noqa: E731
+    positions, readings, total = [env.position], [env.last_reading], 0.0
+    while True:
+        reward, terminated, truncated, success = env.step(choose())
+        total += reward
+        if env.position != positions[-1]:
+            positions.append(env.position)
+            readings.append(env.last_reading)
+        if terminated or truncated:
+            break
+    return EpisodeTrace(env.walls, env.source, env.wind_angle, positions, readings, success, total, env.expected_reading_field())
+
+
+def draw_episode(ax, trace: EpisodeTrace, upto: int | None = None, title: str | None = None) -> None:
+    """Walls black, source red, the trajectory as a line with markers coloured by reading."""
+    height, width = trace.walls.shape
+    positions = trace.positions[: (upto + 1) if upto is not None else None]
+    readings = trace.readings[: len(positions)]
+    ax.imshow(np.log1p(trace.field), cmap="Greens", alpha=0.35, origin="upper", extent=(-0.5, width - 0.5, height - 0.5, -0.5))
+    wall_rgba = np.zeros((height, width, 4))
+    wall_rgba[trace.walls] = (0, 0, 0, 1)
+    ax.imshow(wall_rgba, origin="upper", extent=(-0.5, width - 0.5, height - 0.5, -0.5))
+    rows = [p[0] for p in positions]
+    cols = [p[1] for p in positions]
+    ax.plot(cols, rows, "-", color="tab:blue", lw=1.5, alpha=0.7)
+    points = ax.scatter(cols, rows, c=readings, cmap="Purples", vmin=0, vmax=max(3, max(readings)), s=60, edgecolors="k", zorder=3)
+    ax.scatter([cols[0]], [rows[0]], marker="s", s=90, facecolors="none", edgecolors="tab:blue", lw=2, zorder=4, label="start")
+    ax.scatter([trace.source[1]], [trace.source[0]], marker="*", s=220, color="red", edgecolors="k", zorder=5, label="source")
+    dx, dy = np.cos(trace.wind_angle), -np.sin(trace.wind_angle)
+    ax.annotate("", xy=(width - 1.2 + 0.6 * dx, 0.8 + 0.6 * dy), xytext=(width - 1.2, 0.8),
+                arrowprops=dict(arrowstyle="->", color="tab:orange", lw=2))
+    ax.text(width - 1.2, 1.9, "wind", color="tab:orange", ha="center", fontsize=8)
+    ax.set_xticks(range(width))
+    ax.set_yticks(range(height))
+    ax.set_xlim(-0.5, width - 0.5)
+    ax.set_ylim(height - 0.5, -0.5)
+    ax.set_xlabel("column")
+    ax.set_ylabel("row")
+    ax.grid(color="0.85", lw=0.5)
+    ax.set_title(title or ("found in %d steps" % (len(trace.positions) - 1) if trace.success else "not found"), fontsize=10)
+    return points

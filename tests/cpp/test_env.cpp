@@ -1,0 +1,776 @@
+// Env: the paper's Eq. 1 rewards and endings, observations, drawn layouts, lambda on drawn
+// layouts, Eq. 8 readings, determinism.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <set>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "plume/env.hpp"
+#include "test_support.hpp"
+
+namespace {
+
+using plume::Cell;
+using plume::Env;
+using plume::EnvConfig;
+using plume::StartMode;
+using plume::StepResult;
+using plume::WallMap;
+using plume::WallMode;
+using plume_test::obs_at;
+
+constexpr int kUp = 0, kDown = 1, kLeft = 2, kRight = 3;
+
+std::vector<float> snapshot(const Env& env) {
+  return std::vector<float>(env.obs(), env.obs() + env.config().obs_size());
+}
+
+// ---------------------------------------------------------------------------------------------
+// Endings and rewards on a fixed 6 x 6 map, start fixed at (0,0):
+//   S . . . . .
+//   W . . . . .
+//   . . . W . .
+//   . . . . . .
+//   . . . . . .
+//   . . . . . .
+EnvConfig corner_config(int episode_length = 100) {
+  EnvConfig c;
+  c.height = c.width = 6;
+  c.episode_length = episode_length;
+  c.wall_mode = WallMode::kFixed;
+  c.fixed_walls = WallMap::Zero(6, 6);
+  c.fixed_walls(1, 0) = 1;
+  c.fixed_walls(2, 3) = 1;
+  c.start_mode = StartMode::kFixed;
+  c.start_row = 0;
+  c.start_col = 0;
+  return c;
+}
+
+std::uint64_t seed_with_source(const EnvConfig& c, Cell source) {
+  const auto seeds = plume_test::find_seeds(c, 1, [&](const Env& e) { return e.source() == source; });
+  if (seeds.empty()) ADD_FAILURE() << "no seed puts the source at (" << source.row << ", " << source.col << ")";
+  return seeds.empty() ? 0 : seeds[0];
+}
+
+void expect_crash(int action) {
+  const EnvConfig c = corner_config();
+  Env env(c);
+  env.reset(seed_with_source(c, {4, 4}));
+  ASSERT_EQ(env.position(), (Cell{0, 0}));
+  ASSERT_TRUE(env.has_walls());
+  const std::vector<float> before = snapshot(env);
+  const int reading = env.last_reading();
+  const StepResult r = env.step(action);
+  EXPECT_TRUE(r.terminated);
+  EXPECT_FALSE(r.truncated);
+  EXPECT_FALSE(r.success);
+  EXPECT_EQ(r.reward, -10.0f);
+  EXPECT_TRUE(env.done());
+  EXPECT_EQ(env.position(), (Cell{0, 0}));
+  EXPECT_EQ(snapshot(env), before);
+  EXPECT_EQ(env.last_reading(), reading);
+  EXPECT_THROW(env.step(kRight), std::logic_error);
+}
+
+TEST(EnvEndings, OffTheGridUp) { expect_crash(kUp); }
+TEST(EnvEndings, OffTheGridLeft) { expect_crash(kLeft); }
+TEST(EnvEndings, IntoAWall) { expect_crash(kDown); }
+
+TEST(EnvEndings, OffTheGridOnEverySide) {
+  // 3 x 3, no walls, fixed start in each corner: the two outward moves crash.
+  for (const Cell corner : {Cell{0, 0}, Cell{0, 2}, Cell{2, 0}, Cell{2, 2}}) {
+    EnvConfig c;
+    c.height = c.width = 3;
+    c.wall_mode = WallMode::kNone;
+    c.start_mode = StartMode::kFixed;
+    c.start_row = corner.row;
+    c.start_col = corner.col;
+    Env env(c);
+    for (int a = 0; a < plume::kNumActions; ++a) {
+      env.reset(1);
+      const bool outward = plume::in_bounds(env.walls(), plume::moved(corner, a)) == false;
+      const StepResult r = env.step(a);
+      if (outward) {
+        EXPECT_TRUE(r.terminated);
+        EXPECT_EQ(r.reward, -10.0f);
+        EXPECT_EQ(env.position(), corner);
+      } else {
+        EXPECT_FALSE(r.terminated && !r.success);  // a move inside: a step or a success
+        EXPECT_EQ(env.position(), plume::moved(corner, a));
+      }
+    }
+  }
+}
+
+TEST(EnvEndings, ReachingDistanceOneIsASuccess) {
+  const EnvConfig c = corner_config();
+  Env env(c);
+  env.reset(seed_with_source(c, {0, 3}));
+  ASSERT_EQ(env.source(), (Cell{0, 3}));
+  StepResult r = env.step(kRight);  // (0,1): distance 2
+  EXPECT_FALSE(r.terminated);
+  EXPECT_FALSE(r.truncated);
+  EXPECT_FALSE(r.success);
+  EXPECT_EQ(r.reward, -0.5f);
+  EXPECT_FALSE(env.done());
+  r = env.step(kRight);  // (0,2): distance 1
+  EXPECT_TRUE(r.terminated);
+  EXPECT_FALSE(r.truncated);
+  EXPECT_TRUE(r.success);
+  EXPECT_EQ(r.reward, 20.0f);
+  EXPECT_TRUE(env.done());
+  EXPECT_EQ(env.position(), (Cell{0, 2}));
+  EXPECT_EQ(env.steps(), 2);
+  EXPECT_THROW(env.step(kRight), std::logic_error);
+}
+
+TEST(EnvEndings, SuccessFromBelowTheSource) {
+  const EnvConfig c = corner_config();
+  Env env(c);
+  env.reset(seed_with_source(c, {3, 1}));
+  EXPECT_EQ(env.step(kRight).reward, -0.5f);  // (0,1): distance 3
+  EXPECT_EQ(env.step(kDown).reward, -0.5f);   // (1,1): distance 2
+  const StepResult r = env.step(kDown);       // (2,1): distance 1
+  EXPECT_TRUE(r.success);
+  EXPECT_EQ(r.reward, 20.0f);
+}
+
+TEST(EnvEndings, DiagonalNeighbourIsNotASuccess) {
+  // Manhattan, not Chebyshev: (1,2) is diagonal to the source (0,3), distance 2.
+  const EnvConfig c = corner_config();
+  Env env(c);
+  env.reset(seed_with_source(c, {0, 3}));
+  env.step(kRight);                     // (0,1)
+  StepResult r = env.step(kDown);       // (1,1): distance 3
+  EXPECT_FALSE(r.terminated);
+  r = env.step(kRight);                 // (1,2): distance 2
+  EXPECT_FALSE(r.terminated);
+  EXPECT_EQ(r.reward, -0.5f);
+  r = env.step(kRight);                 // (1,3): distance 1
+  EXPECT_TRUE(r.success);
+}
+
+TEST(EnvEndings, TruncatedAfterEpisodeLength) {
+  const EnvConfig c = corner_config(5);
+  Env env(c);
+  env.reset(seed_with_source(c, {5, 5}));
+  const int actions[] = {kRight, kLeft, kRight, kLeft};
+  for (int a : actions) {
+    const StepResult r = env.step(a);
+    EXPECT_FALSE(r.terminated);
+    EXPECT_FALSE(r.truncated);
+    EXPECT_EQ(r.reward, -0.5f);
+  }
+  const StepResult r = env.step(kRight);  // the 5th step
+  EXPECT_FALSE(r.terminated);
+  EXPECT_TRUE(r.truncated);
+  EXPECT_FALSE(r.success);
+  EXPECT_EQ(r.reward, -10.0f);
+  EXPECT_TRUE(env.done());
+  EXPECT_EQ(env.steps(), 5);
+  EXPECT_EQ(env.position(), (Cell{0, 1}));  // the last move did happen
+  EXPECT_THROW(env.step(kLeft), std::logic_error);
+}
+
+TEST(EnvEndings, SuccessOnTheLastStepIsASuccess) {
+  const EnvConfig c = corner_config(2);
+  Env env(c);
+  env.reset(seed_with_source(c, {0, 3}));
+  EXPECT_EQ(env.step(kRight).reward, -0.5f);
+  const StepResult r = env.step(kRight);
+  EXPECT_TRUE(r.terminated);
+  EXPECT_TRUE(r.success);
+  EXPECT_FALSE(r.truncated);
+  EXPECT_EQ(r.reward, 20.0f);
+}
+
+TEST(EnvEndings, CrashOnTheLastStepIsTerminated) {
+  const EnvConfig c = corner_config(1);
+  Env env(c);
+  env.reset(seed_with_source(c, {5, 5}));
+  const StepResult r = env.step(kUp);
+  EXPECT_TRUE(r.terminated);
+  EXPECT_FALSE(r.truncated);
+  EXPECT_EQ(r.reward, -10.0f);
+}
+
+TEST(EnvEndings, EpisodeLengthOneTruncatesTheFirstStep) {
+  const EnvConfig c = corner_config(1);
+  Env env(c);
+  env.reset(seed_with_source(c, {5, 5}));
+  const StepResult r = env.step(kRight);
+  EXPECT_TRUE(r.truncated);
+  EXPECT_FALSE(r.terminated);
+  EXPECT_EQ(r.reward, -10.0f);
+}
+
+TEST(EnvEndings, ConfiguredRewardsAndSuccessDistance) {
+  EnvConfig c = corner_config();
+  c.reward_step = -1.25;
+  c.reward_success = 7.0;
+  c.reward_failure = -3.5;
+  c.success_distance = 0;  // must step onto the source
+  Env env(c);
+  env.reset(seed_with_source(c, {0, 3}));
+  EXPECT_EQ(env.step(kRight).reward, -1.25f);
+  EXPECT_EQ(env.step(kRight).reward, -1.25f);  // distance 1 is not enough now
+  const StepResult r = env.step(kRight);
+  EXPECT_TRUE(r.success);
+  EXPECT_EQ(r.reward, 7.0f);
+  env.reset(seed_with_source(c, {0, 3}));
+  EXPECT_EQ(env.step(kUp).reward, -3.5f);
+}
+
+TEST(EnvEndings, InvalidActionsThrowAndChangeNothing) {
+  const EnvConfig c = corner_config();
+  Env env(c);
+  env.reset(seed_with_source(c, {4, 4}));
+  const std::vector<float> before = snapshot(env);
+  for (int a : {4, -1, 100}) {
+    try {
+      env.step(a);
+      ADD_FAILURE() << "no throw for action " << a;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(std::to_string(a)), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_EQ(env.steps(), 0);
+  EXPECT_EQ(env.position(), (Cell{0, 0}));
+  EXPECT_FALSE(env.done());
+  EXPECT_EQ(snapshot(env), before);
+  EXPECT_EQ(env.step(kRight).reward, -0.5f);  // still playable
+}
+
+TEST(EnvEndings, StepBeforeResetThrows) {
+  Env env(EnvConfig{});
+  EXPECT_FALSE(env.started());
+  EXPECT_THROW(env.step(0), std::logic_error);
+  EXPECT_THROW(env.expected_reading({0, 0}), std::logic_error);
+  EXPECT_THROW(env.expected_reading_field(), std::logic_error);
+}
+
+TEST(EnvEndings, ResetAfterTheEndStartsAgain) {
+  const EnvConfig c = corner_config();
+  Env env(c);
+  const std::uint64_t seed = seed_with_source(c, {4, 4});
+  env.reset(seed);
+  const std::vector<float> first = snapshot(env);
+  env.step(kRight);
+  env.step(kUp);  // crash
+  ASSERT_TRUE(env.done());
+  env.reset(seed);
+  EXPECT_FALSE(env.done());
+  EXPECT_EQ(env.steps(), 0);
+  EXPECT_EQ(env.position(), (Cell{0, 0}));
+  EXPECT_EQ(snapshot(env), first);
+}
+
+TEST(EnvEndings, RandomPlayRespectsTheRules) {
+  // Whatever happens, each reward is one of the three and matches the flags and the geometry.
+  Env env(EnvConfig::preset("all_random"));
+  plume::Rng actions(42);
+  int successes = 0, crashes = 0, truncations = 0;
+  for (std::uint64_t episode = 0; episode < 300; ++episode) {
+    env.reset(episode);
+    for (;;) {
+      const Cell before = env.position();
+      const int a = static_cast<int>(actions.below(4));
+      const Cell target = plume::moved(before, a);
+      const StepResult r = env.step(a);
+      ASSERT_NO_FATAL_FAILURE(plume_test::expect_obs_invariants(env, env.obs()));
+      if (!plume::is_free(env.walls(), target)) {
+        ASSERT_TRUE(r.terminated && !r.success && !r.truncated);
+        ASSERT_EQ(r.reward, -10.0f);
+        ASSERT_EQ(env.position(), before);
+        ++crashes;
+      } else if (plume::manhattan(target, env.source()) <= 1) {
+        ASSERT_TRUE(r.terminated && r.success && !r.truncated);
+        ASSERT_EQ(r.reward, 20.0f);
+        ++successes;
+      } else if (env.steps() == 100) {
+        ASSERT_TRUE(r.truncated && !r.terminated && !r.success);
+        ASSERT_EQ(r.reward, -10.0f);
+        ++truncations;
+      } else {
+        ASSERT_FALSE(r.terminated || r.truncated || r.success);
+        ASSERT_EQ(r.reward, -0.5f);
+      }
+      if (r.terminated || r.truncated) break;
+    }
+  }
+  EXPECT_GT(successes, 10);
+  EXPECT_GT(crashes, 100);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Observations
+
+TEST(EnvObservation, StartCellObservedAtReset) {
+  const EnvConfig c = EnvConfig::preset("fixed_start");
+  Env env(c);
+  for (std::uint64_t seed = 0; seed < 50; ++seed) {
+    env.reset(seed);
+    ASSERT_EQ(env.start(), (Cell{3, 3}));
+    ASSERT_EQ(env.position(), (Cell{3, 3}));
+    const float* o = env.obs();
+    const float turns = static_cast<float>(env.wind_angle() / plume_test::kTwoPi);
+    for (int r = 0; r < c.height; ++r)
+      for (int col = 0; col < c.width; ++col) {
+        const bool here = r == 3 && col == 3;
+        ASSERT_EQ(obs_at(o, c, plume::kTrajectory, r, col), here ? 1.0f : 0.0f);
+        ASSERT_EQ(obs_at(o, c, plume::kReading, r, col), here ? static_cast<float>(env.last_reading()) : 0.0f);
+        ASSERT_EQ(obs_at(o, c, plume::kWind, r, col), here ? turns : 0.0f);
+        ASSERT_EQ(obs_at(o, c, plume::kWalls, r, col), 0.0f);
+      }
+  }
+}
+
+TEST(EnvObservation, TrajectoryReadingsAndWindFollowTheRobot) {
+  const EnvConfig c = EnvConfig::preset("fixed_start");
+  // A loop that comes back to the start: (3,3) (3,4) (3,5) (4,5) (4,4) (4,3) (3,3) (2,3)
+  const std::vector<int> path = {kRight, kRight, kDown, kLeft, kLeft, kUp, kUp};
+  std::vector<Cell> cells = {{3, 3}};
+  for (int a : path) cells.push_back(plume::moved(cells.back(), a));
+  const auto seeds = plume_test::find_seeds(c, 20, [&](const Env& e) {
+    for (const Cell x : cells)
+      if (plume::manhattan(x, e.source()) <= 1) return false;
+    return true;
+  });
+  ASSERT_EQ(seeds.size(), 20u);
+  Env env(c);
+  int nonzero_readings = 0;
+  for (const std::uint64_t seed : seeds) {
+    env.reset(seed);
+    const float turns = static_cast<float>(env.wind_angle() / plume_test::kTwoPi);
+    ASSERT_GE(turns, 0.0f);
+    ASSERT_LT(turns, 1.0f);
+    std::map<std::pair<int, int>, float> reading{{{3, 3}, static_cast<float>(env.last_reading())}};
+    for (std::size_t k = 0; k <= path.size(); ++k) {
+      if (k > 0) {
+        const StepResult r = env.step(path[k - 1]);
+        ASSERT_FALSE(r.terminated || r.truncated);
+        ASSERT_EQ(env.position(), cells[k]);
+        reading[{cells[k].row, cells[k].col}] = static_cast<float>(env.last_reading());
+      }
+      // The expected observation, built from the path so far.
+      const float* o = env.obs();
+      for (int r = 0; r < c.height; ++r)
+        for (int col = 0; col < c.width; ++col) {
+          const auto it = reading.find({r, col});
+          const bool visited = it != reading.end();
+          const bool here = cells[k] == Cell{r, col};
+          ASSERT_EQ(obs_at(o, c, plume::kTrajectory, r, col), here ? 1.0f : visited ? 0.5f : 0.0f)
+              << "step " << k << " cell " << r << "," << col;
+          ASSERT_EQ(obs_at(o, c, plume::kReading, r, col), visited ? it->second : 0.0f);
+          ASSERT_EQ(obs_at(o, c, plume::kWind, r, col), visited ? turns : 0.0f);
+          ASSERT_EQ(obs_at(o, c, plume::kWalls, r, col), 0.0f);
+          if (visited && it->second > 0) ++nonzero_readings;
+        }
+    }
+  }
+  EXPECT_GT(nonzero_readings, 0);  // the reading channel is actually exercised
+}
+
+TEST(EnvObservation, WallChannelAndInvariantsOnDrawnLayouts) {
+  const EnvConfig c = EnvConfig::preset("all_random");
+  Env env(c);
+  for (std::uint64_t seed = 0; seed < 200; ++seed) {
+    env.reset(seed);
+    ASSERT_NO_FATAL_FAILURE(plume_test::expect_obs_invariants(env, env.obs()));
+    for (int r = 0; r < c.height; ++r)
+      for (int col = 0; col < c.width; ++col)
+        ASSERT_EQ(obs_at(env.obs(), c, plume::kWalls, r, col), env.walls()(r, col) ? 1.0f : 0.0f);
+  }
+}
+
+TEST(EnvObservation, ResetClearsThePreviousEpisode) {
+  const EnvConfig c = EnvConfig::preset("all_random");
+  Env played(c), fresh(c);
+  played.reset(3);
+  plume::Rng actions(1);
+  while (!played.done()) played.step(static_cast<int>(actions.below(4)));
+  played.reset(8);
+  fresh.reset(8);
+  EXPECT_EQ(snapshot(played), snapshot(fresh));
+  EXPECT_EQ(played.walls().cast<int>().matrix(), fresh.walls().cast<int>().matrix());
+  EXPECT_EQ(played.source(), fresh.source());
+}
+
+TEST(EnvObservation, CallerBufferIsWrittenInPlace) {
+  const EnvConfig c = EnvConfig::preset("no_walls");
+  std::vector<float> buffer(static_cast<std::size_t>(c.obs_size()) + 2, -7.0f);
+  Env env(c, buffer.data() + 1);
+  EXPECT_EQ(env.obs(), buffer.data() + 1);
+  env.reset(5);
+  Env owned(c);
+  owned.reset(5);
+  EXPECT_TRUE(std::equal(owned.obs(), owned.obs() + c.obs_size(), buffer.data() + 1));
+  EXPECT_EQ(buffer.front(), -7.0f);  // nothing written outside
+  EXPECT_EQ(buffer.back(), -7.0f);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Layouts over many seeds
+
+TEST(EnvLayout, AllRandomRules) {
+  const EnvConfig c = EnvConfig::preset("all_random");
+  Env env(c);
+  std::set<std::pair<int, int>> sources, starts;
+  int min_walls = 1000, max_walls = 0;
+  double angle_sum = 0;
+  int quadrant[4] = {0, 0, 0, 0};
+  const int n = 3000;
+  for (std::uint64_t seed = 0; seed < static_cast<std::uint64_t>(n); ++seed) {
+    env.reset(seed);
+    const WallMap& w = env.walls();
+    const Cell s = env.source(), st = env.start();
+    ASSERT_EQ(w(s.row, s.col), 0);
+    ASSERT_EQ(w(st.row, st.col), 0);
+    ASSERT_GE(plume::manhattan(s, st), 2);
+    ASSERT_EQ(env.position(), st);
+    const std::vector<int> d = plume::bfs_distances(w, st);
+    ASSERT_NE(d[static_cast<std::size_t>(s.row * c.width + s.col)], plume::kUnreachable) << "seed " << seed;
+    const int wall_cells = (w != 0).count();
+    ASSERT_GE(wall_cells, 2);
+    ASSERT_LE(wall_cells, 15);
+    ASSERT_TRUE(env.has_walls());
+    ASSERT_TRUE((w <= 1).all());
+    // Segments are at least 2 long: every wall cell has a wall 4-neighbour.
+    for (int r = 0; r < c.height; ++r)
+      for (int col = 0; col < c.width; ++col) {
+        if (!w(r, col)) continue;
+        bool neighbour = false;
+        for (int a = 0; a < 4; ++a) {
+          const Cell m = plume::moved({r, col}, a);
+          neighbour = neighbour || (plume::in_bounds(w, m) && w(m.row, m.col));
+        }
+        ASSERT_TRUE(neighbour) << "isolated wall cell in seed " << seed;
+      }
+    ASSERT_GE(env.wind_angle(), 0.0);
+    ASSERT_LT(env.wind_angle(), plume_test::kTwoPi);
+    angle_sum += env.wind_angle();
+    quadrant[static_cast<int>(env.wind_angle() / (plume_test::kTwoPi / 4))]++;
+    min_walls = std::min(min_walls, wall_cells);
+    max_walls = std::max(max_walls, wall_cells);
+    sources.insert({s.row, s.col});
+    starts.insert({st.row, st.col});
+  }
+  EXPECT_EQ(min_walls, 2);     // one segment of 2 happens
+  EXPECT_GE(max_walls, 12);    // three long segments happen
+  EXPECT_EQ(sources.size(), 100u);
+  EXPECT_EQ(starts.size(), 100u);
+  // Uniform angle: mean pi, standard error 2 pi / sqrt(12 n) = 0.033.
+  EXPECT_NEAR(angle_sum / n, plume_test::kTwoPi / 2, 5 * 0.033);
+  for (int q : quadrant) EXPECT_NEAR(q, n / 4, 5 * std::sqrt(n * 0.25 * 0.75));
+}
+
+TEST(EnvLayout, NoWallsPreset) {
+  Env env(EnvConfig::preset("no_walls"));
+  std::set<std::pair<int, int>> starts;
+  for (std::uint64_t seed = 0; seed < 1000; ++seed) {
+    env.reset(seed);
+    ASSERT_FALSE(env.has_walls());
+    ASSERT_FALSE((env.walls() != 0).any());
+    ASSERT_GE(plume::manhattan(env.source(), env.start()), 2);
+    starts.insert({env.start().row, env.start().col});
+  }
+  EXPECT_GT(starts.size(), 90u);  // the start is random
+}
+
+TEST(EnvLayout, FixedStartPreset) {
+  Env env(EnvConfig::preset("fixed_start"));
+  std::set<std::pair<int, int>> sources;
+  for (std::uint64_t seed = 0; seed < 1000; ++seed) {
+    env.reset(seed);
+    ASSERT_EQ(env.start(), (Cell{3, 3}));
+    ASSERT_FALSE(env.has_walls());
+    ASSERT_GE(plume::manhattan(env.source(), env.start()), 2);
+    sources.insert({env.source().row, env.source().col});
+  }
+  EXPECT_EQ(sources.size(), 100u - 5u);  // every cell but the start and its 4 neighbours
+}
+
+TEST(EnvLayout, ReachabilityRedrawsAcrossASplitMap) {
+  // A full wall column splits the map: start and source must always share a side.
+  EnvConfig c;
+  c.height = 5;
+  c.width = 6;
+  c.wall_mode = WallMode::kFixed;
+  c.fixed_walls = WallMap::Zero(5, 6);
+  c.fixed_walls.col(2).setConstant(1);
+  Env env(c);
+  int left = 0, right = 0;
+  for (std::uint64_t seed = 0; seed < 1000; ++seed) {
+    env.reset(seed);
+    const bool source_left = env.source().col < 2, start_left = env.start().col < 2;
+    ASSERT_EQ(source_left, start_left) << "seed " << seed;
+    ASSERT_NE(env.source().col, 2);
+    (source_left ? left : right)++;
+  }
+  EXPECT_GT(left, 100);
+  EXPECT_GT(right, 100);
+}
+
+TEST(EnvLayout, FixedStartWithRandomWallsNeverCoversTheStart) {
+  EnvConfig c = EnvConfig::preset("all_random");
+  c.start_mode = StartMode::kFixed;
+  c.start_row = 4;
+  c.start_col = 5;
+  Env env(c);
+  for (std::uint64_t seed = 0; seed < 1000; ++seed) {
+    env.reset(seed);
+    ASSERT_EQ(env.start(), (Cell{4, 5}));
+    ASSERT_EQ(env.walls()(4, 5), 0);
+    const std::vector<int> d = plume::bfs_distances(env.walls(), env.start());
+    ASSERT_NE(d[static_cast<std::size_t>(env.source().row * c.width + env.source().col)], plume::kUnreachable);
+  }
+}
+
+TEST(EnvLayout, OtherGridSizes) {
+  for (const auto& hw : std::vector<std::pair<int, int>>{{3, 3}, {3, 11}, {17, 4}, {128, 128}}) {
+    EnvConfig c = EnvConfig::preset("all_random");
+    c.height = hw.first;
+    c.width = hw.second;
+    c.wall_length_min = std::min(c.wall_length_min, std::min(c.height, c.width));
+    Env env(c);
+    for (std::uint64_t seed = 0; seed < (hw.first == 128 ? 3u : 200u); ++seed) {
+      env.reset(seed);
+      ASSERT_TRUE(plume::in_bounds(env.walls(), env.source()));
+      ASSERT_EQ(env.walls().rows(), c.height);
+      ASSERT_EQ(env.walls().cols(), c.width);
+      ASSERT_EQ(env.walls()(env.source().row, env.source().col), 0);
+      ASSERT_EQ(env.walls()(env.start().row, env.start().col), 0);
+      ASSERT_GE(plume::manhattan(env.source(), env.start()), 2);
+      ASSERT_NO_FATAL_FAILURE(plume_test::expect_obs_invariants(env, env.obs()));
+      const plume::Field f = env.expected_reading_field();
+      const plume::Field ref =
+          plume_test::reference_lambda_field(plume::PlumeParams::from(c), env.walls(), env.source(), env.wind_angle());
+      ASSERT_TRUE((f == ref).all()) << hw.first << "x" << hw.second << " seed " << seed;
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Lambda on drawn layouts (A_b, A_o), compared with a recomputation from the public pieces.
+
+TEST(EnvLambda, DrawnLayoutsMatchTheReference) {
+  const EnvConfig c = EnvConfig::preset("all_random");
+  const plume::PlumeParams p = plume::PlumeParams::from(c);
+  Env env(c);
+  int blocked_free = 0, around_edge = 0, blocked_no_edge = 0;
+  for (std::uint64_t seed = 0; seed < 1500; ++seed) {
+    env.reset(seed);
+    const WallMap& w = env.walls();
+    const Cell s = env.source();
+    const plume::Field f = env.expected_reading_field();
+    const plume::Field ref = plume_test::reference_lambda_field(p, w, s, env.wind_angle());
+    const plume::WindFrame frame(env.wind_angle());
+    for (int r = 0; r < c.height; ++r)
+      for (int col = 0; col < c.width; ++col) {
+        const Cell cell{r, col};
+        ASSERT_EQ(f(r, col), ref(r, col)) << "seed " << seed << " cell " << r << "," << col;
+        ASSERT_EQ(env.expected_reading(cell), f(r, col));
+        if (w(r, col)) {
+          ASSERT_EQ(f(r, col), 0.0);
+          continue;
+        }
+        ASSERT_GT(f(r, col), 0.0);
+        double x, y;
+        frame.coordinates(s, cell, &x, &y);
+        const double r_m = 1.0 / (c.a_r * (x * x + y * y + 1.0));
+        const double r_x = (x >= 0 && x * x * c.a_c <= 1.0) ? 1.0 - c.a_c * x * x : 0.0;
+        if (!plume::segment_blocked(w, s, cell)) continue;
+        ++blocked_free;
+        // Blocked: never the r_x r_y term; either r_x / 2 (around the edge) or nothing.
+        bool edge = false;
+        for (int a = 0; a < 4; ++a) {
+          const Cell n = plume::moved(cell, a);
+          edge = edge || (plume::is_free(w, n) && !plume::segment_blocked(w, s, n));
+        }
+        if (edge && r_x > 0) {
+          ++around_edge;
+          ASSERT_NEAR(f(r, col), r_x / 2 + r_m, 1e-12);
+        } else {
+          ++blocked_no_edge;
+          ASSERT_NEAR(f(r, col), r_m, 1e-12) << "seed " << seed << " cell " << r << "," << col;
+        }
+      }
+  }
+  // The drawn layouts exercise every branch.
+  EXPECT_GT(blocked_free, 1000);
+  EXPECT_GT(around_edge, 100);
+  EXPECT_GT(blocked_no_edge, 100);
+}
+
+TEST(EnvLambda, CellByCellQueriesInAnyOrderMatchTheField) {
+  // The lazy per-cell cache gives the same values whatever order the cells are asked in.
+  const EnvConfig c = EnvConfig::preset("all_random");
+  Env a(c), b(c);
+  plume::Rng order(17);
+  for (std::uint64_t seed = 0; seed < 200; ++seed) {
+    a.reset(seed);
+    b.reset(seed);
+    std::vector<int> cells(100);
+    for (int i = 0; i < 100; ++i) cells[i] = i;
+    for (int i = 99; i > 0; --i) std::swap(cells[i], cells[order.below(static_cast<std::uint32_t>(i + 1))]);
+    std::vector<double> got(100);
+    for (int i : cells) got[i] = a.expected_reading({i / 10, i % 10});
+    const plume::Field f = b.expected_reading_field();
+    for (int i = 0; i < 100; ++i) ASSERT_EQ(got[i], f(i / 10, i % 10));
+  }
+}
+
+TEST(EnvLambda, OffGridCellThrows) {
+  Env env(EnvConfig{});
+  env.reset(0);
+  EXPECT_THROW(env.expected_reading({10, 0}), std::invalid_argument);
+  EXPECT_THROW(env.expected_reading({0, -1}), std::invalid_argument);
+  EXPECT_NO_THROW(env.expected_reading({9, 9}));
+}
+
+TEST(EnvLambda, ConfiguredParametersReachTheField) {
+  EnvConfig c = EnvConfig::preset("no_walls");
+  c.a_w = 2.0;
+  c.a_d = 0.1;
+  c.a_c = 0.04;
+  c.a_r = 0.5;
+  c.a_s = 3.0;
+  Env env(c);
+  env.reset(12);
+  const plume::Field f = env.expected_reading_field();
+  const plume::Field ref =
+      plume_test::reference_lambda_field(plume::PlumeParams::from(c), env.walls(), env.source(), env.wind_angle());
+  EXPECT_TRUE((f == ref).all());
+  // At the source: 3 * (1 + 1/0.5) = 9
+  EXPECT_NEAR(env.expected_reading(env.source()), 9.0, 1e-12);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Readings (Eq. 8): Poisson(lambda) at the current cell, drawn afresh at every visit.
+
+TEST(EnvReadings, StartReadingsAveragePoissonLambda) {
+  Env env(EnvConfig::preset("all_random"));
+  double sum_c = 0, sum_lambda = 0;
+  for (std::uint64_t seed = 0; seed < 20000; ++seed) {
+    env.reset(seed);
+    sum_c += env.last_reading();
+    sum_lambda += env.expected_reading(env.start());
+  }
+  // Sum of Poissons: variance = sum of lambdas.
+  EXPECT_NEAR(sum_c, sum_lambda, 5 * std::sqrt(sum_lambda)) << sum_c << " vs " << sum_lambda;
+}
+
+TEST(EnvReadings, RevisitsDrawAfresh) {
+  EnvConfig c = EnvConfig::preset("fixed_start");
+  c.episode_length = 4001;
+  // Bounce between (3,3) and (3,4), far from the source, where lambda is not tiny.
+  const auto seeds = plume_test::find_seeds(c, 3, [](Env& e) {
+    return plume::manhattan(e.source(), {3, 4}) >= 2 && e.expected_reading({3, 3}) > 0.3;
+  });
+  ASSERT_EQ(seeds.size(), 3u);
+  Env env(c);
+  for (const std::uint64_t seed : seeds) {
+    env.reset(seed);
+    const double lambda = env.expected_reading({3, 3});
+    double sum = 0, sum_sq = 0;
+    int n = 0;
+    std::set<int> values;
+    for (int k = 0; k < 2000; ++k) {
+      env.step(kRight);
+      env.step(kLeft);
+      const int v = env.last_reading();
+      ASSERT_EQ(obs_at(env.obs(), c, plume::kReading, 3, 3), static_cast<float>(v));
+      values.insert(v);
+      sum += v;
+      sum_sq += double(v) * v;
+      ++n;
+    }
+    const double mean = sum / n, var = sum_sq / n - mean * mean;
+    EXPECT_GT(values.size(), 1u);
+    EXPECT_NEAR(mean, lambda, 5 * std::sqrt(lambda / n));
+    EXPECT_NEAR(var, lambda, 5 * std::sqrt((lambda + 2 * lambda * lambda) / n));
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Determinism
+
+struct Trace {
+  std::vector<std::vector<float>> obs;
+  std::vector<float> rewards;
+  std::vector<int> readings;
+  std::vector<int> flags;
+  std::vector<int> walls;
+  Cell source, start;
+  double wind;
+};
+
+Trace play(const EnvConfig& c, std::uint64_t seed, const std::vector<int>& actions) {
+  Env env(c);
+  env.reset(seed);
+  Trace t;
+  t.walls.assign(env.walls().data(), env.walls().data() + env.walls().size());
+  t.source = env.source();
+  t.start = env.start();
+  t.wind = env.wind_angle();
+  t.obs.push_back(snapshot(env));
+  t.readings.push_back(env.last_reading());
+  for (int a : actions) {
+    if (env.done()) break;
+    const StepResult r = env.step(a);
+    t.obs.push_back(snapshot(env));
+    t.rewards.push_back(r.reward);
+    t.readings.push_back(env.last_reading());
+    t.flags.push_back(r.terminated * 4 + r.truncated * 2 + r.success);
+  }
+  return t;
+}
+
+TEST(EnvDeterminism, SameSeedSameEpisode) {
+  const EnvConfig c = EnvConfig::preset("all_random");
+  plume::Rng rng(8);
+  for (std::uint64_t seed : {0ULL, 1ULL, 77ULL, 123456789ULL, (1ULL << 62) + 5}) {
+    std::vector<int> actions(60);
+    for (int& a : actions) a = static_cast<int>(rng.below(4));
+    const Trace a = play(c, seed, actions), b = play(c, seed, actions);
+    EXPECT_EQ(a.walls, b.walls);
+    EXPECT_EQ(a.source, b.source);
+    EXPECT_EQ(a.start, b.start);
+    EXPECT_EQ(a.wind, b.wind);
+    EXPECT_EQ(a.obs, b.obs);
+    EXPECT_EQ(a.rewards, b.rewards);
+    EXPECT_EQ(a.readings, b.readings);
+    EXPECT_EQ(a.flags, b.flags);
+  }
+}
+
+TEST(EnvDeterminism, LayoutDoesNotDependOnThePolicy) {
+  const EnvConfig c = EnvConfig::preset("all_random");
+  const Trace a = play(c, 9, {0, 0, 0}), b = play(c, 9, {3, 1, 2, 2});
+  EXPECT_EQ(a.walls, b.walls);
+  EXPECT_EQ(a.source, b.source);
+  EXPECT_EQ(a.wind, b.wind);
+  EXPECT_EQ(a.obs[0], b.obs[0]);
+}
+
+TEST(EnvDeterminism, DifferentSeedsDiffer) {
+  const EnvConfig c = EnvConfig::preset("all_random");
+  std::set<std::vector<int>> layouts;
+  std::set<double> winds;
+  for (std::uint64_t seed = 0; seed < 50; ++seed) {
+    const Trace t = play(c, seed, {});
+    layouts.insert(t.walls);
+    winds.insert(t.wind);
+  }
+  EXPECT_GT(layouts.size(), 45u);
+  EXPECT_EQ(winds.size(), 50u);
+}
+
+}  // namespace
