@@ -1,0 +1,100 @@
+"""The CNN-LSTM Q-network: sequence and step agree, the mask comes from the observation."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+import plumeseek
+from plumeseek.model import DRQN, MASKED_Q, NetworkConfig
+
+
+def rollout_obs(config: plumeseek.EnvConfig, batch: int, steps: int, seed: int = 0) -> np.ndarray:
+    """(batch, steps, 4, H, W) observations of random-walk episodes (autoreset inside)."""
+    envs = plumeseek.VecEnv(config, batch, seed=seed)
+    envs.reset()
+    rng = np.random.default_rng(seed)
+    out = np.zeros((batch, steps, *config.obs_shape), np.float32)
+    for t in range(steps):
+        out[:, t] = envs.obs
+        envs.step(rng.integers(0, 4, batch))
+    return out
+
+
+@pytest.mark.parametrize("conv", ["valid", "padded"])
+@pytest.mark.parametrize("edge_walls", [True, False])
+def test_sequence_and_step_give_the_same_q_values(conv, edge_walls):
+    torch.manual_seed(0)
+    net = NetworkConfig(conv=conv, edge_walls=edge_walls)
+    model = DRQN(net).eval()
+    obs = torch.tensor(rollout_obs(plumeseek.EnvConfig.preset("all_random"), batch=3, steps=9))
+    h0, c0 = model.initial_state(3)
+    h0, c0 = h0 + 0.1 * torch.randn_like(h0), c0 + 0.1 * torch.randn_like(c0)
+    with torch.no_grad():
+        q_seq, (h_seq, c_seq) = model(obs, (h0, c0))
+        h, c = h0, c0
+        q_steps = []
+        for t in range(obs.shape[1]):
+            q, h, c = model.step(obs[:, t], h, c)
+            q_steps.append(q)
+    q_steps = torch.stack(q_steps, dim=1)
+    finite = torch.isfinite(q_seq)
+    assert torch.equal(finite, torch.isfinite(q_steps))
+    assert (q_seq[finite] - q_steps[finite]).abs().max() <= 1e-5
+    assert (h_seq - h).abs().max() <= 1e-5 and (c_seq - c).abs().max() <= 1e-5
+
+
+def hand_obs(height=10, width=10, robot=(0, 0), walls=()):
+    obs = np.zeros((1, 4, height, width), np.float32)
+    obs[0, 0][robot] = 1.0
+    for cell in walls:
+        obs[0, 3][cell] = 1.0
+    return torch.tensor(obs)
+
+
+def test_legal_actions_block_grid_edges_and_walls():
+    # corner: up and left leave the grid
+    assert DRQN.legal_actions(hand_obs(robot=(0, 0))).tolist() == [[False, True, False, True]]
+    # bottom-right corner with a wall to the left
+    assert DRQN.legal_actions(hand_obs(robot=(9, 9), walls=[(9, 8)])).tolist() == [[True, False, False, False]]
+    # middle, walls above and to the right
+    assert DRQN.legal_actions(hand_obs(robot=(4, 4), walls=[(3, 4), (4, 5)])).tolist() == [[False, True, True, False]]
+    # visited cells (0.5) are not the current cell; no current cell at all allows every move
+    obs = hand_obs(robot=(5, 5))
+    obs[0, 0, 0, 0] = 0.5
+    assert DRQN.legal_actions(obs).tolist() == [[True, True, True, True]]
+    assert DRQN.legal_actions(torch.zeros(1, 4, 10, 10)).tolist() == [[True, True, True, True]]
+
+
+def test_masked_moves_get_minus_infinity_and_are_never_chosen():
+    model = DRQN(NetworkConfig(mask_illegal=True)).eval()
+    obs = hand_obs(robot=(0, 9), walls=[(1, 9)])
+    with torch.no_grad():
+        q, _, _ = model.step(obs, *model.initial_state(1))
+    assert q[0, 0] == MASKED_Q and q[0, 1] == MASKED_Q and q[0, 3] == MASKED_Q
+    assert math.isfinite(q[0, 2]) and int(q.argmax()) == 2
+    unmasked = DRQN(NetworkConfig(mask_illegal=False)).eval()
+    with torch.no_grad():
+        assert torch.isfinite(unmasked.step(obs, *unmasked.initial_state(1))[0]).all()
+
+
+def test_valid_convolutions_refuse_small_grids():
+    with pytest.raises(ValueError, match="conv='valid'.*5 x 5"):
+        NetworkConfig(height=5, width=5, conv="valid")
+    with pytest.raises(ValueError, match="conv='valid'.*8 x 12"):
+        NetworkConfig(height=8, width=12, conv="valid", edge_walls=False)
+    NetworkConfig(height=5, width=5, conv="padded")  # padded works on any grid
+    NetworkConfig(height=7, width=7, conv="valid", edge_walls=True)  # the edge ring makes it 9 x 9
+
+
+@pytest.mark.parametrize("field,value", [("conv", "same"), ("channels", 0), ("lstm_hidden", -1), ("height", 2.5)])
+def test_network_config_rejects_bad_values(field, value):
+    with pytest.raises(ValueError, match=field):
+        NetworkConfig(**{field: value})
+
+
+def test_valid_mode_feeds_64_features_per_step_without_the_edge_ring():
+    model = DRQN(NetworkConfig(conv="valid", edge_walls=False))
+    assert model.lstm.input_size == 64
+    assert DRQN(NetworkConfig(conv="padded")).lstm.input_size == 100

@@ -1,0 +1,186 @@
+"""The trainer: replay windows and masks, n-step targets, a smoke run with resume, bad input,
+and a learning test that cannot pass by chance."""
+
+import csv
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+import plumeseek
+from plumeseek.evaluation import evaluate
+from plumeseek.model import DRQN
+from plumeseek.train import (
+    CHECKPOINT, EpisodeReplay, TorchPolicy, load_policy_file, nstep_targets, preset_config, train,
+)
+
+
+def fake_episode(length: int, tag: float):
+    """length moves: observations carry (tag, step) so windows can be traced back."""
+    obs = np.zeros((length + 1, 4, 3, 3), np.float32)
+    obs[:, 1, 0, 0] = tag
+    obs[:, 1, 0, 1] = np.arange(length + 1)
+    return obs, np.arange(length) % 4, np.full(length, -0.5, np.float32)
+
+
+def test_nstep_targets_cut_at_the_end_and_bootstrap_only_timeouts():
+    rewards = np.array([1.0, 2.0, 4.0])
+    returns, discounts, boots = nstep_targets(rewards, terminated=True, gamma=0.5, n=2)
+    np.testing.assert_allclose(returns, [1 + 0.5 * 2, 2 + 0.5 * 4, 4])
+    np.testing.assert_allclose(discounts, [0.25, 0.0, 0.0])  # the last two reach the terminal state
+    np.testing.assert_array_equal(boots, [2, 2, 1])
+    _, discounts, _ = nstep_targets(rewards, terminated=False, gamma=0.5, n=2)  # a timeout
+    np.testing.assert_allclose(discounts, [0.25, 0.25, 0.5])
+
+
+def test_replay_windows_stay_inside_one_episode_and_mask_past_its_end():
+    replay = EpisodeReplay(64, (4, 3, 3), gamma=0.9, n_step=2, state_shape=None, rng=np.random.default_rng(0))
+    for tag, length in enumerate([3, 7, 12, 1], start=1):
+        replay.add(*fake_episode(length, float(tag)), terminated=True)
+    assert replay.transitions == 3 + 7 + 12 + 1
+    batch = replay.sample(256, trace=5, burn_in=0)
+    lengths = {1.0: 3, 2.0: 7, 3.0: 12, 4.0: 1}
+    for obs, mask in zip(batch["obs"], batch["mask"]):
+        tag = obs[0, 1, 0, 0]
+        step = obs[:, 1, 0, 1]
+        length = lengths[float(tag)]
+        inside = obs[:, 1, 0, 0] == tag
+        # observations are consecutive steps of one episode, then zero padding
+        n_inside = int(inside.sum())
+        assert inside[:n_inside].all() and not inside[n_inside:].any()
+        np.testing.assert_array_equal(step[:n_inside], step[0] + np.arange(n_inside))
+        assert step[n_inside - 1] <= length
+        # the loss covers moves only (never the final observation) and at most `trace` of them
+        assert mask.sum() <= 5 and mask[: n_inside].sum() == mask.sum()
+        assert (step[mask] < length).all()
+        assert mask[0]  # without burn-in the window starts on a sampled move
+    assert (batch["boot"] < batch["obs"].shape[1]).all()
+
+
+def test_replay_evicts_whole_episodes_when_it_wraps():
+    replay = EpisodeReplay(20, (4, 3, 3), gamma=0.9, n_step=1, state_shape=None, rng=np.random.default_rng(1))
+    for tag in range(1, 6):
+        replay.add(*fake_episode(6, float(tag)), terminated=False)  # 7 slots each
+    live = {float(t) for t in np.unique(replay.obs[replay.start >= 0][:, 1, 0, 0])}
+    assert replay.transitions == 6 * len(live)
+    assert live == {4.0, 5.0}  # episodes 1-3 were overwritten or evicted whole
+    batch = replay.sample(64, trace=3, burn_in=0)
+    assert set(np.unique(batch["obs"][:, 0, 1, 0, 0])) <= {4.0, 5.0}
+
+
+def test_stored_state_windows_start_from_the_stored_state_with_burn_in():
+    replay = EpisodeReplay(64, (4, 3, 3), gamma=0.9, n_step=1, state_shape=(2, 1, 2), rng=np.random.default_rng(2))
+    obs, actions, rewards = fake_episode(10, 1.0)
+    states = np.arange(11, dtype=np.float32)[:, None, None, None] * np.ones((11, 2, 1, 2), np.float32)
+    replay.add(obs, actions, rewards, terminated=True, states=states)
+    batch = replay.sample(64, trace=4, burn_in=3)
+    first_step = batch["obs"][:, 0, 1, 0, 1]
+    np.testing.assert_array_equal(batch["state"][:, 0, 0, 0], first_step)  # state of the window's first slot
+    offsets = np.argmax(batch["mask"], axis=1)
+    # the burn-in is 3 steps, or as many as the episode has before the sampled move
+    assert ((offsets == 3) | (first_step == 0)).all() and (offsets <= 3).all()
+
+
+def small_settings(**overrides):
+    settings = dict(config="no_walls", height=6, width=6, conv="padded", minutes=3.0, num_envs=8,
+                    batch_size=8, trace=6, learning_starts=200, replay_ratio=0.5, warmup_episodes=20,
+                    eval_episodes=30, eval_seconds=1e9, checkpoint_seconds=1e9, replay_size=5000)
+    settings.update(overrides)
+    return preset_config("fast", **settings)
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "smoke"
+    train(small_settings(max_updates=150), out, progress=False)
+    return out
+
+
+def test_smoke_run_writes_every_output(smoke_run):
+    for name in ("config.json", "metrics.csv", "validation.csv", CHECKPOINT, "policy.pt", "training_curves.png", "summary.json"):
+        assert (smoke_run / name).is_file(), name
+    with open(smoke_run / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert rows and [int(r["episode"]) for r in rows] == list(range(1, len(rows) + 1))
+    losses = [float(r["loss"]) for r in rows if r["loss"]]
+    assert losses and all(math.isfinite(v) for v in losses)
+    summary = json.loads((smoke_run / "summary.json").read_text())
+    assert summary["counters"]["updates"] >= 150
+    model, payload = load_policy_file(smoke_run / "policy.pt")
+    assert payload["env_config"]["height"] == 6 and model.config.conv == "padded"
+
+
+def test_resume_continues_the_counters_and_the_policy(smoke_run, tmp_path):
+    run = tmp_path / "resumed"
+    shutil.copytree(smoke_run, run)
+    before = torch.load(run / CHECKPOINT, weights_only=False)
+    model = DRQN(load_policy_file(run / "policy.pt")[0].config)
+    model.load_state_dict(before["online"])
+    obs = np.zeros((1, 4, 6, 6), np.float32)
+    obs[0, 0, 2, 3] = 1.0
+    obs[0, 1, 2, 3] = 2.0
+    action_before = TorchPolicy(model).act(obs)
+    # A budget already spent: resume loads, takes no update, and checkpoints the same state.
+    cfg = small_settings(max_updates=before["counters"]["updates"])
+    train(cfg, run, resume=True, progress=False)
+    after = torch.load(run / CHECKPOINT, weights_only=False)
+    assert after["counters"]["updates"] == before["counters"]["updates"]
+    assert after["counters"]["resumes"] == before["counters"]["resumes"] + 1
+    model.load_state_dict(after["online"])
+    assert TorchPolicy(model).act(obs) == action_before
+    # A larger budget continues from there.
+    train(small_settings(max_updates=before["counters"]["updates"] + 40), run, resume=True, progress=False)
+    later = torch.load(run / CHECKPOINT, weights_only=False)
+    assert later["counters"]["updates"] >= before["counters"]["updates"] + 40
+    assert later["counters"]["episodes"] > before["counters"]["episodes"]
+
+
+@pytest.mark.parametrize("field,value", [
+    ("config", "maze"), ("preset", "slow"), ("lr", 0.0), ("lr", -1e-3), ("batch_size", 0), ("trace", 0),
+    ("minutes", 0.0), ("minutes", -5.0), ("num_envs", 0), ("loss", "l1"), ("sequence_state", "random"),
+])
+def test_bad_settings_are_refused_by_name(field, value):
+    with pytest.raises(ValueError, match=field):
+        preset_config("fast", **{field: value}) if field != "preset" else preset_config(value)
+
+
+def test_unknown_setting_and_small_valid_grid_are_refused():
+    with pytest.raises(ValueError, match="learning_rate"):
+        preset_config("fast", learning_rate=1e-3)
+    with pytest.raises(ValueError, match="conv='valid'"):
+        preset_config("fast", height=5, width=5, conv="valid", edge_walls=False)
+
+
+def test_resume_refuses_missing_truncated_and_mismatched_runs(smoke_run, tmp_path):
+    with pytest.raises(ValueError, match="no such run directory"):
+        train(small_settings(), tmp_path / "nowhere", resume=True, progress=False)
+    run = tmp_path / "broken"
+    shutil.copytree(smoke_run, run)
+    data = (run / CHECKPOINT).read_bytes()
+    (run / CHECKPOINT).write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="truncated or unreadable"):
+        train(small_settings(), run, resume=True, progress=False)
+    (run / CHECKPOINT).write_bytes(data)
+    with pytest.raises(ValueError, match="another shape"):
+        train(small_settings(conv="valid", height=10, width=10), run, resume=True, progress=False)
+
+
+def test_an_existing_run_is_never_overwritten(smoke_run):
+    before = {p.name: p.read_bytes() for p in smoke_run.iterdir() if p.is_file()}
+    with pytest.raises(ValueError, match="already holds files"):
+        train(small_settings(), smoke_run, progress=False)
+    assert {p.name: p.read_bytes() for p in smoke_run.iterdir() if p.is_file()} == before
+
+
+def test_short_training_beats_the_random_walk_by_a_wide_margin(tmp_path):
+    """5 x 5 no_walls: a random walk finds the source in about a third of the test episodes; a
+    minute of training must do far better on unseen (test) episodes."""
+    config = plumeseek.EnvConfig.preset("no_walls").replace(height=5, width=5)
+    random_rate = evaluate("random", config, episodes=300, seed=0).success_rate
+    cfg = small_settings(height=5, width=5, minutes=1.0, eval_seconds=20.0, max_updates=0)
+    run = train(cfg, tmp_path / "learn", progress=False)
+    learned = evaluate(run / "policy.pt", config, episodes=300, seed=0)
+    assert learned.success_rate >= min(0.95, random_rate + 0.4), (learned.success_rate, random_rate)
