@@ -438,7 +438,13 @@ PYBIND11_MODULE(_core, m) {
         b.set_probabilities(std::vector<double>(p.data(), p.data() + p.size()));
       }, py::arg("probabilities"))
       .def("entropy_bits", &SourceBelief::entropy_bits)
-      .def("lambda_at", [](SourceBelief& b, int row, int col) { return field_array(b.lambda_at({row, col}), b.width()); },
+      .def("lambda_at", [](SourceBelief& b, int row, int col) {
+        // The C++ column is cached: zero here the sources ruled out since it was computed.
+        std::vector<double> lambda = b.lambda_at({row, col});
+        for (std::size_t i = 0; i < lambda.size(); ++i)
+          if (b.probabilities()[i] <= 0.0) lambda[i] = 0.0;
+        return field_array(lambda, b.width());
+      },
            py::arg("row"), py::arg("col"))
       .def("score_move", [](SourceBelief& b, int row, int col) {
         const MoveScores s = score_move(b, {row, col});

@@ -61,6 +61,8 @@ class OraclePolicy final : public Policy {
   void begin_episode(Env& env, std::uint64_t) override { distance_ = bfs_distances(env.walls(), env.source()); }
   int act(Env& env) override {
     const int width = env.config().width;
+    if (distance_.size() != static_cast<std::size_t>(env.config().cells()))
+      throw std::logic_error("oracle: call begin_episode(env, seed) after env.reset() first");
     const Cell p = env.position();
     const int here = distance_[static_cast<std::size_t>(p.row * width + p.col)];
     for (int a = 0; a < kNumActions; ++a) {

@@ -132,6 +132,24 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from plumeseek.reproduce import reproduce
+
+    if args.minutes <= 0:
+        raise ValueError(f"--minutes must be > 0, got {args.minutes}")
+    reproduce(args.out, minutes=args.minutes, skip_training=args.skip_training, episodes=args.episodes,
+              seed=args.seed, configs=tuple(args.config or ("all_random", "no_walls", "fixed_start")))
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from plumeseek.episodes import save_episode
+
+    path = save_episode(args.policy, args.config, args.seed, args.index, args.out)
+    print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="plumeseek", description="Robotic gas source localization: simulator, baselines, learner.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -176,6 +194,23 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--test-episodes", type=int, default=1000, help="test episodes whose results go into the metadata (0: none)")
     ex.add_argument("--seed", type=seed_int, default=0, help="test seed")
     ex.set_defaults(run=cmd_export)
+
+    rp = sub.add_parser("reproduce", help="train, export and evaluate every configuration; write the paper's tables and figures")
+    rp.add_argument("--out", default="runs/latest")
+    rp.add_argument("--minutes", type=float, default=9.0, help="training budget per configuration")
+    rp.add_argument("--skip-training", action="store_true", help="use the shipped models/*/policy.onnx")
+    rp.add_argument("--episodes", type=positive_int, default=1000, help="test episodes per configuration")
+    rp.add_argument("--seed", type=seed_int, default=0)
+    rp.add_argument("--config", choices=PRESETS, action="append", help="repeatable; default: all three")
+    rp.set_defaults(run=cmd_reproduce)
+
+    rd = sub.add_parser("render", help="draw one test episode step by step (.gif) or its whole path (.png)")
+    rd.add_argument("--policy", required=True, help="a baseline name or a policy file (.pt, .onnx)")
+    rd.add_argument("--config", choices=PRESETS, default="all_random")
+    rd.add_argument("--seed", type=seed_int, default=0)
+    rd.add_argument("--index", type=int, default=0, help="which test episode of the seed")
+    rd.add_argument("--out", required=True, help="episode.gif or episode.png")
+    rd.set_defaults(run=cmd_render)
     return parser
 
 

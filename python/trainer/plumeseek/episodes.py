@@ -83,3 +83,40 @@ def draw_episode(ax, trace: EpisodeTrace, upto: int | None = None, title: str | 
     ax.grid(color="0.85", lw=0.5)
     ax.set_title(title or ("found in %d steps" % (len(trace.positions) - 1) if trace.success else "not found"), fontsize=10)
     return points
+
+
+def save_episode(policy, config: str, seed: int, index: int, out: str | os.PathLike) -> str:
+    """Test episode `index` of `seed`: a .gif with one frame per step, or a .png of the whole path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from plumeseek._core import stream_episode_seed
+    from plumeseek.gym_env import resolve_config
+
+    out = os.fspath(out)
+    if not out.endswith((".gif", ".png")):
+        raise ValueError(f"--out must end in .gif or .png, got {out!r}")
+    if not isinstance(index, int) or index < 0:
+        raise ValueError(f"index must be an integer >= 0, got {index!r}")
+    trace = play_episode(policy, resolve_config(config), stream_episode_seed("test", seed, index))
+    name = os.path.basename(os.fspath(policy))
+    outcome = f"found in {len(trace.positions) - 1} steps" if trace.success else "not found"
+    frames = range(len(trace.positions)) if out.endswith(".gif") else [len(trace.positions) - 1]
+    images = []
+    for t in frames:
+        fig, ax = plt.subplots(figsize=(5, 5))
+        draw_episode(ax, trace, upto=t, title=f"{name} on {config}, test episode {index}\nstep {t} of {len(trace.positions) - 1}: {outcome}")
+        fig.tight_layout()
+        fig.canvas.draw()
+        images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+        plt.close(fig)
+    from PIL import Image
+
+    frames_pil = [Image.fromarray(image) for image in images]
+    if out.endswith(".gif"):
+        frames_pil[0].save(out, save_all=True, append_images=frames_pil[1:], duration=300, loop=0)
+    else:
+        frames_pil[0].save(out)
+    return out

@@ -35,12 +35,13 @@ def paper_cell(row: str, config: str, metric: str) -> str:
     return f"{value[0]:g} ± {value[1]:.2f}"
 
 
-def our_cell(result: EvaluationResult, metric: str) -> str:
+def our_cell(summary: dict, metric: str) -> str:
+    """One cell from EvaluationResult.summary() numbers."""
     if metric == "reward":
-        return f"{result.reward_mean:.1f} ± {result.reward_std:.2f}"
+        return f"{summary['reward_mean']:.1f} ± {summary['reward_std']:.2f}"
     if metric == "steps":
-        return f"{result.steps_mean:.1f} ± {result.steps_std:.2f}"
-    return f"{100 * result.success_rate:.1f}"
+        return f"{summary['steps_mean']:.1f} ± {summary['steps_std']:.2f}"
+    return f"{100 * summary['success_rate']:.1f}"
 
 
 def format_tables(results: dict[tuple[str, str], EvaluationResult], configs: list[str], policies: list[str], with_paper: bool = True) -> str:
@@ -55,7 +56,7 @@ def format_tables(results: dict[tuple[str, str], EvaluationResult], configs: lis
                 if any(cells):
                     rows.append([f"{label} (paper)"] + cells)
         for policy in policies:
-            rows.append([f"{policy} (ours)"] + [our_cell(results[(policy, c)], metric) if (policy, c) in results else "" for c in configs])
+            rows.append([f"{policy} (ours)"] + [our_cell(results[(policy, c)].summary(), metric) if (policy, c) in results else "" for c in configs])
         widths = [max(len(r[i]) for r in [header] + rows) for i in range(len(header))]
         lines.append(f"TABLE {number}: {title}")
         lines.append("  ".join(h.ljust(w) for h, w in zip(header, widths)))

@@ -42,7 +42,9 @@ class SourceBelief {
  public:
   void reset(Env& env);
   void observe(Cell position, int reading);
-  // Expected reading at `cell` for every candidate source (0 where not a candidate).
+  // Expected reading at `cell` for every candidate source (0 where not a candidate when the
+  // column was computed; columns are cached until reset/set_probabilities, so a source ruled out
+  // later keeps its value: weigh by probabilities()).
   const std::vector<double>& lambda_at(Cell cell);
   const std::vector<double>& probabilities() const { return belief_; }
   double entropy_bits() const;

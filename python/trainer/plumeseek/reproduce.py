@@ -1,0 +1,221 @@
+"""`plumeseek reproduce`: train, export, verify and evaluate per configuration, then the paper's
+Tables II-IV and Figures 1, 4 and 5 with our numbers beside the paper's.
+
+Each finished part leaves its output in OUT/CONFIG/ (train/summary.json, policy.onnx,
+results.json), so an interrupted run started again picks up where it stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+
+import plumeseek
+from plumeseek._core import EnvConfig, stream_episode_seed
+from plumeseek.evaluation import evaluate
+from plumeseek.tables import CONFIG_TITLES, TABLES, our_cell, paper_cell
+
+CONFIGS = ("all_random", "no_walls", "fixed_start")
+BASELINE_ROWS = ("random", "greedy", "infotaxis", "space_aware_infotaxis", "oracle")
+LEARNER = "drqn"
+MODELS_DIR = Path(__file__).resolve().parents[3] / "models"
+
+
+def log(message: str) -> None:
+    print(f"[reproduce {time.strftime('%H:%M:%S')}] {message}", flush=True)
+
+
+def machine_description() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+
+
+def train_stage(config: str, folder: Path, minutes: float, seed: int, overrides: dict) -> dict:
+    from plumeseek.train import preset_config, train
+
+    run = folder / "train"
+    if (run / "summary.json").exists():
+        log(f"{config}: training already finished in {run}")
+    elif (run / "checkpoint.pt").exists():
+        log(f"{config}: resuming the interrupted training in {run}")
+        train(preset_config("fast", config=config, minutes=minutes, seed=seed, **overrides), run, resume=True)
+    else:
+        if run.exists():
+            shutil.rmtree(run)  # started but never checkpointed: nothing to keep
+        log(f"{config}: training for {minutes:g} minutes (fast preset)")
+        train(preset_config("fast", config=config, minutes=minutes, seed=seed, **overrides), run)
+    return json.loads((run / "summary.json").read_text())
+
+
+def export_stage(config: str, folder: Path, skip_training: bool, episodes: int, seed: int) -> Path:
+    target = folder / "policy.onnx"
+    if target.exists():
+        return target
+    if skip_training:
+        shipped = MODELS_DIR / config / "policy.onnx"
+        if not shipped.exists():
+            raise ValueError(f"--skip-training needs the shipped policy {shipped}, which is missing")
+        shutil.copyfile(shipped, target)
+        log(f"{config}: using the shipped {shipped}")
+    else:
+        from plumeseek.export import export_onnx
+
+        log(f"{config}: exporting and verifying policy.onnx against PyTorch")
+        export_onnx(folder / "train", target, test_episodes=episodes, test_seed=seed)
+    return target
+
+
+def evaluate_stage(config: str, folder: Path, policy_path: Path, episodes: int, seed: int) -> dict:
+    path = folder / "results.json"
+    if path.exists():
+        return json.loads(path.read_text())
+    log(f"{config}: evaluating {', '.join(BASELINE_ROWS)} and the learner on {episodes} test episodes")
+    results = {name: evaluate(name, config, episodes=episodes, seed=seed) for name in BASELINE_ROWS}
+    results[LEARNER] = evaluate(policy_path, config, episodes=episodes, seed=seed)
+    out = {name: r.summary() for name, r in results.items()}
+    for name, r in results.items():
+        out[name]["steps_per_oracle"] = r.steps_mean / results["oracle"].steps_mean
+    path.write_text(json.dumps(out, indent=2) + "\n")
+    return out
+
+
+def improvement(ours: dict, base: dict) -> dict:
+    """The paper's Fig. 5: % improvement of the learner over a baseline, per metric."""
+    return {
+        "reward": 100 * (ours["reward_mean"] - base["reward_mean"]) / abs(base["reward_mean"]),
+        "steps": 100 * (base["steps_mean"] - ours["steps_mean"]) / base["steps_mean"],
+        "success": 100 * (ours["success_rate"] - base["success_rate"]) / max(base["success_rate"], 1e-9),
+    }
+
+
+def reproduce(out: str | os.PathLike = "runs/latest", minutes: float = 9.0, skip_training: bool = False,
+              episodes: int = 1000, seed: int = 0, configs: tuple = CONFIGS, overrides: dict | None = None) -> Path:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    report = {"machine": machine_description(), "episodes": episodes, "seed": seed, "skip_training": skip_training,
+              "minutes_per_config": None if skip_training else minutes, "configs": {}}
+    for config in configs:
+        folder = out / config
+        folder.mkdir(exist_ok=True)
+        training = None if skip_training else train_stage(config, folder, minutes, seed, overrides or {})
+        policy_path = export_stage(config, folder, skip_training, episodes, seed)
+        results = evaluate_stage(config, folder, policy_path, episodes, seed)
+        entry = {"results": results, "improvement": {b: improvement(results[LEARNER], results[b]) for b in ("random", "greedy", "infotaxis")}}
+        if training:
+            c = training["counters"]
+            entry["training"] = {"wall_seconds": c["wall_seconds"], "env_steps": c["env_steps"], "updates": c["updates"],
+                                 "episodes": c["episodes"], "best_validation": c["best"], "paper_target_first_met": c["first_target_met"]}
+            shutil.copyfile(folder / "train" / "training_curves.png", out / f"fig4_training_{config}.png")
+        report["configs"][config] = entry
+    log("drawing figures")
+    draw_fig1(out, configs, seed)
+    draw_fig5(out, report)
+    report["wall_seconds"] = time.perf_counter() - started
+    (out / "results.json").write_text(json.dumps(report, indent=2) + "\n")
+    (out / "report.md").write_text(render_report(report))
+    log(f"done: {out / 'report.md'}")
+    return out
+
+
+def draw_fig1(out: Path, configs, seed: int) -> None:
+    """2 x 2 test episodes of the learner on the first configuration (the paper's Fig. 1)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from plumeseek.episodes import draw_episode, play_episode
+
+    config = configs[0]
+    fig, axes = plt.subplots(2, 2, figsize=(10, 10))
+    for k, ax in enumerate(axes.flat):
+        trace = play_episode(out / config / "policy.onnx", EnvConfig.preset(config), stream_episode_seed("test", seed, k))
+        points = draw_episode(ax, trace, title=f"test episode {k}: " + (f"found in {len(trace.positions) - 1} steps" if trace.success else "not found"))
+    fig.colorbar(points, ax=axes, shrink=0.6, label="measured gas count")
+    fig.suptitle(f"Learned policy on {CONFIG_TITLES[config]} test episodes (walls black, source red, trajectory blue)")
+    fig.savefig(out / "fig1_episodes.png", dpi=90)
+    plt.close(fig)
+
+
+def draw_fig5(out: Path, report: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    configs = list(report["configs"])
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+    metrics = (("reward", "reward"), ("steps", "steps (fewer is better)"), ("success", "success rate"))
+    for ax, (metric, label) in zip(axes, metrics):
+        width = 0.25
+        for j, base in enumerate(("random", "greedy", "infotaxis")):
+            values = [report["configs"][c]["improvement"][base][metric] for c in configs]
+            bars = ax.bar(np.arange(len(configs)) + (j - 1) * width, values, width, label=f"over {base}")
+            ax.bar_label(bars, fmt="%.0f", fontsize=7)
+        ax.axhline(0, color="k", lw=0.8)
+        ax.set_xticks(np.arange(len(configs)), [CONFIG_TITLES[c] for c in configs])
+        ax.set_ylabel("improvement (%)")
+        ax.set_title(f"Improvement in {label}")
+        ax.legend(fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+    fig.suptitle("Improvement of the learned policy over the baselines (the paper's Fig. 5)")
+    fig.tight_layout()
+    fig.savefig(out / "fig5_improvement.png", dpi=90)
+    plt.close(fig)
+
+
+def render_report(report: dict) -> str:
+    configs = list(report["configs"])
+    rows = ("random", "greedy", LEARNER, "infotaxis", "space_aware_infotaxis", "oracle")
+    label = {LEARNER: "DRQN (ours, ONNX Runtime)", "space_aware_infotaxis": "space-aware infotaxis"}
+    lines = ["# plumeseek reproduction of Kulbaka et al., Tables II-IV", "",
+             f"Machine: {report['machine']}. {report['episodes']} seeded test episodes per configuration (seed {report['seed']}), "
+             "the same episodes for every policy. Paper numbers from the published tables (Kulbaka, Dutta, Bölöni, Kreidl, Roy). "
+             "Mean ± population standard deviation.", ""]
+    if report["skip_training"]:
+        lines += ["Policies: the shipped `models/*/policy.onnx` (no training in this run).", ""]
+    for number, title, metric in TABLES:
+        lines += [f"## Table {number}: {title}", "", "| policy | " + " | ".join(CONFIG_TITLES[c] for c in configs) + " |",
+                  "|---|" + "---|" * len(configs)]
+        for key, name in (("random", "Random (paper)"), ("greedy", "Greedy (paper)"), ("drqn", "Ours (paper's DRQN)")):
+            lines.append(f"| {name} | " + " | ".join(paper_cell(key, c, metric) for c in configs) + " |")
+        for row in rows:
+            cells = [our_cell(report["configs"][c]["results"][row], metric) for c in configs]
+            lines.append(f"| {label.get(row, row)} (plumeseek) | " + " | ".join(cells) + " |")
+        lines.append("")
+    lines += ["## Mean steps as a ratio to the oracle's (shortest path)", "", "| policy | " + " | ".join(CONFIG_TITLES[c] for c in configs) + " |",
+              "|---|" + "---|" * len(configs)]
+    for row in rows:
+        lines.append(f"| {label.get(row, row)} | " + " | ".join(f"{report['configs'][c]['results'][row]['steps_per_oracle']:.2f}" for c in configs) + " |")
+    lines += ["", "## Improvement of the learner over the baselines (%, the paper's Fig. 5)", "",
+              "| configuration | over | reward | steps | success |", "|---|---|---|---|---|"]
+    for c in configs:
+        for base, imp in report["configs"][c]["improvement"].items():
+            lines.append(f"| {CONFIG_TITLES[c]} | {base} | {imp['reward']:+.1f} | {imp['steps']:+.1f} | {imp['success']:+.1f} |")
+    if not report["skip_training"]:
+        lines += ["", "## Training (fast preset)", "", "| configuration | wall clock (min) | env steps | updates | episodes | best validation success | paper's success first met on validation |",
+                  "|---|---|---|---|---|---|---|"]
+        for c in configs:
+            t = report["configs"][c]["training"]
+            met = t["paper_target_first_met"]
+            met_text = f"{met['wall_seconds'] / 60:.1f} min, {met['env_steps']:,} env steps" if met else "not met"
+            lines.append(f"| {CONFIG_TITLES[c]} | {t['wall_seconds'] / 60:.1f} | {t['env_steps']:,} | {t['updates']:,} | {t['episodes']:,} | "
+                         f"{100 * t['best_validation'].get('success_rate', float('nan')):.1f}% | {met_text} |")
+    lines += ["", "Figures: `fig1_episodes.png` (test episodes, the paper's Fig. 1), `fig4_training_*.png` (training curves, Fig. 4), "
+              "`fig5_improvement.png` (Fig. 5).", ""]
+    return "\n".join(lines)
+
