@@ -22,6 +22,8 @@ namespace {
 
 const std::map<std::string, WallMode> kWallModes = {
     {"random", WallMode::kRandom}, {"none", WallMode::kNone}, {"fixed", WallMode::kFixed}};
+const std::map<std::string, TrajectoryEncoding> kTrajectories = {
+    {"paper", TrajectoryEncoding::kPaper}, {"visits", TrajectoryEncoding::kVisits}};
 const std::map<std::string, StartMode> kStartModes = {{"random", StartMode::kRandom}, {"fixed", StartMode::kFixed}};
 const std::map<std::string, SeedStream> kStreams = {
     {"train", SeedStream::kTrain}, {"validation", SeedStream::kValidation}, {"test", SeedStream::kTest}};
@@ -84,6 +86,7 @@ const std::map<std::string, Setter> kSetters = {
     {"wall_mode", [](EnvConfig& c, const py::handle& v) { c.wall_mode = parse(kWallModes, "EnvConfig.wall_mode", v.cast<std::string>()); }},
     {"start_mode", [](EnvConfig& c, const py::handle& v) { c.start_mode = parse(kStartModes, "EnvConfig.start_mode", v.cast<std::string>()); }},
     {"fixed_walls", [](EnvConfig& c, const py::handle& v) { c.fixed_walls = to_wall_map(v); }},
+    {"trajectory", [](EnvConfig& c, const py::handle& v) { c.trajectory = parse(kTrajectories, "EnvConfig.trajectory", v.cast<std::string>()); }},
 };
 #undef PLUME_FIELD
 
@@ -117,6 +120,7 @@ py::dict to_dict(const EnvConfig& c) {
   d["start_mode"] = name_of(kStartModes, c.start_mode);
   d["start_row"] = c.start_row;
   d["start_col"] = c.start_col;
+  d["trajectory"] = name_of(kTrajectories, c.trajectory);
   d["min_start_distance"] = c.min_start_distance;
   d["success_distance"] = c.success_distance;
   d["reward_success"] = c.reward_success;

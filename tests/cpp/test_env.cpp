@@ -378,6 +378,32 @@ TEST(EnvObservation, TrajectoryReadingsAndWindFollowTheRobot) {
   EXPECT_GT(nonzero_readings, 0);  // the reading channel is actually exercised
 }
 
+TEST(EnvObservation, VisitCountsMarkTheCurrentCellNegative) {
+  EnvConfig c = EnvConfig::preset("fixed_start");
+  c.trajectory = plume::TrajectoryEncoding::kVisits;
+  // (3,3) -> (3,4) -> (3,3) -> (3,4) -> (3,3): the start is visited three times, (3,4) twice.
+  const std::vector<int> path = {kRight, kLeft, kRight, kLeft};
+  const auto seeds = plume_test::find_seeds(c, 5, [&](const Env& e) {
+    return plume::manhattan({3, 3}, e.source()) > 2 && plume::manhattan({3, 4}, e.source()) > 2;
+  });
+  ASSERT_EQ(seeds.size(), 5u);
+  Env env(c);
+  for (const std::uint64_t seed : seeds) {
+    env.reset(seed);
+    EXPECT_EQ(obs_at(env.obs(), c, plume::kTrajectory, 3, 3), -1.0f);
+    const float expected_start[] = {1.0f, -2.0f, 2.0f, -3.0f};
+    const float expected_right[] = {-1.0f, 1.0f, -2.0f, 2.0f};
+    for (std::size_t k = 0; k < path.size(); ++k) {
+      ASSERT_FALSE(env.step(path[k]).terminated);
+      EXPECT_EQ(obs_at(env.obs(), c, plume::kTrajectory, 3, 3), expected_start[k]) << "step " << k + 1;
+      EXPECT_EQ(obs_at(env.obs(), c, plume::kTrajectory, 3, 4), expected_right[k]) << "step " << k + 1;
+    }
+    env.reset(seed);  // counts start again
+    EXPECT_EQ(obs_at(env.obs(), c, plume::kTrajectory, 3, 3), -1.0f);
+    EXPECT_EQ(obs_at(env.obs(), c, plume::kTrajectory, 3, 4), 0.0f);
+  }
+}
+
 TEST(EnvObservation, WallChannelAndInvariantsOnDrawnLayouts) {
   const EnvConfig c = EnvConfig::preset("all_random");
   Env env(c);

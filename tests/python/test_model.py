@@ -54,17 +54,18 @@ def hand_obs(height=10, width=10, robot=(0, 0), walls=()):
 
 
 def test_legal_actions_block_grid_edges_and_walls():
+    legal_actions = DRQN(NetworkConfig()).legal_actions
     # corner: up and left leave the grid
-    assert DRQN.legal_actions(hand_obs(robot=(0, 0))).tolist() == [[False, True, False, True]]
+    assert legal_actions(hand_obs(robot=(0, 0))).tolist() == [[False, True, False, True]]
     # bottom-right corner with a wall to the left
-    assert DRQN.legal_actions(hand_obs(robot=(9, 9), walls=[(9, 8)])).tolist() == [[True, False, False, False]]
+    assert legal_actions(hand_obs(robot=(9, 9), walls=[(9, 8)])).tolist() == [[True, False, False, False]]
     # middle, walls above and to the right
-    assert DRQN.legal_actions(hand_obs(robot=(4, 4), walls=[(3, 4), (4, 5)])).tolist() == [[False, True, True, False]]
+    assert legal_actions(hand_obs(robot=(4, 4), walls=[(3, 4), (4, 5)])).tolist() == [[False, True, True, False]]
     # visited cells (0.5) are not the current cell; no current cell at all allows every move
     obs = hand_obs(robot=(5, 5))
     obs[0, 0, 0, 0] = 0.5
-    assert DRQN.legal_actions(obs).tolist() == [[True, True, True, True]]
-    assert DRQN.legal_actions(torch.zeros(1, 4, 10, 10)).tolist() == [[True, True, True, True]]
+    assert legal_actions(obs).tolist() == [[True, True, True, True]]
+    assert legal_actions(torch.zeros(1, 4, 10, 10)).tolist() == [[True, True, True, True]]
 
 
 def test_masked_moves_get_minus_infinity_and_are_never_chosen():
@@ -98,3 +99,17 @@ def test_valid_mode_feeds_64_features_per_step_without_the_edge_ring():
     model = DRQN(NetworkConfig(conv="valid", edge_walls=False))
     assert model.lstm.input_size == 64
     assert DRQN(NetworkConfig(conv="padded")).lstm.input_size == 100
+
+
+def test_visit_count_encoding_finds_the_current_cell_and_masks_like_the_paper_encoding():
+    paper = plumeseek.EnvConfig.preset("all_random")
+    visits = paper.replace(trajectory="visits")
+    obs_paper = torch.tensor(rollout_obs(paper, batch=16, steps=12, seed=4)).flatten(0, 1)
+    obs_visits = torch.tensor(rollout_obs(visits, batch=16, steps=12, seed=4)).flatten(0, 1)
+    # the same episodes, only channel 0 differs
+    assert torch.equal(obs_paper[:, 1:], obs_visits[:, 1:])
+    assert torch.equal((obs_paper[:, 0] == 1.0), (obs_visits[:, 0] < 0))
+    assert torch.equal((obs_paper[:, 0] != 0), (obs_visits[:, 0] != 0))
+    legal_paper = DRQN(NetworkConfig(trajectory="paper")).legal_actions(obs_paper)
+    legal_visits = DRQN(NetworkConfig(trajectory="visits")).legal_actions(obs_visits)
+    assert torch.equal(legal_paper, legal_visits)

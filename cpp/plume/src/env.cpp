@@ -49,6 +49,7 @@ Env::Env(const EnvConfig& config, float* obs)
       cells_(config.cells()),
       walls_(WallMap::Zero(config.height, config.width)),
       plume_(params_, config.height, config.width),
+      visits_(static_cast<std::size_t>(config.cells()), 0),
       bfs_seen_(static_cast<std::size_t>(config.cells()), 0) {
   if (obs == nullptr) {
     owned_obs_.assign(static_cast<std::size_t>(config_.obs_size()), 0.0f);
@@ -159,6 +160,7 @@ void Env::reset(std::uint64_t episode_seed) {
     obs_initialised_ = true;
   }
   for (const int i : visited_) {
+    visits_[static_cast<std::size_t>(i)] = 0;
     obs_[kTrajectory * cells_ + i] = 0.0f;
     obs_[kReading * cells_ + i] = 0.0f;
     obs_[kWind * cells_ + i] = 0.0f;
@@ -175,8 +177,10 @@ void Env::reset(std::uint64_t episode_seed) {
 void Env::observe_current_cell() {
   const int i = position_.row * config_.width + position_.col;
   last_reading_ = reading_rng_.poisson(plume_.at(position_));
-  if (obs_[kTrajectory * cells_ + i] == 0.0f) visited_.push_back(i);
-  obs_[kTrajectory * cells_ + i] = kCurrentCell;
+  if (visits_[static_cast<std::size_t>(i)]++ == 0) visited_.push_back(i);
+  obs_[kTrajectory * cells_ + i] = config_.trajectory == TrajectoryEncoding::kPaper
+                                       ? kCurrentCell
+                                       : -static_cast<float>(visits_[static_cast<std::size_t>(i)]);
   obs_[kReading * cells_ + i] = static_cast<float>(last_reading_);
   obs_[kWind * cells_ + i] = wind_turns_;
 }
@@ -196,7 +200,10 @@ StepResult Env::step(int action) {
     done_ = true;
     return result;
   }
-  obs_[kTrajectory * cells_ + position_.row * config_.width + position_.col] = kVisitedCell;
+  const int here = position_.row * config_.width + position_.col;
+  obs_[kTrajectory * cells_ + here] = config_.trajectory == TrajectoryEncoding::kPaper
+                                          ? kVisitedCell
+                                          : static_cast<float>(visits_[static_cast<std::size_t>(here)]);
   position_ = next;
   observe_current_cell();
   if (manhattan(position_, source_) <= config_.success_distance) {

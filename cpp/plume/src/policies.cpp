@@ -85,13 +85,17 @@ class InfotaxisPolicy final : public Policy {
     int moves[kNumActions];
     const int n = legal_moves(env, moves);
     if (n == 0) throw std::logic_error("infotaxis: the robot is walled in");
+    // Ties (for instance every move scoring 0 once the posterior is certain) go to the move more
+    // likely to end the search, then to the first in action order.
     int best = moves[0];
-    double best_score = std::numeric_limits<double>::infinity();
+    double best_score = std::numeric_limits<double>::infinity(), best_found = -1.0;
     for (int i = 0; i < n; ++i) {
       const MoveScores s = score_move(belief_, moved(env.position(), moves[i]));
       const double score = space_aware_ ? s.expected_space_aware : s.expected_entropy;
-      if (score < best_score) {
+      const bool tie = std::fabs(score - best_score) <= 1e-12 * std::max(1.0, std::fabs(score));
+      if ((!tie && score < best_score) || (tie && s.p_found > best_found)) {
         best_score = score;
+        best_found = s.p_found;
         best = moves[i];
       }
     }

@@ -25,6 +25,12 @@ OPSET = 17
 EQUIVALENCE_TOLERANCE = 1e-4
 
 
+TRAJECTORY_TEXT = {
+    "paper": "trajectory: 1 current cell, 0.5 visited, 0 elsewhere",
+    "visits": "trajectory (visit counts): -n at the current cell on its n-th visit, +n at other cells visited n times, 0 elsewhere",
+}
+
+
 class _StepGraph(torch.nn.Module):
     def __init__(self, model: DRQN):
         super().__init__()
@@ -69,7 +75,7 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
         "plumeseek_version": plumeseek.__version__,
         "grid_height": str(net.height),
         "grid_width": str(net.width),
-        "channels": json.dumps(["trajectory: 1 current cell, 0.5 visited, 0 elsewhere",
+        "channels": json.dumps([TRAJECTORY_TEXT[net.trajectory],
                                 "reading: latest Poisson count at each visited cell (raw)",
                                 "wind: direction at each visited cell in turns (angle / 2 pi, counter-clockwise from +column)",
                                 "walls: 1 wall, 0 free"]),

@@ -30,7 +30,8 @@ def resolve_config(config: EnvConfig | str) -> EnvConfig:
 class GasSourceEnv(gym.Env):
     """Gas source search on a grid (the paper's Eq. 1-8).
 
-    Observation: float32 (4, H, W): trajectory (1 current, 0.5 visited), latest reading at each
+    Observation: float32 (4, H, W): trajectory (1 current, 0.5 visited; or visit counts with
+    EnvConfig.trajectory = "visits": -n at the current cell, +n elsewhere), latest reading at each
     visited cell (raw count), wind direction in turns at each visited cell, walls (1).
     Actions: 0 up, 1 down, 2 left, 3 right. ``reset(options={"episode_seed": s})`` replays a
     given episode; otherwise the episode seed is drawn from the env's seeded generator.
@@ -47,8 +48,10 @@ class GasSourceEnv(gym.Env):
         self.render_mode = render_mode
         self.cell_pixels = cell_pixels
         self._env = Env(self.config)
-        shape = self.config.obs_shape
-        self.observation_space = gym.spaces.Box(low=0.0, high=np.inf, shape=shape, dtype=np.float32)
+        low = np.zeros(self.config.obs_shape, np.float32)
+        if self.config.trajectory == "visits":  # -n marks the current cell on its n-th visit
+            low[0] = -float(self.config.episode_length + 1)
+        self.observation_space = gym.spaces.Box(low=low, high=np.inf, dtype=np.float32)
         self.action_space = gym.spaces.Discrete(4)
 
     @property
@@ -118,7 +121,7 @@ def render_ansi(env: Env) -> str:
                 row.append("S")
             elif walls[r, c]:
                 row.append("#")
-            elif obs[0, r, c] > 0:
+            elif obs[0, r, c] != 0:
                 reading = int(obs[1, r, c])
                 row.append(str(reading) if reading < 10 else "+")
             else:
@@ -136,7 +139,7 @@ def render_rgb(env: Env, cell_pixels: int = 24) -> np.ndarray:
     image = np.empty((height, width, 3), np.uint8)
     image[:] = _FREE
     image[walls] = _WALL
-    visited = obs[0] > 0
+    visited = obs[0] != 0
     readings = obs[1]
     peak = max(float(readings.max()), 1.0)
     shade = (readings / peak)[..., None]

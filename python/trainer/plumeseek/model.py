@@ -15,6 +15,7 @@ from torch import nn
 from torch.nn import functional as F
 
 CONV_MODES = ("valid", "padded")
+TRAJECTORIES = ("paper", "visits")  # the simulator's EnvConfig.trajectory
 NUM_ACTIONS = 4
 MASKED_Q = -math.inf  # Q-value of a move into a wall or off the grid when masking is on
 
@@ -30,10 +31,13 @@ class NetworkConfig:
     padded_features: int = 100  # the paper's "1 x trace x 100" LSTM input, for conv="padded"
     edge_walls: bool = True  # pad the wall channel with one ring of walls beyond the grid edge
     mask_illegal: bool = True  # Q = -inf for moves into known walls or off the grid
+    trajectory: str = "paper"  # how channel 0 encodes the path: must match the simulator's
 
     def __post_init__(self):
         if self.conv not in CONV_MODES:
             raise ValueError(f"conv must be one of {CONV_MODES}, got {self.conv!r}")
+        if self.trajectory not in TRAJECTORIES:
+            raise ValueError(f"trajectory must be one of {TRAJECTORIES}, got {self.trajectory!r}")
         for name in ("height", "width", "channels", "lstm_hidden", "lstm_layers", "padded_features"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -62,7 +66,7 @@ class DRQN(nn.Module):
         super().__init__()
         self.config = config
         padding = (2, 1, 1) if config.conv == "padded" else (0, 0, 0)
-        in_channels = 6  # current cell, visited, log1p(reading), wind cos, wind sin, walls
+        in_channels = 6  # current cell, visited (or log1p visits), log1p(reading), wind cos, wind sin, walls
         self.convs = nn.ModuleList(
             nn.Conv2d(c_in, config.channels, kernel, stride=1, padding=p)
             for c_in, kernel, p in zip((in_channels, config.channels, config.channels), (5, 3, 3), padding)
@@ -88,11 +92,15 @@ class DRQN(nn.Module):
     def encode(self, obs: torch.Tensor) -> torch.Tensor:
         """(N, 4, H, W) raw observations -> (N, 6, H', W') network inputs."""
         trajectory, reading, wind, walls = obs[:, 0], obs[:, 1], obs[:, 2], obs[:, 3]
-        current = (trajectory > 0.75).float()
-        visited = (trajectory > 0.25).float()
+        current = self.current_cell(trajectory)
+        if self.config.trajectory == "paper":
+            visited = (trajectory > 0.25).float()
+        else:
+            visited = torch.log1p(trajectory.abs())
         angle = wind * (2 * math.pi)
+        seen = (trajectory != 0).float()
         planes = torch.stack(
-            (current, visited, torch.log1p(reading), torch.cos(angle) * visited, torch.sin(angle) * visited), dim=1
+            (current, visited, torch.log1p(reading), torch.cos(angle) * seen, torch.sin(angle) * seen), dim=1
         )
         ring = self.config.edge_ring
         if ring:
@@ -100,11 +108,16 @@ class DRQN(nn.Module):
             walls = F.pad(walls, (ring, ring, ring, ring), value=1.0)
         return torch.cat((planes, walls.unsqueeze(1)), dim=1)
 
-    @staticmethod
-    def legal_actions(obs: torch.Tensor) -> torch.Tensor:
+    def current_cell(self, trajectory: torch.Tensor) -> torch.Tensor:
+        """1.0 at the robot's cell: 1.0 in the paper's encoding, negative with visit counts."""
+        if self.config.trajectory == "paper":
+            return (trajectory > 0.75).float()
+        return (trajectory < -0.5).float()
+
+    def legal_actions(self, obs: torch.Tensor) -> torch.Tensor:
         """(N, 4, H, W) -> (N, 4) bool: the move from the current cell stays on the grid and off
         walls. An observation with no current cell (padding past an episode's end) allows all."""
-        current = (obs[:, 0] > 0.75).float()
+        current = self.current_cell(obs[:, 0])
         blocked = F.pad(obs[:, 3], (1, 1, 1, 1), value=1.0)
         h, w = obs.shape[-2], obs.shape[-1]
         neighbours = (

@@ -48,29 +48,30 @@ class TrainConfig:
     num_envs: int = 32
     # network
     conv: str = "valid"
-    edge_walls: bool = True
+    edge_walls: bool = False
     mask_illegal: bool = True
+    trajectory: str = "paper"  # channel 0 encoding of the simulator: "paper" or "visits"
     # learning
-    lr: float = 5e-4
+    lr: float = 1e-3
     gamma: float = 0.9
     n_step: int = 3
     loss: str = "huber"
     batch_size: int = 32  # m sequences ...
-    trace: int = 20  # ... of this many steps
-    burn_in: int = 0
-    sequence_state: str = "zeros"  # LSTM state at a sampled sequence's start: zeros (DRQN) or stored (R2D2)
+    trace: int = 6  # ... of this many steps
+    burn_in: int = 3
+    sequence_state: str = "stored"  # LSTM state at a sampled sequence's start: zeros (DRQN) or stored (R2D2)
     replay_size: int = 100_000  # transitions
-    learning_starts: int = 2_000  # transitions in replay before the first update
-    replay_ratio: float = 0.25  # gradient steps per environment step
+    learning_starts: int = 1_000  # transitions in replay before the first update
+    replay_ratio: float = 0.125  # gradient steps per environment step
     target_update_updates: int = 500  # hard target copy every this many updates (0: use episodes)
     target_update_episodes: int = 0
     grad_clip: float = 10.0
     shaping: float = 1.0  # potential-based shaping scale (Phi = -shaping * BFS distance); 0: off
     # exploration: pure random for warmup_episodes, then linear decay per episode
-    warmup_episodes: int = 200
+    warmup_episodes: int = 50
     epsilon_start: float = 1.0
     epsilon_end: float = 0.02
-    epsilon_decay: float = 0.0005  # per episode after the warm-up
+    epsilon_decay: float = 0.002  # per episode after the warm-up
     # bookkeeping
     eval_seconds: float = 60.0
     eval_episodes: int = 300  # validation episodes (never the test stream)
@@ -114,11 +115,12 @@ class TrainConfig:
         self.network(self.env_config())  # refuses grids too small for conv="valid"
 
     def env_config(self) -> EnvConfig:
-        return EnvConfig.preset(self.config).replace(height=self.height, width=self.width)
+        return EnvConfig.preset(self.config).replace(height=self.height, width=self.width, trajectory=self.trajectory)
 
     def network(self, env: EnvConfig) -> NetworkConfig:
         return NetworkConfig(
-            height=env.height, width=env.width, conv=self.conv, edge_walls=self.edge_walls, mask_illegal=self.mask_illegal
+            height=env.height, width=env.width, conv=self.conv, edge_walls=self.edge_walls, mask_illegal=self.mask_illegal,
+            trajectory=env.trajectory,
         )
 
 
@@ -129,7 +131,8 @@ def preset_config(preset: str, **overrides) -> TrainConfig:
     if preset == "paper":
         base = TrainConfig(
             preset="paper", minutes=24 * 60.0, max_episodes=30_000, num_envs=1, conv="padded", edge_walls=False,
-            mask_illegal=False, lr=1e-4, gamma=0.9, n_step=1, loss="mse", batch_size=32, trace=20,
+            mask_illegal=False, lr=1e-4, gamma=0.9, n_step=1, loss="mse", batch_size=32, trace=20, burn_in=0,
+            sequence_state="zeros",
             replay_size=20_000, learning_starts=32 * 20, replay_ratio=1.0, target_update_updates=0,
             target_update_episodes=20, shaping=0.0, warmup_episodes=500, epsilon_start=1.0, epsilon_end=0.001,
             epsilon_decay=0.0002, grad_clip=0.0,
@@ -271,7 +274,7 @@ def q_loss(online: DRQN, target: DRQN, batch: dict, cfg: TrainConfig, device) ->
         q_target, _ = target.q_from_planes(planes, obs.shape[0], state)
         choice = q.detach()
         if cfg.mask_illegal:
-            legal = DRQN.legal_actions(obs.flatten(0, 1)).view(q.shape)
+            legal = online.legal_actions(obs.flatten(0, 1)).view(q.shape)
             choice = choice.masked_fill(~legal, -math.inf)
         next_values = q_target.gather(-1, choice.argmax(-1, keepdim=True)).squeeze(-1)
         boot = torch.as_tensor(batch["boot"], device=device)
@@ -291,7 +294,7 @@ class TorchPolicy:
         if threads is not None:
             torch.set_num_threads(threads)
         self.model, self.device = model.eval(), torch.device(device)
-        self.h = self.c = None
+        self.reset(1)
 
     def reset(self, batch: int = 1) -> None:
         self.h, self.c = self.model.initial_state(batch, self.device)
@@ -506,7 +509,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
             with torch.inference_mode():
                 q, (h, c) = online(obs_t.unsqueeze(1), (h, c))
                 greedy = q.squeeze(1).argmax(1)
-                legal = DRQN.legal_actions(obs_t) if cfg.mask_illegal else torch.ones((n, 4), dtype=torch.bool, device=device)
+                legal = online.legal_actions(obs_t) if cfg.mask_illegal else torch.ones((n, 4), dtype=torch.bool, device=device)
                 explore = torch.multinomial(legal.float(), 1).squeeze(1)
             pick_random = torch.as_tensor(np_rng.random(n) < epsilon, device=device)
             actions = torch.where(pick_random, explore, greedy).cpu().numpy().astype(np.int64)
@@ -572,9 +575,11 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
                 checkpoint_now()
                 last_checkpoint = time.perf_counter()
             if bar is not None:
-                bar.n = min(int(time.perf_counter() - started), bar.total)
-                bar.set_postfix(episodes=counters.episodes, eps=f"{epsilon:.3f}", success=f"{100 * np.mean(recent_success or [0]):.0f}%", upd_s=f"{updates_per_s:.0f}", refresh=False)
-                bar.refresh()
+                elapsed = min(int(time.perf_counter() - started), bar.total)
+                if elapsed > bar.n:  # tqdm redraws at most every mininterval seconds
+                    bar.set_postfix(episodes=counters.episodes, eps=f"{epsilon:.3f}",
+                                    success=f"{100 * np.mean(recent_success or [0]):.0f}%", upd_s=f"{updates_per_s:.0f}", refresh=False)
+                    bar.update(elapsed - bar.n)
     finally:
         run.append("metrics.csv", metric_rows)
         if bar is not None:
@@ -609,7 +614,8 @@ def make_progress(cfg: TrainConfig, counters: Counters, enabled: bool):
         return None
     from tqdm import tqdm
 
-    return tqdm(total=int(cfg.minutes * 60), initial=int(counters.wall_seconds), unit="s", desc=f"train {cfg.config}", dynamic_ncols=True)
+    return tqdm(total=int(cfg.minutes * 60), initial=int(counters.wall_seconds), unit="s", desc=f"train {cfg.config}",
+                dynamic_ncols=True, mininterval=1.0)
 
 
 def plot_training_curves(run_dir: str | os.PathLike) -> Path:

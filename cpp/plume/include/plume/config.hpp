@@ -15,6 +15,9 @@ using Field = Eigen::Array<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMaj
 
 enum class WallMode { kRandom, kNone, kFixed };
 enum class StartMode { kRandom, kFixed };
+// Channel 0: the paper's (1 current cell, 0.5 visited), or visit counts (-n at the current cell
+// on its n-th visit, +n at other cells visited n times), which tells a policy it is looping.
+enum class TrajectoryEncoding { kPaper, kVisits };
 
 constexpr int kMinGridSize = 3;
 constexpr int kMaxGridSize = 128;
@@ -43,6 +46,8 @@ struct EnvConfig {
   StartMode start_mode = StartMode::kRandom;
   int start_row = 3;
   int start_col = 3;
+
+  TrajectoryEncoding trajectory = TrajectoryEncoding::kPaper;
 
   int min_start_distance = 2;  // Manhattan distance from start to source, at least
   int success_distance = 1;    // success when the robot is this close (Manhattan) to the source

@@ -98,6 +98,7 @@ class Env {
   bool started_ = false;
   std::uint64_t episode_seed_ = 0;
   std::vector<int> visited_;  // cells with non-zero trajectory/reading/wind entries
+  std::vector<std::uint32_t> visits_;  // per cell, this episode
   bool obs_initialised_ = false;
   bool wall_channel_dirty_ = false;  // the wall channel holds the previous episode's walls
   std::vector<int> source_distances_;  // BFS map from the source, filled on first use per episode
