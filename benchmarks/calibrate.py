@@ -2,8 +2,10 @@
 
 Grid-searches (A_w, A_d, A_c, A_r, A_s) for the greedy baseline on validation episodes (the test
 episodes stay unseen), scoring each candidate by its worst deviation from the paper in units of
-the tolerance (5 percentage points of success, 8 mean steps) over the three configurations; then
-prints the paper-vs-ours table for the chosen parameters on 2000 test episodes per configuration.
+the tolerance (5 percentage points of success, 8 mean steps) over the three configurations. The
+current defaults are kept unless they miss a tolerance or a candidate beats them by more than the
+sampling noise (two standard errors of a success rate, in tolerance units); then the script prints
+the paper-vs-ours table for the chosen parameters on 2000 test episodes per configuration.
 The random baseline does not depend on the plume: its rows check the termination rules.
 
     python benchmarks/calibrate.py            # writes the markdown tables to stdout
@@ -62,19 +64,23 @@ def main() -> None:
     candidates = [dict(zip(GRID, values)) for values in itertools.product(*GRID.values())]
     scored = sorted(((score(p, args.episodes), sum(p[k] != defaults[k] for k in GRID), i, p) for i, p in enumerate(candidates)))
     best_score, _, _, best = scored[0]
+    default_score = score(defaults, args.episodes)
+    noise = 2 * 100 * np.sqrt(0.25 / args.episodes) / SUCCESS_TOLERANCE
+    chosen = defaults if default_score <= 1.0 and default_score - best_score <= noise else best
     print(f"## Search\n\n{len(candidates)} candidates x 3 configurations x {args.episodes} validation episodes of greedy "
           f"({time.perf_counter() - started:.0f} s). Score: worst deviation from the paper in tolerance units "
           f"(1.0 = 5 points of success or 8 steps); ties go to fewer changes from the current defaults.\n")
     print("| rank | A_w | A_d | A_c | A_r | A_s | score |\n|---|---|---|---|---|---|---|")
     for rank, (s, _, _, p) in enumerate(scored[:10], start=1):
         print(f"| {rank} | {p['a_w']} | {p['a_d']} | {p['a_c']} | {p['a_r']} | {p['a_s']} | {s:.3f} |")
-    print(f"\nCurrent defaults {defaults}: score {score(defaults, args.episodes):.3f}. Best: {best}.\n")
-    print(f"## Paper vs ours with {best}, {args.episodes} test episodes per configuration\n")
+    print(f"\nCurrent defaults {defaults}: score {default_score:.3f}; best candidate {best_score:.3f}; "
+          f"sampling noise {noise:.3f}. Chosen: {'the current defaults' if chosen is defaults else chosen}.\n")
+    print(f"## Paper vs ours with {chosen}, {args.episodes} test episodes per configuration\n")
     print("| config | policy | success % paper | ours | steps paper | ours | reward paper | ours | within tolerance |")
     print("|---|---|---|---|---|---|---|---|---|")
     for config in CONFIGS:
         for policy in ("random", "greedy"):
-            result = run(policy, best, config, args.episodes, "test")
+            result = run(policy, chosen, config, args.episodes, "test")
             success, steps, reward = paper_row(policy, config)
             ok = abs(100 * result.success_rate - success) <= SUCCESS_TOLERANCE and abs(result.steps_mean - steps) <= STEPS_TOLERANCE
             print(f"| {config} | {policy} | {success:g} | {100 * result.success_rate:.1f} | {steps:g} | {result.steps_mean:.1f} | "
