@@ -10,7 +10,7 @@ SOURCES := $(shell find cpp python -type f \( -name '*.cpp' -o -name '*.hpp' -o 
 .PHONY: run test setup system-deps ctest pytest bench clean
 
 run: setup
-	$(PY) -m plumeseek demo
+	$(PY) -m plumeseek reproduce --out runs/latest
 
 test: setup ctest pytest
 

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
+import time
+from pathlib import Path
 
 from plumeseek._core import EnvConfig
 from plumeseek.evaluation import BASELINES, evaluate
@@ -83,8 +86,6 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def add_train_settings(parser: argparse.ArgumentParser) -> None:
     """One --option per TrainConfig field, so every setting is overridable."""
-    import dataclasses
-
     from plumeseek.train import TrainConfig
 
     shown = {"config", "preset", "minutes", "seed"}
@@ -100,15 +101,15 @@ def add_train_settings(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    import dataclasses
-
     from plumeseek.train import TrainConfig, preset_config, RunDirectory, train
 
     overrides = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig)
                  if f.name not in ("config", "preset") and getattr(args, f.name, None) is not None}
     if args.resume:
-        from pathlib import Path
-
+        changed = sorted(set(overrides) - {"minutes"}) + [n for n in ("config", "preset") if getattr(args, n) is not None]
+        if changed or args.out:
+            raise ValueError("--resume continues a run with its saved settings; only --minutes may change, got "
+                             + ", ".join("--" + n.replace("_", "-") for n in changed + (["out"] if args.out else [])))
         run = RunDirectory(Path(args.resume))
         if not run.path.is_dir():
             raise ValueError(f"--resume {args.resume!r}: no such run directory")
@@ -117,8 +118,8 @@ def cmd_train(args: argparse.Namespace) -> int:
             cfg = dataclasses.replace(cfg, minutes=args.minutes)
         out = train(cfg, run.path, resume=True, progress=not args.quiet)
     else:
-        cfg = preset_config(args.preset, config=args.config, **overrides)
-        out = args.out or f"runs/{cfg.config}-{cfg.preset}-seed{cfg.seed}-{__import__('time').strftime('%Y%m%d-%H%M%S')}"
+        cfg = preset_config(args.preset or "fast", config=args.config or "all_random", **overrides)
+        out = args.out or f"runs/{cfg.config}-{cfg.preset}-seed{cfg.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
         out = train(cfg, out, progress=not args.quiet)
     print(f"run directory: {out}  (policy: {out}/policy.pt)")
     return 0
@@ -138,7 +139,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     if args.minutes <= 0:
         raise ValueError(f"--minutes must be > 0, got {args.minutes}")
     reproduce(args.out, minutes=args.minutes, skip_training=args.skip_training, episodes=args.episodes,
-              seed=args.seed, configs=tuple(args.config or ("all_random", "no_walls", "fixed_start")))
+              seed=args.seed, configs=tuple(args.config or ("all_random", "no_walls", "fixed_start")), ship_to=args.ship,
+              models=args.models)
     return 0
 
 
@@ -178,8 +180,8 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.set_defaults(run=cmd_compare)
 
     tr = sub.add_parser("train", help="train the CNN-LSTM deep recurrent Q-network")
-    tr.add_argument("--config", choices=PRESETS, default="all_random")
-    tr.add_argument("--preset", choices=("fast", "paper"), default="fast")
+    tr.add_argument("--config", choices=PRESETS, default=None, help="default: all_random")
+    tr.add_argument("--preset", choices=("fast", "paper"), default=None, help="default: fast")
     tr.add_argument("--minutes", type=float, default=None, help="wall-clock budget (default: the preset's)")
     tr.add_argument("--seed", type=seed_int, default=None)
     tr.add_argument("--out", default=None, help="run directory (default: runs/CONFIG-PRESET-seedS-TIME)")
@@ -202,6 +204,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--episodes", type=positive_int, default=1000, help="test episodes per configuration")
     rp.add_argument("--seed", type=seed_int, default=0)
     rp.add_argument("--config", choices=PRESETS, action="append", help="repeatable; default: all three")
+    rp.add_argument("--models", default="models", help="where --skip-training finds the shipped policies")
+    rp.add_argument("--ship", metavar="DIR", default=None, help="copy the trained policies and their cards into DIR (models/)")
     rp.set_defaults(run=cmd_reproduce)
 
     rd = sub.add_parser("render", help="draw one test episode step by step (.gif) or its whole path (.png)")

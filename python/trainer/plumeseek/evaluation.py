@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -115,8 +116,6 @@ def evaluate(
     object with ``reset(batch)`` and ``act(obs) -> actions`` acting on a (batch, 4, H, W) array
     (the recurrent policies); or any callable ``f(obs) -> action`` for one (4, H, W) observation.
     """
-    import time
-
     check_episodes(episodes)
     env_config = resolve_config(config)
     config_name = config if isinstance(config, str) else "custom"
@@ -163,10 +162,13 @@ def _checked_action(action, where: str) -> int:
     return int(action)
 
 
+def _outcomes(n: int) -> dict:
+    return {"reward": np.zeros(n), "steps": np.zeros(n, np.int32), "success": np.zeros(n, bool), "crashed": np.zeros(n, bool)}
+
+
 def _play_single(policy: Callable, config: EnvConfig, seeds: np.ndarray) -> dict:
     env = Env(config)
-    n = len(seeds)
-    out = {"reward": np.zeros(n), "steps": np.zeros(n, np.int32), "success": np.zeros(n, bool), "crashed": np.zeros(n, bool)}
+    out = _outcomes(len(seeds))
     for i, episode_seed in enumerate(seeds):
         env.reset(int(episode_seed))
         total = 0.0
@@ -188,7 +190,7 @@ def _play_batched(policy, config: EnvConfig, seed: int, stream: str, episodes: i
     envs.reset()
     policy.reset(episodes)
     active = np.ones(episodes, bool)
-    out = {"reward": np.zeros(episodes), "steps": np.zeros(episodes, np.int32), "success": np.zeros(episodes, bool), "crashed": np.zeros(episodes, bool)}
+    out = _outcomes(episodes)
     while active.any():
         actions = np.asarray(policy.act(envs.obs))
         if actions.shape != (episodes,) or actions.dtype.kind not in "iu":

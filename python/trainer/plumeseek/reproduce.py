@@ -24,7 +24,7 @@ from plumeseek.tables import CONFIG_TITLES, TABLES, our_cell, paper_cell
 CONFIGS = ("all_random", "no_walls", "fixed_start")
 BASELINE_ROWS = ("random", "greedy", "infotaxis", "space_aware_infotaxis", "oracle")
 LEARNER = "drqn"
-MODELS_DIR = Path(__file__).resolve().parents[3] / "models"
+MODELS_DIR = Path("models")  # the shipped policies, relative to the repository root (where make runs)
 
 
 def log(message: str) -> None:
@@ -60,12 +60,12 @@ def train_stage(config: str, folder: Path, minutes: float, seed: int, overrides:
     return json.loads((run / "summary.json").read_text())
 
 
-def export_stage(config: str, folder: Path, skip_training: bool, episodes: int, seed: int) -> Path:
+def export_stage(config: str, folder: Path, skip_training: bool, episodes: int, seed: int, models: Path) -> Path:
     target = folder / "policy.onnx"
     if target.exists():
         return target
     if skip_training:
-        shipped = MODELS_DIR / config / "policy.onnx"
+        shipped = models / config / "policy.onnx"
         if not shipped.exists():
             raise ValueError(f"--skip-training needs the shipped policy {shipped}, which is missing")
         shutil.copyfile(shipped, target)
@@ -78,18 +78,32 @@ def export_stage(config: str, folder: Path, skip_training: bool, episodes: int, 
     return target
 
 
-def evaluate_stage(config: str, folder: Path, policy_path: Path, episodes: int, seed: int) -> dict:
+def evaluate_stage(config: str, folder: Path, policy_path: Path, episodes: int, seed: int, skip_training: bool) -> dict:
     path = folder / "results.json"
     if path.exists():
         return json.loads(path.read_text())
+    from plumeseek.deploy import OnnxPolicy
+
     log(f"{config}: evaluating {', '.join(BASELINE_ROWS)} and the learner on {episodes} test episodes")
-    results = {name: evaluate(name, config, episodes=episodes, seed=seed) for name in BASELINE_ROWS}
-    results[LEARNER] = evaluate(policy_path, config, episodes=episodes, seed=seed)
-    out = {name: r.summary() for name, r in results.items()}
-    for name, r in results.items():
-        out[name]["steps_per_oracle"] = r.steps_mean / results["oracle"].steps_mean
-    path.write_text(json.dumps(out, indent=2) + "\n")
-    return out
+    results = {name: evaluate(name, config, episodes=episodes, seed=seed).summary() for name in BASELINE_ROWS}
+    recorded = OnnxPolicy(policy_path).describe().get("test_results") or {}
+    if recorded.get("episodes") == episodes and recorded.get("seed") == seed:
+        results[LEARNER] = recorded  # the export evaluated these very episodes through ONNX Runtime
+    else:
+        results[LEARNER] = evaluate(policy_path, config, episodes=episodes, seed=seed).summary()
+    if not skip_training:
+        via_torch = evaluate(folder / "train" / "policy.pt", config, episodes=episodes, seed=seed).summary()
+        same = round(via_torch["success_rate"] * episodes) == round(results[LEARNER]["success_rate"] * episodes)
+        results[LEARNER]["pytorch_success_rate"] = via_torch["success_rate"]
+        results[LEARNER]["pytorch_onnx_same_successes"] = same
+        if not same:
+            raise RuntimeError(f"{config}: PyTorch and ONNX Runtime disagree on the test episodes "
+                               f"({via_torch['success_rate']:.3f} against {results[LEARNER]['success_rate']:.3f})")
+    oracle_steps = results["oracle"]["steps_mean"]
+    for summary in results.values():
+        summary["steps_per_oracle"] = summary["steps_mean"] / oracle_steps
+    path.write_text(json.dumps(results, indent=2) + "\n")
+    return results
 
 
 def improvement(ours: dict, base: dict) -> dict:
@@ -102,7 +116,10 @@ def improvement(ours: dict, base: dict) -> dict:
 
 
 def reproduce(out: str | os.PathLike = "runs/latest", minutes: float = 9.0, skip_training: bool = False,
-              episodes: int = 1000, seed: int = 0, configs: tuple = CONFIGS, overrides: dict | None = None) -> Path:
+              episodes: int = 1000, seed: int = 0, configs: tuple = CONFIGS, overrides: dict | None = None,
+              ship_to: str | os.PathLike | None = None, models: str | os.PathLike = MODELS_DIR) -> Path:
+    if ship_to is not None and skip_training:
+        raise ValueError("--ship needs trained policies: it cannot be combined with --skip-training")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
@@ -112,8 +129,8 @@ def reproduce(out: str | os.PathLike = "runs/latest", minutes: float = 9.0, skip
         folder = out / config
         folder.mkdir(exist_ok=True)
         training = None if skip_training else train_stage(config, folder, minutes, seed, overrides or {})
-        policy_path = export_stage(config, folder, skip_training, episodes, seed)
-        results = evaluate_stage(config, folder, policy_path, episodes, seed)
+        policy_path = export_stage(config, folder, skip_training, episodes, seed, Path(models))
+        results = evaluate_stage(config, folder, policy_path, episodes, seed, skip_training)
         entry = {"results": results, "improvement": {b: improvement(results[LEARNER], results[b]) for b in ("random", "greedy", "infotaxis")}}
         if training:
             c = training["counters"]
@@ -127,8 +144,27 @@ def reproduce(out: str | os.PathLike = "runs/latest", minutes: float = 9.0, skip
     report["wall_seconds"] = time.perf_counter() - started
     (out / "results.json").write_text(json.dumps(report, indent=2) + "\n")
     (out / "report.md").write_text(render_report(report))
+    if ship_to is not None:
+        ship(out, Path(ship_to), f"plumeseek reproduce --minutes {minutes:g} --episodes {episodes} --seed {seed} --ship {ship_to}")
     log(f"done: {out / 'report.md'}")
     return out
+
+
+def ship(out: Path, models: Path, command: str) -> None:
+    """Copies each configuration's policy.onnx into models/CONFIG/ with a card: its numbers
+    beside the baselines' and the paper's, and the command that regenerates it."""
+    report = json.loads((out / "results.json").read_text())
+    for config, entry in report["configs"].items():
+        folder = models / config
+        folder.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(out / config / "policy.onnx", folder / "policy.onnx")
+        single = dict(report, configs={config: entry})
+        card = render_report(single).replace("# plumeseek reproduction of Kulbaka et al., Tables II-IV",
+                                             f"# Shipped policy: {CONFIG_TITLES[config]} (`{config}`)")
+        (folder / "report.md").write_text(
+            card + f"\nRegenerate with:\n\n    {command}\n\nEvaluate in one line:\n\n"
+            f"    plumeseek evaluate --policy models/{config}/policy.onnx --config {config}\n")
+    log(f"shipped {', '.join(report['configs'])} into {models}")
 
 
 def draw_fig1(out: Path, configs, seed: int) -> None:
@@ -141,7 +177,7 @@ def draw_fig1(out: Path, configs, seed: int) -> None:
     from plumeseek.episodes import draw_episode, play_episode
 
     config = configs[0]
-    fig, axes = plt.subplots(2, 2, figsize=(10, 10))
+    fig, axes = plt.subplots(2, 2, figsize=(10, 10), constrained_layout=True)
     for k, ax in enumerate(axes.flat):
         trace = play_episode(out / config / "policy.onnx", EnvConfig.preset(config), stream_episode_seed("test", seed, k))
         points = draw_episode(ax, trace, title=f"test episode {k}: " + (f"found in {len(trace.positions) - 1} steps" if trace.success else "not found"))
