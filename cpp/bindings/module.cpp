@@ -214,6 +214,16 @@ Cell checked_cell(const WallMap& walls, const char* name, int row, int col) {
 
 py::tuple cell_tuple(Cell c) { return py::make_tuple(c.row, c.col); }
 
+// Seeds and indices arrive as Python ints: refuse negatives, floats and bools by name.
+std::uint64_t to_u64(const py::handle& value, const char* name) {
+  if (py::isinstance<py::bool_>(value) || !py::hasattr(value, "__index__"))
+    throw std::invalid_argument(std::string(name) + " must be an integer in [0, 2**64), got " + std::string(py::repr(value)));
+  const py::int_ number = py::reinterpret_steal<py::int_>(PyNumber_Index(value.ptr()));
+  if (number < py::int_(0) || number >= py::int_(1).attr("__lshift__")(64))
+    throw std::invalid_argument(std::string(name) + " must be an integer in [0, 2**64), got " + std::string(py::repr(value)));
+  return number.cast<std::uint64_t>();
+}
+
 std::vector<std::uint64_t> seed_vector(const py::object& seeds_in) {
   const py::array seeds = py::array::ensure(seeds_in);
   if (!seeds || seeds.ndim() != 1) throw std::invalid_argument("episode_seeds must be a 1-D array of uint64");
@@ -286,7 +296,7 @@ PYBIND11_MODULE(_core, m) {
 
   py::class_<Env>(m, "Env")
       .def(py::init<const EnvConfig&>(), py::arg("config"))
-      .def("reset", &Env::reset, py::arg("episode_seed"))
+      .def("reset", [](Env& env, const py::handle& seed) { env.reset(to_u64(seed, "episode_seed")); }, py::arg("episode_seed"))
       .def("step", [](Env& env, const py::handle& action) {
         const StepResult r = env.step(checked_action(action));
         return py::make_tuple(r.reward, r.terminated, r.truncated, r.success);
@@ -311,9 +321,10 @@ PYBIND11_MODULE(_core, m) {
       .def("expected_reading_field", &Env::expected_reading_field);
 
   py::class_<VecEnv>(m, "VecEnv")
-      .def(py::init([](const EnvConfig& config, int num_envs, std::uint64_t seed, const std::string& stream,
+      .def(py::init([](const EnvConfig& config, int num_envs, const py::handle& seed_in, const std::string& stream,
                        const py::object& buffer, bool track_distances) {
              config.validate();
+             const std::uint64_t seed = to_u64(seed_in, "seed");
              if (num_envs < 1) throw std::invalid_argument("num_envs must be >= 1, got " + std::to_string(num_envs));
              float* obs = buffer.is_none() ? nullptr : obs_buffer(buffer, config, num_envs);
              return std::make_unique<VecEnv>(config, num_envs, seed, parse(kStreams, "stream", stream), obs,
@@ -376,10 +387,12 @@ PYBIND11_MODULE(_core, m) {
         return v.env(i);
       }, py::arg("index"), py::return_value_policy::reference_internal);
 
-  m.def("stream_episode_seed", [](const std::string& stream, std::uint64_t seed, std::uint64_t index) {
-    return stream_episode_seed(parse(kStreams, "stream", stream), seed, index);
+  m.def("stream_episode_seed", [](const std::string& stream, const py::handle& seed, const py::handle& index) {
+    return stream_episode_seed(parse(kStreams, "stream", stream), to_u64(seed, "seed"), to_u64(index, "index"));
   }, py::arg("stream"), py::arg("seed"), py::arg("index"));
-  m.def("train_episode_seed", &train_episode_seed, py::arg("seed"), py::arg("env_index"), py::arg("episode"));
+  m.def("train_episode_seed", [](const py::handle& seed, const py::handle& env_index, const py::handle& episode) {
+    return train_episode_seed(to_u64(seed, "seed"), to_u64(env_index, "env_index"), to_u64(episode, "episode"));
+  }, py::arg("seed"), py::arg("env_index"), py::arg("episode"));
   m.def("seed_stream_of", [](std::uint64_t s) { return name_of(kStreams, seed_stream_of(s)); }, py::arg("episode_seed"));
   m.def("segment_blocked", [](const py::handle& walls_in, std::pair<int, int> a, std::pair<int, int> b) {
     const WallMap walls = to_wall_map(walls_in);

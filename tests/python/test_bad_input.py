@@ -339,3 +339,14 @@ def test_gym_bad_construction():
         GasSourceEnv(cell_pixels=1)
     with pytest.raises(ValueError, match=r"cell_pixels .*got 2\.5$"):
         GasSourceEnv(cell_pixels=2.5)
+
+
+@pytest.mark.parametrize("seed", [-1, 2**64, 1.5, True, "7"])
+def test_seeds_must_be_non_negative_64_bit_integers(seed):
+    config = plumeseek.EnvConfig.preset("no_walls")
+    with pytest.raises(ValueError, match="episode_seed must be an integer"):
+        plumeseek.Env(config).reset(seed)
+    with pytest.raises(ValueError, match="seed must be an integer"):
+        plumeseek.VecEnv(config, 2, seed=seed)
+    with pytest.raises(ValueError, match="seed must be an integer"):
+        plumeseek.stream_episode_seed("test", seed, 0)

@@ -189,3 +189,12 @@ def test_success_reward_and_info():
         assert obs[1][info["position"]] == info["reading"]
         turns = env.core.wind_angle / (2 * math.pi)
         assert obs[2][info["position"]] == pytest.approx(turns, abs=1e-6)
+
+
+def test_registered_with_gymnasium_make():
+    import gymnasium
+
+    env = gymnasium.make("plumeseek/GasSource-v0", config="no_walls", render_mode="ansi")
+    obs, info = env.reset(seed=1)
+    assert obs.shape == (4, 10, 10) and "episode_seed" in info
+    assert env.unwrapped.config.wall_mode == "none"
