@@ -102,6 +102,7 @@ def smoke_run(tmp_path_factory):
 def test_smoke_run_writes_every_output(smoke_run):
     for name in ("config.json", "metrics.csv", "validation.csv", CHECKPOINT, "policy.pt", "training_curves.png", "summary.json"):
         assert (smoke_run / name).is_file(), name
+    assert list((smoke_run / "tensorboard").glob("events.out.tfevents.*"))
     with open(smoke_run / "metrics.csv") as f:
         rows = list(csv.DictReader(f))
     assert rows and [int(r["episode"]) for r in rows] == list(range(1, len(rows) + 1))
@@ -184,3 +185,55 @@ def test_short_training_beats_the_random_walk_by_a_wide_margin(tmp_path):
     run = train(cfg, tmp_path / "learn", progress=False)
     learned = evaluate(run / "policy.pt", config, episodes=300, seed=0)
     assert learned.success_rate >= min(0.95, random_rate + 0.4), (learned.success_rate, random_rate)
+
+
+def cli_train(out, *extra):
+    import sys
+
+    return [sys.executable, "-m", "plumeseek", "train", "--config", "no_walls", "--height", "6", "--width", "6",
+            "--conv", "padded", "--num-envs", "8", "--batch-size", "8", "--trace", "6", "--learning-starts", "200",
+            "--warmup-episodes", "20", "--eval-episodes", "20", "--eval-seconds", "1e9", "--quiet", "--out", str(out), *extra]
+
+
+@pytest.mark.parametrize("signal_name", ["SIGINT", "SIGKILL"])
+def test_ctrl_c_or_a_kill_then_resume(tmp_path, signal_name):
+    """A run stopped by Ctrl-C (checkpoints at once) or killed (keeps its last periodic
+    checkpoint) resumes with its counters, and finishes with every output."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    run = tmp_path / "run"
+    process = subprocess.Popen(cli_train(run, "--minutes", "5", "--checkpoint-seconds", "3"), cwd=tmp_path,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not (run / CHECKPOINT).exists():
+        time.sleep(0.5)
+    time.sleep(4)  # at least one more checkpoint interval
+    process.send_signal(getattr(signal, signal_name))
+    _, err = process.communicate(timeout=60)
+    if signal_name == "SIGINT":
+        assert process.returncode == 130 and "Traceback" not in err, err
+    checkpoint = torch.load(run / CHECKPOINT, weights_only=False)
+    done = checkpoint["counters"]["updates"]
+    assert done > 0
+    resumed = subprocess.run([sys.executable, "-m", "plumeseek", "train", "--resume", str(run), "--quiet",
+                              "--minutes", str(checkpoint["counters"]["wall_seconds"] / 60 + 0.15)],
+                             cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert resumed.returncode == 0, resumed.stderr
+    after = torch.load(run / CHECKPOINT, weights_only=False)["counters"]
+    assert after["updates"] > done and after["resumes"] == 1
+    assert (run / "policy.pt").is_file() and (run / "training_curves.png").is_file()
+    with open(run / "metrics.csv") as f:
+        episodes = [int(r["episode"]) for r in csv.DictReader(f)]
+    assert episodes == list(range(1, len(episodes) + 1))  # no gap, no duplicate across the stop
+
+
+def test_resume_refuses_other_settings_on_the_command_line(smoke_run, tmp_path):
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "plumeseek", "train", "--resume", str(smoke_run), "--lr", "0.1"],
+                         capture_output=True, text=True, cwd=tmp_path)
+    assert out.returncode == 2 and "only --minutes may change, got --lr" in out.stderr

@@ -225,6 +225,8 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as error:
         print(f"plumeseek {args.command}: error: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        return 130
 
 
 if __name__ == "__main__":

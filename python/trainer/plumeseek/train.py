@@ -460,6 +460,9 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     rate_window = (time.perf_counter(), counters.updates)
     updates_per_s = 0.0
     bar = make_progress(cfg, counters, progress)
+    from torch.utils.tensorboard import SummaryWriter
+
+    board = SummaryWriter(str(run.file("tensorboard")))  # the same numbers as the CSV files, for TensorBoard
 
     def budget_left() -> bool:
         if time.perf_counter() - started >= cfg.minutes * 60:
@@ -486,6 +489,8 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
                    "episode": counters.episodes, "env_steps": counters.env_steps, "updates": counters.updates,
                    "wall_seconds": time.perf_counter() - started}
         run.append("validation.csv", [[summary[k] for k in EVAL_FIELDS]])
+        for key in ("success_rate", "steps_mean", "reward_mean"):
+            board.add_scalar(f"validation/{key}", summary[key], counters.env_steps)
         best = counters.best
         if not best or (summary["success_rate"], -summary["steps_mean"]) > (best["success_rate"], -best["steps_mean"]):
             counters.best = summary
@@ -540,6 +545,8 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
                 metric_rows.append([counters.episodes, counters.env_steps, counters.updates, round(time.perf_counter() - started, 2),
                                     int(length), round(float(ep_return[i]), 2), int(success), round(epsilon, 5),
                                     round(recent_loss, 5) if math.isfinite(recent_loss) else "", round(updates_per_s, 2)])
+                for key, value in (("reward", ep_return[i]), ("steps", length), ("success", success), ("epsilon", epsilon)):
+                    board.add_scalar(f"episode/{key}", value, counters.episodes)
                 ep_len[i] = 0
                 ep_return[i] = 0.0
                 if cfg.target_update_episodes and counters.episodes % cfg.target_update_episodes == 0:
@@ -560,6 +567,9 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
                     optimizer.step()
                     counters.updates += 1
                     recent_loss = loss.item()
+                    if counters.updates % 100 == 0:
+                        board.add_scalar("train/loss", recent_loss, counters.updates)
+                        board.add_scalar("train/updates_per_s", updates_per_s, counters.updates)
                     if cfg.target_update_updates and counters.updates % cfg.target_update_updates == 0:
                         target.load_state_dict(online.state_dict())
             now = time.perf_counter()
@@ -580,11 +590,19 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
                     bar.set_postfix(episodes=counters.episodes, eps=f"{epsilon:.3f}",
                                     success=f"{100 * np.mean(recent_success or [0]):.0f}%", upd_s=f"{updates_per_s:.0f}", refresh=False)
                     bar.update(elapsed - bar.n)
+    except KeyboardInterrupt:
+        run.append("metrics.csv", metric_rows)
+        metric_rows = []
+        checkpoint_now()  # Ctrl-C loses nothing: resume from exactly here
+        print(f"\ninterrupted: continue with  plumeseek train --resume {run.path}")
+        raise
     finally:
         run.append("metrics.csv", metric_rows)
+        board.flush()
         if bar is not None:
             bar.close()
     validate_now()
+    board.close()
     checkpoint_now()
     (run.file("summary.json")).write_text(json.dumps({"counters": dataclasses.asdict(counters), "config": dataclasses.asdict(cfg)}, indent=2) + "\n")
     plot_training_curves(run.path)
