@@ -1,5 +1,7 @@
-"""Updates per second of one DRQN training step (minibatch 32 sequences x 20 steps, 3-step
-returns) for both convolution modes, on the CPU (and CUDA when present)."""
+"""Updates per second of one DRQN training step for both convolution modes, on the CPU (one and
+two torch threads) and on CUDA when present: the paper's minibatch shape (32 sequences x 20
+steps, zero initial state) and the fast preset's (32 x 6 steps after a 3-step burn-in from the
+stored state); both with 3-step returns."""
 
 from __future__ import annotations
 
@@ -14,9 +16,14 @@ from plumeseek.train import EpisodeReplay, TrainConfig, preset_config, q_loss
 from plumeseek.model import DRQN
 
 
+SHAPES = {"32 x 20": dict(trace=20, burn_in=0, sequence_state="zeros"),
+          "32 x (3+6)": dict(trace=6, burn_in=3, sequence_state="stored")}
+
+
 def filled_replay(cfg: TrainConfig, env_config, rng) -> EpisodeReplay:
-    """A replay holding random-walk episodes of the configuration."""
-    replay = EpisodeReplay(20_000, env_config.obs_shape, cfg.gamma, cfg.n_step, None, rng)
+    """A replay holding random-walk episodes of the configuration (zero stored states)."""
+    state_shape = (2, 2, 128) if cfg.sequence_state == "stored" else None
+    replay = EpisodeReplay(20_000, env_config.obs_shape, cfg.gamma, cfg.n_step, state_shape, rng)
     env = plumeseek.Env(env_config)
     for k in range(400):
         env.reset(plumeseek.train_episode_seed(1, 0, k))
@@ -27,13 +34,14 @@ def filled_replay(cfg: TrainConfig, env_config, rng) -> EpisodeReplay:
             obs.append(env.obs.copy()); actions.append(a); rewards.append(r)
             if terminated or truncated:
                 break
-        replay.add(np.array(obs), np.array(actions), np.array(rewards, np.float32), terminated)
+        states = np.zeros((len(obs), *state_shape), np.float32) if state_shape else None
+        replay.add(np.array(obs), np.array(actions), np.array(rewards, np.float32), terminated, states)
     return replay
 
 
-def time_updates(conv: str, device: str, threads: int, seconds: float) -> float:
+def time_updates(conv: str, shape: str, device: str, threads: int, seconds: float) -> float:
     torch.set_num_threads(threads)
-    cfg = preset_config("fast", conv=conv, device=device)
+    cfg = preset_config("fast", conv=conv, device=device, **SHAPES[shape])
     env_config = plumeseek.EnvConfig.preset("no_walls")
     rng = np.random.default_rng(0)
     replay = filled_replay(cfg, env_config, rng)
@@ -65,13 +73,14 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=10.0)
     args = parser.parse_args()
     devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() else [])
-    print(f"torch {torch.__version__}; minibatch 32 x 20 (+3 bootstrap steps); updates/s")
-    print(f"{'conv':8} {'device':6} {'threads':>7} {'updates/s':>10}")
+    print(f"torch {torch.__version__}; Double-DQN updates per second (3-step returns, +3 bootstrap steps per sequence)")
+    print(f"{'conv':8} {'minibatch':11} {'device':6} {'threads':>7} {'updates/s':>10}")
     for conv in ("valid", "padded"):
-        for device in devices:
-            for threads in ((1, 2) if device == "cpu" else (1,)):
-                rate = time_updates(conv, device, threads, args.seconds)
-                print(f"{conv:8} {device:6} {threads:>7} {rate:>10.1f}", flush=True)
+        for shape in SHAPES:
+            for device in devices:
+                for threads in ((1, 2) if device == "cpu" else (1,)):
+                    rate = time_updates(conv, shape, device, threads, args.seconds)
+                    print(f"{conv:8} {shape:11} {device:6} {threads:>7} {rate:>10.1f}", flush=True)
 
 
 if __name__ == "__main__":

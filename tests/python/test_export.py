@@ -50,27 +50,39 @@ def test_the_file_passes_the_full_checker_and_carries_its_contract(exported):
 
 
 def test_onnx_runtime_matches_pytorch_on_every_step_of_200_test_episodes(exported):
+    """Step by step on the same observation and the same LSTM state: q, h_out and c_out within
+    1e-4 and the same action; and the two runtimes left to run free choose the same actions."""
+    import onnxruntime as ort
+
     from plumeseek.deploy import OnnxPolicy
 
     _, path, model = exported
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     config = plumeseek.EnvConfig.preset("all_random")
     envs = plumeseek.VecEnv(config, 200, seed=0, stream="test")
     envs.reset()
-    torch_policy, onnx_policy = TorchPolicy(model), OnnxPolicy(path)
-    torch_policy.reset(200)
-    onnx_policy.reset(200)
+    free_torch, free_onnx = TorchPolicy(model), OnnxPolicy(path)
+    free_torch.reset(200)
+    free_onnx.reset(200)
+    h, c = model.initial_state(200)
     active = np.ones(200, bool)
-    worst = 0.0
+    worst, steps = 0.0, 0
     while active.any():
-        q_torch = torch_policy.q_values(envs.obs)
-        q_onnx = onnx_policy.q_values(np.array(envs.obs))
-        finite = np.isfinite(q_torch)
-        assert np.array_equal(finite, np.isfinite(q_onnx))
-        assert np.array_equal(q_torch.argmax(1)[active], q_onnx.argmax(1)[active])
-        worst = max(worst, float(np.abs(q_torch - q_onnx)[finite & active[:, None]].max()))
-        envs.step(q_onnx.argmax(1))
+        obs = np.array(envs.obs)
+        with torch.inference_mode():
+            q_t, h_t, c_t = (t.numpy() for t in model.step(torch.from_numpy(obs), h, c))
+        q_o, h_o, c_o = session.run(None, {"obs": obs, "h": h.numpy(), "c": c.numpy()})
+        finite = np.isfinite(q_t)
+        assert np.array_equal(finite, np.isfinite(q_o))
+        assert np.array_equal(q_t.argmax(1)[active], q_o.argmax(1)[active])
+        worst = max(worst, float(np.abs(q_t - q_o)[finite & active[:, None]].max()),
+                    float(np.abs(h_t - h_o).max()), float(np.abs(c_t - c_o).max()))
+        assert np.array_equal(free_torch.act(obs)[active], free_onnx.act(obs)[active])
+        envs.step(q_t.argmax(1))
+        h, c = torch.from_numpy(h_t), torch.from_numpy(c_t)
         active &= ~(envs.terminated | envs.truncated)
-    assert worst <= 1e-4
+        steps += int(active.sum())
+    assert worst <= 1e-4 and steps > 1000
 
 
 def test_the_same_success_count_through_pytorch_and_onnx_runtime(exported):

@@ -19,7 +19,7 @@ import torch
 
 import plumeseek
 from plumeseek.model import DRQN
-from plumeseek.train import TorchPolicy, load_policy_file
+from plumeseek.train import load_policy_file
 
 OPSET = 17
 EQUIVALENCE_TOLERANCE = 1e-4
@@ -112,25 +112,37 @@ def write_metadata(graph: onnx.ModelProto, entries: dict, path: Path) -> None:
 
 
 def verify_equivalence(model: DRQN, onnx_path: str | os.PathLike, payload: dict, episodes: int = 20) -> float:
-    """Plays seeded validation episodes with the PyTorch policy, feeding every observation to
-    both; raises if ONNX Runtime's Q-values differ by more than 1e-4 or an action differs."""
-    from plumeseek.deploy import OnnxPolicy
+    """Plays the first episode of each of `episodes` validation envs with the PyTorch policy and,
+    on every step, runs the ONNX graph on the same observation and the same LSTM state; raises if
+    q, h_out or c_out differ by more than 1e-4 or a chosen action differs. Returns the largest
+    difference. (Two float32 runtimes left to run free drift apart slowly through the recurrence,
+    by a few 1e-4 after 100 steps: the graph is checked step by step, the end result by comparing
+    whole evaluations, as `plumeseek reproduce` does.)"""
+    import onnxruntime as ort
 
     config = plumeseek.EnvConfig.from_dict(payload["env_config"])
     envs = plumeseek.VecEnv(config, episodes, seed=0, stream="validation")
     envs.reset()
-    torch_policy, onnx_policy = TorchPolicy(model), OnnxPolicy(onnx_path)
-    torch_policy.reset(episodes)
-    onnx_policy.reset(episodes)
+    session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
+    h, c = model.initial_state(episodes)
+    active = np.ones(episodes, bool)  # each env's first episode: the LSTM state starts from zeros
     worst = 0.0
-    for _ in range(config.episode_length):
-        q_torch = torch_policy.q_values(envs.obs)
-        q_onnx = onnx_policy.q_values(np.array(envs.obs))
+    while active.any():
+        obs = np.array(envs.obs)
+        with torch.inference_mode():
+            q_torch, h_next, c_next = (t.numpy() for t in model.step(torch.from_numpy(obs), h, c))
+        q_onnx, h_onnx, c_onnx = session.run(None, {"obs": obs, "h": h.numpy(), "c": c.numpy()})
+        q_torch, q_onnx = q_torch[active], q_onnx[active]
         finite = np.isfinite(q_torch)
         if (finite != np.isfinite(q_onnx)).any() or not np.array_equal(q_torch.argmax(1), q_onnx.argmax(1)):
             raise RuntimeError("ONNX export disagrees with PyTorch on a masked move or a chosen action")
-        worst = max(worst, float(np.abs(q_torch[finite] - q_onnx[finite]).max(initial=0.0)))
-        envs.step(q_torch.argmax(1).astype(np.int64))
+        worst = max(worst, float(np.abs(q_torch[finite] - q_onnx[finite]).max(initial=0.0)),
+                    float(np.abs(h_next - h_onnx).max()), float(np.abs(c_next - c_onnx).max()))
+        actions = np.zeros(episodes, np.int64)
+        actions[active] = q_torch.argmax(1)
+        envs.step(actions)
+        active &= ~(envs.terminated | envs.truncated)
+        h, c = torch.from_numpy(h_next), torch.from_numpy(c_next)
     if worst > EQUIVALENCE_TOLERANCE:
         raise RuntimeError(f"ONNX export differs from PyTorch by {worst:.2e} > {EQUIVALENCE_TOLERANCE:g}")
     return worst

@@ -84,14 +84,19 @@ class DRQN(nn.Module):
             lstm_input = flat
         self.lstm = nn.LSTM(lstm_input, config.lstm_hidden, num_layers=config.lstm_layers, batch_first=True)
         self.head = nn.Linear(config.lstm_hidden, NUM_ACTIONS)
+        kernel = torch.zeros(NUM_ACTIONS, 1, 3, 3)
+        for action, (row, col) in enumerate(((0, 1), (2, 1), (1, 0), (1, 2))):  # up, down, left, right
+            kernel[action, 0, row, col] = 1.0
+        self.register_buffer("neighbour_kernel", kernel, persistent=False)
 
     def initial_state(self, batch: int, device=None) -> tuple[torch.Tensor, torch.Tensor]:
         shape = (self.config.lstm_layers, batch, self.config.lstm_hidden)
         return torch.zeros(shape, device=device), torch.zeros(shape, device=device)
 
     def encode(self, obs: torch.Tensor) -> torch.Tensor:
-        """(N, 4, H, W) raw observations -> (N, 6, H', W') network inputs."""
-        trajectory, reading, wind, walls = obs[:, 0], obs[:, 1], obs[:, 2], obs[:, 3]
+        """(N, 4, H, W) raw observations -> (N, 6, H', W') network inputs. Channel slices keep
+        their dimension, so the exported graph stays a handful of nodes."""
+        trajectory, reading, wind, walls = obs[:, 0:1], obs[:, 1:2], obs[:, 2:3], obs[:, 3:4]
         current = self.current_cell(trajectory)
         if self.config.trajectory == "paper":
             visited = (trajectory > 0.25).float()
@@ -99,14 +104,12 @@ class DRQN(nn.Module):
             visited = torch.log1p(trajectory.abs())
         angle = wind * (2 * math.pi)
         seen = (trajectory != 0).float()
-        planes = torch.stack(
-            (current, visited, torch.log1p(reading), torch.cos(angle) * seen, torch.sin(angle) * seen), dim=1
-        )
+        planes = torch.cat((current, visited, torch.log1p(reading), torch.cos(angle) * seen, torch.sin(angle) * seen), dim=1)
         ring = self.config.edge_ring
         if ring:
             planes = F.pad(planes, (ring, ring, ring, ring), value=0.0)
             walls = F.pad(walls, (ring, ring, ring, ring), value=1.0)
-        return torch.cat((planes, walls.unsqueeze(1)), dim=1)
+        return torch.cat((planes, walls), dim=1)
 
     def current_cell(self, trajectory: torch.Tensor) -> torch.Tensor:
         """1.0 at the robot's cell: 1.0 in the paper's encoding, negative with visit counts."""
@@ -117,43 +120,44 @@ class DRQN(nn.Module):
     def legal_actions(self, obs: torch.Tensor) -> torch.Tensor:
         """(N, 4, H, W) -> (N, 4) bool: the move from the current cell stays on the grid and off
         walls. An observation with no current cell (padding past an episode's end) allows all."""
-        current = self.current_cell(obs[:, 0])
-        blocked = F.pad(obs[:, 3], (1, 1, 1, 1), value=1.0)
-        h, w = obs.shape[-2], obs.shape[-1]
-        neighbours = (
-            blocked[:, 0:h, 1 : w + 1],  # up
-            blocked[:, 2 : h + 2, 1 : w + 1],  # down
-            blocked[:, 1 : h + 1, 0:w],  # left
-            blocked[:, 1 : h + 1, 2 : w + 2],  # right
-        )
-        hits = torch.stack([(current * n).sum(dim=(1, 2)) for n in neighbours], dim=1)
-        return hits < 0.5
+        current = self.current_cell(obs[:, 0:1])
+        # Cells beyond the edge count as walls; a fixed 3 x 3 convolution reads the wall state of
+        # each cell's up, down, left and right neighbour into four planes.
+        blocked = F.conv2d(F.pad(obs[:, 3:4], (1, 1, 1, 1), value=1.0), self.neighbour_kernel)
+        return (blocked * current).sum(dim=(2, 3)) < 0.5
+
+    def mask(self, q: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+        """q (N, 4) for observations (N, 4, H, W), with MASKED_Q where a move is illegal."""
+        if not self.config.mask_illegal:
+            return q
+        return q.masked_fill(~self.legal_actions(obs), MASKED_Q)
 
     def forward(self, obs: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor] | None = None):
         """obs (B, T, 4, H, W) -> Q (B, T, 4) and the final (h, c), each (layers, B, hidden).
         Masked moves get MASKED_Q when mask_illegal is on."""
         q, state = self.q_unmasked(obs, state)
-        if self.config.mask_illegal:
-            legal = self.legal_actions(obs.flatten(0, 1)).view(q.shape)
-            q = q.masked_fill(~legal, MASKED_Q)
-        return q, state
+        return self.mask(q.flatten(0, 1), obs.flatten(0, 1)).view(q.shape), state
 
     def q_unmasked(self, obs: torch.Tensor, state=None):
         return self.q_from_planes(self.encode(obs.flatten(0, 1)), obs.shape[0], state)
 
-    def q_from_planes(self, x: torch.Tensor, batch: int, state=None):
-        """Q-values from encode()d inputs (batch * time, 6, H', W'): lets the online and target
-        networks share one encoding of a minibatch."""
-        time = x.shape[0] // batch
+    def features(self, x: torch.Tensor) -> torch.Tensor:
+        """encode()d inputs (N, 6, H', W') -> LSTM inputs (N, features)."""
         for conv in self.convs:
             x = F.relu(conv(x))
         x = x.flatten(1)
-        if self.project is not None:
-            x = self.project(x)
-        out, state = self.lstm(x.view(batch, time, -1), state)
+        return self.project(x) if self.project is not None else x
+
+    def q_from_planes(self, x: torch.Tensor, batch: int, state=None):
+        """Q-values from encode()d inputs (batch * time, 6, H', W'): lets the online and target
+        networks share one encoding of a minibatch."""
+        x = self.features(x)
+        out, state = self.lstm(x.view(batch, x.shape[0] // batch, -1), state)
         return self.head(out), state
 
     def step(self, obs: torch.Tensor, h: torch.Tensor, c: torch.Tensor):
-        """One time step: obs (B, 4, H, W), h and c (layers, B, hidden) -> q (B, 4), h, c."""
-        q, (h, c) = self(obs.unsqueeze(1), (h, c))
-        return q.squeeze(1), h, c
+        """One time step: obs (B, 4, H, W), h and c (layers, B, hidden) -> q (B, 4), h, c.
+        The same computation as forward() on a sequence of length 1, without its reshapes (the
+        graph that is exported)."""
+        out, (h, c) = self.lstm(self.features(self.encode(obs)).unsqueeze(1), (h, c))
+        return self.mask(self.head(out.squeeze(1)), obs), h, c

@@ -182,7 +182,8 @@ def draw_fig1(out: Path, configs, seed: int) -> None:
         trace = play_episode(out / config / "policy.onnx", EnvConfig.preset(config), stream_episode_seed("test", seed, k))
         points = draw_episode(ax, trace, title=f"test episode {k}: " + (f"found in {len(trace.positions) - 1} steps" if trace.success else "not found"))
     fig.colorbar(points, ax=axes, shrink=0.6, label="measured gas count")
-    fig.suptitle(f"Learned policy on {CONFIG_TITLES[config]} test episodes (walls black, source red, trajectory blue)")
+    fig.suptitle(f"Learned policy on {CONFIG_TITLES[config]} test episodes: walls black, source red star, start blue square, "
+                 "path blue with dots shaded by the measured count, green the expected reading")
     fig.savefig(out / "fig1_episodes.png", dpi=90)
     plt.close(fig)
 
@@ -217,7 +218,7 @@ def draw_fig5(out: Path, report: dict) -> None:
 def render_report(report: dict) -> str:
     configs = list(report["configs"])
     rows = ("random", "greedy", LEARNER, "infotaxis", "space_aware_infotaxis", "oracle")
-    label = {LEARNER: "DRQN (ours, ONNX Runtime)", "space_aware_infotaxis": "space-aware infotaxis"}
+    label = {LEARNER: "DRQN, ONNX Runtime", "space_aware_infotaxis": "space-aware infotaxis"}
     lines = ["# plumeseek reproduction of Kulbaka et al., Tables II-IV", "",
              f"Machine: {report['machine']}. {report['episodes']} seeded test episodes per configuration (seed {report['seed']}), "
              "the same episodes for every policy. Paper numbers from the published tables (Kulbaka, Dutta, Bölöni, Kreidl, Roy). "

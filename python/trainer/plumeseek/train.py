@@ -654,7 +654,6 @@ def plot_training_curves(run_dir: str | os.PathLike) -> Path:
         kernel = np.ones(window) / window
         episodes = metrics["episode"][window - 1 :]
         for ax, key, label in ((axes[0], "reward", "reward per episode"), (axes[1], "steps", "steps per episode")):
-            ax.plot(metrics["episode"], metrics[key], color="0.85", lw=0.5, label="per episode")
             ax.plot(episodes, np.convolve(metrics[key], kernel, mode="valid"), color="C0", label=f"{window}-episode rolling mean")
             ax.set_xlabel("training episode")
             ax.set_ylabel(label)
