@@ -75,7 +75,8 @@ def test_onnx_runtime_matches_pytorch_on_every_step_of_200_test_episodes(exporte
         finite = np.isfinite(q_t)
         assert np.array_equal(finite, np.isfinite(q_o))
         assert np.array_equal(q_t.argmax(1)[active], q_o.argmax(1)[active])
-        worst = max(worst, float(np.abs(q_t - q_o)[finite & active[:, None]].max()),
+        keep = finite & active[:, None]
+        worst = max(worst, float(np.abs(q_t[keep] - q_o[keep]).max()),
                     float(np.abs(h_t - h_o).max()), float(np.abs(c_t - c_o).max()))
         assert np.array_equal(free_torch.act(obs)[active], free_onnx.act(obs)[active])
         envs.step(q_t.argmax(1))
