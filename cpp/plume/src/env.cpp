@@ -117,11 +117,16 @@ bool Env::reachable(Cell from, Cell to) {
 void Env::draw_layout(Rng& rng) {
   for (int attempt = 0; attempt < kMaxLayoutAttempts; ++attempt) {
     switch (config_.wall_mode) {
-      case WallMode::kNone: walls_.setZero(); break;
-      case WallMode::kFixed: walls_ = config_.fixed_walls; break;
-      case WallMode::kRandom: draw_random_walls(rng); break;
+      case WallMode::kNone: has_walls_ = false; break;  // walls_ stays all zero
+      case WallMode::kFixed:
+        walls_ = config_.fixed_walls;
+        has_walls_ = (walls_ != 0).any();
+        break;
+      case WallMode::kRandom:
+        draw_random_walls(rng);
+        has_walls_ = (walls_ != 0).any();
+        break;
     }
-    has_walls_ = (walls_ != 0).any();
     if (!draw_free_cell(rng, &source_)) continue;
     if (config_.start_mode == StartMode::kFixed) {
       start_ = {config_.start_row, config_.start_col};

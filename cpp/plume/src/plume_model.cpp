@@ -34,9 +34,8 @@ void WindFrame::coordinates(Cell source, Cell cell, double* x, double* y) const 
 PlumeField::PlumeField(const PlumeParams& params, int height, int width)
     : params_(params),
       width_(width),
-      lambda_epoch_(static_cast<std::size_t>(height * width), 0),
+      lambda_(static_cast<std::size_t>(height * width), CachedLambda{0.0, 0}),
       airflow_epoch_(static_cast<std::size_t>(height * width), 0),
-      lambda_(static_cast<std::size_t>(height * width), 0.0),
       airflow_(static_cast<std::size_t>(height * width), 0) {}
 
 void PlumeField::set_episode(const WallMap* walls, bool has_walls, Cell source, double wind_angle) {
@@ -46,7 +45,7 @@ void PlumeField::set_episode(const WallMap* walls, bool has_walls, Cell source, 
   wind_angle_ = wind_angle;
   wind_ = WindFrame(wind_angle);
   if (++epoch_ == 0) {  // wrapped after 2^32 episodes: clear the stamps once
-    std::fill(lambda_epoch_.begin(), lambda_epoch_.end(), 0);
+    for (CachedLambda& entry : lambda_) entry.epoch = 0;
     std::fill(airflow_epoch_.begin(), airflow_epoch_.end(), 0);
     epoch_ = 1;
   }
@@ -73,7 +72,7 @@ bool PlumeField::around_edge(Cell c) {
 
 double PlumeField::at(Cell c) {
   const std::size_t i = index(c);
-  if (lambda_epoch_[i] == epoch_) return lambda_[i];
+  if (lambda_[i].epoch == epoch_) return lambda_[i].value;
   double value = 0.0;
   if (!has_walls_ || (*walls_)(c.row, c.col) == 0) {
     double x, y;
@@ -84,8 +83,7 @@ double PlumeField::at(Cell c) {
     const bool edge = plume_possible && !flow && around_edge(c);
     value = expected_reading(params_, x, y, flow, edge);
   }
-  lambda_epoch_[i] = epoch_;
-  lambda_[i] = value;
+  lambda_[i] = {value, epoch_};
   return value;
 }
 

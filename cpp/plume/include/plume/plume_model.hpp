@@ -59,8 +59,13 @@ class PlumeField {
   WindFrame wind_{0.0};
   // Epoch stamps make invalidation O(1) per episode, whatever the grid size.
   std::uint32_t epoch_ = 0;
-  std::vector<std::uint32_t> lambda_epoch_, airflow_epoch_;
-  std::vector<double> lambda_;
+  // Value and stamp side by side: one cache line per lookup on the hot path.
+  struct CachedLambda {
+    double value;
+    std::uint32_t epoch;
+  };
+  std::vector<CachedLambda> lambda_;
+  std::vector<std::uint32_t> airflow_epoch_;
   std::vector<std::uint8_t> airflow_;
 };
 
