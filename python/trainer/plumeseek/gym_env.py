@@ -76,7 +76,7 @@ class GasSourceEnv(gym.Env):
         return self._env.obs.copy(), self._info(success=False)
 
     def step(self, action):
-        if not self.action_space.contains(action) and not (isinstance(action, (int, np.integer)) and 0 <= action < 4):
+        if not self.action_space.contains(action):
             raise ValueError(f"action must be an integer in 0..3, got {action!r}")
         reward, terminated, truncated, success = self._env.step(int(action))
         return self._env.obs.copy(), float(reward), terminated, truncated, self._info(success=success)

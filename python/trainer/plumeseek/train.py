@@ -25,6 +25,7 @@ import plumeseek
 from plumeseek._core import EnvConfig, VecEnv
 from plumeseek.evaluation import evaluate
 from plumeseek.model import DRQN, NetworkConfig
+from plumeseek.tables import paper_tables
 
 PRESETS = ("fast", "paper")
 LOSSES = ("mse", "huber")
@@ -495,7 +496,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         if not best or (summary["success_rate"], -summary["steps_mean"]) > (best["success_rate"], -best["steps_mean"]):
             counters.best = summary
             save_policy(run.file("policy.pt"), online, cfg, env_config, summary)
-        target_rate = PAPER_SUCCESS[cfg.config]
+        target_rate = paper_tables()["table_IV_success_percent"]["drqn"][cfg.config] / 100
         if not counters.first_target_met and summary["success_rate"] >= target_rate:
             counters.first_target_met = summary
         if bar is not None:
@@ -607,9 +608,6 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     (run.file("summary.json")).write_text(json.dumps({"counters": dataclasses.asdict(counters), "config": dataclasses.asdict(cfg)}, indent=2) + "\n")
     plot_training_curves(run.path)
     return run.path
-
-
-PAPER_SUCCESS = {"all_random": 0.78, "no_walls": 0.99, "fixed_start": 0.98}
 
 
 def load_checkpoint(run: RunDirectory, network: NetworkConfig) -> dict:
