@@ -2,6 +2,7 @@
 and a learning test that cannot pass by chance."""
 
 import csv
+import dataclasses
 import json
 import math
 import shutil
@@ -13,8 +14,9 @@ import torch
 import plumeseek
 from plumeseek.evaluation import evaluate
 from plumeseek.model import DRQN
+from plumeseek._core import VecEnv, evaluate_baseline
 from plumeseek.train import (
-    CHECKPOINT, EpisodeReplay, TorchPolicy, load_policy_file, nstep_targets, preset_config, train,
+    CHECKPOINT, EpisodeReplay, Teacher, TorchPolicy, load_policy_file, nstep_targets, preset_config, q_loss, train,
 )
 
 
@@ -84,6 +86,80 @@ def test_stored_state_windows_start_from_the_stored_state_with_burn_in():
     assert ((offsets == 3) | (first_step == 0)).all() and (offsets <= 3).all()
 
 
+def test_teacher_plays_the_episodes_its_baseline_plays():
+    """Acting on the teacher's moves in a VecEnv (with autoreset) must replay exactly the
+    episodes the C++ evaluation loop plays with that searcher on the same seeds."""
+    config = plumeseek.EnvConfig.preset("all_random")
+    envs = VecEnv(config, 4, seed=3, stream="train")
+    envs.reset()
+    teacher = Teacher("space_aware_infotaxis", envs)
+    teacher.start(range(4))
+    seeds, steps, success = [], [], []
+    current = envs.episode_seeds.copy()
+    while len(seeds) < 40:
+        envs.step(teacher.moves().copy())
+        ended = np.flatnonzero(envs.terminated | envs.truncated)
+        for i in ended:
+            seeds.append(int(current[i]))
+            steps.append(int(envs.episode_steps[i]))
+            success.append(bool(envs.success[i]))
+        current = envs.episode_seeds.copy()
+        teacher.start(ended)
+    expected = evaluate_baseline("space_aware_infotaxis", config, np.array(seeds, np.uint64))
+    np.testing.assert_array_equal(steps, expected["steps"])
+    np.testing.assert_array_equal(success, expected["success"])
+    assert np.mean(success) > 0.8
+
+
+def test_teacher_labels_random_walks_with_legal_moves():
+    config = plumeseek.EnvConfig.preset("all_random")
+    envs = VecEnv(config, 8, seed=4, stream="train")
+    envs.reset()
+    teacher = Teacher("infotaxis", envs)
+    teacher.start(range(8))
+    rng = np.random.default_rng(0)
+    model = DRQN(preset_config("fast").network(config))
+    for _ in range(200):
+        labels = teacher.moves()
+        legal = model.legal_actions(torch.tensor(envs.obs)).numpy()
+        assert legal[np.arange(8), labels].all()
+        envs.step(rng.integers(0, 4, size=8))
+        teacher.start(np.flatnonzero(envs.terminated | envs.truncated))
+
+
+def test_margin_loss_is_dqfd_large_margin_over_legal_moves():
+    cfg = preset_config("fast", config="no_walls", teacher="space_aware_infotaxis", teacher_weight=1.0, teacher_margin=0.8)
+    env_config = cfg.env_config()
+    model = DRQN(cfg.network(env_config))
+    replay = EpisodeReplay(500, env_config.obs_shape, cfg.gamma, cfg.n_step, None, np.random.default_rng(0))
+    envs = VecEnv(env_config, 1, seed=5, stream="train")
+    for _ in range(3):
+        envs.reset()
+        obs, actions, labels = [envs.obs.copy()], [], []
+        while True:
+            legal = np.flatnonzero(model.legal_actions(torch.tensor(envs.obs)).numpy()[0])
+            actions.append(int(legal[len(actions) % len(legal)]))
+            labels.append(int(legal[0]))
+            envs.step(np.array(actions[-1:]))
+            obs.append(envs.final_obs.copy() if envs.terminated[0] or envs.truncated[0] else envs.obs.copy())
+            if envs.terminated[0] or envs.truncated[0]:
+                break
+        replay.add(np.concatenate(obs), np.array(actions), np.zeros(len(actions), np.float32), bool(envs.terminated[0]),
+                   teacher_actions=np.array(labels))
+    batch = replay.sample(16, cfg.trace, 0)
+    with torch.no_grad():
+        total = q_loss(model, model, batch, cfg, "cpu").item()
+        td_only = q_loss(model, model, batch, dataclasses.replace(cfg, teacher="none"), "cpu").item()
+        q = model(torch.as_tensor(batch["obs"]))[0]  # masked: -inf on illegal moves
+        label = torch.as_tensor(batch["teacher_action"])
+        wanted = torch.as_tensor(batch["mask"]) & (label >= 0)
+        q_label = q.gather(-1, label.clamp(min=0).unsqueeze(-1)).squeeze(-1)
+        margins = torch.full_like(q, 0.8).scatter(-1, label.clamp(min=0).unsqueeze(-1), 0.0)
+        expected = ((q + margins).amax(-1) - q_label)[wanted].mean().item()
+    assert expected > 0
+    assert total - td_only == pytest.approx(expected, rel=1e-4)
+
+
 def small_settings(**overrides):
     settings = dict(config="no_walls", height=6, width=6, conv="padded", minutes=3.0, num_envs=8,
                     batch_size=8, trace=6, learning_starts=200, replay_ratio=0.5, warmup_episodes=20,
@@ -142,6 +218,7 @@ def test_resume_continues_the_counters_and_the_policy(smoke_run, tmp_path):
 @pytest.mark.parametrize("field,value", [
     ("config", "maze"), ("preset", "slow"), ("lr", 0.0), ("lr", -1e-3), ("batch_size", 0), ("trace", 0),
     ("minutes", 0.0), ("minutes", -5.0), ("num_envs", 0), ("loss", "l1"), ("sequence_state", "random"),
+    ("teacher", "oracle"), ("teacher", "greedy"), ("teacher_weight", -1.0), ("teacher_margin", float("nan")),
 ])
 def test_bad_settings_are_refused_by_name(field, value):
     with pytest.raises(ValueError, match=field):

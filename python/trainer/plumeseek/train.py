@@ -22,7 +22,7 @@ import torch
 from torch.nn import functional as F
 
 import plumeseek
-from plumeseek._core import EnvConfig, VecEnv
+from plumeseek._core import EnvConfig, VecEnv, make_policy, policy_seed
 from plumeseek.evaluation import evaluate
 from plumeseek.model import DRQN, NetworkConfig
 from plumeseek.tables import paper_tables
@@ -30,6 +30,8 @@ from plumeseek.tables import paper_tables
 PRESETS = ("fast", "paper")
 LOSSES = ("mse", "huber")
 SEQUENCE_STATES = ("zeros", "stored")
+# Searchers that act on what the robot observes (the oracle is told the source: no teacher).
+TEACHERS = ("none", "infotaxis", "space_aware_infotaxis")
 CHECKPOINT = "checkpoint.pt"
 
 
@@ -48,7 +50,7 @@ class TrainConfig:
     max_updates: int = 0  # 0: no limit
     num_envs: int = 32
     # network
-    conv: str = "valid"
+    conv: str = "padded"
     edge_walls: bool = False
     mask_illegal: bool = True
     trajectory: str = "paper"  # channel 0 encoding of the simulator: "paper" or "visits"
@@ -68,6 +70,11 @@ class TrainConfig:
     target_update_episodes: int = 0
     grad_clip: float = 10.0
     shaping: float = 1.0  # potential-based shaping scale (Phi = -shaping * BFS distance); 0: off
+    # demonstrations (DQfD's large-margin loss): a baseline searcher labels every stored step with
+    # its move, and plays the warm-up episodes; "none": the paper's learner, from rewards alone
+    teacher: str = "space_aware_infotaxis"
+    teacher_weight: float = 1.0  # weight of the margin loss beside the TD loss
+    teacher_margin: float = 3.0  # Q(s, a_teacher) must beat every other legal move by this much
     # exploration: pure random for warmup_episodes, then linear decay per episode
     warmup_episodes: int = 50
     epsilon_start: float = 1.0
@@ -111,6 +118,12 @@ class TrainConfig:
             raise ValueError(f"need 0 <= epsilon_end <= epsilon_start <= 1, got {self.epsilon_end!r}, {self.epsilon_start!r}")
         if self.shaping < 0:
             raise ValueError(f"shaping must be >= 0, got {self.shaping!r}")
+        if self.teacher not in TEACHERS:
+            raise ValueError(f"teacher must be one of {TEACHERS}, got {self.teacher!r}")
+        for name in ("teacher_weight", "teacher_margin"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be >= 0, got {value!r}")
         if not 0 <= self.seed <= plumeseek.MAX_STREAM_SEED:
             raise ValueError(f"seed must be in 0..{plumeseek.MAX_STREAM_SEED}, got {self.seed!r}")
         self.network(self.env_config())  # refuses grids too small for conv="valid"
@@ -136,7 +149,7 @@ def preset_config(preset: str, **overrides) -> TrainConfig:
             sequence_state="zeros",
             replay_size=20_000, learning_starts=32 * 20, replay_ratio=1.0, target_update_updates=0,
             target_update_episodes=20, shaping=0.0, warmup_episodes=500, epsilon_start=1.0, epsilon_end=0.001,
-            epsilon_decay=0.0002, grad_clip=0.0,
+            epsilon_decay=0.0002, grad_clip=0.0, teacher="none",
         )
     else:
         base = TrainConfig()
@@ -166,6 +179,7 @@ class EpisodeReplay:
         self.gamma, self.n_step, self.rng = gamma, n_step, rng
         self.obs = np.zeros((capacity, *obs_shape), np.float32)
         self.action = np.zeros(capacity, np.int64)
+        self.teacher_action = np.full(capacity, -1, np.int64)  # the teacher's move at slot k; -1: none
         self.ret = np.zeros(capacity, np.float32)  # n-step (shaped) return from slot k
         self.discount = np.zeros(capacity, np.float32)  # gamma^n, or 0 where the episode terminated within n
         self.boot = np.zeros(capacity, np.int64)  # slot offset of the bootstrap observation
@@ -175,8 +189,10 @@ class EpisodeReplay:
         self.position = 0
         self.transitions = 0
 
-    def add(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminated: bool, states: np.ndarray | None = None) -> None:
-        """obs: (T + 1, ...) observations; actions, rewards: (T,) (rewards already shaped)."""
+    def add(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminated: bool, states: np.ndarray | None = None,
+            teacher_actions: np.ndarray | None = None) -> None:
+        """obs: (T + 1, ...) observations; actions, rewards, teacher_actions: (T,) (rewards
+        already shaped)."""
         length = len(obs)
         if length > self.capacity:
             raise ValueError(f"an episode of {length} observations does not fit a replay of {self.capacity}")
@@ -189,6 +205,9 @@ class EpisodeReplay:
         returns, discounts, boots = nstep_targets(rewards, terminated, self.gamma, self.n_step)
         self.obs[lo:hi] = obs
         self.action[lo : hi - 1] = actions
+        self.teacher_action[lo:hi] = -1
+        if teacher_actions is not None:
+            self.teacher_action[lo : hi - 1] = teacher_actions
         self.ret[lo : hi - 1], self.discount[lo : hi - 1], self.boot[lo : hi - 1] = returns, discounts, boots
         self.start[lo:hi] = lo
         self.end[lo:hi] = hi - 1
@@ -224,6 +243,7 @@ class EpisodeReplay:
         return {
             "obs": self.obs[idx] * inside[..., None, None, None],
             "action": self.action[idx],
+            "teacher_action": self.teacher_action[idx],
             "ret": self.ret[idx],
             "discount": self.discount[idx],
             "boot": np.minimum(steps + self.boot[idx], width - 1),
@@ -263,7 +283,9 @@ def nstep_targets(rewards: np.ndarray, terminated: bool, gamma: float, n: int):
 
 # --------------------------------------------------------------------------- update
 def q_loss(online: DRQN, target: DRQN, batch: dict, cfg: TrainConfig, device) -> torch.Tensor:
-    """Double DQN on sequences: y = R^(n) + discount * Q_target(s', argmax_a Q_online(s', a))."""
+    """Double DQN on sequences: y = R^(n) + discount * Q_target(s', argmax_a Q_online(s', a));
+    with a teacher, plus DQfD's large-margin loss max_a [Q(s, a) + margin * (a != a_T)] - Q(s, a_T)
+    over the legal moves (Hester et al. 2018)."""
     obs = torch.as_tensor(batch["obs"], device=device)
     state = None
     if batch["state"] is not None:
@@ -271,19 +293,48 @@ def q_loss(online: DRQN, target: DRQN, batch: dict, cfg: TrainConfig, device) ->
         state = (s[:, 0].transpose(0, 1).contiguous(), s[:, 1].transpose(0, 1).contiguous())
     planes = online.encode(obs.flatten(0, 1))
     q, _ = online.q_from_planes(planes, obs.shape[0], state)
+    legal = online.legal_actions(obs.flatten(0, 1)).view(q.shape) if cfg.mask_illegal else torch.ones_like(q, dtype=torch.bool)
     with torch.no_grad():
         q_target, _ = target.q_from_planes(planes, obs.shape[0], state)
-        choice = q.detach()
-        if cfg.mask_illegal:
-            legal = online.legal_actions(obs.flatten(0, 1)).view(q.shape)
-            choice = choice.masked_fill(~legal, -math.inf)
+        choice = q.detach().masked_fill(~legal, -math.inf)
         next_values = q_target.gather(-1, choice.argmax(-1, keepdim=True)).squeeze(-1)
         boot = torch.as_tensor(batch["boot"], device=device)
         y = torch.as_tensor(batch["ret"], device=device) + torch.as_tensor(batch["discount"], device=device) * next_values.gather(1, boot)
     taken = q.gather(-1, torch.as_tensor(batch["action"], device=device).unsqueeze(-1)).squeeze(-1)
     mask = torch.as_tensor(batch["mask"], device=device, dtype=torch.float32)
     error = F.huber_loss(taken, y, reduction="none") if cfg.loss == "huber" else (taken - y) ** 2
-    return (error * mask).sum() / mask.sum().clamp(min=1.0)
+    loss = (error * mask).sum() / mask.sum().clamp(min=1.0)
+    if cfg.teacher != "none" and cfg.teacher_weight > 0:
+        teacher = torch.as_tensor(batch["teacher_action"], device=device)
+        labelled = mask * (teacher >= 0)
+        teacher = teacher.clamp(min=0).unsqueeze(-1)
+        margins = torch.full_like(q, cfg.teacher_margin).scatter(-1, teacher, 0.0)
+        best = (q + margins).masked_fill(~legal, -math.inf).amax(-1)
+        # Steps without a label (burn-in, padding past an episode's end) add nothing.
+        margin = torch.where(labelled > 0, best - q.gather(-1, teacher).squeeze(-1), torch.zeros_like(best))
+        loss = loss + cfg.teacher_weight * margin.sum() / labelled.sum().clamp(min=1.0)
+    return loss
+
+
+# --------------------------------------------------------------------------- teacher
+class Teacher:
+    """One baseline searcher per environment of a VecEnv, following whatever moves are made:
+    start(...) when episodes begin, then moves() once per observation."""
+
+    def __init__(self, name: str, envs: VecEnv):
+        self.envs = [envs.env(i) for i in range(envs.num_envs)]
+        self.policies = [make_policy(name) for _ in self.envs]
+        self.actions = np.zeros(len(self.envs), np.int64)
+
+    def start(self, indices) -> None:
+        for i in indices:
+            env = self.envs[i]
+            self.policies[i].begin_episode(env, policy_seed(env.episode_seed))
+
+    def moves(self) -> np.ndarray:
+        for i, (policy, env) in enumerate(zip(self.policies, self.envs)):
+            self.actions[i] = policy.act(env)
+        return self.actions
 
 
 # --------------------------------------------------------------------------- policy for evaluation
@@ -445,6 +496,10 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     envs = VecEnv(env_config, cfg.num_envs, seed=plumeseek.train_episode_seed(cfg.seed, 0, counters.resumes), stream="train", track_distances=cfg.shaping > 0)
     envs.reset()
     n, horizon = cfg.num_envs, env_config.episode_length
+    teacher = Teacher(cfg.teacher, envs) if cfg.teacher != "none" else None
+    if teacher is not None:
+        teacher.start(range(n))
+    ep_teacher = np.zeros((n, horizon), np.int64)
     ep_obs = np.zeros((n, horizon + 1, *env_config.obs_shape), np.float32)
     ep_act = np.zeros((n, horizon), np.int64)
     ep_rew = np.zeros((n, horizon), np.float32)
@@ -519,6 +574,11 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
                 explore = torch.multinomial(legal.float(), 1).squeeze(1)
             pick_random = torch.as_tensor(np_rng.random(n) < epsilon, device=device)
             actions = torch.where(pick_random, explore, greedy).cpu().numpy().astype(np.int64)
+            if teacher is not None:
+                teacher_moves = teacher.moves()
+                ep_teacher[rows, ep_len] = teacher_moves
+                if counters.episodes < cfg.warmup_episodes:
+                    actions = teacher_moves.copy()  # the warm-up is demonstrations, not random moves
             ep_obs[rows, ep_len] = obs
             ep_act[rows, ep_len] = actions
             before = envs.distances.copy() if cfg.shaping > 0 else None
@@ -539,7 +599,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
                 length = ep_len[i]
                 ep_obs[i, length] = envs.final_obs[i]
                 replay.add(ep_obs[i, : length + 1], ep_act[i, :length], ep_rew[i, :length], bool(envs.terminated[i]),
-                           ep_state[i, : length + 1] if stored else None)
+                           ep_state[i, : length + 1] if stored else None, ep_teacher[i, :length] if teacher is not None else None)
                 counters.episodes += 1
                 success = bool(envs.success[i])
                 recent_success = (recent_success + [float(success)])[-200:]
@@ -553,6 +613,8 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
                 if cfg.target_update_episodes and counters.episodes % cfg.target_update_episodes == 0:
                     target.load_state_dict(online.state_dict())
             if len(ended):
+                if teacher is not None:
+                    teacher.start(ended)
                 with torch.inference_mode():  # a new episode starts from the zero state
                     h[:, ended] = 0.0
                     c[:, ended] = 0.0

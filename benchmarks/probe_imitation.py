@@ -1,0 +1,134 @@
+"""How fast can a network learn the teacher's moves by supervised learning alone?
+
+A diagnostic behind the `fast` preset's choices (docs/results.md): it separates what the network
+can represent, and how fast, from everything Q-learning adds (targets, sequences, exploration).
+Space-aware infotaxis plays training episodes (with a share of random legal moves, so that states
+off its path are labelled too) and labels every observation with its move; each variant then
+trains on single observations for a fixed wall-clock budget, one torch thread, and is scored by
+its label accuracy on held-out episodes and by its success when it acts alone (greedy) on
+validation episodes.
+
+Variants NAME:LOSS, LOSS one of ce (cross-entropy) or margin (DQfD's large margin, 0.8):
+  valid16, valid64: the DRQN's `valid` convolutions with 16 or 64 channels, then a 2-layer MLP
+  padded16: the `padded` convolutions and projection to 100 features, then the same MLP
+  drqn: the DRQN itself (valid, LSTMs included), one step from the zero state
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from plumeseek._core import EnvConfig, VecEnv
+from plumeseek.model import DRQN, NetworkConfig
+from plumeseek.train import Teacher
+
+TEACHER = "space_aware_infotaxis"
+NETWORKS = {"valid16": ("valid", 16), "valid64": ("valid", 64), "padded16": ("padded", 16), "drqn": ("valid", 16)}
+
+
+def collect(config: EnvConfig, frames: int, seed: int, teacher_share: float, rng: np.random.Generator):
+    """(frames, 4, H, W) observations and the teacher's move at each."""
+    n = 64
+    envs = VecEnv(config, n, seed=seed, stream="train")
+    envs.reset()
+    teacher = Teacher(TEACHER, envs)
+    teacher.start(range(n))
+    mask_of = DRQN(NetworkConfig(height=config.height, width=config.width, edge_walls=False))
+    observations, labels = [], []
+    while len(observations) * n < frames:
+        obs = envs.obs.copy()
+        moves = teacher.moves().copy()
+        legal = mask_of.legal_actions(torch.tensor(obs)).numpy()
+        random_moves = np.array([rng.choice(np.flatnonzero(row)) for row in legal])
+        observations.append(obs)
+        labels.append(moves)
+        envs.step(np.where(rng.random(n) < teacher_share, moves, random_moves))
+        teacher.start(np.flatnonzero(envs.terminated | envs.truncated))
+    return torch.tensor(np.concatenate(observations)), torch.tensor(np.concatenate(labels))
+
+
+class Classifier(nn.Module):
+    def __init__(self, name: str, config: EnvConfig):
+        super().__init__()
+        conv, channels = NETWORKS[name]
+        self.recurrent = name == "drqn"
+        self.net = DRQN(NetworkConfig(height=config.height, width=config.width, conv=conv, channels=channels, edge_walls=False))
+        width = self.net.lstm.input_size
+        self.mlp = None if self.recurrent else nn.Sequential(nn.Linear(width, 128), nn.ReLU(), nn.Linear(128, 128), nn.ReLU(), nn.Linear(128, 4))
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        if self.recurrent:
+            h, c = self.net.initial_state(obs.shape[0])
+            scores = self.net.step(obs, h, c)[0]
+        else:
+            scores = self.mlp(self.net.features(self.net.encode(obs)))
+        return scores.masked_fill(~self.net.legal_actions(obs), -1e9)
+
+
+def loss_of(scores: torch.Tensor, labels: torch.Tensor, loss: str) -> torch.Tensor:
+    if loss == "ce":
+        return F.cross_entropy(scores, labels)
+    margins = torch.full_like(scores, 0.8).scatter(-1, labels[:, None], 0.0)
+    return ((scores + margins).amax(-1) - scores.gather(-1, labels[:, None]).squeeze(-1)).mean()
+
+
+@torch.no_grad()
+def closed_loop(model: Classifier, config: EnvConfig, episodes: int) -> tuple[float, float]:
+    """Success rate and mean steps when the model acts alone on validation episodes."""
+    envs = VecEnv(config, episodes, seed=0, stream="validation")
+    envs.reset()
+    alive = np.ones(episodes, bool)
+    success = np.zeros(episodes, bool)
+    steps = np.zeros(episodes)
+    while alive.any():
+        envs.step(model(torch.tensor(envs.obs)).argmax(1).numpy())
+        ended = (envs.terminated | envs.truncated) & alive
+        success[ended] = envs.success[ended]
+        steps[ended] = envs.episode_steps[ended]
+        alive &= ~ended
+    return float(success.mean()), float(steps.mean())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--config", default="no_walls", choices=EnvConfig.preset_names())
+    parser.add_argument("--seconds", type=float, default=120.0, help="training budget per variant")
+    parser.add_argument("--variants", default="valid16:ce,valid16:margin,valid64:ce,padded16:ce,drqn:ce,drqn:margin")
+    parser.add_argument("--frames", type=int, default=150_000)
+    parser.add_argument("--episodes", type=int, default=200, help="validation episodes of the closed-loop test")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    config = EnvConfig.preset(args.config)
+    rng = np.random.default_rng(0)
+    x_train, y_train = collect(config, args.frames, seed=1, teacher_share=0.7, rng=rng)
+    x_test, y_test = collect(config, 20_000, seed=2, teacher_share=0.7, rng=rng)
+    print(f"{args.config}: {len(x_train):,} labelled training observations, {len(x_test):,} held out; "
+          f"{args.seconds:g} s of Adam (lr 1e-3, batch 256) per variant, one thread")
+    print(f"{'variant':<16} {'updates':>8} {'held-out accuracy':>18} {'success %':>10} {'steps':>6}")
+    for variant in args.variants.split(","):
+        name, loss = variant.split(":")
+        model = Classifier(name, config)
+        optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
+        updates, start = 0, time.perf_counter()
+        while time.perf_counter() - start < args.seconds:
+            batch = torch.randint(0, len(x_train), (256,))
+            value = loss_of(model(x_train[batch]), y_train[batch], loss)
+            optimizer.zero_grad()
+            value.backward()
+            optimizer.step()
+            updates += 1
+        with torch.no_grad():
+            accuracy = (model(x_test).argmax(1) == y_test).float().mean().item()
+        success, steps = closed_loop(model, config, args.episodes)
+        print(f"{variant:<16} {updates:>8,} {100 * accuracy:>17.1f}% {100 * success:>10.1f} {steps:>6.1f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
