@@ -253,12 +253,14 @@ def test_an_existing_run_is_never_overwritten(smoke_run):
     assert {p.name: p.read_bytes() for p in smoke_run.iterdir() if p.is_file()} == before
 
 
-def test_short_training_beats_the_random_walk_by_a_wide_margin(tmp_path):
+@pytest.mark.parametrize("teacher", ["space_aware_infotaxis", "none"])
+def test_short_training_beats_the_random_walk_by_a_wide_margin(tmp_path, teacher):
     """5 x 5 no_walls: a random walk finds the source in about a third of the test episodes; a
-    minute of training must do far better on unseen (test) episodes."""
+    minute of training, with the teacher or from rewards alone, must do far better on unseen
+    (test) episodes."""
     config = plumeseek.EnvConfig.preset("no_walls").replace(height=5, width=5)
     random_rate = evaluate("random", config, episodes=300, seed=0).success_rate
-    cfg = small_settings(height=5, width=5, minutes=1.0, eval_seconds=20.0, max_updates=0)
+    cfg = small_settings(height=5, width=5, minutes=1.0, eval_seconds=20.0, max_updates=0, teacher=teacher)
     run = train(cfg, tmp_path / "learn", progress=False)
     learned = evaluate(run / "policy.pt", config, episodes=300, seed=0)
     assert learned.success_rate >= min(0.95, random_rate + 0.4), (learned.success_rate, random_rate)

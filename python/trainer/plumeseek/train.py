@@ -75,7 +75,8 @@ class TrainConfig:
     teacher: str = "space_aware_infotaxis"
     teacher_weight: float = 1.0  # weight of the margin loss beside the TD loss
     teacher_margin: float = 3.0  # Q(s, a_teacher) must beat every other legal move by this much
-    # exploration: pure random for warmup_episodes, then linear decay per episode
+    # exploration: warmup_episodes played by the teacher (random moves without one), then epsilon
+    # decays linearly per episode
     warmup_episodes: int = 50
     epsilon_start: float = 1.0
     epsilon_end: float = 0.02
