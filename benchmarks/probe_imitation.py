@@ -26,10 +26,11 @@ from torch.nn import functional as F
 
 from plumeseek._core import EnvConfig, VecEnv
 from plumeseek.model import DRQN, NetworkConfig
-from plumeseek.train import Teacher
+from plumeseek.train import Teacher, large_margin
 
 TEACHER = "space_aware_infotaxis"
 NETWORKS = {"valid16": ("valid", 16), "valid64": ("valid", 64), "padded16": ("padded", 16), "drqn": ("valid", 16)}
+ILLEGAL = -1e9  # score of a move into a wall or off the grid (finite, so cross-entropy stays finite)
 
 
 def collect(config: EnvConfig, frames: int, seed: int, teacher_share: float, rng: np.random.Generator):
@@ -68,14 +69,13 @@ class Classifier(nn.Module):
             scores = self.net.step(obs, h, c)[0]
         else:
             scores = self.mlp(self.net.features(self.net.encode(obs)))
-        return scores.masked_fill(~self.net.legal_actions(obs), -1e9)
+        return scores.masked_fill(~self.net.legal_actions(obs), ILLEGAL)
 
 
 def loss_of(scores: torch.Tensor, labels: torch.Tensor, loss: str) -> torch.Tensor:
     if loss == "ce":
         return F.cross_entropy(scores, labels)
-    margins = torch.full_like(scores, 0.8).scatter(-1, labels[:, None], 0.0)
-    return ((scores + margins).amax(-1) - scores.gather(-1, labels[:, None]).squeeze(-1)).mean()
+    return large_margin(scores, labels, 0.8, scores > ILLEGAL).mean()
 
 
 @torch.no_grad()

@@ -307,14 +307,21 @@ def q_loss(online: DRQN, target: DRQN, batch: dict, cfg: TrainConfig, device) ->
     loss = (error * mask).sum() / mask.sum().clamp(min=1.0)
     if cfg.teacher != "none" and cfg.teacher_weight > 0:
         teacher = torch.as_tensor(batch["teacher_action"], device=device)
-        labelled = mask * (teacher >= 0)
-        teacher = teacher.clamp(min=0).unsqueeze(-1)
-        margins = torch.full_like(q, cfg.teacher_margin).scatter(-1, teacher, 0.0)
-        best = (q + margins).masked_fill(~legal, -math.inf).amax(-1)
         # Steps without a label (burn-in, padding past an episode's end) add nothing.
-        margin = torch.where(labelled > 0, best - q.gather(-1, teacher).squeeze(-1), torch.zeros_like(best))
-        loss = loss + cfg.teacher_weight * margin.sum() / labelled.sum().clamp(min=1.0)
+        labelled = mask * (teacher >= 0)
+        margin = large_margin(q, teacher.clamp(min=0), cfg.teacher_margin, legal)
+        loss = loss + cfg.teacher_weight * (margin * labelled).sum() / labelled.sum().clamp(min=1.0)
     return loss
+
+
+def large_margin(q: torch.Tensor, labels: torch.Tensor, margin: float, legal: torch.Tensor) -> torch.Tensor:
+    """DQfD's per-step max_a [Q(s, a) + margin * (a != label)] - Q(s, label), the max over the
+    legal moves: zero once the labelled move leads every other by the margin. q: (..., 4)
+    unmasked, so Q(s, label) is finite wherever the label points."""
+    labels = labels.unsqueeze(-1)
+    margins = torch.full_like(q, margin).scatter(-1, labels, 0.0)
+    best = (q + margins).masked_fill(~legal, -math.inf).amax(-1)
+    return best - q.gather(-1, labels).squeeze(-1)
 
 
 # --------------------------------------------------------------------------- teacher
