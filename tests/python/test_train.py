@@ -127,8 +127,10 @@ def test_teacher_labels_random_walks_with_legal_moves():
         teacher.start(np.flatnonzero(envs.terminated | envs.truncated))
 
 
-def test_margin_loss_is_dqfd_large_margin_over_legal_moves():
-    cfg = preset_config("fast", config="no_walls", teacher="space_aware_infotaxis", teacher_weight=1.0, teacher_margin=0.8)
+@pytest.mark.parametrize("temperature", [0.0, 0.5])
+def test_margin_loss_is_dqfd_large_margin_over_legal_moves(temperature):
+    cfg = preset_config("fast", config="no_walls", teacher="space_aware_infotaxis", teacher_weight=1.0, teacher_margin=0.8,
+                        teacher_temperature=temperature)
     env_config = cfg.env_config()
     model = DRQN(cfg.network(env_config))
     replay = EpisodeReplay(500, env_config.obs_shape, cfg.gamma, cfg.n_step, None, np.random.default_rng(0))
@@ -155,7 +157,9 @@ def test_margin_loss_is_dqfd_large_margin_over_legal_moves():
         wanted = torch.as_tensor(batch["mask"]) & (label >= 0)
         q_label = q.gather(-1, label.clamp(min=0).unsqueeze(-1)).squeeze(-1)
         margins = torch.full_like(q, 0.8).scatter(-1, label.clamp(min=0).unsqueeze(-1), 0.0)
-        expected = ((q + margins).amax(-1) - q_label)[wanted].mean().item()
+        # The hard max of DQfD, or its softmax at the temperature; illegal moves are -inf in q.
+        best = temperature * torch.logsumexp((q + margins) / temperature, -1) if temperature else (q + margins).amax(-1)
+        expected = (best - q_label)[wanted].mean().item()
     assert expected > 0
     assert total - td_only == pytest.approx(expected, rel=1e-4)
 
@@ -163,7 +167,8 @@ def test_margin_loss_is_dqfd_large_margin_over_legal_moves():
 def small_settings(**overrides):
     settings = dict(config="no_walls", height=6, width=6, conv="padded", minutes=3.0, num_envs=8,
                     batch_size=8, trace=6, learning_starts=200, replay_ratio=0.5, warmup_episodes=20,
-                    eval_episodes=30, eval_seconds=1e9, checkpoint_seconds=1e9, replay_size=5000)
+                    eval_episodes=30, eval_seconds=1e9, checkpoint_seconds=1e9, replay_size=5000,
+                    threads=1)  # the suite may share the cores with other work
     settings.update(overrides)
     return preset_config("fast", **settings)
 
@@ -219,6 +224,7 @@ def test_resume_continues_the_counters_and_the_policy(smoke_run, tmp_path):
     ("config", "maze"), ("preset", "slow"), ("lr", 0.0), ("lr", -1e-3), ("batch_size", 0), ("trace", 0),
     ("minutes", 0.0), ("minutes", -5.0), ("num_envs", 0), ("loss", "l1"), ("sequence_state", "random"),
     ("teacher", "oracle"), ("teacher", "greedy"), ("teacher_weight", -1.0), ("teacher_margin", float("nan")),
+    ("teacher_temperature", -0.1),
 ])
 def test_bad_settings_are_refused_by_name(field, value):
     with pytest.raises(ValueError, match=field):

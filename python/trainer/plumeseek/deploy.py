@@ -51,7 +51,6 @@ class OnnxPolicy:
         self.height = int(self.metadata["grid_height"])
         self.width = int(self.metadata["grid_width"])
         self.layers, self.hidden = self._state_shape
-        self.h = self.c = None
         self.reset(1)
 
     def _check_contract(self) -> None:
@@ -78,14 +77,32 @@ class OnnxPolicy:
 
     @property
     def batch(self) -> int:
-        return self.h.shape[1]
+        return self._obs.shape[0]
 
     def reset(self, batch: int = 1) -> None:
         """Zero LSTM state for `batch` robots (or episodes) stepped together."""
         if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
             raise ValueError(f"batch must be an integer >= 1, got {batch!r}")
-        self.h = np.zeros((self.layers, int(batch), self.hidden), np.float32)
-        self.c = np.zeros_like(self.h)
+        batch = int(batch)
+        # A step allocates nothing: ORT reads and writes these arrays in place (IOBinding; they
+        # live as long as the bindings). Two (h, c) pairs alternate: a step reads one, writes the other.
+        self._obs = np.zeros((batch, 4, self.height, self.width), np.float32)
+        self._q = np.zeros((batch, NUM_ACTIONS), np.float32)
+        self._states = [tuple(np.zeros((self.layers, batch, self.hidden), np.float32) for _ in "hc") for _ in range(2)]
+        wrap = ort.OrtValue.ortvalue_from_numpy
+        obs, q = wrap(self._obs), wrap(self._q)
+        states = [tuple(wrap(a) for a in pair) for pair in self._states]
+        self._bindings = []
+        for now, later in ((0, 1), (1, 0)):
+            binding = self.session.io_binding()
+            binding.bind_ortvalue_input("obs", obs)
+            binding.bind_ortvalue_input("h", states[now][0])
+            binding.bind_ortvalue_input("c", states[now][1])
+            binding.bind_ortvalue_output("q", q)
+            binding.bind_ortvalue_output("h_out", states[later][0])
+            binding.bind_ortvalue_output("c_out", states[later][1])
+            self._bindings.append(binding)
+        self._turn = 0
 
     def _batched(self, obs) -> tuple[np.ndarray, bool]:
         if not isinstance(obs, np.ndarray):
@@ -94,15 +111,18 @@ class OnnxPolicy:
             raise ValueError(f"obs must have dtype float32, got {obs.dtype}")
         single = obs.ndim == 3
         batched = obs[None] if single else obs
-        expected = (self.batch, 4, self.height, self.width)
-        if batched.shape != expected:
+        if batched.shape != self._obs.shape:
+            expected = self._obs.shape
             raise ValueError(f"obs must have shape {expected} (or {expected[1:]} with batch 1), got {obs.shape}")
-        return np.ascontiguousarray(batched), single
+        return batched, single
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """Q-values (batch, 4), advancing the recurrent state by one step."""
         batched, single = self._batched(obs)
-        q, self.h, self.c = self.session.run(None, {"obs": batched, "h": self.h, "c": self.c})
+        np.copyto(self._obs, batched)
+        self.session.run_with_iobinding(self._bindings[self._turn])
+        self._turn ^= 1
+        q = self._q.copy()
         return q[0] if single else q
 
     def act(self, obs: np.ndarray):

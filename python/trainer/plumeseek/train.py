@@ -75,6 +75,7 @@ class TrainConfig:
     teacher: str = "space_aware_infotaxis"
     teacher_weight: float = 1.0  # weight of the margin loss beside the TD loss
     teacher_margin: float = 3.0  # Q(s, a_teacher) must beat every other legal move by this much
+    teacher_temperature: float = 3.0  # 0: DQfD's hard max over moves in the margin loss; > 0: a softmax (logsumexp) at this temperature
     # exploration: warmup_episodes played by the teacher (random moves without one), then epsilon
     # decays linearly per episode
     warmup_episodes: int = 50
@@ -85,7 +86,9 @@ class TrainConfig:
     eval_seconds: float = 60.0
     eval_episodes: int = 300  # validation episodes (never the test stream)
     checkpoint_seconds: float = 60.0
-    threads: int = 1
+    # torch threads: on a quiet 2-core machine two give 2.1 x the updates per minute of one
+    # (docs/results.md); with another busy process on the cores, 1 (two then slow to a crawl)
+    threads: int = field(default_factory=lambda: min(2, os.cpu_count() or 1))
     device: str = "auto"
 
     def validate(self) -> None:
@@ -121,7 +124,7 @@ class TrainConfig:
             raise ValueError(f"shaping must be >= 0, got {self.shaping!r}")
         if self.teacher not in TEACHERS:
             raise ValueError(f"teacher must be one of {TEACHERS}, got {self.teacher!r}")
-        for name in ("teacher_weight", "teacher_margin"):
+        for name in ("teacher_weight", "teacher_margin", "teacher_temperature"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be >= 0, got {value!r}")
@@ -309,18 +312,22 @@ def q_loss(online: DRQN, target: DRQN, batch: dict, cfg: TrainConfig, device) ->
         teacher = torch.as_tensor(batch["teacher_action"], device=device)
         # Steps without a label (burn-in, padding past an episode's end) add nothing.
         labelled = mask * (teacher >= 0)
-        margin = large_margin(q, teacher.clamp(min=0), cfg.teacher_margin, legal)
+        margin = large_margin(q, teacher.clamp(min=0), cfg.teacher_margin, legal, cfg.teacher_temperature)
         loss = loss + cfg.teacher_weight * (margin * labelled).sum() / labelled.sum().clamp(min=1.0)
     return loss
 
 
-def large_margin(q: torch.Tensor, labels: torch.Tensor, margin: float, legal: torch.Tensor) -> torch.Tensor:
+def large_margin(q: torch.Tensor, labels: torch.Tensor, margin: float, legal: torch.Tensor, temperature: float = 0.0) -> torch.Tensor:
     """DQfD's per-step max_a [Q(s, a) + margin * (a != label)] - Q(s, label), the max over the
-    legal moves: zero once the labelled move leads every other by the margin. q: (..., 4)
-    unmasked, so Q(s, label) is finite wherever the label points."""
+    legal moves: zero once the labelled move leads every other by the margin. With a temperature
+    t > 0 the max becomes t * logsumexp(. / t): every legal move gets a gradient, not only the
+    worst violator, and it fades once the label leads by a few t beyond the margin (so Q stays
+    bounded, unlike cross-entropy). q: (..., 4) unmasked, so Q(s, label) is finite wherever the
+    label points."""
     labels = labels.unsqueeze(-1)
     margins = torch.full_like(q, margin).scatter(-1, labels, 0.0)
-    best = (q + margins).masked_fill(~legal, -math.inf).amax(-1)
+    scores = (q + margins).masked_fill(~legal, -math.inf)
+    best = temperature * torch.logsumexp(scores / temperature, -1) if temperature > 0 else scores.amax(-1)
     return best - q.gather(-1, labels).squeeze(-1)
 
 
