@@ -289,7 +289,7 @@ def nstep_targets(rewards: np.ndarray, terminated: bool, gamma: float, n: int):
 def q_loss(online: DRQN, target: DRQN, batch: dict, cfg: TrainConfig, device) -> torch.Tensor:
     """Double DQN on sequences: y = R^(n) + discount * Q_target(s', argmax_a Q_online(s', a));
     with a teacher, plus DQfD's large-margin loss max_a [Q(s, a) + margin * (a != a_T)] - Q(s, a_T)
-    over the legal moves (Hester et al. 2018)."""
+    over the legal moves (Hester et al. 2018), its max softened at cfg.teacher_temperature."""
     obs = torch.as_tensor(batch["obs"], device=device)
     state = None
     if batch["state"] is not None:
