@@ -86,7 +86,7 @@ class TrainConfig:
     eval_seconds: float = 60.0
     eval_episodes: int = 300  # validation episodes (never the test stream)
     checkpoint_seconds: float = 60.0
-    # torch threads: on a quiet 2-core machine two give 2.1 x the updates per minute of one
+    # torch threads: on a quiet 2-core machine two give 1.8 x the updates per minute of one
     # (docs/results.md); with another busy process on the cores, 1 (two then slow to a crawl)
     threads: int = field(default_factory=lambda: min(2, os.cpu_count() or 1))
     device: str = "auto"
