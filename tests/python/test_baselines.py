@@ -252,12 +252,15 @@ def distance_grid(shape, cell):
     return np.abs(rows - cell[0]) + np.abs(cols - cell[1])
 
 
-def reference_scores(belief, lam, cell, success_distance=1):
-    """score_move in numpy: expected entropy and space-aware score of moving to `cell`."""
+def reference_scores(belief, lam, cell, success_distance=1, walls=None):
+    """score_move in numpy: expected entropy and space-aware score of moving to `cell`; D is the
+    walking distance around `walls` (Manhattan without)."""
     d = distance_grid(belief.shape, cell)
     p_found = belief[d <= success_distance].sum()
     live = (belief > 0) & (d > success_distance)
-    b, l, dist = belief[live], lam[live], d[live]
+    walk = d if walls is None or not walls.any() else bfs_distances(walls, cell)
+    assert np.all(walk[live] >= 0)
+    b, l, dist = belief[live], lam[live], walk[live]
     entropy = space_aware = 0.0
     k_max = int(l.max(initial=0.0) + 12 * math.sqrt(l.max(initial=0.0)) + 40)
     for k in range(k_max):
@@ -397,7 +400,7 @@ def test_score_move_matches_numpy_on_a_real_posterior():
             for a in legal_actions(env):
                 move = moved(env.position, a)
                 s = belief.score_move(*move)
-                e, sa, found = reference_scores(belief.probabilities, belief.lambda_at(*move), move)
+                e, sa, found = reference_scores(belief.probabilities, belief.lambda_at(*move), move, walls=env.walls)
                 assert s["p_found"] == pytest.approx(found, rel=1e-12, abs=1e-15)
                 assert s["expected_entropy"] == pytest.approx(e, rel=1e-9)
                 assert s["expected_space_aware"] == pytest.approx(sa, rel=1e-9)
@@ -405,6 +408,28 @@ def test_score_move_matches_numpy_on_a_real_posterior():
             _, terminated, truncated, _ = env.step(legal[seed % len(legal)])
             if terminated or truncated:
                 break
+
+
+def test_space_aware_distance_is_the_walk_around_the_walls():
+    # a wall across column 5 with one gap at row 9: from (0, 4) the cell (0, 6) is 2 apart as the
+    # crow flies but 20 moves away on foot
+    walls = np.zeros((10, 10), bool)
+    walls[:9, 5] = True
+    config = zero_plume(EnvConfig(wall_mode="fixed", fixed_walls=walls, start_mode="fixed", start_row=0, start_col=0))
+    env, belief = Env(config), SourceBelief()
+    env.reset(0)
+    belief.reset(env)
+    one = np.zeros((10, 10))
+    one[0, 6] = 1.0
+    belief.set_probabilities(one)
+    assert bfs_distances(walls, (0, 4))[0, 6] == 20
+    assert belief.score_move(0, 4)["expected_space_aware"] == pytest.approx(math.log2(20))  # H = 0: log2(D)
+    two = np.zeros((10, 10))
+    two[0, 6] = two[4, 2] = 0.5
+    belief.set_probabilities(two)
+    _, sa, _ = reference_scores(belief.probabilities, belief.lambda_at(0, 4), (0, 4), walls=walls)
+    assert belief.score_move(0, 4)["expected_space_aware"] == pytest.approx(sa, rel=1e-12)
+    assert sa == pytest.approx(math.log2((20 + 6) / 2 + 0.5))  # D = (20 + 6) / 2, H = 1 bit
 
 
 def test_hand_built_belief_to_the_right_gives_a_move_right():

@@ -241,6 +241,10 @@ MoveScores score_move(SourceBelief& belief, Cell cell) {
   const std::vector<double>& b = belief.probabilities();
   const std::vector<double>& lambda = belief.lambda_at(cell);
   const int width = belief.width();
+  // D is the distance the robot must walk, around the walls: Loisy and Eloy's domain has none, and
+  // the Manhattan distance across a wall made the teacher wait behind it (3.8 points of success).
+  std::vector<int> walk;
+  if (belief.has_walls()) walk = bfs_distances(belief.walls(), cell);
   MoveScores out;
   std::vector<std::size_t> live;
   std::vector<double> pmf, distance;
@@ -255,7 +259,8 @@ MoveScores score_move(SourceBelief& belief, Cell cell) {
     }
     live.push_back(i);
     pmf.push_back(std::exp(-lambda[i]));  // P(k = 0), advanced to P(k) below
-    distance.push_back(d);
+    // Only a belief set by hand can hold a candidate the robot cannot walk to.
+    distance.push_back(walk.empty() || walk[i] == kUnreachable ? d : walk[i]);
     lambda_max = std::max(lambda_max, lambda[i]);
     p_continue += b[i];
   }
