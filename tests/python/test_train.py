@@ -270,6 +270,14 @@ def test_short_training_beats_the_random_walk_by_a_wide_margin(tmp_path, teacher
     run = train(cfg, tmp_path / "learn", progress=False)
     learned = evaluate(run / "policy.pt", config, episodes=300, seed=0)
     assert learned.success_rate >= min(0.95, random_rate + 0.4), (learned.success_rate, random_rate)
+    # policy.pt is the validation check with the highest mean return, the first of equals
+    with open(run / "validation.csv") as f:
+        checks = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    assert len(checks) >= 3
+    kept = max(checks, key=lambda c: c["reward_mean"])
+    _, payload = load_policy_file(run / "policy.pt")
+    assert payload["validation"]["updates"] == kept["updates"]
+    assert payload["validation"]["reward_mean"] == pytest.approx(kept["reward_mean"])
 
 
 def cli_train(out, *extra):

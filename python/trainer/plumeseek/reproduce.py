@@ -215,6 +215,12 @@ def draw_fig5(out: Path, report: dict) -> None:
     plt.close(fig)
 
 
+def kept_text(check: dict) -> str:
+    if not check:
+        return "none"
+    return f"{100 * check['success_rate']:.1f}% / {check['steps_mean']:.1f} ({check['wall_seconds'] / 60:.1f} min)"
+
+
 def render_report(report: dict) -> str:
     configs = list(report["configs"])
     rows = ("random", "greedy", LEARNER, "infotaxis", "space_aware_infotaxis", "oracle")
@@ -244,14 +250,14 @@ def render_report(report: dict) -> str:
         for base, imp in report["configs"][c]["improvement"].items():
             lines.append(f"| {CONFIG_TITLES[c]} | {base} | {imp['reward']:+.1f} | {imp['steps']:+.1f} | {imp['success']:+.1f} |")
     if not report["skip_training"]:
-        lines += ["", "## Training (fast preset)", "", "| configuration | wall clock (min) | env steps | updates | episodes | best validation success | paper's success first met on validation |",
+        lines += ["", "## Training (fast preset)", "", "| configuration | wall clock (min) | env steps | updates | episodes | kept policy's validation: success / steps (when) | paper's success first met on validation |",
                   "|---|---|---|---|---|---|---|"]
         for c in configs:
             t = report["configs"][c]["training"]
             met = t["paper_target_first_met"]
             met_text = f"{met['wall_seconds'] / 60:.1f} min, {met['env_steps']:,} env steps" if met else "not met"
             lines.append(f"| {CONFIG_TITLES[c]} | {t['wall_seconds'] / 60:.1f} | {t['env_steps']:,} | {t['updates']:,} | {t['episodes']:,} | "
-                         f"{100 * t['best_validation'].get('success_rate', float('nan')):.1f}% | {met_text} |")
+                         f"{kept_text(t['best_validation'])} | {met_text} |")
     lines += ["", "Figures: `fig1_episodes.png` (test episodes, the paper's Fig. 1), `fig4_training_*.png` (training curves, Fig. 4), "
               "`fig5_improvement.png` (Fig. 5).", ""]
     return "\n".join(lines)

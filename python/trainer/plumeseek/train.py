@@ -458,7 +458,7 @@ class Counters:
     updates: int = 0
     wall_seconds: float = 0.0
     resumes: int = 0
-    best: dict = field(default_factory=dict)  # best validation so far
+    best: dict = field(default_factory=dict)  # the validation check of the kept policy.pt
     first_target_met: dict = field(default_factory=dict)
 
 
@@ -562,8 +562,12 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         run.append("validation.csv", [[summary[k] for k in EVAL_FIELDS]])
         for key in ("success_rate", "steps_mean", "reward_mean"):
             board.add_scalar(f"validation/{key}", summary[key], counters.env_steps)
+        # Kept by the paper's mean return (Table II): Q-learning's own objective, which weighs success
+        # and path length together (a timeout, -59.5, against a find in 13 steps, +14, weighs as 147 steps).
+        # Ranking by success first kept a 100 % check over a later one 0.6 steps shorter with the
+        # same success on 1000 other validation episodes (docs/results.md).
         best = counters.best
-        if not best or (summary["success_rate"], -summary["steps_mean"]) > (best["success_rate"], -best["steps_mean"]):
+        if not best or summary["reward_mean"] > best["reward_mean"]:
             counters.best = summary
             save_policy(run.file("policy.pt"), online, cfg, env_config, summary)
         target_rate = paper_tables()["table_IV_success_percent"]["drqn"][cfg.config] / 100
