@@ -564,8 +564,8 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
             board.add_scalar(f"validation/{key}", summary[key], counters.env_steps)
         # Kept by the paper's mean return (Table II): Q-learning's own objective, which weighs success
         # and path length together (a timeout, -59.5, against a find in 13 steps, +14, weighs as 147 steps).
-        # Ranking by success first kept a 100 % check over a later one 0.6 steps shorter with the
-        # same success on 1000 other validation episodes (docs/results.md).
+        # Ranking by success first kept a lucky 100 % check of 300 episodes: on 1000 others it took
+        # 0.6 more steps than the run's final network at the same success (docs/results.md).
         best = counters.best
         if not best or summary["reward_mean"] > best["reward_mean"]:
             counters.best = summary
