@@ -10,7 +10,8 @@ validation episodes.
 
 Variants NAME:LOSS, LOSS one of ce (cross-entropy) or margin (DQfD's large margin, 0.8):
   valid16, valid64: the DRQN's `valid` convolutions with 16 or 64 channels, then a 2-layer MLP
-  padded16: the `padded` convolutions and projection to 100 features, then the same MLP
+  padded16, padded32, padded64: the `padded` convolutions (16, 32 or 64 channels) and the
+    projection to 100 features, then the same MLP
   drqn: the DRQN itself (valid, LSTMs included), one step from the zero state
 """
 
@@ -29,7 +30,7 @@ from plumeseek.model import DRQN, NetworkConfig
 from plumeseek.train import Teacher, large_margin
 
 TEACHER = "space_aware_infotaxis"
-NETWORKS = {"valid16": ("valid", 16), "valid64": ("valid", 64), "padded16": ("padded", 16), "drqn": ("valid", 16)}
+NETWORKS = {"valid16": ("valid", 16), "valid64": ("valid", 64), "padded16": ("padded", 16), "padded32": ("padded", 32), "padded64": ("padded", 64), "drqn": ("valid", 16)}
 ILLEGAL = -1e9  # score of a move into a wall or off the grid (finite, so cross-entropy stays finite)
 
 
