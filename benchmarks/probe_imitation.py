@@ -12,7 +12,8 @@ Variants NAME:LOSS, LOSS one of ce (cross-entropy) or margin (DQfD's large margi
   valid16, valid64: the DRQN's `valid` convolutions with 16 or 64 channels, then a 2-layer MLP
   padded16, padded32, padded64: the `padded` convolutions (16, 32 or 64 channels) and the
     projection to 100 features, then the same MLP
-  drqn: the DRQN itself (valid, LSTMs included), one step from the zero state
+  drqn, drqn_padded: the DRQN itself (valid or padded, LSTMs included), one step from the zero
+    state
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from plumeseek.model import DRQN, NetworkConfig
 from plumeseek.train import Teacher, large_margin
 
 TEACHER = "space_aware_infotaxis"
-NETWORKS = {"valid16": ("valid", 16), "valid64": ("valid", 64), "padded16": ("padded", 16), "padded32": ("padded", 32), "padded64": ("padded", 64), "drqn": ("valid", 16)}
+NETWORKS = {"valid16": ("valid", 16), "valid64": ("valid", 64), "padded16": ("padded", 16), "padded32": ("padded", 32), "padded64": ("padded", 64), "drqn": ("valid", 16), "drqn_padded": ("padded", 16)}
 ILLEGAL = -1e9  # score of a move into a wall or off the grid (finite, so cross-entropy stays finite)
 
 
@@ -59,7 +60,7 @@ class Classifier(nn.Module):
     def __init__(self, name: str, config: EnvConfig):
         super().__init__()
         conv, channels = NETWORKS[name]
-        self.recurrent = name == "drqn"
+        self.recurrent = name.startswith("drqn")
         self.net = DRQN(NetworkConfig(height=config.height, width=config.width, conv=conv, channels=channels, edge_walls=False))
         width = self.net.lstm.input_size
         self.mlp = None if self.recurrent else nn.Sequential(nn.Linear(width, 128), nn.ReLU(), nn.Linear(128, 128), nn.ReLU(), nn.Linear(128, 4))
