@@ -241,8 +241,9 @@ MoveScores score_move(SourceBelief& belief, Cell cell) {
   const std::vector<double>& b = belief.probabilities();
   const std::vector<double>& lambda = belief.lambda_at(cell);
   const int width = belief.width();
-  // D is the distance the robot must walk, around the walls: Loisy and Eloy's domain has none, and
-  // the Manhattan distance across a wall made the teacher wait behind it (3.8 points of success).
+  // D is the distance the robot must walk, around the walls (Loisy and Eloy's domain has none): the
+  // Manhattan distance counts a candidate behind a wall as near, and cost 3.8 points of success
+  // on all_random (docs/baselines.md).
   std::vector<int> walk;
   if (belief.has_walls()) walk = bfs_distances(belief.walls(), cell);
   MoveScores out;

@@ -216,8 +216,6 @@ def draw_fig5(out: Path, report: dict) -> None:
 
 
 def kept_text(check: dict) -> str:
-    if not check:
-        return "none"
     return f"{100 * check['success_rate']:.1f}% / {check['steps_mean']:.1f} ({check['wall_seconds'] / 60:.1f} min)"
 
 

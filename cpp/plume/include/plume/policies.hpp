@@ -72,8 +72,9 @@ class SourceBelief {
 
 // One move's outcome under a belief: the search ends (probability p_found) or it goes on with a
 // reading k of predictive probability p(k) and a posterior of entropy H_k bits and mean walking
-// distance D_k (BFS around the walls; Manhattan without walls). Infotaxis scores a move by sum_k p(k) H_k (a found source has H = 0);
-// space-aware infotaxis by sum_k p(k) log2(D_k + 2^(H_k - 1) - 1/2) (a found source scores 0).
+// distance D_k (BFS around the walls; Manhattan without walls). Infotaxis scores a move by
+// sum_k p(k) H_k (a found source has H = 0); space-aware infotaxis by
+// sum_k p(k) log2(D_k + 2^(H_k - 1) - 1/2) (a found source scores 0).
 struct MoveScores {
   double expected_entropy = 0.0;
   double expected_space_aware = 0.0;
