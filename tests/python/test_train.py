@@ -330,3 +330,25 @@ def test_resume_refuses_other_settings_on_the_command_line(smoke_run, tmp_path):
     out = subprocess.run([sys.executable, "-m", "plumeseek", "train", "--resume", str(smoke_run), "--lr", "0.1"],
                          capture_output=True, text=True, cwd=tmp_path)
     assert out.returncode == 2 and "only --minutes may change, got --lr" in out.stderr
+
+
+def test_every_setting_parses_from_the_command_line():
+    """Each TrainConfig field has a --flag that takes a value of the field's type (fields with a
+    default_factory, such as threads, included)."""
+    import dataclasses
+
+    from plumeseek.cli import build_parser
+    from plumeseek.train import TrainConfig
+
+    defaults = TrainConfig()
+    argv = ["train"]
+    for f in dataclasses.fields(TrainConfig):
+        if f.name in ("config", "preset"):
+            continue
+        value = getattr(defaults, f.name)
+        flag = "--" + f.name.replace("_", "-")
+        argv += [flag] if value is True else [f"--no-{f.name.replace('_', '-')}"] if value is False else [flag, str(value)]
+    args = build_parser().parse_args(argv)
+    for f in dataclasses.fields(TrainConfig):
+        if f.name not in ("config", "preset"):
+            assert getattr(args, f.name) == getattr(defaults, f.name), f.name

@@ -94,10 +94,11 @@ def add_train_settings(parser: argparse.ArgumentParser) -> None:
         if f.name in shown:
             continue
         flag = "--" + f.name.replace("_", "-")
-        if isinstance(f.default, bool):
+        default = f.default_factory() if f.default is dataclasses.MISSING else f.default
+        if isinstance(default, bool):
             group.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None)
         else:
-            group.add_argument(flag, dest=f.name, type=type(f.default), default=None, metavar=type(f.default).__name__.upper())
+            group.add_argument(flag, dest=f.name, type=type(default), default=None, metavar=type(default).__name__.upper())
 
 
 def cmd_train(args: argparse.Namespace) -> int:
