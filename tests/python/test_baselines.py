@@ -290,6 +290,23 @@ def check_belief(env, belief, visited):
     assert p[env.source] > 0  # the true source is never ruled out while the search goes on
 
 
+def belief_on(config: EnvConfig, seed: int = 0, probabilities: dict | None = None):
+    """A reset Env and its SourceBelief; probabilities {cell: weight} replaces the posterior."""
+    env, belief = Env(config), SourceBelief()
+    env.reset(seed)
+    belief.reset(env)
+    if probabilities is not None:
+        belief.set_probabilities(posterior(probabilities))
+    return env, belief
+
+
+def posterior(weights: dict) -> np.ndarray:
+    p = np.zeros((10, 10))
+    for cell, weight in weights.items():
+        p[cell] = weight
+    return p
+
+
 def test_prior_is_uniform_over_reachable_cells_far_enough_from_the_start():
     walls = np.zeros((10, 10), bool)
     walls[1:4, 6:9] = True
@@ -321,9 +338,7 @@ def test_lambda_at_matches_the_simulator_for_the_true_source(preset):
 
 
 def test_observe_is_the_poisson_likelihood_update():
-    env, belief = Env(EnvConfig.preset("all_random")), SourceBelief()
-    env.reset(7)
-    belief.reset(env)
+    env, belief = belief_on(EnvConfig.preset("all_random"), seed=7)
     rng = np.random.default_rng(3)
     free = np.argwhere(~env.walls)
     expected = belief.probabilities.copy()
@@ -341,13 +356,7 @@ def test_observe_is_the_poisson_likelihood_update():
 
 def test_score_move_on_hand_built_beliefs():
     config = EnvConfig.preset("no_walls")
-    env, belief = Env(config), SourceBelief()
-    env.reset(0)
-    belief.reset(env)
-
-    one = np.zeros((10, 10))
-    one[4, 7] = 1.0
-    belief.set_probabilities(one)
+    _, belief = belief_on(config, probabilities={(4, 7): 1.0})
     s = belief.score_move(4, 6)  # next to the only candidate: the move ends the search
     assert s == {"p_found": 1.0, "expected_entropy": 0.0, "expected_space_aware": 0.0}
     s = belief.score_move(2, 2)  # a known source: entropy 0 anyway, distance 7 -> log2(7 + 2^-1 - 1/2)
@@ -355,13 +364,8 @@ def test_score_move_on_hand_built_beliefs():
     assert s["expected_space_aware"] == pytest.approx(math.log2(7))
 
     # readings that reveal nothing (a_s = 0): the posterior stays 1/2, 1/2 -> 1 bit
-    env0, belief0 = Env(zero_plume(config)), SourceBelief()
-    env0.reset(0)
-    belief0.reset(env0)
-    two = np.zeros((10, 10))
-    two[0, 0] = two[9, 9] = 3.0  # normalised by set_probabilities
-    belief0.set_probabilities(two)
-    np.testing.assert_allclose(belief0.probabilities, two / 6)
+    _, belief0 = belief_on(zero_plume(config), probabilities={(0, 0): 3.0, (9, 9): 3.0})  # normalised by set_probabilities
+    np.testing.assert_allclose(belief0.probabilities, posterior({(0, 0): 0.5, (9, 9): 0.5}))
     assert belief0.entropy_bits() == pytest.approx(1.0)
     s = belief0.score_move(5, 5)
     assert s["p_found"] == 0
@@ -374,10 +378,7 @@ def test_score_move_on_hand_built_beliefs():
 
     # the same split with a real plume: readings are informative, checked against numpy
     for cells in [((0, 0), (9, 9)), ((2, 8), (7, 1)), ((5, 8), (5, 2))]:
-        p = np.zeros((10, 10))
-        for cell in cells:
-            p[cell] = 0.5
-        belief.set_probabilities(p)
+        belief.set_probabilities(posterior({cell: 0.5 for cell in cells}))
         for move in [(5, 5), (4, 4), (0, 1), (9, 8)]:
             s = belief.score_move(*move)
             e, sa, found = reference_scores(belief.probabilities, belief.lambda_at(*move), move)
@@ -416,29 +417,17 @@ def test_space_aware_distance_is_the_walk_around_the_walls():
     walls = np.zeros((10, 10), bool)
     walls[:9, 5] = True
     config = zero_plume(EnvConfig(wall_mode="fixed", fixed_walls=walls, start_mode="fixed", start_row=0, start_col=0))
-    env, belief = Env(config), SourceBelief()
-    env.reset(0)
-    belief.reset(env)
-    one = np.zeros((10, 10))
-    one[0, 6] = 1.0
-    belief.set_probabilities(one)
+    _, belief = belief_on(config, probabilities={(0, 6): 1.0})
     assert bfs_distances(walls, (0, 4))[0, 6] == 20
     assert belief.score_move(0, 4)["expected_space_aware"] == pytest.approx(math.log2(20))  # H = 0: log2(D)
-    two = np.zeros((10, 10))
-    two[0, 6] = two[4, 2] = 0.5
-    belief.set_probabilities(two)
+    belief.set_probabilities(posterior({(0, 6): 0.5, (4, 2): 0.5}))
     _, sa, _ = reference_scores(belief.probabilities, belief.lambda_at(0, 4), (0, 4), walls=walls)
     assert belief.score_move(0, 4)["expected_space_aware"] == pytest.approx(sa, rel=1e-12)
     assert sa == pytest.approx(math.log2((20 + 6) / 2 + 0.5))  # D = (20 + 6) / 2, H = 1 bit
 
 
 def test_hand_built_belief_to_the_right_gives_a_move_right():
-    env, belief = Env(zero_plume(EnvConfig.preset("no_walls"))), SourceBelief()
-    env.reset(0)
-    belief.reset(env)
-    p = np.zeros((10, 10))
-    p[5, 7] = p[0, 0] = 0.5
-    belief.set_probabilities(p)
+    _, belief = belief_on(zero_plume(EnvConfig.preset("no_walls")), probabilities={(5, 7): 0.5, (0, 0): 0.5})
     scores = {a: belief.score_move(*moved((5, 5), a)) for a in range(4)}
     entropy = [scores[a]["expected_entropy"] for a in range(4)]
     space_aware = [scores[a]["expected_space_aware"] for a in range(4)]
