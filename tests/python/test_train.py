@@ -311,12 +311,14 @@ def test_ctrl_c_or_a_kill_then_resume(tmp_path, signal_name):
     checkpoint = torch.load(run / CHECKPOINT, weights_only=False)
     done = checkpoint["counters"]["updates"]
     assert done > 0
+    # The replay is not checkpointed: the resumed run refills it before its first update, which
+    # took more than the 9 s this test used to allow when the host was slow.
     resumed = subprocess.run([sys.executable, "-m", "plumeseek", "train", "--resume", str(run), "--quiet",
-                              "--minutes", str(checkpoint["counters"]["wall_seconds"] / 60 + 0.15)],
+                              "--minutes", str(checkpoint["counters"]["wall_seconds"] / 60 + 0.5)],
                              cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert resumed.returncode == 0, resumed.stderr
     after = torch.load(run / CHECKPOINT, weights_only=False)["counters"]
-    assert after["updates"] > done and after["resumes"] == 1
+    assert after["updates"] > done and after["resumes"] == 1, (checkpoint["counters"], after, resumed.stderr[-800:])
     assert (run / "policy.pt").is_file() and (run / "training_curves.png").is_file()
     with open(run / "metrics.csv") as f:
         episodes = [int(r["episode"]) for r in csv.DictReader(f)]
