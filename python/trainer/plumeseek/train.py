@@ -73,7 +73,7 @@ class TrainConfig:
     # demonstrations (DQfD's large-margin loss): a baseline searcher labels every stored step with
     # its move, and plays the warm-up episodes; "none": the paper's learner, from rewards alone
     teacher: str = "space_aware_infotaxis"
-    teacher_weight: float = 1.0  # weight of the margin loss beside the TD loss
+    teacher_weight: float = 10.0  # weight of the margin loss beside the TD loss (docs/results.md, session 5)
     teacher_margin: float = 3.0  # Q(s, a_teacher) must beat every other legal move by this much
     teacher_temperature: float = 3.0  # 0: DQfD's hard max over moves in the margin loss; > 0: a softmax (logsumexp) at this temperature
     # exploration: warmup_episodes played by the teacher (random moves without one), then epsilon
