@@ -343,14 +343,14 @@ def test_every_setting_parses_from_the_command_line():
     from plumeseek.train import TrainConfig
 
     defaults = TrainConfig()
+    names = [f.name for f in dataclasses.fields(TrainConfig) if f.name not in ("config", "preset")]
     argv = ["train"]
-    for f in dataclasses.fields(TrainConfig):
-        if f.name in ("config", "preset"):
-            continue
-        value = getattr(defaults, f.name)
-        flag = "--" + f.name.replace("_", "-")
-        argv += [flag] if value is True else [f"--no-{f.name.replace('_', '-')}"] if value is False else [flag, str(value)]
+    for name in names:
+        value, flag = getattr(defaults, name), name.replace("_", "-")
+        if isinstance(value, bool):
+            argv.append(f"--{flag}" if value else f"--no-{flag}")
+        else:
+            argv += [f"--{flag}", str(value)]
     args = build_parser().parse_args(argv)
-    for f in dataclasses.fields(TrainConfig):
-        if f.name not in ("config", "preset"):
-            assert getattr(args, f.name) == getattr(defaults, f.name), f.name
+    for name in names:
+        assert getattr(args, name) == getattr(defaults, name), name
