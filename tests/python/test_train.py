@@ -3,6 +3,7 @@ and a learning test that cannot pass by chance."""
 
 import csv
 import dataclasses
+import io
 import json
 import math
 import shutil
@@ -18,6 +19,13 @@ from plumeseek._core import VecEnv, evaluate_baseline
 from plumeseek.train import (
     CHECKPOINT, EpisodeReplay, Teacher, TorchPolicy, load_policy_file, nstep_targets, preset_config, q_loss, train,
 )
+
+
+def save_to_buffer(obj) -> io.BytesIO:
+    buffer = io.BytesIO()
+    torch.save(obj, buffer)
+    buffer.seek(0)
+    return buffer
 
 
 def fake_episode(length: int, tag: float):
@@ -84,6 +92,31 @@ def test_stored_state_windows_start_from_the_stored_state_with_burn_in():
     offsets = np.argmax(batch["mask"], axis=1)
     # the burn-in is 3 steps, or as many as the episode has before the sampled move
     assert ((offsets == 3) | (first_step == 0)).all() and (offsets <= 3).all()
+
+
+def test_replay_state_dict_restores_the_episodes_and_the_samples():
+    def filled_replay(rng):
+        replay = EpisodeReplay(40, (4, 3, 3), gamma=0.9, n_step=2, state_shape=(2, 1, 2), rng=rng)
+        for tag in range(1, 8):  # 7 episodes of 6-9 slots in a ring of 40: it wraps
+            obs, actions, rewards = fake_episode(5 + tag % 4, float(tag))
+            states = np.full((len(obs), 2, 1, 2), tag, np.float32)
+            replay.add(obs, actions, rewards, terminated=tag % 2 == 0, states=states, teacher_actions=(actions + 1) % 4)
+        return replay
+
+    original = filled_replay(np.random.default_rng(3))
+    assert original.position < original.filled  # it wrapped
+    saved = torch.load(save_to_buffer(original.state_dict()), weights_only=True)
+    restored = EpisodeReplay(40, (4, 3, 3), gamma=0.9, n_step=2, state_shape=(2, 1, 2), rng=np.random.default_rng(4))
+    restored.load_state_dict(saved)
+    for name in EpisodeReplay.SLOT_ARRAYS:
+        np.testing.assert_array_equal(getattr(restored, name), getattr(original, name), err_msg=name)
+    assert (restored.position, restored.filled, restored.transitions) == (original.position, original.filled, original.transitions)
+    restored.rng, original.rng = np.random.default_rng(5), np.random.default_rng(5)
+    expected, got = original.sample(16, trace=3, burn_in=2), restored.sample(16, trace=3, burn_in=2)
+    for key in expected:
+        np.testing.assert_array_equal(got[key], expected[key], err_msg=key)
+    with pytest.raises(ValueError, match="capacity 40"):
+        EpisodeReplay(50, (4, 3, 3), gamma=0.9, n_step=2, state_shape=(2, 1, 2), rng=np.random.default_rng(0)).load_state_dict(saved)
 
 
 def test_teacher_plays_the_episodes_its_baseline_plays():
@@ -211,6 +244,9 @@ def test_resume_continues_the_counters_and_the_policy(smoke_run, tmp_path):
     after = torch.load(run / CHECKPOINT, weights_only=False)
     assert after["counters"]["updates"] == before["counters"]["updates"]
     assert after["counters"]["resumes"] == before["counters"]["resumes"] + 1
+    assert before["replay"]["transitions"] > 0
+    for key, value in before["replay"].items():  # the replay comes back whole
+        assert torch.equal(after["replay"][key], value) if torch.is_tensor(value) else after["replay"][key] == value, key
     model.load_state_dict(after["online"])
     assert TorchPolicy(model).act(obs) == action_before
     # A larger budget continues from there.
@@ -218,6 +254,10 @@ def test_resume_continues_the_counters_and_the_policy(smoke_run, tmp_path):
     later = torch.load(run / CHECKPOINT, weights_only=False)
     assert later["counters"]["updates"] >= before["counters"]["updates"] + 40
     assert later["counters"]["episodes"] > before["counters"]["episodes"]
+    # New episodes join the old ones (the small replay has not wrapped yet).
+    kept = before["replay"]["filled"]
+    assert later["replay"]["filled"] > kept and later["replay"]["transitions"] > before["replay"]["transitions"]
+    assert torch.equal(later["replay"]["obs"][:kept], before["replay"]["obs"])
 
 
 @pytest.mark.parametrize("field,value", [
@@ -311,8 +351,8 @@ def test_ctrl_c_or_a_kill_then_resume(tmp_path, signal_name):
     checkpoint = torch.load(run / CHECKPOINT, weights_only=False)
     done = checkpoint["counters"]["updates"]
     assert done > 0
-    # The replay is not checkpointed: the resumed run refills it before its first update, which
-    # took more than the 9 s this test used to allow when the host was slow.
+    # Half a minute more: a slow host took over 9 s to reach the first update when a resumed run
+    # had to refill its replay; the replay is checkpointed now, so this is a wide margin.
     resumed = subprocess.run([sys.executable, "-m", "plumeseek", "train", "--resume", str(run), "--quiet",
                               "--minutes", str(checkpoint["counters"]["wall_seconds"] / 60 + 0.5)],
                              cwd=tmp_path, capture_output=True, text=True, timeout=120)

@@ -178,6 +178,8 @@ class EpisodeReplay:
     consecutive slots (its observations s_0 .. s_T); slot k < T also holds the move made there.
     n-step returns are computed once, when the episode arrives."""
 
+    SLOT_ARRAYS = ("obs", "action", "teacher_action", "ret", "discount", "boot", "start", "end", "state")
+
     def __init__(self, capacity: int, obs_shape: tuple, gamma: float, n_step: int, state_shape: tuple | None, rng: np.random.Generator):
         self.capacity = capacity
         self.gamma, self.n_step, self.rng = gamma, n_step, rng
@@ -191,6 +193,7 @@ class EpisodeReplay:
         self.end = np.zeros(capacity, np.int64)  # last slot (final observation) of the episode
         self.state = np.zeros((capacity, *state_shape), np.float32) if state_shape else None
         self.position = 0
+        self.filled = 0  # slots [0, filled) have been written at least once
         self.transitions = 0
 
     def add(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminated: bool, states: np.ndarray | None = None,
@@ -213,12 +216,32 @@ class EpisodeReplay:
         if teacher_actions is not None:
             self.teacher_action[lo : hi - 1] = teacher_actions
         self.ret[lo : hi - 1], self.discount[lo : hi - 1], self.boot[lo : hi - 1] = returns, discounts, boots
-        self.start[lo:hi] = lo
         self.end[lo:hi] = hi - 1
         if self.state is not None:
             self.state[lo:hi] = states
+        self.start[lo:hi] = lo  # last: a Ctrl-C checkpoint taken mid-add sees the slots as empty
         self.transitions += moves
         self.position = hi
+        self.filled = max(self.filled, hi)
+
+    def state_dict(self) -> dict:
+        """The stored episodes, for a checkpoint: the slots written so far, as tensors that share
+        the arrays' memory (torch.save writes tensors about 10 x faster than numpy arrays)."""
+        arrays = {name: torch.from_numpy(getattr(self, name)[: self.filled]) for name in self.SLOT_ARRAYS if getattr(self, name) is not None}
+        counts = {name: int(getattr(self, name)) for name in ("capacity", "position", "filled", "transitions")}
+        return {**counts, **arrays}
+
+    def load_state_dict(self, saved: dict) -> None:
+        shapes = {name: tuple(saved[name].shape[1:]) if name in saved else None for name in self.SLOT_ARRAYS}
+        expected = {name: getattr(self, name).shape[1:] if getattr(self, name) is not None else None for name in self.SLOT_ARRAYS}
+        if saved["capacity"] != self.capacity or shapes != expected:
+            raise ValueError(f"the checkpoint's replay (capacity {saved['capacity']}, slots {shapes}) does not fit this run's "
+                             f"(capacity {self.capacity}, slots {expected})")
+        filled = saved["filled"]
+        for name in self.SLOT_ARRAYS:
+            if expected[name] is not None:
+                getattr(self, name)[:filled] = saved[name].numpy()
+        self.position, self.filled, self.transitions = saved["position"], filled, saved["transitions"]
 
     def _evict(self, lo: int, hi: int) -> None:
         """Drops every episode overlapping slots [lo, hi)."""
@@ -507,6 +530,8 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     stored = cfg.sequence_state == "stored"
     state_shape = (2, network.lstm_layers, network.lstm_hidden) if stored else None
     replay = EpisodeReplay(cfg.replay_size, env_config.obs_shape, cfg.gamma, cfg.n_step, state_shape, np_rng)
+    if resume and "replay" in checkpoint:  # older checkpoints hold no replay: it refills
+        replay.load_state_dict(checkpoint["replay"])
     # A resumed run plays fresh training episodes: the env seed moves on with each resume.
     envs = VecEnv(env_config, cfg.num_envs, seed=plumeseek.train_episode_seed(cfg.seed, 0, counters.resumes), stream="train", track_distances=cfg.shaping > 0)
     envs.reset()
@@ -547,7 +572,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         atomic_save(
             {
                 "network_config": network.to_dict(), "online": online.state_dict(), "target": target.state_dict(),
-                "optimizer": optimizer.state_dict(), "counters": dataclasses.asdict(counters),
+                "optimizer": optimizer.state_dict(), "replay": replay.state_dict(), "counters": dataclasses.asdict(counters),
                 "numpy_rng": np_rng.bit_generator.state, "torch_rng": torch.get_rng_state(), "python_rng": random.getstate(),
             },
             run.file(CHECKPOINT),
