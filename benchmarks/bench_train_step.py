@@ -20,12 +20,13 @@ SHAPES = {"32 x 20": dict(trace=20, burn_in=0, sequence_state="zeros"),
           "32 x (3+6)": dict(trace=6, burn_in=3, sequence_state="stored")}
 
 
-def filled_replay(cfg: TrainConfig, env_config, rng) -> EpisodeReplay:
-    """A replay holding random-walk episodes of the configuration (zero stored states)."""
+def filled_replay(cfg: TrainConfig, env_config, rng, capacity: int = 20_000, episodes: int = 400) -> EpisodeReplay:
+    """A replay of `capacity` slots given `episodes` random-walk episodes of the configuration
+    (zero stored states); once full it keeps the latest."""
     state_shape = (2, 2, 128) if cfg.sequence_state == "stored" else None
-    replay = EpisodeReplay(20_000, env_config.obs_shape, cfg.gamma, cfg.n_step, state_shape, rng)
+    replay = EpisodeReplay(capacity, env_config.obs_shape, cfg.gamma, cfg.n_step, state_shape, rng)
     env = plumeseek.Env(env_config)
-    for k in range(400):
+    for k in range(episodes):
         env.reset(plumeseek.train_episode_seed(1, 0, k))
         obs, actions, rewards = [env.obs.copy()], [], []
         while True:
