@@ -260,6 +260,21 @@ def test_resume_continues_the_counters_and_the_policy(smoke_run, tmp_path):
     assert torch.equal(later["replay"]["obs"][:kept], before["replay"]["obs"])
 
 
+def test_resume_of_a_checkpoint_without_a_replay_refills_it(smoke_run, tmp_path):
+    """Checkpoints written before the replay was checkpointed still resume, from an empty replay."""
+    run = tmp_path / "old"
+    shutil.copytree(smoke_run, run)
+    checkpoint = torch.load(run / CHECKPOINT, weights_only=False)
+    old_obs = checkpoint.pop("replay")["obs"]
+    torch.save(checkpoint, run / CHECKPOINT)
+    done = checkpoint["counters"]["updates"]
+    train(small_settings(max_updates=done + 20), run, resume=True, progress=False)
+    later = torch.load(run / CHECKPOINT, weights_only=False)
+    assert later["counters"]["updates"] >= done + 20
+    assert later["replay"]["transitions"] >= small_settings().learning_starts  # refilled before updating
+    assert not torch.equal(later["replay"]["obs"][:10], old_obs[:10])  # with new episodes from slot 0
+
+
 @pytest.mark.parametrize("field,value", [
     ("config", "maze"), ("preset", "slow"), ("lr", 0.0), ("lr", -1e-3), ("batch_size", 0), ("trace", 0),
     ("minutes", 0.0), ("minutes", -5.0), ("num_envs", 0), ("loss", "l1"), ("sequence_state", "random"),
