@@ -95,18 +95,21 @@ def test_stored_state_windows_start_from_the_stored_state_with_burn_in():
 
 
 def test_replay_state_dict_restores_the_episodes_and_the_samples():
-    def filled_replay(rng):
-        replay = EpisodeReplay(40, (4, 3, 3), gamma=0.9, n_step=2, state_shape=(2, 1, 2), rng=rng)
+    def empty_replay(capacity, seed):
+        return EpisodeReplay(capacity, (4, 3, 3), gamma=0.9, n_step=2, state_shape=(2, 1, 2), rng=np.random.default_rng(seed))
+
+    def filled_replay(seed):
+        replay = empty_replay(40, seed)
         for tag in range(1, 8):  # 7 episodes of 6-9 slots in a ring of 40: it wraps
             obs, actions, rewards = fake_episode(5 + tag % 4, float(tag))
             states = np.full((len(obs), 2, 1, 2), tag, np.float32)
             replay.add(obs, actions, rewards, terminated=tag % 2 == 0, states=states, teacher_actions=(actions + 1) % 4)
         return replay
 
-    original = filled_replay(np.random.default_rng(3))
+    original = filled_replay(3)
     assert original.position < original.filled  # it wrapped
     saved = torch.load(save_to_buffer(original.state_dict()), weights_only=True)
-    restored = EpisodeReplay(40, (4, 3, 3), gamma=0.9, n_step=2, state_shape=(2, 1, 2), rng=np.random.default_rng(4))
+    restored = empty_replay(40, 4)
     restored.load_state_dict(saved)
     for name in EpisodeReplay.SLOT_ARRAYS:
         np.testing.assert_array_equal(getattr(restored, name), getattr(original, name), err_msg=name)
@@ -116,7 +119,7 @@ def test_replay_state_dict_restores_the_episodes_and_the_samples():
     for key in expected:
         np.testing.assert_array_equal(got[key], expected[key], err_msg=key)
     with pytest.raises(ValueError, match="capacity 40"):
-        EpisodeReplay(50, (4, 3, 3), gamma=0.9, n_step=2, state_shape=(2, 1, 2), rng=np.random.default_rng(0)).load_state_dict(saved)
+        empty_replay(50, 0).load_state_dict(saved)
 
 
 def test_teacher_plays_the_episodes_its_baseline_plays():
