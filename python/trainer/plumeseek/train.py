@@ -84,7 +84,9 @@ class TrainConfig:
     epsilon_decay: float = 0.002  # per episode after the warm-up
     # bookkeeping
     eval_seconds: float = 60.0
-    eval_episodes: int = 300  # validation episodes (never the test stream)
+    # validation episodes (never the test stream); policy.pt is the best check on them, and on 300 the
+    # checks' noise (+-1.3 points) hid a 1.5-1.9 point spread between them (docs/results.md, session 6)
+    eval_episodes: int = 2000
     checkpoint_seconds: float = 60.0
     # torch threads: on a quiet 2-core machine two give 1.8 x the updates per minute of one
     # (docs/results.md); with another busy process on the cores, 1 (two then slow to a crawl)
