@@ -1,6 +1,7 @@
 """The whole pipeline on a tiny budget: every output, tables that agree with the data, figures."""
 
 import json
+import os
 import re
 
 import pytest
@@ -64,6 +65,19 @@ def test_running_again_resumes_the_finished_parts(pipeline):
     reproduce(pipeline, minutes=0.1, episodes=40, seed=0, overrides=TINY)
     assert stamps == {c: (pipeline / c / "train" / "summary.json").stat().st_mtime_ns for c in CONFIGS}
     assert onnx == {c: (pipeline / c / "policy.onnx").stat().st_mtime_ns for c in CONFIGS}
+
+
+def test_a_retrained_policy_is_exported_and_evaluated_again(pipeline):
+    onnx = {c: (pipeline / c / "policy.onnx").stat().st_mtime_ns for c in CONFIGS}
+    results = {c: (pipeline / c / "results.json").stat().st_mtime_ns for c in CONFIGS}
+    policy = pipeline / "no_walls" / "train" / "policy.pt"
+    newer = onnx["no_walls"] + 10**9
+    os.utime(policy, ns=(newer, newer))  # as if the run had been replaced by another one
+    reproduce(pipeline, minutes=0.1, episodes=40, seed=0, overrides=TINY, ship_to=pipeline.parent / "models")
+    for config in CONFIGS:
+        redone = config == "no_walls"
+        assert ((pipeline / config / "policy.onnx").stat().st_mtime_ns != onnx[config]) == redone, config
+        assert ((pipeline / config / "results.json").stat().st_mtime_ns != results[config]) == redone, config
 
 
 def test_shipped_policies_carry_a_card_and_serve_skip_training(pipeline, tmp_path):

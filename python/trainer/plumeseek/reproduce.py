@@ -60,9 +60,15 @@ def train_stage(config: str, folder: Path, minutes: float, seed: int, overrides:
     return json.loads((run / "summary.json").read_text())
 
 
+def up_to_date(output: Path, source: Path) -> bool:
+    """A finished part is reused only if it is newer than what it was made from: a retrained (or
+    replaced) train/policy.pt must not be reported with the previous policy's export and results."""
+    return output.exists() and (not source.exists() or output.stat().st_mtime_ns >= source.stat().st_mtime_ns)
+
+
 def export_stage(config: str, folder: Path, skip_training: bool, episodes: int, seed: int, models: Path) -> Path:
     target = folder / "policy.onnx"
-    if target.exists():
+    if up_to_date(target, folder / "train" / "policy.pt"):
         return target
     if skip_training:
         shipped = models / config / "policy.onnx"
@@ -80,7 +86,7 @@ def export_stage(config: str, folder: Path, skip_training: bool, episodes: int, 
 
 def evaluate_stage(config: str, folder: Path, policy_path: Path, episodes: int, seed: int, skip_training: bool) -> dict:
     path = folder / "results.json"
-    if path.exists():
+    if up_to_date(path, policy_path):
         return json.loads(path.read_text())
     from plumeseek.deploy import OnnxPolicy
 
