@@ -55,7 +55,10 @@ def test_report_and_results_agree(pipeline):
         learner = results["configs"][config]["results"]["drqn"]
         assert learner["episodes"] == 40
         assert learner["pytorch_onnx_same_successes"] is True
-        assert results["configs"][config]["training"]["env_steps"] > 0
+        training = results["configs"][config]["training"]
+        assert training["env_steps"] > 0 and training["seed"] == 0 and training["eval_episodes"] == TINY["eval_episodes"]
+    training_rows = [line for line in report.split("## Training")[1].splitlines() if line.startswith("| ") and "min;" in line]
+    assert len(training_rows) == len(CONFIGS) and all(line.split("|")[2].strip() == "0" and "; 20)" in line for line in training_rows)
     assert results["machine"] in report
 
 

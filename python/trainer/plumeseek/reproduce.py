@@ -141,7 +141,9 @@ def reproduce(out: str | os.PathLike = "runs/latest", minutes: float = 9.0, skip
         if training:
             c = training["counters"]
             entry["training"] = {"wall_seconds": c["wall_seconds"], "env_steps": c["env_steps"], "updates": c["updates"],
-                                 "episodes": c["episodes"], "best_validation": c["best"], "paper_target_first_met": c["first_target_met"]}
+                                 "episodes": c["episodes"], "best_validation": c["best"], "paper_target_first_met": c["first_target_met"],
+                                 # a reused run may have been trained apart, with its own seed and checks
+                                 "seed": training["config"]["seed"], "eval_episodes": training["config"]["eval_episodes"]}
             shutil.copyfile(folder / "train" / "training_curves.png", out / f"fig4_training_{config}.png")
         report["configs"][config] = entry
     log("drawing figures")
@@ -221,8 +223,8 @@ def draw_fig5(out: Path, report: dict) -> None:
     plt.close(fig)
 
 
-def kept_text(check: dict) -> str:
-    return f"{100 * check['success_rate']:.1f}% / {check['steps_mean']:.1f} ({check['wall_seconds'] / 60:.1f} min)"
+def kept_text(check: dict, episodes: int) -> str:
+    return f"{100 * check['success_rate']:.1f}% / {check['steps_mean']:.1f} ({check['wall_seconds'] / 60:.1f} min; {episodes:,})"
 
 
 def render_report(report: dict) -> str:
@@ -254,14 +256,14 @@ def render_report(report: dict) -> str:
         for base, imp in report["configs"][c]["improvement"].items():
             lines.append(f"| {CONFIG_TITLES[c]} | {base} | {imp['reward']:+.1f} | {imp['steps']:+.1f} | {imp['success']:+.1f} |")
     if not report["skip_training"]:
-        lines += ["", "## Training (fast preset)", "", "| configuration | wall clock (min) | env steps | updates | episodes | kept policy's validation: success / steps (when) | paper's success first met on validation |",
-                  "|---|---|---|---|---|---|---|"]
+        lines += ["", "## Training (fast preset)", "", "| configuration | training seed | wall clock (min) | env steps | updates | episodes | kept policy's validation: success / steps (when; episodes per check) | paper's success first met on validation |",
+                  "|---|---|---|---|---|---|---|---|"]
         for c in configs:
             t = report["configs"][c]["training"]
             met = t["paper_target_first_met"]
             met_text = f"{met['wall_seconds'] / 60:.1f} min, {met['env_steps']:,} env steps" if met else "not met"
-            lines.append(f"| {CONFIG_TITLES[c]} | {t['wall_seconds'] / 60:.1f} | {t['env_steps']:,} | {t['updates']:,} | {t['episodes']:,} | "
-                         f"{kept_text(t['best_validation'])} | {met_text} |")
+            lines.append(f"| {CONFIG_TITLES[c]} | {t['seed']} | {t['wall_seconds'] / 60:.1f} | {t['env_steps']:,} | {t['updates']:,} | {t['episodes']:,} | "
+                         f"{kept_text(t['best_validation'], t['eval_episodes'])} | {met_text} |")
     lines += ["", "Figures: `fig1_episodes.png` (test episodes, the paper's Fig. 1), `fig4_training_*.png` (training curves, Fig. 4), "
               "`fig5_improvement.png` (Fig. 5).", ""]
     return "\n".join(lines)
