@@ -11,7 +11,7 @@ import torch
 
 import plumeseek
 from plumeseek.evaluation import evaluate
-from plumeseek.export import export_onnx
+from plumeseek.export import export_onnx, float32_difference
 from plumeseek.model import DRQN, NetworkConfig
 from plumeseek.train import TorchPolicy, preset_config, save_policy
 
@@ -51,7 +51,7 @@ def test_the_file_passes_the_full_checker_and_carries_its_contract(exported):
 
 def test_onnx_runtime_matches_pytorch_on_every_step_of_200_test_episodes(exported):
     """Step by step on the same observation and the same LSTM state: q, h_out and c_out within
-    1e-4 and the same action; and the two runtimes left to run free choose the same actions."""
+    1e-4 (relative above 1) and the same action; and the two runtimes left to run free choose the same actions."""
     import onnxruntime as ort
 
     from plumeseek.deploy import OnnxPolicy
@@ -76,14 +76,20 @@ def test_onnx_runtime_matches_pytorch_on_every_step_of_200_test_episodes(exporte
         assert np.array_equal(finite, np.isfinite(q_o))
         assert np.array_equal(q_t.argmax(1)[active], q_o.argmax(1)[active])
         keep = finite & active[:, None]
-        worst = max(worst, float(np.abs(q_t[keep] - q_o[keep]).max()),
-                    float(np.abs(h_t - h_o).max()), float(np.abs(c_t - c_o).max()))
+        worst = max(worst, float32_difference(q_t[keep], q_o[keep]), float32_difference(h_t, h_o), float32_difference(c_t, c_o))
         assert np.array_equal(free_torch.act(obs)[active], free_onnx.act(obs)[active])
         envs.step(q_t.argmax(1))
         h, c = torch.from_numpy(h_t), torch.from_numpy(c_t)
         active &= ~(envs.terminated | envs.truncated)
         steps += int(active.sum())
     assert worst <= 1e-4 and steps > 1000
+
+
+def test_float32_difference_is_absolute_below_one_and_relative_above():
+    assert float32_difference(np.array([0.5, -0.2]), np.array([0.5001, -0.2])) == pytest.approx(1e-4)
+    assert float32_difference(np.array([100.0, 1.0]), np.array([100.02, 1.0])) == pytest.approx(2e-4)
+    assert float32_difference(np.array([-100.0]), np.array([-100.005])) == pytest.approx(5e-5)
+    assert float32_difference(np.zeros(0), np.zeros(0)) == 0.0
 
 
 def test_the_same_success_count_through_pytorch_and_onnx_runtime(exported):

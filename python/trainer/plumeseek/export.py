@@ -25,6 +25,12 @@ OPSET = 17
 EQUIVALENCE_TOLERANCE = 1e-4
 
 
+def float32_difference(expected: np.ndarray, actual: np.ndarray) -> float:
+    """The largest difference, relative to the value where it exceeds 1: the LSTM cell state of a
+    barely trained network reaches |c| ~ 100, where float32 rounding alone differs by ~1e-4."""
+    return float((np.abs(expected - actual) / np.maximum(1.0, np.abs(expected))).max(initial=0.0))
+
+
 TRAJECTORY_TEXT = {
     "paper": "trajectory: 1 current cell, 0.5 visited, 0 elsewhere",
     "visits": "trajectory (visit counts): -n at the current cell on its n-th visit, +n at other cells visited n times, 0 elsewhere",
@@ -114,8 +120,8 @@ def write_metadata(graph: onnx.ModelProto, entries: dict, path: Path) -> None:
 def verify_equivalence(model: DRQN, onnx_path: str | os.PathLike, payload: dict, episodes: int = 20) -> float:
     """Plays the first episode of each of `episodes` validation envs with the PyTorch policy and,
     on every step, runs the ONNX graph on the same observation and the same LSTM state; raises if
-    q, h_out or c_out differ by more than 1e-4 or a chosen action differs. Returns the largest
-    difference. (Two float32 runtimes left to run free drift apart slowly through the recurrence,
+    q, h_out or c_out differ by more than 1e-4 (relative where |value| > 1: `float32_difference`)
+    or a chosen action differs. Returns the largest difference. (Two float32 runtimes left to run free drift apart slowly through the recurrence,
     by a few 1e-4 after 100 steps: the graph is checked step by step, the end result by comparing
     whole evaluations, as `plumeseek reproduce` does.)"""
     import onnxruntime as ort
@@ -136,8 +142,8 @@ def verify_equivalence(model: DRQN, onnx_path: str | os.PathLike, payload: dict,
         finite = np.isfinite(q_torch)
         if (finite != np.isfinite(q_onnx)).any() or not np.array_equal(q_torch.argmax(1), q_onnx.argmax(1)):
             raise RuntimeError("ONNX export disagrees with PyTorch on a masked move or a chosen action")
-        worst = max(worst, float(np.abs(q_torch[finite] - q_onnx[finite]).max(initial=0.0)),
-                    float(np.abs(h_next - h_onnx).max()), float(np.abs(c_next - c_onnx).max()))
+        worst = max(worst, float32_difference(q_torch[finite], q_onnx[finite]),
+                    float32_difference(h_next, h_onnx), float32_difference(c_next, c_onnx))
         actions = np.zeros(episodes, np.int64)
         actions[active] = q_torch.argmax(1)
         envs.step(actions)
