@@ -51,7 +51,8 @@ def test_the_file_passes_the_full_checker_and_carries_its_contract(exported):
 
 def test_onnx_runtime_matches_pytorch_on_every_step_of_200_test_episodes(exported):
     """Step by step on the same observation and the same LSTM state: q, h_out and c_out within
-    1e-4 (relative above 1) and the same action; and the two runtimes left to run free choose the same actions."""
+    1e-4 (relative above 1) and the same action; and the two runtimes left to run free choose the
+    same actions."""
     import onnxruntime as ort
 
     from plumeseek.deploy import OnnxPolicy

@@ -121,9 +121,10 @@ def verify_equivalence(model: DRQN, onnx_path: str | os.PathLike, payload: dict,
     """Plays the first episode of each of `episodes` validation envs with the PyTorch policy and,
     on every step, runs the ONNX graph on the same observation and the same LSTM state; raises if
     q, h_out or c_out differ by more than 1e-4 (relative where |value| > 1: `float32_difference`)
-    or a chosen action differs. Returns the largest difference. (Two float32 runtimes left to run free drift apart slowly through the recurrence,
-    by a few 1e-4 after 100 steps: the graph is checked step by step, the end result by comparing
-    whole evaluations, as `plumeseek reproduce` does.)"""
+    or a chosen action differs. Returns the largest difference. (Two float32 runtimes left to run
+    free drift apart slowly through the recurrence, by a few 1e-4 after 100 steps: the graph is
+    checked step by step, the end result by comparing whole evaluations, as `plumeseek reproduce`
+    does.)"""
     import onnxruntime as ort
 
     config = plumeseek.EnvConfig.from_dict(payload["env_config"])
