@@ -58,29 +58,34 @@ def test_report_and_results_agree(pipeline):
         training = results["configs"][config]["training"]
         assert training["env_steps"] > 0 and training["seed"] == 0 and training["eval_episodes"] == TINY["eval_episodes"]
     training_rows = [line for line in report.split("## Training")[1].splitlines() if line.startswith("| ") and "min;" in line]
-    assert len(training_rows) == len(CONFIGS) and all(line.split("|")[2].strip() == "0" and "; 20)" in line for line in training_rows)
+    assert len(training_rows) == len(CONFIGS) and all(line.split("|")[2].strip() == "0" and f"; {TINY['eval_episodes']})" in line for line in training_rows)
     assert results["machine"] in report
 
 
+def modified_times(pipeline, name):
+    return {c: (pipeline / c / name).stat().st_mtime_ns for c in CONFIGS}
+
+
 def test_running_again_resumes_the_finished_parts(pipeline):
-    stamps = {c: (pipeline / c / "train" / "summary.json").stat().st_mtime_ns for c in CONFIGS}
-    onnx = {c: (pipeline / c / "policy.onnx").stat().st_mtime_ns for c in CONFIGS}
+    stamps = modified_times(pipeline, "train/summary.json")
+    onnx = modified_times(pipeline, "policy.onnx")
     reproduce(pipeline, minutes=0.1, episodes=40, seed=0, overrides=TINY)
-    assert stamps == {c: (pipeline / c / "train" / "summary.json").stat().st_mtime_ns for c in CONFIGS}
-    assert onnx == {c: (pipeline / c / "policy.onnx").stat().st_mtime_ns for c in CONFIGS}
+    assert stamps == modified_times(pipeline, "train/summary.json")
+    assert onnx == modified_times(pipeline, "policy.onnx")
 
 
 def test_a_retrained_policy_is_exported_and_evaluated_again(pipeline):
-    onnx = {c: (pipeline / c / "policy.onnx").stat().st_mtime_ns for c in CONFIGS}
-    results = {c: (pipeline / c / "results.json").stat().st_mtime_ns for c in CONFIGS}
+    onnx = modified_times(pipeline, "policy.onnx")
+    results = modified_times(pipeline, "results.json")
     policy = pipeline / "no_walls" / "train" / "policy.pt"
     newer = onnx["no_walls"] + 10**9
     os.utime(policy, ns=(newer, newer))  # as if the run had been replaced by another one
     reproduce(pipeline, minutes=0.1, episodes=40, seed=0, overrides=TINY, ship_to=pipeline.parent / "models")
+    onnx_after, results_after = modified_times(pipeline, "policy.onnx"), modified_times(pipeline, "results.json")
     for config in CONFIGS:
         redone = config == "no_walls"
-        assert ((pipeline / config / "policy.onnx").stat().st_mtime_ns != onnx[config]) == redone, config
-        assert ((pipeline / config / "results.json").stat().st_mtime_ns != results[config]) == redone, config
+        assert (onnx_after[config] != onnx[config]) == redone, config
+        assert (results_after[config] != results[config]) == redone, config
 
 
 def test_shipped_policies_carry_a_card_and_serve_skip_training(pipeline, tmp_path):
