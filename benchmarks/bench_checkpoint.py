@@ -1,5 +1,5 @@
 """What checkpointing the replay costs: the size of a full `fast` replay in checkpoint.pt, the
-seconds to write it (atomically, as training does every checkpoint_seconds) and to read it back
+seconds to write it (atomically, as training does every checkpoint_updates) and to read it back
 on --resume. The replay is nearly all of a checkpoint's bytes (the networks and Adam's moments
 are about 5 MB)."""
 
@@ -15,7 +15,9 @@ import numpy as np
 import torch
 
 import plumeseek
-from plumeseek.train import EpisodeReplay, atomic_save, preset_config
+from plumeseek.policy_files import atomic_save
+from plumeseek.replay import EpisodeReplay
+from plumeseek.train import preset_config
 
 from bench_train_step import filled_replay
 
@@ -24,6 +26,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--config", default="all_random", choices=plumeseek.EnvConfig.preset_names())
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--updates-per-s", type=float, default=20.0,
+                        help="the training loop's rate, to express the write as a share of the checkpoint interval")
     args = parser.parse_args()
     cfg = preset_config("fast", config=args.config)
     env_config = cfg.env_config()
@@ -45,8 +49,8 @@ def main() -> None:
         size = path.stat().st_size
     write = statistics.median(writes)
     print(f"checkpointed replay: {size / 1e6:.0f} MB; write {write:.2f} s (median of {args.repeats}, min {min(writes):.2f}, "
-          f"max {max(writes):.2f}) = {100 * write / cfg.checkpoint_seconds:.1f} % of the {cfg.checkpoint_seconds:.0f} s checkpoint "
-          f"interval; read on resume {statistics.median(reads):.2f} s")
+          f"max {max(writes):.2f}) = {100 * write * args.updates_per_s / cfg.checkpoint_updates:.1f} % of the {cfg.checkpoint_updates:,}-update "
+          f"checkpoint interval at {args.updates_per_s:g} updates/s; read on resume {statistics.median(reads):.2f} s")
 
 
 if __name__ == "__main__":

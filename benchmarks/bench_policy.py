@@ -4,6 +4,7 @@ PyTorch eager against ONNX Runtime, one thread each, on this CPU."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import tempfile
 import time
 from pathlib import Path
@@ -15,7 +16,8 @@ import plumeseek
 from plumeseek.deploy import OnnxPolicy
 from plumeseek.export import export_onnx
 from plumeseek.model import DRQN
-from plumeseek.train import TorchPolicy, preset_config, save_policy
+from plumeseek.policy_files import TorchPolicy, save_policy
+from plumeseek.train import preset_config
 
 
 def observations(batch: int) -> np.ndarray:
@@ -60,8 +62,8 @@ def main() -> None:
         source = Path(args.policy) if args.policy else folder / "policy.pt"
         if not args.policy:
             cfg = preset_config("fast")
-            save_policy(source, DRQN(cfg.network(cfg.env_config())), cfg, cfg.env_config(), {})
-        from plumeseek.train import load_policy_file
+            save_policy(source, DRQN(cfg.network(cfg.env_config())), cfg.env_config(), dataclasses.asdict(cfg), {})
+        from plumeseek.policy_files import load_policy_file
 
         model, _ = load_policy_file(source)
         onnx_path = export_onnx(source, folder / "policy.onnx", test_episodes=0)

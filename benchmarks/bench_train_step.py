@@ -12,7 +12,8 @@ import numpy as np
 import torch
 
 import plumeseek
-from plumeseek.train import EpisodeReplay, TrainConfig, preset_config, q_loss
+from plumeseek.replay import EpisodeReplay
+from plumeseek.train import TrainConfig, preset_config, q_loss
 from plumeseek.model import DRQN
 
 

@@ -28,7 +28,8 @@ from torch.nn import functional as F
 
 from plumeseek._core import EnvConfig, VecEnv
 from plumeseek.model import DRQN, NetworkConfig
-from plumeseek.train import Teacher, large_margin
+from plumeseek.rollouts import Teacher
+from plumeseek.train import large_margin
 
 TEACHER = "space_aware_infotaxis"
 NETWORKS = {"valid16": ("valid", 16), "valid64": ("valid", 64), "padded16": ("padded", 16), "padded32": ("padded", 32), "padded64": ("padded", 64), "drqn": ("valid", 16), "drqn_padded": ("padded", 16)}

@@ -370,6 +370,22 @@ PYBIND11_MODULE(_core, m) {
         VecEnv& v = self.cast<VecEnv&>();
         return view(v.episode_seeds(), {v.num_envs()}, self);
       })
+      .def_property_readonly("episodes_started", [](py::object self) {
+        VecEnv& v = self.cast<VecEnv&>();
+        return view(v.episodes_started(), {v.num_envs()}, self);
+      })
+      .def("episode_seed_of", [](const VecEnv& v, int i, const py::handle& episode) {
+        return v.episode_seed_of(i, to_u64(episode, "episode"));
+      }, py::arg("env_index"), py::arg("episode"))
+      .def("resume", [](VecEnv& v, const py::object& counts_in) {
+        const py::array counts = py::array::ensure(counts_in);
+        if (!counts || counts.ndim() != 1 || counts.shape(0) != v.num_envs() || !py::isinstance<py::array_t<std::uint64_t>>(counts))
+          throw std::invalid_argument("episodes_started must be a uint64 array of shape (" + std::to_string(v.num_envs()) + ",)");
+        const auto contiguous = py::array_t<std::uint64_t, py::array::c_style>::ensure(counts);
+        v.resume(contiguous.data());
+      }, py::arg("episodes_started"),
+         "After a restart: with each env(i) reset to its episode episodes_started[i] - 1 and replayed, "
+         "sets the episode counters and refreshes the per-env arrays.")
       .def_property_readonly("step_distances", [](py::object self) {
         VecEnv& v = self.cast<VecEnv&>();
         if (!v.tracks_distances()) throw std::logic_error("VecEnv was made with track_distances=False");

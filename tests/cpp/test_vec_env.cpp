@@ -143,6 +143,59 @@ TEST(VecEnv, Int32AndInt64ActionsAgree) {
   }
 }
 
+// A restart from a checkpoint: a second VecEnv is put back into the first one's episodes by
+// replaying each env's moves so far, then both go on in lockstep, autoresets included.
+TEST(VecEnv, ResumeAfterReplayContinuesExactly) {
+  EnvConfig c = EnvConfig::preset("all_random");
+  const int n = 3;
+  VecEnv original(c, n, 21, SeedStream::kTrain, nullptr, /*track_distances=*/true);
+  original.reset();
+  plume::Rng rng(5);
+  std::vector<std::vector<std::int64_t>> moves(n);  // of each env's current episode
+  for (int t = 0; t < 150; ++t) {
+    std::int64_t actions[n];
+    for (int i = 0; i < n; ++i) actions[i] = rng.below(4);
+    original.step(actions);
+    for (int i = 0; i < n; ++i) {
+      moves[i].push_back(actions[i]);
+      if (original.terminated()[i] || original.truncated()[i]) moves[i].clear();
+    }
+  }
+  VecEnv restored(c, n, 21, SeedStream::kTrain, nullptr, true);
+  const std::vector<std::uint64_t> started(original.episodes_started(), original.episodes_started() + n);
+  for (int i = 0; i < n; ++i) {
+    restored.env(i).reset(restored.episode_seed_of(i, started[i] - 1));
+    for (std::int64_t a : moves[i]) restored.env(i).step(static_cast<int>(a));
+  }
+  restored.resume(started.data());
+  for (int i = 0; i < n; ++i) EXPECT_EQ(restored.distances()[i], original.distances()[i]);
+  for (int t = 0; t < 300; ++t) {
+    std::int64_t actions[n];
+    for (int i = 0; i < n; ++i) actions[i] = rng.below(4);
+    original.step(actions);
+    restored.step(actions);
+    ASSERT_TRUE(std::equal(original.obs(), original.obs() + n * c.obs_size(), restored.obs())) << "step " << t;
+    ASSERT_TRUE(std::equal(original.rewards(), original.rewards() + n, restored.rewards()));
+    ASSERT_TRUE(std::equal(original.episode_seeds(), original.episode_seeds() + n, restored.episode_seeds()));
+    ASSERT_TRUE(std::equal(original.step_distances(), original.step_distances() + n, restored.step_distances()));
+  }
+}
+
+TEST(VecEnv, ResumeRefusesEnvsNotInTheirEpisode) {
+  const EnvConfig c = EnvConfig::preset("no_walls");
+  VecEnv venv(c, 2, 4);
+  const std::uint64_t first[2] = {1, 1};
+  EXPECT_THROW(venv.resume(first), std::invalid_argument);  // never reset
+  venv.reset();
+  const std::uint64_t none[2] = {1, 0};
+  EXPECT_THROW(venv.resume(none), std::invalid_argument);
+  const std::uint64_t later[2] = {1, 2};  // env 1 plays its episode 0, not 1
+  EXPECT_THROW(venv.resume(later), std::invalid_argument);
+  venv.resume(first);
+  EXPECT_EQ(venv.episodes_started()[1], 1u);
+  EXPECT_THROW(venv.episode_seed_of(2, 0), std::invalid_argument);
+}
+
 TEST(VecEnv, ResetTwiceReplaysTheFirstEpisodes) {
   const EnvConfig c = EnvConfig::preset("all_random");
   VecEnv venv(c, 3, 10);

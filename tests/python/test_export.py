@@ -1,5 +1,6 @@
 """ONNX export and the torch-free runtime: contract, metadata, equivalence with PyTorch, bad input."""
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -13,7 +14,8 @@ import plumeseek
 from plumeseek.evaluation import evaluate
 from plumeseek.export import export_onnx, float32_difference
 from plumeseek.model import DRQN, NetworkConfig
-from plumeseek.train import TorchPolicy, preset_config, save_policy
+from plumeseek.policy_files import TorchPolicy, save_policy
+from plumeseek.train import preset_config
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +28,7 @@ def exported(tmp_path_factory):
     with torch.no_grad():  # spread the Q-values so argmax ties cannot hide disagreements
         model.head.weight.mul_(20.0)
     folder = tmp_path_factory.mktemp("export")
-    save_policy(folder / "policy.pt", model, cfg, env, {"success_rate": 0.5})
+    save_policy(folder / "policy.pt", model, env, dataclasses.asdict(cfg), {"success_rate": 0.5})
     path = export_onnx(folder, folder / "policy.onnx", test_episodes=100)
     return folder, path, model.eval()
 

@@ -9,7 +9,8 @@ from PIL import Image
 
 from plumeseek.reproduce import CONFIGS, reproduce
 
-TINY = dict(num_envs=8, learning_starts=100, batch_size=8, eval_episodes=20, eval_seconds=1e9, checkpoint_seconds=1e9,
+TINY_UPDATES = 60  # per configuration
+TINY = dict(num_envs=8, learning_starts=100, batch_size=8, eval_episodes=20, eval_updates=10**9, checkpoint_updates=10**9,
             warmup_episodes=5)
 FIGURES = {"fig1_episodes.png": (900, 900), "fig5_improvement.png": (1350, 405)}
 
@@ -17,7 +18,7 @@ FIGURES = {"fig1_episodes.png": (900, 900), "fig5_improvement.png": (1350, 405)}
 @pytest.fixture(scope="module")
 def pipeline(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduce") / "latest"
-    reproduce(out, minutes=0.1, episodes=40, seed=0, overrides=TINY, ship_to=out.parent / "models")
+    reproduce(out, updates=TINY_UPDATES, episodes=40, seed=0, overrides=TINY, ship_to=out.parent / "models")
     return out
 
 
@@ -57,7 +58,7 @@ def test_report_and_results_agree(pipeline):
         assert learner["pytorch_onnx_same_successes"] is True
         training = results["configs"][config]["training"]
         assert training["env_steps"] > 0 and training["seed"] == 0 and training["eval_episodes"] == TINY["eval_episodes"]
-    training_rows = [line for line in report.split("## Training")[1].splitlines() if line.startswith("| ") and "min;" in line]
+    training_rows = [line for line in report.split("## Training")[1].splitlines() if line.startswith("| ") and "(update " in line]
     assert len(training_rows) == len(CONFIGS) and all(line.split("|")[2].strip() == "0" and f"; {TINY['eval_episodes']})" in line for line in training_rows)
     assert results["machine"] in report
 
@@ -69,7 +70,7 @@ def modified_times(pipeline, name):
 def test_running_again_resumes_the_finished_parts(pipeline):
     stamps = modified_times(pipeline, "train/summary.json")
     onnx = modified_times(pipeline, "policy.onnx")
-    reproduce(pipeline, minutes=0.1, episodes=40, seed=0, overrides=TINY)
+    reproduce(pipeline, updates=TINY_UPDATES, episodes=40, seed=0, overrides=TINY)
     assert stamps == modified_times(pipeline, "train/summary.json")
     assert onnx == modified_times(pipeline, "policy.onnx")
 
@@ -80,7 +81,7 @@ def test_a_retrained_policy_is_exported_and_evaluated_again(pipeline):
     policy = pipeline / "no_walls" / "train" / "policy.pt"
     newer = onnx["no_walls"] + 10**9
     os.utime(policy, ns=(newer, newer))  # as if the run had been replaced by another one
-    reproduce(pipeline, minutes=0.1, episodes=40, seed=0, overrides=TINY, ship_to=pipeline.parent / "models")
+    reproduce(pipeline, updates=TINY_UPDATES, episodes=40, seed=0, overrides=TINY, ship_to=pipeline.parent / "models")
     onnx_after, results_after = modified_times(pipeline, "policy.onnx"), modified_times(pipeline, "results.json")
     for config in CONFIGS:
         redone = config == "no_walls"
@@ -92,7 +93,7 @@ def test_shipped_policies_carry_a_card_and_serve_skip_training(pipeline, tmp_pat
     models = pipeline.parent / "models"
     for config in CONFIGS:
         card = (models / config / "report.md").read_text()
-        assert "plumeseek reproduce --minutes 0.1" in card and f"--config {config}" in card
+        assert f"plumeseek reproduce --updates {TINY_UPDATES}" in card and f"--config {config}" in card
         assert (models / config / "policy.onnx").read_bytes() == (pipeline / config / "policy.onnx").read_bytes()
     out = reproduce(tmp_path / "shipped", skip_training=True, episodes=30, seed=0, configs=("no_walls",), models=models)
     results = json.loads((out / "results.json").read_text())

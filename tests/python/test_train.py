@@ -16,9 +16,11 @@ import plumeseek
 from plumeseek.evaluation import evaluate
 from plumeseek.model import DRQN
 from plumeseek._core import VecEnv, evaluate_baseline
-from plumeseek.train import (
-    CHECKPOINT, EpisodeReplay, Teacher, TorchPolicy, load_policy_file, nstep_targets, preset_config, q_loss, train,
-)
+from plumeseek.policy_files import TorchPolicy, load_policy_file
+from plumeseek.replay import EpisodeReplay, nstep_targets
+from plumeseek.rollouts import Teacher
+from plumeseek.run_directory import WALL_CLOCK_FIELDS
+from plumeseek.train import CHECKPOINT, preset_config, q_loss, train
 
 
 def save_to_buffer(obj) -> io.BytesIO:
@@ -201,9 +203,9 @@ def test_margin_loss_is_dqfd_large_margin_over_legal_moves(temperature):
 
 
 def small_settings(**overrides):
-    settings = dict(config="no_walls", height=6, width=6, conv="padded", minutes=3.0, num_envs=8,
+    settings = dict(config="no_walls", height=6, width=6, conv="padded", num_envs=8,
                     batch_size=8, trace=6, learning_starts=200, replay_ratio=0.5, warmup_episodes=20,
-                    eval_episodes=30, eval_seconds=1e9, checkpoint_seconds=1e9, replay_size=5000,
+                    eval_episodes=30, eval_updates=10**9, checkpoint_updates=10**9, replay_size=5000,
                     threads=1)  # the suite may share the cores with other work
     settings.update(overrides)
     return preset_config("fast", **settings)
@@ -212,7 +214,7 @@ def small_settings(**overrides):
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs") / "smoke"
-    train(small_settings(max_updates=150), out, progress=False)
+    train(small_settings(updates=150), out, progress=False)
     return out
 
 
@@ -242,7 +244,7 @@ def test_resume_continues_the_counters_and_the_policy(smoke_run, tmp_path):
     obs[0, 1, 2, 3] = 2.0
     action_before = TorchPolicy(model).act(obs)
     # A budget already spent: resume loads, takes no update, and checkpoints the same state.
-    cfg = small_settings(max_updates=before["counters"]["updates"])
+    cfg = small_settings(updates=before["counters"]["updates"])
     train(cfg, run, resume=True, progress=False)
     after = torch.load(run / CHECKPOINT, weights_only=False)
     assert after["counters"]["updates"] == before["counters"]["updates"]
@@ -253,7 +255,7 @@ def test_resume_continues_the_counters_and_the_policy(smoke_run, tmp_path):
     model.load_state_dict(after["online"])
     assert TorchPolicy(model).act(obs) == action_before
     # A larger budget continues from there.
-    train(small_settings(max_updates=before["counters"]["updates"] + 40), run, resume=True, progress=False)
+    train(small_settings(updates=before["counters"]["updates"] + 40), run, resume=True, progress=False)
     later = torch.load(run / CHECKPOINT, weights_only=False)
     assert later["counters"]["updates"] >= before["counters"]["updates"] + 40
     assert later["counters"]["episodes"] > before["counters"]["episodes"]
@@ -269,9 +271,11 @@ def test_resume_of_a_checkpoint_without_a_replay_refills_it(smoke_run, tmp_path)
     shutil.copytree(smoke_run, run)
     checkpoint = torch.load(run / CHECKPOINT, weights_only=False)
     old_obs = checkpoint.pop("replay")["obs"]
+    for key in ("playing", "lstm", "loop"):  # nor the episodes in progress
+        checkpoint.pop(key)
     torch.save(checkpoint, run / CHECKPOINT)
     done = checkpoint["counters"]["updates"]
-    train(small_settings(max_updates=done + 20), run, resume=True, progress=False)
+    train(small_settings(updates=done + 20), run, resume=True, progress=False)
     later = torch.load(run / CHECKPOINT, weights_only=False)
     assert later["counters"]["updates"] >= done + 20
     assert later["replay"]["transitions"] >= small_settings().learning_starts  # refilled before updating
@@ -280,7 +284,7 @@ def test_resume_of_a_checkpoint_without_a_replay_refills_it(smoke_run, tmp_path)
 
 @pytest.mark.parametrize("field,value", [
     ("config", "maze"), ("preset", "slow"), ("lr", 0.0), ("lr", -1e-3), ("batch_size", 0), ("trace", 0),
-    ("minutes", 0.0), ("minutes", -5.0), ("num_envs", 0), ("loss", "l1"), ("sequence_state", "random"),
+    ("minutes", -5.0), ("minutes", float("nan")), ("updates", 0), ("eval_updates", 0), ("checkpoint_updates", -1), ("num_envs", 0), ("loss", "l1"), ("sequence_state", "random"),
     ("teacher", "oracle"), ("teacher", "greedy"), ("teacher_weight", -1.0), ("teacher_margin", float("nan")),
     ("teacher_temperature", -0.1),
 ])
@@ -317,25 +321,85 @@ def test_an_existing_run_is_never_overwritten(smoke_run):
     assert {p.name: p.read_bytes() for p in smoke_run.iterdir() if p.is_file()} == before
 
 
+# Gradient updates a minute made here on 5 x 5 with small_settings (about 5,700), 30 % below; the
+# run is the same on every host, so the bound below holds with the margin measured at this budget.
+LEARNING_TEST_UPDATES = 4_000
+
+
 @pytest.mark.parametrize("teacher", ["space_aware_infotaxis", "none"])
 def test_short_training_beats_the_random_walk_by_a_wide_margin(tmp_path, teacher):
     """5 x 5 no_walls: a random walk finds the source in about a third of the test episodes; a
-    minute of training, with the teacher or from rewards alone, must do far better on unseen
-    (test) episodes."""
+    short training, with the teacher or from rewards alone, must do far better on unseen (test)
+    episodes. Budgeted in updates, so a slow host takes longer but learns the same."""
     config = plumeseek.EnvConfig.preset("no_walls").replace(height=5, width=5)
     random_rate = evaluate("random", config, episodes=300, seed=0).success_rate
-    cfg = small_settings(height=5, width=5, minutes=1.0, eval_seconds=20.0, max_updates=0, teacher=teacher)
+    cfg = small_settings(height=5, width=5, updates=LEARNING_TEST_UPDATES, eval_updates=LEARNING_TEST_UPDATES // 5, teacher=teacher)
     run = train(cfg, tmp_path / "learn", progress=False)
     learned = evaluate(run / "policy.pt", config, episodes=300, seed=0)
     assert learned.success_rate >= min(0.95, random_rate + 0.4), (learned.success_rate, random_rate)
     # policy.pt is the validation check with the highest mean return, the first of equals
-    with open(run / "validation.csv") as f:
-        checks = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
-    assert len(checks) >= 3
-    kept = max(checks, key=lambda c: c["reward_mean"])
+    checks = read_rows(run / "validation.csv")
+    assert [int(c["updates"]) for c in checks] == [LEARNING_TEST_UPDATES // 5 * k for k in range(1, 6)]
+    kept = max(checks, key=lambda c: float(c["reward_mean"]))
     _, payload = load_policy_file(run / "policy.pt")
-    assert payload["validation"]["updates"] == kept["updates"]
-    assert payload["validation"]["reward_mean"] == pytest.approx(kept["reward_mean"])
+    assert payload["validation"]["updates"] == int(kept["updates"])
+    assert payload["validation"]["reward_mean"] == pytest.approx(float(kept["reward_mean"]))
+
+
+def read_rows(path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def without_wall_clock(rows: list[dict]) -> list[dict]:
+    return [{k: v for k, v in row.items() if k not in WALL_CLOCK_FIELDS} for row in rows]
+
+
+def assert_same_run(a, b) -> None:
+    """Bit-identical weights (policy.pt and the final checkpoint's networks and optimizer) and
+    identical metrics and checks, apart from the wall-clock columns."""
+    policy_a, policy_b = (torch.load(r / "policy.pt", weights_only=False) for r in (a, b))
+    for key, value in policy_a["state_dict"].items():
+        assert torch.equal(value, policy_b["state_dict"][key]), f"policy.pt: {key}"
+    check_a, check_b = (torch.load(r / CHECKPOINT, weights_only=False) for r in (a, b))
+    for net in ("online", "target"):
+        for key, value in check_a[net].items():
+            assert torch.equal(value, check_b[net][key]), f"{net}: {key}"
+    for state_a, state_b in zip(check_a["optimizer"]["state"].values(), check_b["optimizer"]["state"].values()):
+        assert all(torch.equal(state_a[k], state_b[k]) for k in state_a)
+    for name in ("metrics.csv", "validation.csv"):
+        rows_a, rows_b = without_wall_clock(read_rows(a / name)), without_wall_clock(read_rows(b / name))
+        assert rows_a == rows_b, name
+    summary_a, summary_b = (json.loads((r / "summary.json").read_text())["counters"] for r in (a, b))
+    for key in ("episodes", "env_steps", "updates"):
+        assert summary_a[key] == summary_b[key], key
+
+
+# Small enough to run in seconds, with a teacher, checks between checkpoints and episodes in
+# progress at every checkpoint: every piece of state a resume must restore.
+REPRODUCIBLE = dict(updates=600, eval_updates=150, checkpoint_updates=100, teacher="space_aware_infotaxis")
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "uninterrupted"
+    train(small_settings(**REPRODUCIBLE), out, progress=False)
+    return out
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_the_same_seed_gives_the_same_run(tmp_path, threads):
+    first, second = tmp_path / "first", tmp_path / "second"
+    for out in (first, second):
+        train(small_settings(**REPRODUCIBLE, threads=threads), out, progress=False)
+    assert_same_run(first, second)
+
+
+def test_another_seed_gives_another_run(uninterrupted, tmp_path):
+    other = tmp_path / "other"
+    train(small_settings(**REPRODUCIBLE, seed=1), other, progress=False)
+    with pytest.raises(AssertionError):
+        assert_same_run(uninterrupted, other)
 
 
 def cli_train(out, *extra):
@@ -343,44 +407,56 @@ def cli_train(out, *extra):
 
     return [sys.executable, "-m", "plumeseek", "train", "--config", "no_walls", "--height", "6", "--width", "6",
             "--conv", "padded", "--num-envs", "8", "--batch-size", "8", "--trace", "6", "--learning-starts", "200",
-            "--warmup-episodes", "20", "--eval-episodes", "20", "--eval-seconds", "1e9", "--quiet", "--out", str(out), *extra]
+            "--replay-ratio", "0.5", "--warmup-episodes", "20", "--eval-episodes", "30", "--replay-size", "5000",
+            "--threads", "1", "--quiet", "--out", str(out), *extra]
+
+
+def wait_for_checkpoint(run, process, timeout: float = 300.0) -> None:
+    """Blocks until the training subprocess has written its first checkpoint (an event, with a
+    generous deadline only against a hung process)."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while not (run / CHECKPOINT).exists():
+        assert process.poll() is None, process.communicate()[1][-2000:]
+        assert time.monotonic() < deadline, "no checkpoint written"
+        time.sleep(0.02)
 
 
 @pytest.mark.parametrize("signal_name", ["SIGINT", "SIGKILL"])
-def test_ctrl_c_or_a_kill_then_resume(tmp_path, signal_name):
-    """A run stopped by Ctrl-C (checkpoints at once) or killed (keeps its last periodic
-    checkpoint) resumes with its counters, and finishes with every output."""
+def test_ctrl_c_or_a_kill_then_resume_ends_with_the_uninterrupted_weights(uninterrupted, tmp_path, signal_name):
+    """A run stopped by Ctrl-C (it finishes the step and checkpoints) or killed (it keeps its last
+    periodic checkpoint, with checks and metrics written after it) and resumed ends with the same
+    weights, metrics and checks as the run that was never stopped."""
     import signal
     import subprocess
     import sys
-    import time
 
+    flags = [f"--{k.replace('_', '-')}={v}" for k, v in REPRODUCIBLE.items()]
     run = tmp_path / "run"
-    process = subprocess.Popen(cli_train(run, "--minutes", "5", "--checkpoint-seconds", "3"), cwd=tmp_path,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and not (run / CHECKPOINT).exists():
-        time.sleep(0.5)
-    time.sleep(4)  # at least one more checkpoint interval
+    process = subprocess.Popen(cli_train(run, *flags), cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    wait_for_checkpoint(run, process)
     process.send_signal(getattr(signal, signal_name))
-    _, err = process.communicate(timeout=60)
+    out, err = process.communicate(timeout=120)
+    assert not (run / "summary.json").exists(), "the run finished before it was stopped"
     if signal_name == "SIGINT":
         assert process.returncode == 130 and "Traceback" not in err, err
-    checkpoint = torch.load(run / CHECKPOINT, weights_only=False)
-    done = checkpoint["counters"]["updates"]
-    assert done > 0
-    # Half a minute more: a slow host took over 9 s to reach the first update when a resumed run
-    # had to refill its replay; the replay is checkpointed now, so this is a wide margin.
-    resumed = subprocess.run([sys.executable, "-m", "plumeseek", "train", "--resume", str(run), "--quiet",
-                              "--minutes", str(checkpoint["counters"]["wall_seconds"] / 60 + 0.5)],
-                             cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        assert "plumeseek train --resume" in out
+    stopped = torch.load(run / CHECKPOINT, weights_only=False)["counters"]
+    assert 0 < stopped["updates"] < REPRODUCIBLE["updates"]
+    resumed = subprocess.run([sys.executable, "-m", "plumeseek", "train", "--resume", str(run), "--quiet"],
+                             cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
-    after = torch.load(run / CHECKPOINT, weights_only=False)["counters"]
-    assert after["updates"] > done and after["resumes"] == 1, (checkpoint["counters"], after, resumed.stderr[-800:])
-    assert (run / "policy.pt").is_file() and (run / "training_curves.png").is_file()
-    with open(run / "metrics.csv") as f:
-        episodes = [int(r["episode"]) for r in csv.DictReader(f)]
-    assert episodes == list(range(1, len(episodes) + 1))  # no gap, no duplicate across the stop
+    assert json.loads((run / "summary.json").read_text())["counters"]["resumes"] == 1
+    assert_same_run(uninterrupted, run)
+    assert (run / "training_curves.png").is_file()
+
+
+def test_the_minutes_cap_stops_a_run_and_says_so(tmp_path):
+    """A cap already spent when the loop starts: no host is fast enough to finish first."""
+    out = train(small_settings(updates=10**6, minutes=1e-9), tmp_path / "capped", progress=False)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["stopped_by"] == "minutes" and summary["counters"]["updates"] < 10**6
 
 
 def test_resume_refuses_other_settings_on_the_command_line(smoke_run, tmp_path):
@@ -389,7 +465,7 @@ def test_resume_refuses_other_settings_on_the_command_line(smoke_run, tmp_path):
 
     out = subprocess.run([sys.executable, "-m", "plumeseek", "train", "--resume", str(smoke_run), "--lr", "0.1"],
                          capture_output=True, text=True, cwd=tmp_path)
-    assert out.returncode == 2 and "only --minutes may change, got --lr" in out.stderr
+    assert out.returncode == 2 and "only --updates and --minutes may change, got --lr" in out.stderr
 
 
 def test_every_setting_parses_from_the_command_line():

@@ -41,11 +41,45 @@ VecEnv::VecEnv(const EnvConfig& config, int num_envs, std::uint64_t seed, SeedSt
   distances_.assign(n, 0);
 }
 
-std::uint64_t VecEnv::next_seed(int env_index) {
-  const std::uint64_t k = episodes_started_[static_cast<std::size_t>(env_index)]++;
-  if (stream_ == SeedStream::kTrain) return train_episode_seed(seed_, static_cast<std::uint64_t>(env_index), k);
-  const std::uint64_t index = static_cast<std::uint64_t>(env_index) + k * static_cast<std::uint64_t>(num_envs_);
+std::uint64_t VecEnv::episode_seed_of(int env_index, std::uint64_t episode) const {
+  if (env_index < 0 || env_index >= num_envs_)
+    throw std::invalid_argument("env index must be in 0.." + std::to_string(num_envs_ - 1) + ", got " +
+                                std::to_string(env_index));
+  if (stream_ == SeedStream::kTrain) return train_episode_seed(seed_, static_cast<std::uint64_t>(env_index), episode);
+  const std::uint64_t index = static_cast<std::uint64_t>(env_index) + episode * static_cast<std::uint64_t>(num_envs_);
   return stream_episode_seed(stream_, seed_, index);
+}
+
+std::uint64_t VecEnv::next_seed(int env_index) {
+  return episode_seed_of(env_index, episodes_started_[static_cast<std::size_t>(env_index)]++);
+}
+
+void VecEnv::resume(const std::uint64_t* episodes_started) {
+  for (int i = 0; i < num_envs_; ++i) {
+    const Env& env = *envs_[static_cast<std::size_t>(i)];
+    const std::string which = "env " + std::to_string(i);
+    if (episodes_started[i] < 1)
+      throw std::invalid_argument("episodes_started[" + std::to_string(i) + "] must be >= 1, got 0");
+    if (!env.started() || env.done())
+      throw std::invalid_argument(which + " is not in a running episode: reset and replay it before resume()");
+    const std::uint64_t expected = episode_seed_of(i, episodes_started[i] - 1);
+    if (env.episode_seed() != expected)
+      throw std::invalid_argument(which + " plays episode seed " + std::to_string(env.episode_seed()) + ", not " +
+                                  std::to_string(expected) + ", the seed of its episode " +
+                                  std::to_string(episodes_started[i] - 1));
+  }
+  for (int i = 0; i < num_envs_; ++i) {
+    const auto u = static_cast<std::size_t>(i);
+    Env& env = *envs_[u];
+    episodes_started_[u] = episodes_started[i];
+    episode_seeds_[u] = env.episode_seed();
+    episode_steps_[u] = env.steps();
+    if (track_distances_) distances_[u] = step_distances_[u] = env.source_distance();
+  }
+  std::fill(rewards_.begin(), rewards_.end(), 0.0f);
+  std::fill(terminated_.begin(), terminated_.end(), 0);
+  std::fill(truncated_.begin(), truncated_.end(), 0);
+  std::fill(success_.begin(), success_.end(), 0);
 }
 
 void VecEnv::reset() {

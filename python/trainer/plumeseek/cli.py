@@ -11,6 +11,7 @@ from pathlib import Path
 
 from plumeseek._core import EnvConfig
 from plumeseek.evaluation import BASELINES, evaluate
+from plumeseek.reproduce import MAKE_RUN_UPDATES
 from plumeseek.gym_env import GasSourceEnv
 from plumeseek.tables import format_tables
 
@@ -88,7 +89,7 @@ def add_train_settings(parser: argparse.ArgumentParser) -> None:
     """One --option per TrainConfig field, so every setting is overridable."""
     from plumeseek.train import TrainConfig
 
-    shown = {"config", "preset", "minutes", "seed"}
+    shown = {"config", "preset", "updates", "minutes", "seed"}
     group = parser.add_argument_group("training settings (defaults from the preset)")
     for f in dataclasses.fields(TrainConfig):
         if f.name in shown:
@@ -102,22 +103,19 @@ def add_train_settings(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from plumeseek.train import TrainConfig, preset_config, RunDirectory, train
+    from plumeseek.train import TrainConfig, load_run_config, preset_config, train
 
     overrides = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig)
                  if f.name not in ("config", "preset") and getattr(args, f.name, None) is not None}
     if args.resume:
-        changed = sorted(set(overrides) - {"minutes"}) + [n for n in ("config", "preset") if getattr(args, n) is not None]
+        budget = {"updates", "minutes"}  # a resumed run may be given a longer budget or another cap
+        changed = sorted(set(overrides) - budget) + [n for n in ("config", "preset") if getattr(args, n) is not None]
         if changed or args.out:
-            raise ValueError("--resume continues a run with its saved settings; only --minutes may change, got "
+            raise ValueError("--resume continues a run with its saved settings; only --updates and --minutes may change, got "
                              + ", ".join("--" + n.replace("_", "-") for n in changed + (["out"] if args.out else [])))
-        run = RunDirectory(Path(args.resume))
-        if not run.path.is_dir():
-            raise ValueError(f"--resume {args.resume!r}: no such run directory")
-        cfg = run.load_config()
-        if args.minutes is not None:  # a resumed run may be given a longer budget
-            cfg = dataclasses.replace(cfg, minutes=args.minutes)
-        out = train(cfg, run.path, resume=True, progress=not args.quiet)
+        cfg = load_run_config(args.resume)
+        cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if k in budget})
+        out = train(cfg, args.resume, resume=True, progress=not args.quiet)
     else:
         cfg = preset_config(args.preset or "fast", config=args.config or "all_random", **overrides)
         out = args.out or f"runs/{cfg.config}-{cfg.preset}-seed{cfg.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
@@ -137,9 +135,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from plumeseek.reproduce import reproduce
 
-    if args.minutes <= 0:
-        raise ValueError(f"--minutes must be > 0, got {args.minutes}")
-    reproduce(args.out, minutes=args.minutes, skip_training=args.skip_training, episodes=args.episodes,
+    reproduce(args.out, updates=args.updates, skip_training=args.skip_training, episodes=args.episodes,
               seed=args.seed, configs=tuple(args.config or ("all_random", "no_walls", "fixed_start")), ship_to=args.ship,
               models=args.models)
     return 0
@@ -183,7 +179,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr = sub.add_parser("train", help="train the CNN-LSTM deep recurrent Q-network")
     tr.add_argument("--config", choices=PRESETS, default=None, help="default: all_random")
     tr.add_argument("--preset", choices=("fast", "paper"), default=None, help="default: fast")
-    tr.add_argument("--minutes", type=float, default=None, help="wall-clock budget (default: the preset's)")
+    tr.add_argument("--updates", type=positive_int, default=None, help="budget in gradient updates (default: the preset's)")
+    tr.add_argument("--minutes", type=float, default=None, help="wall-clock cap on top of the budget (default: none)")
     tr.add_argument("--seed", type=seed_int, default=None)
     tr.add_argument("--out", default=None, help="run directory (default: runs/CONFIG-PRESET-seedS-TIME)")
     tr.add_argument("--resume", metavar="DIR", default=None, help="continue the run in DIR from its last checkpoint")
@@ -200,7 +197,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     rp = sub.add_parser("reproduce", help="train, export and evaluate every configuration; write the paper's tables and figures")
     rp.add_argument("--out", default="runs/latest")
-    rp.add_argument("--minutes", type=float, default=9.0, help="training budget per configuration")
+    rp.add_argument("--updates", type=positive_int, default=MAKE_RUN_UPDATES, help="training budget per configuration, in gradient updates")
     rp.add_argument("--skip-training", action="store_true", help="use the shipped models/*/policy.onnx")
     rp.add_argument("--episodes", type=positive_int, default=1000, help="test episodes per configuration")
     rp.add_argument("--seed", type=seed_int, default=0)

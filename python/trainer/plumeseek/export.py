@@ -19,7 +19,7 @@ import torch
 
 import plumeseek
 from plumeseek.model import DRQN
-from plumeseek.train import load_policy_file
+from plumeseek.policy_files import load_policy_file
 
 OPSET = 17
 EQUIVALENCE_TOLERANCE = 1e-4

@@ -1,11 +1,77 @@
-"""Trained policy files as batch policies for the evaluation harness: policy.pt through
-PyTorch, policy.onnx through ONNX Runtime (no torch)."""
+"""Trained policy files: policy.pt written and read here (PyTorch), and either it or an exported
+policy.onnx (ONNX Runtime, no torch) loaded as a batch policy for the evaluation harness.
+Evaluation, export and reproduce use this module without importing the trainer."""
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
+import numpy as np
+import torch
+
+import plumeseek
 from plumeseek._core import EnvConfig
+from plumeseek.model import DRQN, NetworkConfig
+
+POLICY_FORMAT = "plumeseek-policy-v1"
+
+
+class TorchPolicy:
+    """Greedy recurrent policy over a batch: reset(batch), then act(obs) once per step."""
+
+    def __init__(self, model: DRQN, device="cpu", threads: int | None = 1):
+        # One thread: on a 2-core machine a second one mostly waits for the busy core.
+        if threads is not None:
+            torch.set_num_threads(threads)
+        self.model, self.device = model.eval(), torch.device(device)
+        self.reset(1)
+
+    def reset(self, batch: int = 1) -> None:
+        self.h, self.c = self.model.initial_state(batch, self.device)
+
+    def q_values(self, obs: np.ndarray) -> np.ndarray:
+        with torch.inference_mode():
+            q, self.h, self.c = self.model.step(torch.tensor(obs, device=self.device), self.h, self.c)
+        return q.cpu().numpy()
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.q_values(obs).argmax(axis=1)
+
+
+def save_policy(path: Path, model: DRQN, env: EnvConfig, train_config: dict, validation: dict) -> None:
+    """policy.pt: the weights, the network, the environment and the training settings
+    (train_config, a TrainConfig as a dict), and the validation check it was kept on."""
+    payload = {
+        "format": POLICY_FORMAT,
+        "plumeseek_version": plumeseek.__version__,
+        "network_config": model.config.to_dict(),
+        "state_dict": model.state_dict(),
+        "env_config": env.to_dict(),
+        "train_config": train_config,
+        "validation": validation,
+    }
+    atomic_save(payload, path)
+
+
+def load_policy_file(path: str | os.PathLike) -> tuple[DRQN, dict]:
+    """A policy.pt written by training: the model (eval mode) and its metadata."""
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as error:  # truncated or not a torch file
+        raise ValueError(f"{os.fspath(path)!r} is not a readable plumeseek policy file: {error}") from None
+    if not isinstance(payload, dict) or payload.get("format") != POLICY_FORMAT:
+        raise ValueError(f"{os.fspath(path)!r} is not a plumeseek policy file (no {POLICY_FORMAT!r} format tag)")
+    model = DRQN(NetworkConfig(**payload["network_config"]))
+    model.load_state_dict(payload["state_dict"])
+    return model.eval(), payload
+
+
+def atomic_save(obj, path: Path) -> None:
+    """torch.save through a temporary file: a crash mid-write never leaves a truncated file."""
+    tmp = Path(f"{path}.tmp")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
 
 
 def check_grid(path: str, height: int, width: int, config: EnvConfig) -> None:
@@ -25,8 +91,6 @@ def load_policy(path: str | os.PathLike, config: EnvConfig):
         check_grid(path, policy.height, policy.width, config)
         return policy
     if path.endswith(".pt"):
-        from plumeseek.train import TorchPolicy, load_policy_file
-
         model, _ = load_policy_file(path)
         check_grid(path, model.config.height, model.config.width, config)
         return TorchPolicy(model)

@@ -24,6 +24,8 @@ from plumeseek.tables import CONFIG_TITLES, TABLES, our_cell, paper_cell
 CONFIGS = ("all_random", "no_walls", "fixed_start")
 BASELINE_ROWS = ("random", "greedy", "infotaxis", "space_aware_infotaxis", "oracle")
 LEARNER = "drqn"
+# Per configuration: what `make run` trains, enough to meet the paper's success on all three.
+MAKE_RUN_UPDATES = 15_000
 MODELS_DIR = Path("models")  # the shipped policies, relative to the repository root (where make runs)
 
 
@@ -43,20 +45,21 @@ def machine_description() -> str:
     return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
 
 
-def train_stage(config: str, folder: Path, minutes: float, seed: int, overrides: dict) -> dict:
+def train_stage(config: str, folder: Path, updates: int, seed: int, overrides: dict) -> dict:
     from plumeseek.train import preset_config, train
 
     run = folder / "train"
+    cfg = preset_config("fast", config=config, updates=updates, seed=seed, **overrides)
     if (run / "summary.json").exists():
         log(f"{config}: training already finished in {run}")
     elif (run / "checkpoint.pt").exists():
         log(f"{config}: resuming the interrupted training in {run}")
-        train(preset_config("fast", config=config, minutes=minutes, seed=seed, **overrides), run, resume=True)
+        train(cfg, run, resume=True)
     else:
         if run.exists():
             shutil.rmtree(run)  # started but never checkpointed: nothing to keep
-        log(f"{config}: training for {minutes:g} minutes (fast preset)")
-        train(preset_config("fast", config=config, minutes=minutes, seed=seed, **overrides), run)
+        log(f"{config}: training for {updates:,} updates (fast preset)")
+        train(cfg, run)
     return json.loads((run / "summary.json").read_text())
 
 
@@ -121,7 +124,7 @@ def improvement(ours: dict, base: dict) -> dict:
     }
 
 
-def reproduce(out: str | os.PathLike = "runs/latest", minutes: float = 9.0, skip_training: bool = False,
+def reproduce(out: str | os.PathLike = "runs/latest", updates: int = MAKE_RUN_UPDATES, skip_training: bool = False,
               episodes: int = 1000, seed: int = 0, configs: tuple = CONFIGS, overrides: dict | None = None,
               ship_to: str | os.PathLike | None = None, models: str | os.PathLike = MODELS_DIR) -> Path:
     if ship_to is not None and skip_training:
@@ -130,11 +133,11 @@ def reproduce(out: str | os.PathLike = "runs/latest", minutes: float = 9.0, skip
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     report = {"machine": machine_description(), "episodes": episodes, "seed": seed, "skip_training": skip_training,
-              "minutes_per_config": None if skip_training else minutes, "configs": {}}
+              "updates_per_config": None if skip_training else updates, "configs": {}}
     for config in configs:
         folder = out / config
         folder.mkdir(exist_ok=True)
-        training = None if skip_training else train_stage(config, folder, minutes, seed, overrides or {})
+        training = None if skip_training else train_stage(config, folder, updates, seed, overrides or {})
         policy_path = export_stage(config, folder, skip_training, episodes, seed, Path(models))
         results = evaluate_stage(config, folder, policy_path, episodes, seed, skip_training)
         entry = {"results": results, "improvement": {b: improvement(results[LEARNER], results[b]) for b in ("random", "greedy", "infotaxis")}}
@@ -153,7 +156,7 @@ def reproduce(out: str | os.PathLike = "runs/latest", minutes: float = 9.0, skip
     (out / "results.json").write_text(json.dumps(report, indent=2) + "\n")
     (out / "report.md").write_text(render_report(report))
     if ship_to is not None:
-        ship(out, Path(ship_to), f"plumeseek reproduce --minutes {minutes:g} --episodes {episodes} --seed {seed} --ship {ship_to}")
+        ship(out, Path(ship_to), f"plumeseek reproduce --updates {updates} --episodes {episodes} --seed {seed} --ship {ship_to}")
     log(f"done: {out / 'report.md'}")
     return out
 
@@ -224,7 +227,7 @@ def draw_fig5(out: Path, report: dict) -> None:
 
 
 def kept_text(check: dict, episodes: int) -> str:
-    return f"{100 * check['success_rate']:.1f}% / {check['steps_mean']:.1f} ({check['wall_seconds'] / 60:.1f} min; {episodes:,})"
+    return f"{100 * check['success_rate']:.1f}% / {check['steps_mean']:.1f} (update {check['updates']:,}; {episodes:,})"
 
 
 def render_report(report: dict) -> str:
@@ -261,7 +264,7 @@ def render_report(report: dict) -> str:
         for c in configs:
             t = report["configs"][c]["training"]
             met = t["paper_target_first_met"]
-            met_text = f"{met['wall_seconds'] / 60:.1f} min, {met['env_steps']:,} env steps" if met else "not met"
+            met_text = f"update {met['updates']:,} ({met['wall_seconds'] / 60:.1f} min here)" if met else "not met"
             lines.append(f"| {CONFIG_TITLES[c]} | {t['seed']} | {t['wall_seconds'] / 60:.1f} | {t['env_steps']:,} | {t['updates']:,} | {t['episodes']:,} | "
                          f"{kept_text(t['best_validation'], t['eval_episodes'])} | {met_text} |")
     lines += ["", "Figures: `fig1_episodes.png` (test episodes, the paper's Fig. 1), `fig4_training_*.png` (training curves, Fig. 4), "

@@ -1,18 +1,21 @@
 """Deep recurrent Q-learning for gas source search (the paper's Algorithm 1), in one file.
 
-Read top to bottom: the settings (TrainConfig and its two presets), the episode replay, the
-update (Double DQN on sequences), the acting loop over a plumeseek.VecEnv, then the run
-directory (checkpoints, metrics, validation, curves) and resume.
+Read top to bottom: the settings (TrainConfig and its two presets), the update (Double DQN on
+sequences, with DQfD's margin loss towards a teacher), then train(): a loop of named steps (act,
+step the envs, store what finished, learn, check, checkpoint) on a clock of gradient updates, so
+a seed reproduces a run on any host. The replay, the episodes in progress and the teacher, the
+run directory and the policy files each have a module of their own.
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import math
 import os
 import random
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,9 +25,13 @@ import torch
 from torch.nn import functional as F
 
 import plumeseek
-from plumeseek._core import EnvConfig, VecEnv, make_policy, policy_seed
+from plumeseek._core import EnvConfig, VecEnv
 from plumeseek.evaluation import evaluate
 from plumeseek.model import DRQN, NetworkConfig
+from plumeseek.policy_files import TorchPolicy, atomic_save, save_policy
+from plumeseek.replay import EpisodeReplay
+from plumeseek.rollouts import EpisodesInProgress, Teacher
+from plumeseek.run_directory import EVAL_FIELDS, RunDirectory, plot_training_curves
 from plumeseek.tables import paper_tables
 
 PRESETS = ("fast", "paper")
@@ -32,7 +39,6 @@ LOSSES = ("mse", "huber")
 SEQUENCE_STATES = ("zeros", "stored")
 # Searchers that act on what the robot observes (the oracle is told the source: no teacher).
 TEACHERS = ("none", "infotaxis", "space_aware_infotaxis")
-CHECKPOINT = "checkpoint.pt"
 
 
 # --------------------------------------------------------------------------- settings
@@ -45,9 +51,11 @@ class TrainConfig:
     width: int = 10
     preset: str = "fast"
     seed: int = 0
-    minutes: float = 10.0  # wall-clock budget of the training loop
-    max_episodes: int = 0  # 0: no limit
-    max_updates: int = 0  # 0: no limit
+    # The budget is counted in gradient updates, so the same seed gives the same run on any host;
+    # `fast`: what 30 minutes made on a 2-core CPU (docs/results.md).
+    updates: int = 36_000
+    max_episodes: int = 0  # also stop after this many training episodes; 0: no limit
+    minutes: float = 0.0  # a wall-clock cap on top of the budget (the summary says when it stopped the run); 0: none
     num_envs: int = 32
     # network
     conv: str = "padded"
@@ -73,7 +81,7 @@ class TrainConfig:
     # demonstrations (DQfD's large-margin loss): a baseline searcher labels every stored step with
     # its move, and plays the warm-up episodes; "none": the paper's learner, from rewards alone
     teacher: str = "space_aware_infotaxis"
-    teacher_weight: float = 10.0  # weight of the margin loss beside the TD loss (docs/results.md, session 5)
+    teacher_weight: float = 10.0  # weight of the margin loss beside the TD loss (docs/results.md)
     teacher_margin: float = 3.0  # Q(s, a_teacher) must beat every other legal move by this much
     teacher_temperature: float = 3.0  # 0: DQfD's hard max over moves in the margin loss; > 0: a softmax (logsumexp) at this temperature
     # exploration: warmup_episodes played by the teacher (random moves without one), then epsilon
@@ -82,12 +90,13 @@ class TrainConfig:
     epsilon_start: float = 1.0
     epsilon_end: float = 0.02
     epsilon_decay: float = 0.002  # per episode after the warm-up
-    # bookkeeping
-    eval_seconds: float = 60.0
-    # validation episodes (never the test stream); policy.pt is the best check on them, and on 300 the
-    # checks' noise (+-1.3 points) hid a 1.5-1.9 point spread between them (docs/results.md, session 6)
+    # bookkeeping, on the same clock: a validation check every eval_updates updates (policy.pt is the
+    # best check), a checkpoint every checkpoint_updates
+    eval_updates: int = 1_500
+    # validation episodes per check (never the test stream); on 300 the checks' noise (+-1.3 points)
+    # hid a 1.5-1.9 point spread between them (docs/results.md)
     eval_episodes: int = 2000
-    checkpoint_seconds: float = 60.0
+    checkpoint_updates: int = 1_000
     # torch threads: on a quiet 2-core machine two give 1.8 x the updates per minute of one
     # (docs/results.md); with another busy process on the cores, 1 (two then slow to a crawl)
     threads: int = field(default_factory=lambda: min(2, os.cpu_count() or 1))
@@ -106,14 +115,15 @@ class TrainConfig:
             value = getattr(self, name)
             if not plumeseek.MIN_GRID_SIZE <= value <= plumeseek.MAX_GRID_SIZE:
                 raise ValueError(f"{name} must be in {plumeseek.MIN_GRID_SIZE}..{plumeseek.MAX_GRID_SIZE}, got {value!r}")
-        positive = ("lr", "batch_size", "trace", "num_envs", "replay_size", "n_step", "threads", "replay_ratio", "eval_episodes")
+        positive = ("lr", "batch_size", "trace", "num_envs", "replay_size", "n_step", "threads", "replay_ratio", "eval_episodes",
+                    "updates", "eval_updates", "checkpoint_updates")
         for name in positive:
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0, got {value!r}")
-        if not (math.isfinite(self.minutes) and self.minutes > 0):
-            raise ValueError(f"minutes must be > 0, got {self.minutes!r}")
-        for name in ("max_episodes", "max_updates", "burn_in", "warmup_episodes", "learning_starts", "target_update_updates", "target_update_episodes"):
+        if not (math.isfinite(self.minutes) and self.minutes >= 0):
+            raise ValueError(f"minutes must be >= 0 (0: no cap), got {self.minutes!r}")
+        for name in ("max_episodes", "burn_in", "warmup_episodes", "learning_starts", "target_update_updates", "target_update_episodes"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
         if self.target_update_updates == 0 and self.target_update_episodes == 0:
@@ -150,7 +160,8 @@ def preset_config(preset: str, **overrides) -> TrainConfig:
         raise ValueError(f"preset must be one of {PRESETS}, got {preset!r}")
     if preset == "paper":
         base = TrainConfig(
-            preset="paper", minutes=24 * 60.0, max_episodes=30_000, num_envs=1, conv="padded", edge_walls=False,
+            # Table I's 30,000 episodes; one update per env step, so at most 30,000 x 100 updates
+            preset="paper", updates=3_000_000, max_episodes=30_000, eval_updates=20_000, checkpoint_updates=20_000, num_envs=1, conv="padded", edge_walls=False,
             mask_illegal=False, lr=1e-4, gamma=0.9, n_step=1, loss="mse", batch_size=32, trace=20, burn_in=0,
             sequence_state="zeros",
             replay_size=20_000, learning_starts=32 * 20, replay_ratio=1.0, target_update_updates=0,
@@ -172,142 +183,6 @@ def epsilon_at(cfg: TrainConfig, episodes: int) -> float:
     if episodes < cfg.warmup_episodes:
         return 1.0
     return max(cfg.epsilon_end, cfg.epsilon_start - cfg.epsilon_decay * (episodes - cfg.warmup_episodes))
-
-
-# --------------------------------------------------------------------------- replay
-class EpisodeReplay:
-    """Whole episodes in one ring of observation slots. An episode of T moves takes T + 1
-    consecutive slots (its observations s_0 .. s_T); slot k < T also holds the move made there.
-    n-step returns are computed once, when the episode arrives."""
-
-    SLOT_ARRAYS = ("obs", "action", "teacher_action", "ret", "discount", "boot", "start", "end", "state")
-
-    def __init__(self, capacity: int, obs_shape: tuple, gamma: float, n_step: int, state_shape: tuple | None, rng: np.random.Generator):
-        self.capacity = capacity
-        self.gamma, self.n_step, self.rng = gamma, n_step, rng
-        self.obs = np.zeros((capacity, *obs_shape), np.float32)
-        self.action = np.zeros(capacity, np.int64)
-        self.teacher_action = np.full(capacity, -1, np.int64)  # the teacher's move at slot k; -1: none
-        self.ret = np.zeros(capacity, np.float32)  # n-step (shaped) return from slot k
-        self.discount = np.zeros(capacity, np.float32)  # gamma^n, or 0 where the episode terminated within n
-        self.boot = np.zeros(capacity, np.int64)  # slot offset of the bootstrap observation
-        self.start = np.full(capacity, -1, np.int64)  # first slot of the episode; -1 empty
-        self.end = np.zeros(capacity, np.int64)  # last slot (final observation) of the episode
-        self.state = np.zeros((capacity, *state_shape), np.float32) if state_shape else None
-        self.position = 0
-        self.filled = 0  # slots [0, filled) have been written at least once
-        self.transitions = 0
-
-    def add(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminated: bool, states: np.ndarray | None = None,
-            teacher_actions: np.ndarray | None = None) -> None:
-        """obs: (T + 1, ...) observations; actions, rewards, teacher_actions: (T,) (rewards
-        already shaped)."""
-        length = len(obs)
-        if length > self.capacity:
-            raise ValueError(f"an episode of {length} observations does not fit a replay of {self.capacity}")
-        if self.position + length > self.capacity:
-            self._evict(self.position, self.capacity)
-            self.position = 0
-        lo, hi = self.position, self.position + length
-        self._evict(lo, hi)
-        moves = length - 1
-        returns, discounts, boots = nstep_targets(rewards, terminated, self.gamma, self.n_step)
-        self.obs[lo:hi] = obs
-        self.action[lo : hi - 1] = actions
-        self.teacher_action[lo:hi] = -1
-        if teacher_actions is not None:
-            self.teacher_action[lo : hi - 1] = teacher_actions
-        self.ret[lo : hi - 1], self.discount[lo : hi - 1], self.boot[lo : hi - 1] = returns, discounts, boots
-        self.end[lo:hi] = hi - 1
-        if self.state is not None:
-            self.state[lo:hi] = states
-        self.start[lo:hi] = lo  # last: a Ctrl-C checkpoint taken mid-add sees the slots as empty
-        self.transitions += moves
-        self.position = hi
-        self.filled = max(self.filled, hi)
-
-    def state_dict(self) -> dict:
-        """The stored episodes, for a checkpoint: the slots written so far, as tensors that share
-        the arrays' memory (torch.save writes tensors about 10 x faster than numpy arrays)."""
-        arrays = {name: torch.from_numpy(getattr(self, name)[: self.filled]) for name in self.SLOT_ARRAYS if getattr(self, name) is not None}
-        counts = {name: int(getattr(self, name)) for name in ("capacity", "position", "filled", "transitions")}
-        return {**counts, **arrays}
-
-    def load_state_dict(self, saved: dict) -> None:
-        shapes = {name: tuple(saved[name].shape[1:]) if name in saved else None for name in self.SLOT_ARRAYS}
-        expected = {name: getattr(self, name).shape[1:] if getattr(self, name) is not None else None for name in self.SLOT_ARRAYS}
-        if saved["capacity"] != self.capacity or shapes != expected:
-            raise ValueError(f"the checkpoint's replay (capacity {saved['capacity']}, slots {shapes}) does not fit this run's "
-                             f"(capacity {self.capacity}, slots {expected})")
-        filled = saved["filled"]
-        for name in self.SLOT_ARRAYS:
-            if expected[name] is not None:
-                getattr(self, name)[:filled] = saved[name].numpy()
-        self.position, self.filled, self.transitions = saved["position"], filled, saved["transitions"]
-
-    def _evict(self, lo: int, hi: int) -> None:
-        """Drops every episode overlapping slots [lo, hi)."""
-        while lo < hi:
-            if self.start[lo] < 0:
-                lo += 1
-                continue
-            first, last = self.start[lo], self.end[lo]
-            self.transitions -= last - first
-            self.start[first : last + 1] = -1
-            lo = last + 1
-
-    def sample(self, batch: int, trace: int, burn_in: int) -> dict:
-        """`batch` windows of burn_in + trace + n_step slots within one episode each; loss on the
-        `trace` moves after the burn-in, bootstrap observations up to n_step further."""
-        starts = self._sample_move_slots(batch)
-        first = np.maximum(self.start[starts], starts - burn_in)
-        width = burn_in + trace + self.n_step
-        idx = first[:, None] + np.arange(width)[None, :]
-        end = self.end[starts][:, None]
-        inside = idx <= end
-        idx = np.minimum(idx, end)
-        offset = (starts - first)[:, None]
-        steps = np.arange(width)[None, :]
-        loss_mask = (steps >= offset) & (steps < offset + trace) & (idx < end) & inside
-        return {
-            "obs": self.obs[idx] * inside[..., None, None, None],
-            "action": self.action[idx],
-            "teacher_action": self.teacher_action[idx],
-            "ret": self.ret[idx],
-            "discount": self.discount[idx],
-            "boot": np.minimum(steps + self.boot[idx], width - 1),
-            "mask": loss_mask,
-            "state": self.state[first] if self.state is not None else None,
-        }
-
-    def _sample_move_slots(self, batch: int) -> np.ndarray:
-        """Uniform over stored moves (slots that are not an episode's final observation)."""
-        out = np.empty(batch, np.int64)
-        filled = 0
-        while filled < batch:
-            candidates = self.rng.integers(0, self.capacity, size=2 * batch)
-            ok = candidates[(self.start[candidates] >= 0) & (candidates < self.end[candidates])]
-            take = min(len(ok), batch - filled)
-            out[filled : filled + take] = ok[:take]
-            filled += take
-        return out
-
-
-def nstep_targets(rewards: np.ndarray, terminated: bool, gamma: float, n: int):
-    """For each move k of an episode: the n-step return sum_i gamma^i r_{k+i} (cut at the end),
-    the bootstrap discount (gamma^n', or 0 if the episode terminated within it: a timeout keeps
-    its bootstrap) and the offset n' of the bootstrap observation."""
-    moves = len(rewards)
-    returns = np.zeros(moves, np.float64)
-    discounts = np.zeros(moves, np.float64)
-    boots = np.zeros(moves, np.int64)
-    for k in range(moves):
-        horizon = min(n, moves - k)
-        returns[k] = sum(gamma**i * rewards[k + i] for i in range(horizon))
-        boots[k] = horizon
-        ends_in_terminal = terminated and k + horizon == moves
-        discounts[k] = 0.0 if ends_in_terminal else gamma**horizon
-    return returns, discounts, boots
 
 
 # --------------------------------------------------------------------------- update
@@ -356,126 +231,10 @@ def large_margin(q: torch.Tensor, labels: torch.Tensor, margin: float, legal: to
     return best - q.gather(-1, labels).squeeze(-1)
 
 
-# --------------------------------------------------------------------------- teacher
-class Teacher:
-    """One baseline searcher per environment of a VecEnv, following whatever moves are made:
-    start(...) when episodes begin, then moves() once per observation."""
-
-    def __init__(self, name: str, envs: VecEnv):
-        self.envs = [envs.env(i) for i in range(envs.num_envs)]
-        self.policies = [make_policy(name) for _ in self.envs]
-        self.actions = np.zeros(len(self.envs), np.int64)
-
-    def start(self, indices) -> None:
-        for i in indices:
-            env = self.envs[i]
-            self.policies[i].begin_episode(env, policy_seed(env.episode_seed))
-
-    def moves(self) -> np.ndarray:
-        for i, (policy, env) in enumerate(zip(self.policies, self.envs)):
-            self.actions[i] = policy.act(env)
-        return self.actions
-
-
-# --------------------------------------------------------------------------- policy for evaluation
-class TorchPolicy:
-    """Greedy recurrent policy over a batch: reset(batch), then act(obs) once per step."""
-
-    def __init__(self, model: DRQN, device="cpu", threads: int | None = 1):
-        # One thread: on a 2-core machine a second one mostly waits for the busy core.
-        if threads is not None:
-            torch.set_num_threads(threads)
-        self.model, self.device = model.eval(), torch.device(device)
-        self.reset(1)
-
-    def reset(self, batch: int = 1) -> None:
-        self.h, self.c = self.model.initial_state(batch, self.device)
-
-    def q_values(self, obs: np.ndarray) -> np.ndarray:
-        with torch.inference_mode():
-            q, self.h, self.c = self.model.step(torch.tensor(obs, device=self.device), self.h, self.c)
-        return q.cpu().numpy()
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        return self.q_values(obs).argmax(axis=1)
-
-
-def save_policy(path: Path, model: DRQN, cfg: TrainConfig, env: EnvConfig, validation: dict) -> None:
-    payload = {
-        "format": "plumeseek-policy-v1",
-        "plumeseek_version": plumeseek.__version__,
-        "network_config": model.config.to_dict(),
-        "state_dict": model.state_dict(),
-        "env_config": env.to_dict(),
-        "train_config": dataclasses.asdict(cfg),
-        "validation": validation,
-    }
-    atomic_save(payload, path)
-
-
-def load_policy_file(path: str | os.PathLike) -> tuple[DRQN, dict]:
-    """A policy.pt written by training: the model (eval mode) and its metadata."""
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as error:  # truncated or not a torch file
-        raise ValueError(f"{os.fspath(path)!r} is not a readable plumeseek policy file: {error}") from None
-    if not isinstance(payload, dict) or payload.get("format") != "plumeseek-policy-v1":
-        raise ValueError(f"{os.fspath(path)!r} is not a plumeseek policy file (no 'plumeseek-policy-v1' format tag)")
-    model = DRQN(NetworkConfig(**payload["network_config"]))
-    model.load_state_dict(payload["state_dict"])
-    return model.eval(), payload
-
-
-def atomic_save(obj, path: Path) -> None:
-    tmp = Path(f"{path}.tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
-
-
-# --------------------------------------------------------------------------- run directory
-METRIC_FIELDS = ("episode", "env_steps", "updates", "wall_seconds", "steps", "reward", "success", "epsilon", "loss", "updates_per_s")
-EVAL_FIELDS = ("episode", "env_steps", "updates", "wall_seconds", "success_rate", "steps_mean", "reward_mean")
-
-
-class RunDirectory:
-    def __init__(self, path: Path):
-        self.path = path
-
-    def file(self, name: str) -> Path:
-        return self.path / name
-
-    def create(self, cfg: TrainConfig, env: EnvConfig, network: NetworkConfig) -> None:
-        if self.path.exists() and any(self.path.iterdir()):
-            raise ValueError(f"output directory {str(self.path)!r} already holds files (a different run?): choose another --out, or --resume it")
-        self.path.mkdir(parents=True, exist_ok=True)
-        description = {"train": dataclasses.asdict(cfg), "env": env.to_dict(), "network": network.to_dict(), "plumeseek_version": plumeseek.__version__}
-        self.file("config.json").write_text(json.dumps(description, indent=2) + "\n")
-        for name, fields in (("metrics.csv", METRIC_FIELDS), ("validation.csv", EVAL_FIELDS)):
-            with open(self.file(name), "w", newline="") as f:
-                csv.writer(f).writerow(fields)
-
-    def load_config(self) -> TrainConfig:
-        path = self.file("config.json")
-        if not path.exists():
-            raise ValueError(f"--resume {str(self.path)!r}: no config.json there (not a plumeseek run directory)")
-        train = json.loads(path.read_text())["train"]
-        return preset_config(train.pop("preset"), **{k: v for k, v in train.items()})
-
-    def truncate_csv(self, name: str, keep_episodes: int) -> None:
-        """Drops rows written after the checkpoint (the part of the run a resume redoes)."""
-        path = self.file(name)
-        with open(path, newline="") as f:
-            rows = list(csv.reader(f))
-        kept = [rows[0]] + [r for r in rows[1:] if r and int(r[0]) <= keep_episodes]
-        with open(path, "w", newline="") as f:
-            csv.writer(f).writerows(kept)
-
-    def append(self, name: str, rows: list) -> None:
-        with open(self.file(name), "a", newline="") as f:
-            csv.writer(f).writerows(rows)
-
-
 # --------------------------------------------------------------------------- training
+CHECKPOINT = "checkpoint.pt"
+
+
 @dataclass
 class Counters:
     episodes: int = 0
@@ -483,6 +242,7 @@ class Counters:
     updates: int = 0
     wall_seconds: float = 0.0
     resumes: int = 0
+    checked_at: int = 0  # updates at the last validation check
     best: dict = field(default_factory=dict)  # the validation check of the kept policy.pt
     first_target_met: dict = field(default_factory=dict)
 
@@ -496,22 +256,65 @@ def pick_device(name: str) -> torch.device:
         raise ValueError(f"device must be 'auto', 'cpu' or 'cuda[:N]', got {name!r}") from None
 
 
+def crossed(before: int, after: int, every: int) -> bool:
+    """Whether the update count passed a multiple of `every` between two loop steps."""
+    return after // every > before // every
+
+
+class StopRequest:
+    """Ctrl-C (SIGINT) asks the loop to stop after the step in progress, so the checkpoint it then
+    writes is one the run resumes from exactly; a second Ctrl-C stops at once. Only the main
+    thread can take signals (a sweep's trials run elsewhere and are stopped by their runner)."""
+
+    def __init__(self):
+        self.requested = False
+        self.previous = None
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.signal(signal.SIGINT, self._ask)
+        return self
+
+    def _ask(self, signum, frame) -> None:
+        self.requested = True
+        signal.signal(signal.SIGINT, self.previous)
+
+    def __exit__(self, *exc) -> None:
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+
+
 def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progress: bool = True) -> Path:
-    """Trains until the budget (minutes, max_episodes, max_updates) runs out; returns the run dir."""
+    """Trains for cfg.updates gradient updates (or until max_episodes, the minutes cap or Ctrl-C);
+    returns the run directory. The same settings, seed and thread count give the same weights and
+    metrics on any host, and a resumed run ends where the uninterrupted one does."""
     cfg.validate()
-    run = RunDirectory(Path(out))
+    run = RunDirectory(out)
     env_config = cfg.env_config()
     network = cfg.network(env_config)
     device = pick_device(cfg.device)
     torch.set_num_threads(cfg.threads)
+    np_rng = np.random.default_rng(cfg.seed)
+    torch.manual_seed(cfg.seed)  # before the networks: the seed decides their initial weights
+    random.seed(cfg.seed)
 
     online = DRQN(network).to(device)
     target = DRQN(network).to(device)
+    target.load_state_dict(online.state_dict())
     optimizer = torch.optim.Adam(online.parameters(), lr=cfg.lr)
+    stored = cfg.sequence_state == "stored"
+    state_shape = (2, network.lstm_layers, network.lstm_hidden) if stored else None
+    replay = EpisodeReplay(cfg.replay_size, env_config.obs_shape, cfg.gamma, cfg.n_step, state_shape, np_rng)
+    n = cfg.num_envs
+    envs = VecEnv(env_config, n, seed=plumeseek.train_episode_seed(cfg.seed, 0, 0), stream="train", track_distances=cfg.shaping > 0)
+    envs.reset()
+    teacher = Teacher(cfg.teacher, envs) if cfg.teacher != "none" else None
+    if teacher is not None:
+        teacher.start(range(n))
+    playing = EpisodesInProgress(n, env_config.episode_length, env_config.obs_shape, state_shape)
+    h, c = online.initial_state(n, device)
     counters = Counters()
-    np_rng = np.random.default_rng(cfg.seed)
-    torch.manual_seed(cfg.seed)
-    random.seed(cfg.seed)
+    update_debt, recent_loss, recent_success = 0.0, math.nan, []  # what the loop carries from step to step
 
     if resume:
         checkpoint = load_checkpoint(run, network)
@@ -523,64 +326,128 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         np_rng.bit_generator.state = checkpoint["numpy_rng"]
         torch.set_rng_state(checkpoint["torch_rng"])
         random.setstate(checkpoint["python_rng"])
-        run.truncate_csv("metrics.csv", counters.episodes)
-        run.truncate_csv("validation.csv", counters.episodes)
+        if "cuda_rng" in checkpoint and device.type == "cuda":
+            torch.cuda.set_rng_state_all(checkpoint["cuda_rng"])
+        if "replay" in checkpoint:
+            replay.load_state_dict(checkpoint["replay"])
+        if "playing" in checkpoint:
+            playing.restore(checkpoint["playing"], envs, teacher)
+            h, c = (t.to(device) for t in checkpoint["lstm"])
+            update_debt, recent_loss, recent_success = checkpoint["loop"]["update_debt"], checkpoint["loop"]["recent_loss"], checkpoint["loop"]["recent_success"]
+        else:  # a checkpoint from before the episodes in progress were saved: fresh training episodes
+            envs = VecEnv(env_config, n, seed=plumeseek.train_episode_seed(cfg.seed, 0, counters.resumes), stream="train", track_distances=cfg.shaping > 0)
+            envs.reset()
+            teacher = Teacher(cfg.teacher, envs) if cfg.teacher != "none" else None
+            if teacher is not None:
+                teacher.start(range(n))
+        run.truncate_csv("metrics.csv", "episode", counters.episodes)
+        run.truncate_csv("validation.csv", "updates", counters.updates)
     else:
-        run.create(cfg, env_config, network)
-        target.load_state_dict(online.state_dict())
+        run.create({"train": dataclasses.asdict(cfg), "env": env_config.to_dict(), "network": network.to_dict(),
+                    "plumeseek_version": plumeseek.__version__})
 
-    stored = cfg.sequence_state == "stored"
-    state_shape = (2, network.lstm_layers, network.lstm_hidden) if stored else None
-    replay = EpisodeReplay(cfg.replay_size, env_config.obs_shape, cfg.gamma, cfg.n_step, state_shape, np_rng)
-    if resume and "replay" in checkpoint:  # older checkpoints hold no replay: it refills
-        replay.load_state_dict(checkpoint["replay"])
-    # A resumed run plays fresh training episodes: the env seed moves on with each resume.
-    envs = VecEnv(env_config, cfg.num_envs, seed=plumeseek.train_episode_seed(cfg.seed, 0, counters.resumes), stream="train", track_distances=cfg.shaping > 0)
-    envs.reset()
-    n, horizon = cfg.num_envs, env_config.episode_length
-    teacher = Teacher(cfg.teacher, envs) if cfg.teacher != "none" else None
-    if teacher is not None:
-        teacher.start(range(n))
-    ep_teacher = np.zeros((n, horizon), np.int64)
-    ep_obs = np.zeros((n, horizon + 1, *env_config.obs_shape), np.float32)
-    ep_act = np.zeros((n, horizon), np.int64)
-    ep_rew = np.zeros((n, horizon), np.float32)
-    ep_state = np.zeros((n, horizon + 1, *state_shape), np.float32) if stored else None
-    ep_len = np.zeros(n, np.int64)
-    ep_return = np.zeros(n, np.float64)
-    h, c = online.initial_state(n, device)
-    rows = np.arange(n)
-
-    started = time.perf_counter() - counters.wall_seconds
-    last_checkpoint = last_eval = time.perf_counter()
-    update_debt, recent_loss, metric_rows = 0.0, math.nan, []
-    recent_success: list[float] = []
-    rate_window = (time.perf_counter(), counters.updates)
-    updates_per_s = 0.0
-    bar = make_progress(cfg, counters, progress)
     from torch.utils.tensorboard import SummaryWriter
 
     board = SummaryWriter(str(run.file("tensorboard")))  # the same numbers as the CSV files, for TensorBoard
+    started = time.perf_counter() - counters.wall_seconds
+    rate_window = (time.perf_counter(), counters.updates)
+    updates_per_s, metric_rows = 0.0, []
+    bar = make_progress(cfg, counters, progress)
 
-    def budget_left() -> bool:
-        if time.perf_counter() - started >= cfg.minutes * 60:
-            return False
-        if cfg.max_episodes and counters.episodes >= cfg.max_episodes:
-            return False
-        return not (cfg.max_updates and counters.updates >= cfg.max_updates)
+    def act(obs: np.ndarray, epsilon: float) -> np.ndarray:
+        """Epsilon-greedy over the legal moves, the teacher's moves in the warm-up; labels every
+        step with the teacher's move and keeps the LSTM state the step started from."""
+        nonlocal h, c
+        obs_t = torch.tensor(obs, device=device)
+        if stored:
+            playing.states[playing.rows, playing.length, 0] = h.transpose(0, 1).cpu().numpy()
+            playing.states[playing.rows, playing.length, 1] = c.transpose(0, 1).cpu().numpy()
+        with torch.inference_mode():
+            q, (h, c) = online(obs_t.unsqueeze(1), (h, c))
+            greedy = q.squeeze(1).argmax(1)
+            legal = online.legal_actions(obs_t) if cfg.mask_illegal else torch.ones((n, 4), dtype=torch.bool, device=device)
+            explore = torch.multinomial(legal.float(), 1).squeeze(1)
+        pick_random = torch.as_tensor(np_rng.random(n) < epsilon, device=device)
+        actions = torch.where(pick_random, explore, greedy).cpu().numpy().astype(np.int64)
+        if teacher is not None:
+            moves = teacher.moves()
+            playing.teacher_actions[playing.rows, playing.length] = moves
+            if counters.episodes < cfg.warmup_episodes:
+                actions = moves.copy()  # the warm-up is demonstrations, not random moves
+        playing.obs[playing.rows, playing.length] = obs
+        playing.actions[playing.rows, playing.length] = actions
+        return actions
 
-    def checkpoint_now() -> None:
-        counters.wall_seconds = time.perf_counter() - started
-        atomic_save(
-            {
-                "network_config": network.to_dict(), "online": online.state_dict(), "target": target.state_dict(),
-                "optimizer": optimizer.state_dict(), "replay": replay.state_dict(), "counters": dataclasses.asdict(counters),
-                "numpy_rng": np_rng.bit_generator.state, "torch_rng": torch.get_rng_state(), "python_rng": random.getstate(),
-            },
-            run.file(CHECKPOINT),
-        )
+    def step_envs(actions: np.ndarray) -> None:
+        """One step of every env; the reward stored is shaped by the walking distance."""
+        before = envs.distances.copy() if cfg.shaping > 0 else None
+        envs.step(actions)
+        rewards = envs.rewards.astype(np.float64)
+        shaped = rewards.copy()
+        if before is not None:
+            # Potential-based shaping (Ng et al. 1999): Phi(s) = -shaping * distance; Phi = 0 once terminated.
+            after = np.where(envs.terminated, 0.0, -cfg.shaping * envs.step_distances)
+            shaped += cfg.gamma * after + cfg.shaping * before
+        playing.rewards[playing.rows, playing.length] = shaped
+        playing.returns += rewards
+        playing.length += 1
+        counters.env_steps += n
 
-    def validate_now() -> None:
+    def store_finished(epsilon: float) -> None:
+        """Every episode that just ended goes to the replay and the metrics; its env has already
+        started the next one, from the zero LSTM state."""
+        nonlocal recent_success
+        ended = np.flatnonzero(envs.terminated | envs.truncated)
+        for i in ended:
+            length = playing.length[i]
+            playing.obs[i, length] = envs.final_obs[i]
+            replay.add(playing.obs[i, : length + 1], playing.actions[i, :length], playing.rewards[i, :length], bool(envs.terminated[i]),
+                       playing.states[i, : length + 1] if stored else None, playing.teacher_actions[i, :length] if teacher is not None else None)
+            counters.episodes += 1
+            success = bool(envs.success[i])
+            recent_success = (recent_success + [float(success)])[-200:]
+            metric_rows.append([counters.episodes, counters.env_steps, counters.updates, round(time.perf_counter() - started, 2),
+                                int(length), round(float(playing.returns[i]), 2), int(success), round(epsilon, 5),
+                                round(recent_loss, 5) if math.isfinite(recent_loss) else "", round(updates_per_s, 2)])
+            for key, value in (("reward", playing.returns[i]), ("steps", length), ("success", success), ("epsilon", epsilon)):
+                board.add_scalar(f"episode/{key}", value, counters.episodes)
+            playing.length[i] = 0
+            playing.returns[i] = 0.0
+            if cfg.target_update_episodes and counters.episodes % cfg.target_update_episodes == 0:
+                target.load_state_dict(online.state_dict())
+        if len(ended):
+            if teacher is not None:
+                teacher.start(ended)
+            with torch.inference_mode():
+                h[:, ended] = 0.0
+                c[:, ended] = 0.0
+
+    def learn() -> None:
+        """replay_ratio gradient steps per env step once the replay holds learning_starts
+        transitions, never past the budget."""
+        nonlocal update_debt, recent_loss
+        if replay.transitions < cfg.learning_starts:
+            return
+        update_debt += cfg.replay_ratio * n
+        while update_debt >= 1.0 and counters.updates < cfg.updates:
+            update_debt -= 1.0
+            loss = q_loss(online, target, replay.sample(cfg.batch_size, cfg.trace, cfg.burn_in), cfg, device)
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if cfg.grad_clip > 0:
+                torch.nn.utils.clip_grad_norm_(online.parameters(), cfg.grad_clip)
+            optimizer.step()
+            counters.updates += 1
+            recent_loss = loss.item()
+            if counters.updates % 100 == 0:
+                board.add_scalar("train/loss", recent_loss, counters.updates)
+                board.add_scalar("train/updates_per_s", updates_per_s, counters.updates)
+            if cfg.target_update_updates and counters.updates % cfg.target_update_updates == 0:
+                target.load_state_dict(online.state_dict())
+
+    def validate() -> None:
+        """A check on the validation episodes; policy.pt keeps the best by mean return."""
+        counters.checked_at = counters.updates
         result = evaluate(TorchPolicy(online, device, threads=None), env_config, episodes=cfg.eval_episodes, seed=cfg.seed, stream="validation")
         online.train()
         summary = {"success_rate": result.success_rate, "steps_mean": result.steps_mean, "reward_mean": result.reward_mean,
@@ -588,134 +455,95 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
                    "wall_seconds": time.perf_counter() - started}
         run.append("validation.csv", [[summary[k] for k in EVAL_FIELDS]])
         for key in ("success_rate", "steps_mean", "reward_mean"):
-            board.add_scalar(f"validation/{key}", summary[key], counters.env_steps)
+            board.add_scalar(f"validation/{key}", summary[key], counters.updates)
         # Kept by the paper's mean return (Table II): Q-learning's own objective, which weighs success
-        # and path length together (a timeout, -59.5, against a find in 13 steps, +14, weighs as 147 steps).
-        # Ranking by success first kept a lucky 100 % check of 300 episodes: on 1000 others it took
-        # 0.6 more steps than the run's final network at the same success (docs/results.md).
-        best = counters.best
-        if not best or summary["reward_mean"] > best["reward_mean"]:
+        # and path length together (a timeout, -59.5, against a find in 13 steps, +14, weighs as 147
+        # steps). Ranking by success first kept lucky checks that took more steps (docs/results.md).
+        if not counters.best or summary["reward_mean"] > counters.best["reward_mean"]:
             counters.best = summary
-            save_policy(run.file("policy.pt"), online, cfg, env_config, summary)
+            save_policy(run.file("policy.pt"), online, env_config, dataclasses.asdict(cfg), summary)
         target_rate = paper_tables()["table_IV_success_percent"]["drqn"][cfg.config] / 100
         if not counters.first_target_met and summary["success_rate"] >= target_rate:
             counters.first_target_met = summary
         if bar is not None:
             bar.write(f"validation: success {100 * summary['success_rate']:.1f}%  steps {summary['steps_mean']:.1f}  "
-                      f"(episode {counters.episodes}, {summary['wall_seconds'] / 60:.1f} min)")
+                      f"(update {counters.updates:,}, episode {counters.episodes:,})")
 
-    online.train()
-    try:
-        while budget_left():
-            obs = envs.obs
-            epsilon = epsilon_at(cfg, counters.episodes)
-            obs_t = torch.tensor(obs, device=device)
-            if stored:
-                ep_state[rows, ep_len, 0] = h.transpose(0, 1).cpu().numpy()
-                ep_state[rows, ep_len, 1] = c.transpose(0, 1).cpu().numpy()
-            with torch.inference_mode():
-                q, (h, c) = online(obs_t.unsqueeze(1), (h, c))
-                greedy = q.squeeze(1).argmax(1)
-                legal = online.legal_actions(obs_t) if cfg.mask_illegal else torch.ones((n, 4), dtype=torch.bool, device=device)
-                explore = torch.multinomial(legal.float(), 1).squeeze(1)
-            pick_random = torch.as_tensor(np_rng.random(n) < epsilon, device=device)
-            actions = torch.where(pick_random, explore, greedy).cpu().numpy().astype(np.int64)
-            if teacher is not None:
-                teacher_moves = teacher.moves()
-                ep_teacher[rows, ep_len] = teacher_moves
-                if counters.episodes < cfg.warmup_episodes:
-                    actions = teacher_moves.copy()  # the warm-up is demonstrations, not random moves
-            ep_obs[rows, ep_len] = obs
-            ep_act[rows, ep_len] = actions
-            before = envs.distances.copy() if cfg.shaping > 0 else None
-            envs.step(actions)
-            rewards = envs.rewards.astype(np.float64)
-            done = envs.terminated | envs.truncated
-            shaped = rewards.copy()
-            if before is not None:
-                # Potential-based shaping (Ng et al. 1999): Phi(s) = -shaping * distance; Phi = 0 once terminated.
-                after = np.where(envs.terminated, 0.0, -cfg.shaping * envs.step_distances)
-                shaped += cfg.gamma * after + cfg.shaping * before
-            ep_rew[rows, ep_len] = shaped
-            ep_return += rewards
-            ep_len += 1
-            counters.env_steps += n
-            ended = np.flatnonzero(done)
-            for i in ended:
-                length = ep_len[i]
-                ep_obs[i, length] = envs.final_obs[i]
-                replay.add(ep_obs[i, : length + 1], ep_act[i, :length], ep_rew[i, :length], bool(envs.terminated[i]),
-                           ep_state[i, : length + 1] if stored else None, ep_teacher[i, :length] if teacher is not None else None)
-                counters.episodes += 1
-                success = bool(envs.success[i])
-                recent_success = (recent_success + [float(success)])[-200:]
-                metric_rows.append([counters.episodes, counters.env_steps, counters.updates, round(time.perf_counter() - started, 2),
-                                    int(length), round(float(ep_return[i]), 2), int(success), round(epsilon, 5),
-                                    round(recent_loss, 5) if math.isfinite(recent_loss) else "", round(updates_per_s, 2)])
-                for key, value in (("reward", ep_return[i]), ("steps", length), ("success", success), ("epsilon", epsilon)):
-                    board.add_scalar(f"episode/{key}", value, counters.episodes)
-                ep_len[i] = 0
-                ep_return[i] = 0.0
-                if cfg.target_update_episodes and counters.episodes % cfg.target_update_episodes == 0:
-                    target.load_state_dict(online.state_dict())
-            if len(ended):
-                if teacher is not None:
-                    teacher.start(ended)
-                with torch.inference_mode():  # a new episode starts from the zero state
-                    h[:, ended] = 0.0
-                    c[:, ended] = 0.0
-            if replay.transitions >= cfg.learning_starts:
-                update_debt += cfg.replay_ratio * n
-                while update_debt >= 1.0:
-                    update_debt -= 1.0
-                    loss = q_loss(online, target, replay.sample(cfg.batch_size, cfg.trace, cfg.burn_in), cfg, device)
-                    optimizer.zero_grad(set_to_none=True)
-                    loss.backward()
-                    if cfg.grad_clip > 0:
-                        torch.nn.utils.clip_grad_norm_(online.parameters(), cfg.grad_clip)
-                    optimizer.step()
-                    counters.updates += 1
-                    recent_loss = loss.item()
-                    if counters.updates % 100 == 0:
-                        board.add_scalar("train/loss", recent_loss, counters.updates)
-                        board.add_scalar("train/updates_per_s", updates_per_s, counters.updates)
-                    if cfg.target_update_updates and counters.updates % cfg.target_update_updates == 0:
-                        target.load_state_dict(online.state_dict())
-            now = time.perf_counter()
-            if now - rate_window[0] >= 5.0:
-                updates_per_s = (counters.updates - rate_window[1]) / (now - rate_window[0])
-                rate_window = (now, counters.updates)
-            if now - last_eval >= cfg.eval_seconds and counters.updates > 0:
-                validate_now()
-                last_eval = time.perf_counter()
-            if now - last_checkpoint >= cfg.checkpoint_seconds or len(metric_rows) >= 5000:
-                run.append("metrics.csv", metric_rows)
-                metric_rows = []
-                checkpoint_now()
-                last_checkpoint = time.perf_counter()
-            if bar is not None:
-                elapsed = min(int(time.perf_counter() - started), bar.total)
-                if elapsed > bar.n:  # tqdm redraws at most every mininterval seconds
-                    bar.set_postfix(episodes=counters.episodes, eps=f"{epsilon:.3f}",
-                                    success=f"{100 * np.mean(recent_success or [0]):.0f}%", upd_s=f"{updates_per_s:.0f}", refresh=False)
-                    bar.update(elapsed - bar.n)
-    except KeyboardInterrupt:
+    def checkpoint() -> None:
+        """Everything the loop needs to go on exactly from here, and the metrics so far."""
+        nonlocal metric_rows
         run.append("metrics.csv", metric_rows)
         metric_rows = []
-        checkpoint_now()  # Ctrl-C loses nothing: resume from exactly here
-        print(f"\ninterrupted: continue with  plumeseek train --resume {run.path}")
-        raise
-    finally:
-        run.append("metrics.csv", metric_rows)
-        board.flush()
-        if bar is not None:
-            bar.close()
-    validate_now()
+        counters.wall_seconds = time.perf_counter() - started
+        state = {
+            "network_config": network.to_dict(), "online": online.state_dict(), "target": target.state_dict(),
+            "optimizer": optimizer.state_dict(), "replay": replay.state_dict(), "counters": dataclasses.asdict(counters),
+            "numpy_rng": np_rng.bit_generator.state, "torch_rng": torch.get_rng_state(), "python_rng": random.getstate(),
+            "playing": playing.state_dict(envs), "lstm": (h.cpu(), c.cpu()),
+            "loop": {"update_debt": update_debt, "recent_loss": recent_loss, "recent_success": recent_success},
+        }
+        if device.type == "cuda":
+            state["cuda_rng"] = torch.cuda.get_rng_state_all()
+        atomic_save(state, run.file(CHECKPOINT))
+
+    def stop_reason(stop: StopRequest) -> str:
+        if counters.updates >= cfg.updates:
+            return "updates"
+        if cfg.max_episodes and counters.episodes >= cfg.max_episodes:
+            return "max_episodes"
+        if stop.requested:
+            return "interrupted"
+        if cfg.minutes and time.perf_counter() - started >= cfg.minutes * 60:
+            return "minutes"
+        return ""
+
+    online.train()
+    with StopRequest() as stop:
+        try:
+            while not (stopped_by := stop_reason(stop)):
+                epsilon = epsilon_at(cfg, counters.episodes)
+                actions = act(envs.obs, epsilon)
+                step_envs(actions)
+                store_finished(epsilon)
+                updates_before = counters.updates
+                learn()
+                if crossed(updates_before, counters.updates, cfg.eval_updates):
+                    validate()
+                if crossed(updates_before, counters.updates, cfg.checkpoint_updates):
+                    checkpoint()
+                now = time.perf_counter()
+                if now - rate_window[0] >= 5.0:  # for the progress bar and the metrics' wall-clock column only
+                    updates_per_s = (counters.updates - rate_window[1]) / (now - rate_window[0])
+                    rate_window = (now, counters.updates)
+                if bar is not None and counters.updates > bar.n:
+                    bar.set_postfix(episodes=counters.episodes, eps=f"{epsilon:.3f}",
+                                    success=f"{100 * np.mean(recent_success or [0]):.0f}%", upd_s=f"{updates_per_s:.0f}", refresh=False)
+                    bar.update(counters.updates - bar.n)
+        finally:
+            board.flush()
+            if bar is not None:
+                if stopped_by in ("minutes", "interrupted"):
+                    bar.set_description(f"train {cfg.config}: stopped by " + ("the --minutes cap" if stopped_by == "minutes" else "Ctrl-C"))
+                bar.close()
+    if stopped_by == "interrupted":
+        checkpoint()  # Ctrl-C loses nothing: the run resumes from exactly here
+        board.close()
+        print(f"\ninterrupted at update {counters.updates:,}: continue with  plumeseek train --resume {run.path}")
+        raise KeyboardInterrupt
+    if not counters.best or counters.updates > counters.checked_at:
+        validate()  # the final network is always checked, and every run ends with a policy.pt
     board.close()
-    checkpoint_now()
-    (run.file("summary.json")).write_text(json.dumps({"counters": dataclasses.asdict(counters), "config": dataclasses.asdict(cfg)}, indent=2) + "\n")
+    checkpoint()
+    summary = {"stopped_by": stopped_by, "counters": dataclasses.asdict(counters), "config": dataclasses.asdict(cfg)}
+    run.file("summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     plot_training_curves(run.path)
     return run.path
+
+
+def load_run_config(path: str | os.PathLike) -> TrainConfig:
+    """The settings a run directory was started with (its config.json)."""
+    settings = RunDirectory(path).saved_settings()
+    return preset_config(settings.pop("preset"), **settings)
 
 
 def load_checkpoint(run: RunDirectory, network: NetworkConfig) -> dict:
@@ -738,44 +566,4 @@ def make_progress(cfg: TrainConfig, counters: Counters, enabled: bool):
         return None
     from tqdm import tqdm
 
-    return tqdm(total=int(cfg.minutes * 60), initial=int(counters.wall_seconds), unit="s", desc=f"train {cfg.config}",
-                dynamic_ncols=True, mininterval=1.0)
-
-
-def plot_training_curves(run_dir: str | os.PathLike) -> Path:
-    """training_curves.png: rolling-average reward and steps per episode (the paper's Fig. 4)
-    and the validation success rate."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    run_dir = Path(run_dir)
-    metrics = np.genfromtxt(run_dir / "metrics.csv", delimiter=",", names=True)
-    validation = np.genfromtxt(run_dir / "validation.csv", delimiter=",", names=True)
-    metrics, validation = np.atleast_1d(metrics), np.atleast_1d(validation)
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
-    if metrics.size:
-        window = max(1, min(1000, metrics.size // 10))
-        kernel = np.ones(window) / window
-        episodes = metrics["episode"][window - 1 :]
-        for ax, key, label in ((axes[0], "reward", "reward per episode"), (axes[1], "steps", "steps per episode")):
-            ax.plot(episodes, np.convolve(metrics[key], kernel, mode="valid"), color="C0", label=f"{window}-episode rolling mean")
-            ax.set_xlabel("training episode")
-            ax.set_ylabel(label)
-            ax.legend(loc="best")
-            ax.grid(alpha=0.3)
-    if validation.size:
-        axes[2].plot(validation["wall_seconds"] / 60, 100 * validation["success_rate"], "o-", color="C2")
-    axes[2].set_xlabel("training wall clock (minutes)")
-    axes[2].set_ylabel("validation success (%)")
-    axes[2].set_ylim(0, 101)
-    axes[2].grid(alpha=0.3)
-    config = json.loads((run_dir / "config.json").read_text())["train"]["config"]
-    fig.suptitle(f"DRQN training on {config}: reward, steps (paper's Fig. 4) and held-out success")
-    fig.tight_layout()
-    path = run_dir / "training_curves.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
-
+    return tqdm(total=cfg.updates, initial=counters.updates, unit="upd", desc=f"train {cfg.config}", dynamic_ncols=True, mininterval=1.0)

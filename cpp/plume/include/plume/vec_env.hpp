@@ -27,6 +27,14 @@ class VecEnv {
   // actions: num_envs values in 0..3, all checked before any env moves.
   void step(const std::int64_t* actions);
   void step(const std::int32_t* actions);
+  // Seed of env i's k-th episode (k = 0, 1, ...), by the numbering above.
+  std::uint64_t episode_seed_of(int env_index, std::uint64_t episode) const;
+  // Continues after a restart from a checkpoint. The caller has put each env back into the episode
+  // it was playing (Env::reset with episode_seed_of(i, episodes_started[i] - 1), then the moves
+  // made so far); this sets the episode counters, so each autoreset draws the episode that would
+  // have come next, and refreshes the per-env arrays. Throws std::invalid_argument, naming the env,
+  // when an env is not in a running episode with that seed.
+  void resume(const std::uint64_t* episodes_started);
 
   int num_envs() const { return num_envs_; }
   const EnvConfig& config() const { return config_; }
@@ -44,6 +52,8 @@ class VecEnv {
   std::int32_t* episode_steps() { return episode_steps_.data(); }
   // Seed of the episode the last step belonged to (of the new episode right after reset()).
   std::uint64_t* episode_seeds() { return episode_seeds_.data(); }
+  // Episodes each env has started (its current one included): what a checkpoint saves for resume().
+  std::uint64_t* episodes_started() { return episodes_started_.data(); }
   bool tracks_distances() const { return track_distances_; }
   // Distance to the source where the last step left the robot (before any autoreset) ...
   std::int32_t* step_distances() { return step_distances_.data(); }

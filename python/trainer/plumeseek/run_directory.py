@@ -1,0 +1,98 @@
+"""A training run's directory: its settings (config.json), the per-episode and per-check CSV
+files, and the training curves drawn from them. The checkpoint and policy.pt are written by the
+trainer and policy_files."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+METRIC_FIELDS = ("episode", "env_steps", "updates", "wall_seconds", "steps", "reward", "success", "epsilon", "loss", "updates_per_s")
+EVAL_FIELDS = ("episode", "env_steps", "updates", "wall_seconds", "success_rate", "steps_mean", "reward_mean")
+# The columns that depend on the host's speed; every other column is the same for the same seed.
+WALL_CLOCK_FIELDS = ("wall_seconds", "updates_per_s")
+
+
+class RunDirectory:
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+
+    def file(self, name: str) -> Path:
+        return self.path / name
+
+    def create(self, description: dict) -> None:
+        """A new run: config.json holds `description`, and the CSV files their headers."""
+        if self.path.exists() and any(self.path.iterdir()):
+            raise ValueError(f"output directory {str(self.path)!r} already holds files (a different run?): choose another --out, or --resume it")
+        self.path.mkdir(parents=True, exist_ok=True)
+        self.file("config.json").write_text(json.dumps(description, indent=2) + "\n")
+        for name, fields in (("metrics.csv", METRIC_FIELDS), ("validation.csv", EVAL_FIELDS)):
+            with open(self.file(name), "w", newline="") as f:
+                csv.writer(f).writerow(fields)
+
+    def saved_settings(self) -> dict:
+        """The training settings in config.json (a TrainConfig as a dict)."""
+        if not self.path.is_dir():
+            raise ValueError(f"--resume {str(self.path)!r}: no such run directory")
+        path = self.file("config.json")
+        if not path.exists():
+            raise ValueError(f"--resume {str(self.path)!r}: no config.json there (not a plumeseek run directory)")
+        return json.loads(path.read_text())["train"]
+
+    def truncate_csv(self, name: str, column: str, keep_up_to: int) -> None:
+        """Drops the rows whose `column` exceeds keep_up_to: what was written after the
+        checkpoint, the part of the run a resume redoes."""
+        path = self.file(name)
+        with open(path, newline="") as f:
+            rows = list(csv.reader(f))
+        index = rows[0].index(column)
+        kept = [rows[0]] + [r for r in rows[1:] if r and int(r[index]) <= keep_up_to]
+        with open(path, "w", newline="") as f:
+            csv.writer(f).writerows(kept)
+
+    def append(self, name: str, rows: list) -> None:
+        with open(self.file(name), "a", newline="") as f:
+            csv.writer(f).writerows(rows)
+
+
+def plot_training_curves(run_dir: str | os.PathLike) -> Path:
+    """training_curves.png: rolling-average reward and steps per episode (the paper's Fig. 4)
+    and the validation success rate."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    run_dir = Path(run_dir)
+    metrics = np.genfromtxt(run_dir / "metrics.csv", delimiter=",", names=True)
+    validation = np.genfromtxt(run_dir / "validation.csv", delimiter=",", names=True)
+    metrics, validation = np.atleast_1d(metrics), np.atleast_1d(validation)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    if metrics.size:
+        window = max(1, min(1000, metrics.size // 10))
+        kernel = np.ones(window) / window
+        episodes = metrics["episode"][window - 1 :]
+        for ax, key, label in ((axes[0], "reward", "reward per episode"), (axes[1], "steps", "steps per episode")):
+            ax.plot(episodes, np.convolve(metrics[key], kernel, mode="valid"), color="C0", label=f"{window}-episode rolling mean")
+            ax.set_xlabel("training episode")
+            ax.set_ylabel(label)
+            ax.legend(loc="best")
+            ax.grid(alpha=0.3)
+    if validation.size:
+        axes[2].plot(validation["updates"], 100 * validation["success_rate"], "o-", color="C2")
+    axes[2].set_xlabel("gradient updates")
+    axes[2].set_ylabel("validation success (%)")
+    axes[2].set_ylim(0, 101)
+    axes[2].grid(alpha=0.3)
+    config = json.loads((run_dir / "config.json").read_text())["train"]["config"]
+    fig.suptitle(f"DRQN training on {config}: reward, steps (paper's Fig. 4) and held-out success")
+    fig.tight_layout()
+    path = run_dir / "training_curves.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
