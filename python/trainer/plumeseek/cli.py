@@ -12,6 +12,7 @@ from pathlib import Path
 from plumeseek._core import EnvConfig
 from plumeseek.evaluation import BASELINES, evaluate
 from plumeseek.reproduce import MAKE_RUN_UPDATES
+from plumeseek.sweep import add_sweep_parser
 from plumeseek.gym_env import GasSourceEnv
 from plumeseek.tables import format_tables
 
@@ -205,6 +206,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--models", default="models", help="where --skip-training finds the shipped policies")
     rp.add_argument("--ship", metavar="DIR", default=None, help="copy the trained policies and their cards into DIR (models/)")
     rp.set_defaults(run=cmd_reproduce)
+
+    add_sweep_parser(sub)
 
     rd = sub.add_parser("render", help="draw one test episode step by step (.gif) or its whole path (.png)")
     rd.add_argument("--policy", required=True, help="a baseline name or a policy file (.pt, .onnx)")

@@ -17,6 +17,13 @@ EVAL_FIELDS = ("episode", "env_steps", "updates", "wall_seconds", "success_rate"
 WALL_CLOCK_FIELDS = ("wall_seconds", "updates_per_s")
 
 
+def write_json(path: Path, value) -> None:
+    """Written whole or not at all: summary.json marks a finished run, test.json a tested trial."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(value, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
 class RunDirectory:
     def __init__(self, path: str | os.PathLike):
         self.path = Path(path)

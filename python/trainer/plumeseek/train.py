@@ -10,7 +10,6 @@ run directory and the policy files each have a module of their own.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import os
 import random
@@ -31,7 +30,7 @@ from plumeseek.model import DRQN, NetworkConfig
 from plumeseek.policy_files import TorchPolicy, atomic_save, save_policy
 from plumeseek.replay import EpisodeReplay
 from plumeseek.rollouts import EpisodesInProgress, Teacher
-from plumeseek.run_directory import EVAL_FIELDS, RunDirectory, plot_training_curves
+from plumeseek.run_directory import EVAL_FIELDS, RunDirectory, plot_training_curves, write_json
 from plumeseek.tables import paper_tables
 
 PRESETS = ("fast", "paper")
@@ -306,11 +305,16 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     state_shape = (2, network.lstm_layers, network.lstm_hidden) if stored else None
     replay = EpisodeReplay(cfg.replay_size, env_config.obs_shape, cfg.gamma, cfg.n_step, state_shape, np_rng)
     n = cfg.num_envs
-    envs = VecEnv(env_config, n, seed=plumeseek.train_episode_seed(cfg.seed, 0, 0), stream="train", track_distances=cfg.shaping > 0)
-    envs.reset()
-    teacher = Teacher(cfg.teacher, envs) if cfg.teacher != "none" else None
-    if teacher is not None:
-        teacher.start(range(n))
+
+    def start_envs(seed: int) -> tuple[VecEnv, Teacher | None]:
+        envs = VecEnv(env_config, n, seed=seed, stream="train", track_distances=cfg.shaping > 0)
+        envs.reset()
+        teacher = Teacher(cfg.teacher, envs) if cfg.teacher != "none" else None
+        if teacher is not None:
+            teacher.start(range(n))
+        return envs, teacher
+
+    envs, teacher = start_envs(plumeseek.train_episode_seed(cfg.seed, 0, 0))
     playing = EpisodesInProgress(n, env_config.episode_length, env_config.obs_shape, state_shape)
     h, c = online.initial_state(n, device)
     counters = Counters()
@@ -334,12 +338,8 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
             playing.restore(checkpoint["playing"], envs, teacher)
             h, c = (t.to(device) for t in checkpoint["lstm"])
             update_debt, recent_loss, recent_success = checkpoint["loop"]["update_debt"], checkpoint["loop"]["recent_loss"], checkpoint["loop"]["recent_success"]
-        else:  # a checkpoint from before the episodes in progress were saved: fresh training episodes
-            envs = VecEnv(env_config, n, seed=plumeseek.train_episode_seed(cfg.seed, 0, counters.resumes), stream="train", track_distances=cfg.shaping > 0)
-            envs.reset()
-            teacher = Teacher(cfg.teacher, envs) if cfg.teacher != "none" else None
-            if teacher is not None:
-                teacher.start(range(n))
+        else:  # a checkpoint without the episodes in progress: fresh training episodes
+            envs, teacher = start_envs(plumeseek.train_episode_seed(cfg.seed, 0, counters.resumes))
         run.truncate_csv("metrics.csv", "episode", counters.episodes)
         run.truncate_csv("validation.csv", "updates", counters.updates)
     else:
@@ -535,7 +535,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     board.close()
     checkpoint()
     summary = {"stopped_by": stopped_by, "counters": dataclasses.asdict(counters), "config": dataclasses.asdict(cfg)}
-    run.file("summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_json(run.file("summary.json"), summary)
     plot_training_curves(run.path)
     return run.path
 
