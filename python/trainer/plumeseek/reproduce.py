@@ -25,7 +25,7 @@ CONFIGS = ("all_random", "no_walls", "fixed_start")
 BASELINE_ROWS = ("random", "greedy", "infotaxis", "space_aware_infotaxis", "oracle")
 LEARNER = "drqn"
 # Per configuration: what `make run` trains, enough to meet the paper's success on all three.
-MAKE_RUN_UPDATES = 15_000
+MAKE_RUN_UPDATES = 24_000
 MODELS_DIR = Path("models")  # the shipped policies, relative to the repository root (where make runs)
 
 
