@@ -7,7 +7,6 @@ import dataclasses
 import json
 import sys
 import time
-from pathlib import Path
 
 from plumeseek._core import EnvConfig
 from plumeseek.evaluation import BASELINES, evaluate

@@ -48,8 +48,9 @@ class EpisodesInProgress:
         self.rows = np.arange(n)
 
     def state_dict(self, envs: VecEnv) -> dict:
-        """For a checkpoint: the buffers, and which episode each env is playing."""
-        arrays = {name: torch.from_numpy(getattr(self, name).copy()) for name in self.ARRAYS if getattr(self, name) is not None}
+        """For a checkpoint: the buffers (as tensors sharing their memory: torch.save writes them at
+        once), and which episode each env is playing."""
+        arrays = {name: torch.from_numpy(getattr(self, name)) for name in self.ARRAYS if getattr(self, name) is not None}
         return {**arrays, "episodes_started": torch.from_numpy(envs.episodes_started.astype(np.int64)),
                 "current_obs": torch.from_numpy(np.array(envs.obs))}
 
