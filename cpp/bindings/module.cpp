@@ -25,6 +25,7 @@ const std::map<std::string, WallMode> kWallModes = {
 const std::map<std::string, TrajectoryEncoding> kTrajectories = {
     {"paper", TrajectoryEncoding::kPaper}, {"visits", TrajectoryEncoding::kVisits}};
 const std::map<std::string, StartMode> kStartModes = {{"random", StartMode::kRandom}, {"fixed", StartMode::kFixed}};
+const std::map<std::string, SourceMode> kSourceModes = {{"random", SourceMode::kRandom}, {"fixed", SourceMode::kFixed}};
 const std::map<std::string, SeedStream> kStreams = {
     {"train", SeedStream::kTrain}, {"validation", SeedStream::kValidation}, {"test", SeedStream::kTest}};
 
@@ -81,10 +82,12 @@ const std::map<std::string, Setter> kSetters = {
     PLUME_FIELD(a_w, double), PLUME_FIELD(a_d, double), PLUME_FIELD(a_c, double), PLUME_FIELD(a_r, double),
     PLUME_FIELD(a_s, double), PLUME_FIELD(wall_segments_min, int), PLUME_FIELD(wall_segments_max, int),
     PLUME_FIELD(wall_length_min, int), PLUME_FIELD(wall_length_max, int), PLUME_FIELD(start_row, int),
-    PLUME_FIELD(start_col, int), PLUME_FIELD(min_start_distance, int), PLUME_FIELD(success_distance, int),
+    PLUME_FIELD(start_col, int), PLUME_FIELD(source_row, int), PLUME_FIELD(source_col, int),
+    PLUME_FIELD(min_start_distance, int), PLUME_FIELD(success_distance, int),
     PLUME_FIELD(reward_success, double), PLUME_FIELD(reward_failure, double), PLUME_FIELD(reward_step, double),
     {"wall_mode", [](EnvConfig& c, const py::handle& v) { c.wall_mode = parse(kWallModes, "EnvConfig.wall_mode", v.cast<std::string>()); }},
     {"start_mode", [](EnvConfig& c, const py::handle& v) { c.start_mode = parse(kStartModes, "EnvConfig.start_mode", v.cast<std::string>()); }},
+    {"source_mode", [](EnvConfig& c, const py::handle& v) { c.source_mode = parse(kSourceModes, "EnvConfig.source_mode", v.cast<std::string>()); }},
     {"fixed_walls", [](EnvConfig& c, const py::handle& v) { c.fixed_walls = to_wall_map(v); }},
     {"trajectory", [](EnvConfig& c, const py::handle& v) { c.trajectory = parse(kTrajectories, "EnvConfig.trajectory", v.cast<std::string>()); }},
 };
@@ -120,6 +123,9 @@ py::dict to_dict(const EnvConfig& c) {
   d["start_mode"] = name_of(kStartModes, c.start_mode);
   d["start_row"] = c.start_row;
   d["start_col"] = c.start_col;
+  d["source_mode"] = name_of(kSourceModes, c.source_mode);
+  d["source_row"] = c.source_row;
+  d["source_col"] = c.source_col;
   d["trajectory"] = name_of(kTrajectories, c.trajectory);
   d["min_start_distance"] = c.min_start_distance;
   d["success_distance"] = c.success_distance;

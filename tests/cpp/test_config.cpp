@@ -14,6 +14,7 @@
 namespace {
 
 using plume::EnvConfig;
+using plume::SourceMode;
 using plume::StartMode;
 using plume::WallMap;
 using plume::WallMode;
@@ -203,6 +204,60 @@ TEST(EnvConfig, FixedStartOnAFixedWall) {
   expect_invalid(c, {"start_row", "(1, 2)"});
   c.start_col = 3;
   EXPECT_NO_THROW(c.validate());
+}
+
+TEST(EnvConfig, FixedSource) {
+  EnvConfig c;
+  c.height = c.width = 5;
+  c.source_mode = SourceMode::kFixed;
+  c.source_row = 5;
+  expect_invalid(c, {"source_row", "0..4", "5"});
+  c.source_row = 2;
+  c.source_col = -1;
+  expect_invalid(c, {"source_col", "-1"});
+  c.source_col = 2;
+  EXPECT_NO_THROW(c.validate());
+  // The centre of 5 x 5 is at most 4 from any cell.
+  c.min_start_distance = 5;
+  expect_invalid(c, {"min_start_distance", "fixed source", "4"});
+  c.min_start_distance = 2;
+  // A fixed start next to it.
+  c.start_mode = StartMode::kFixed;
+  c.start_row = 2;
+  c.start_col = 3;
+  expect_invalid(c, {"source_row/source_col", "(2, 2)", "(2, 3)"});
+  c.start_col = 4;
+  EXPECT_NO_THROW(c.validate());
+  // On a wall, or walled off from the fixed start.
+  c.wall_mode = WallMode::kFixed;
+  c.fixed_walls = WallMap::Zero(5, 5);
+  c.fixed_walls(2, 2) = 1;
+  expect_invalid(c, {"source_row/source_col", "(2, 2)", "wall"});
+  c.fixed_walls = plume_test::walls_from({{0, 0, 0, 1, 0}, {0, 0, 0, 1, 0}, {0, 0, 0, 1, 0}, {0, 0, 0, 1, 0}, {0, 0, 0, 1, 0}});
+  expect_invalid(c, {"source_row/source_col", "reachable"});
+  // With a random start, some reachable cell must lie far enough from the source.
+  c.start_mode = StartMode::kRandom;
+  EXPECT_NO_THROW(c.validate());
+  c.fixed_walls = plume_test::walls_from({{1, 1, 1, 1, 1}, {1, 1, 1, 1, 1}, {1, 0, 0, 1, 1}, {1, 1, 1, 1, 1}, {1, 1, 1, 1, 1}});
+  c.source_col = 1;
+  expect_invalid(c, {"fixed_walls", "fixed source"});
+}
+
+TEST(EnvConfig, FixedSourceIsWhereEveryEpisodeLeaks) {
+  for (const WallMode walls : {WallMode::kNone, WallMode::kRandom}) {
+    EnvConfig c;
+    c.wall_mode = walls;
+    c.source_mode = SourceMode::kFixed;
+    c.source_row = 7;
+    c.source_col = 1;
+    plume::Env env(c);
+    for (std::uint64_t seed = 0; seed < 200; ++seed) {
+      env.reset(seed);
+      ASSERT_EQ(env.source(), (plume::Cell{7, 1})) << "seed " << seed;
+      ASSERT_GE(plume::manhattan(env.position(), env.source()), c.min_start_distance);
+      ASSERT_EQ(env.walls()(7, 1), 0);
+    }
+  }
 }
 
 TEST(EnvConfig, FixedWallsOfTheWrongShape) {

@@ -47,6 +47,19 @@ int manhattan_diameter(const std::vector<Cell>& cells) {
   return cells.empty() ? -1 : std::max(hi_sum - lo_sum, hi_diff - lo_diff);
 }
 
+std::string cell_text(Cell c) {
+  return "(" + std::to_string(c.row) + ", " + std::to_string(c.col) + ")";
+}
+
+// Whether a free cell reachable from `from` lies at Manhattan distance >= `distance`.
+bool reaches_distance(const WallMap& walls, Cell from, int distance) {
+  const std::vector<int> moves = bfs_distances(walls, from);
+  for (int i = 0; i < static_cast<int>(moves.size()); ++i)
+    if (moves[i] != kUnreachable && manhattan(from, {i / static_cast<int>(walls.cols()), i % static_cast<int>(walls.cols())}) >= distance)
+      return true;
+  return false;
+}
+
 // A fixed wall map must leave a connected pair of free cells far enough apart to start and finish.
 void validate_fixed_walls(const EnvConfig& c) {
   const WallMap& walls = c.fixed_walls;
@@ -58,17 +71,23 @@ void validate_fixed_walls(const EnvConfig& c) {
   }
   if ((walls > 1).any()) fail("fixed_walls", "a value above 1", "must hold only 0 (free) and 1 (wall)");
   const Cell start{c.start_row, c.start_col};
-  if (c.start_mode == StartMode::kFixed) {
-    if (walls(start.row, start.col) != 0) {
-      std::ostringstream where;
-      where << "(" << start.row << ", " << start.col << ")";
-      fail("start_row/start_col", where.str(), "must be a free cell of fixed_walls, not a wall");
-    }
-    const std::vector<int> distance = bfs_distances(walls, start);
-    for (int i = 0; i < c.cells(); ++i)
-      if (distance[i] != kUnreachable && manhattan(start, {i / c.width, i % c.width}) >= c.min_start_distance)
-        return;
-    fail("fixed_walls", "this map", "must leave a free cell reachable from the fixed start at distance >= min_start_distance");
+  const Cell source{c.source_row, c.source_col};
+  const bool fixed_start = c.start_mode == StartMode::kFixed;
+  const bool fixed_source = c.source_mode == SourceMode::kFixed;
+  if (fixed_start && walls(start.row, start.col) != 0)
+    fail("start_row/start_col", cell_text(start), "must be a free cell of fixed_walls, not a wall");
+  if (fixed_source && walls(source.row, source.col) != 0)
+    fail("source_row/source_col", cell_text(source), "must be a free cell of fixed_walls, not a wall");
+  if (fixed_start && fixed_source) {
+    if (bfs_distances(walls, start)[static_cast<std::size_t>(source.row * c.width + source.col)] == kUnreachable)
+      fail("source_row/source_col", cell_text(source), "must be reachable from the fixed start " + cell_text(start) + " through free cells");
+    return;
+  }
+  if (fixed_start || fixed_source) {
+    if (reaches_distance(walls, fixed_start ? start : source, c.min_start_distance)) return;
+    fail("fixed_walls", "this map",
+         std::string("must leave a free cell reachable from the fixed ") + (fixed_start ? "start" : "source") +
+             " at distance >= min_start_distance");
   }
   std::vector<int> component(static_cast<std::size_t>(c.cells()), -1);
   for (int i = 0; i < c.cells(); ++i) {
@@ -114,6 +133,19 @@ void EnvConfig::validate() const {
     if (min_start_distance > farthest)
       fail("min_start_distance", min_start_distance,
            "must be at most the farthest distance from the fixed start = " + std::to_string(farthest));
+  }
+  if (source_mode == SourceMode::kFixed) {
+    require_range("source_row", source_row, 0, height - 1);
+    require_range("source_col", source_col, 0, width - 1);
+    const int farthest = std::max(source_row, height - 1 - source_row) + std::max(source_col, width - 1 - source_col);
+    if (min_start_distance > farthest)
+      fail("min_start_distance", min_start_distance,
+           "must be at most the farthest distance from the fixed source = " + std::to_string(farthest));
+    const Cell start{start_row, start_col}, source{source_row, source_col};
+    if (start_mode == StartMode::kFixed && manhattan(start, source) < min_start_distance)
+      fail("source_row/source_col", cell_text(source),
+           "must be at distance >= min_start_distance (" + std::to_string(min_start_distance) + ") from the fixed start " +
+               cell_text(start));
   }
   if (wall_mode == WallMode::kRandom) {
     if (wall_segments_min < 0) fail("wall_segments_min", wall_segments_min, "must be >= 0");

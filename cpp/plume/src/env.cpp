@@ -127,7 +127,12 @@ void Env::draw_layout(Rng& rng) {
         has_walls_ = (walls_ != 0).any();
         break;
     }
-    if (!draw_free_cell(rng, &source_)) continue;
+    if (config_.source_mode == SourceMode::kFixed) {
+      source_ = {config_.source_row, config_.source_col};
+      if (walls_(source_.row, source_.col) != 0) continue;
+    } else if (!draw_free_cell(rng, &source_)) {
+      continue;
+    }
     if (config_.start_mode == StartMode::kFixed) {
       start_ = {config_.start_row, config_.start_col};
       if (walls_(start_.row, start_.col) != 0) continue;

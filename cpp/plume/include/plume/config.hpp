@@ -15,6 +15,7 @@ using Field = Eigen::Array<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMaj
 
 enum class WallMode { kRandom, kNone, kFixed };
 enum class StartMode { kRandom, kFixed };
+enum class SourceMode { kRandom, kFixed };
 // Channel 0: the paper's (1 current cell, 0.5 visited), or visit counts (-n at the current cell
 // on its n-th visit, +n at other cells visited n times), which tells a policy it is looping.
 enum class TrajectoryEncoding { kPaper, kVisits };
@@ -46,6 +47,11 @@ struct EnvConfig {
   StartMode start_mode = StartMode::kRandom;
   int start_row = 3;
   int start_col = 3;
+
+  // A known leak (a site's valve, a world file's G): the source sits at this cell every episode.
+  SourceMode source_mode = SourceMode::kRandom;
+  int source_row = 0;
+  int source_col = 0;
 
   TrajectoryEncoding trajectory = TrajectoryEncoding::kPaper;
 
