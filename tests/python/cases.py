@@ -47,6 +47,7 @@ def field_configs():
                                  wall_segments_max=12, a_c=1e-3)),
         ("fixed_start_7x13", EnvConfig(height=7, width=13, start_mode="fixed", start_row=6, start_col=0,
                                        a_d=0.8)),
+        ("fixed_source_9x11", EnvConfig(height=9, width=11, source_mode="fixed", source_row=8, source_col=10, a_s=2.0)),
     ]
     for name, walls in fixed_wall_maps().items():
         configs.append((f"fixed_{name}", EnvConfig(wall_mode="fixed", fixed_walls=walls, a_c=0.004)))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import re
 import sys
 import time
 
@@ -14,6 +15,7 @@ from plumeseek.reproduce import MAKE_RUN_UPDATES
 from plumeseek.sweep import add_sweep_parser
 from plumeseek.gym_env import GasSourceEnv
 from plumeseek.tables import format_tables
+from plumeseek.worlds import World, world_from_args
 
 PRESETS = tuple(EnvConfig.preset_names())
 
@@ -38,15 +40,34 @@ def seed_int(text: str) -> int:
     return value
 
 
+def add_world_options(parser: argparse.ArgumentParser, config_help: str, repeat: bool = False) -> None:
+    """--config PRESET (repeatable where a command runs several), or --world FILE.toml; then --set."""
+    parser.add_argument("--config", choices=PRESETS, action="append" if repeat else "store", default=None, help=config_help)
+    parser.add_argument("--world", dest="world_file", metavar="FILE.toml", default=None,
+                        help="a world file: a preset and the fields it changes, walls as text or a ROS map (docs/worlds.md)")
+    parser.add_argument("--set", dest="sets", metavar="FIELD=VALUE", action="append", default=None,
+                        help="set one EnvConfig field of the world (repeatable), e.g. --set a_s=2.0")
+
+
+def worlds_of(args: argparse.Namespace, default: tuple = ("all_random",)) -> list[World]:
+    configs = args.config if isinstance(args.config, list) or args.config is None else [args.config]
+    if args.world_file is not None:
+        if configs:
+            raise ValueError("give --config or --world, not both (a world file names its own preset)")
+        return [world_from_args(None, args.world_file, args.sets)]
+    return [world_from_args(config, None, args.sets) for config in configs or default]
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     """One baseline episode, printed as a grid at its start and end (or after every step)."""
     from plumeseek._core import make_policy, policy_seed, stream_episode_seed
 
-    env = GasSourceEnv(args.config, render_mode="ansi")
+    [world] = worlds_of(args)
+    env = GasSourceEnv(world.env_config(), render_mode="ansi")
     env.reset(options={"episode_seed": stream_episode_seed("test", args.seed, 0)})
     policy = make_policy(args.policy)
     policy.begin_episode(env.core, policy_seed(env.core.episode_seed))
-    print(f"plumeseek demo: {args.policy} on {args.config} (S source, R robot, # wall, digits readings)\n")
+    print(f"plumeseek demo: {args.policy} on {world.name} (S source, R robot, # wall, digits readings)\n")
     print(env.render())
     total = 0.0
     while True:
@@ -62,26 +83,28 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    result = evaluate(args.policy, args.config, episodes=args.episodes, seed=args.seed)
+    [world] = worlds_of(args)
+    result = evaluate(args.policy, world, episodes=args.episodes, seed=args.seed, other_world=args.other_world)
     if args.json:
         print(json.dumps(result.summary()))
         return 0
-    print(f"{result.policy} on {args.config}: {result.episodes} test episodes, seed {result.seed} ({result.wall_seconds:.2f} s)\n")
-    print(format_tables({(result.policy, args.config): result}, [args.config], [result.policy]))
+    print(f"{result.policy} on {world.name}: {result.episodes} test episodes, seed {result.seed} ({result.wall_seconds:.2f} s)\n")
+    print(format_tables({(result.policy, world.name): result}, [world.name], [result.policy]))
     return 0
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    configs = args.config or list(PRESETS)
+    worlds = worlds_of(args, default=PRESETS)
     results = {}
-    for config in configs:
+    for world in worlds:
         for policy in args.policies:
-            results[(policy, config)] = evaluate(policy, config, episodes=args.episodes, seed=args.seed)
+            results[(policy, world.name)] = evaluate(policy, world, episodes=args.episodes, seed=args.seed,
+                                                     other_world=args.other_world)
     if args.json:
         print(json.dumps([r.summary() for r in results.values()]))
         return 0
-    print(f"{args.episodes} test episodes per configuration, seed {args.seed}; paper rows from Kulbaka et al., Tables II-IV\n")
-    print(format_tables(results, configs, args.policies))
+    print(f"{args.episodes} test episodes per world, seed {args.seed}; paper rows from Kulbaka et al., Tables II-IV\n")
+    print(format_tables(results, [w.name for w in worlds], args.policies))
     return 0
 
 
@@ -89,7 +112,7 @@ def add_train_settings(parser: argparse.ArgumentParser) -> None:
     """One --option per TrainConfig field, so every setting is overridable."""
     from plumeseek.train import TrainConfig
 
-    shown = {"config", "preset", "updates", "minutes", "seed"}
+    shown = {"config", "preset", "updates", "minutes", "seed", "world"}
     group = parser.add_argument_group("training settings (defaults from the preset)")
     for f in dataclasses.fields(TrainConfig):
         if f.name in shown:
@@ -103,13 +126,15 @@ def add_train_settings(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from plumeseek.train import TrainConfig, load_run_config, preset_config, train
+    from plumeseek.train import TrainConfig, load_run_config, preset_config, train, world_settings
 
     overrides = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig)
-                 if f.name not in ("config", "preset") and getattr(args, f.name, None) is not None}
+                 if f.name not in ("config", "preset", "world") and getattr(args, f.name, None) is not None}
     if args.resume:
         budget = {"updates", "minutes"}  # a resumed run may be given a longer budget or another cap
-        changed = sorted(set(overrides) - budget) + [n for n in ("config", "preset") if getattr(args, n) is not None]
+        changed = sorted(set(overrides) - budget) + [option for dest, option in
+                                                     (("config", "config"), ("preset", "preset"), ("world_file", "world"), ("sets", "set"))
+                                                     if getattr(args, dest) is not None]
         if changed or args.out:
             raise ValueError("--resume continues a run with its saved settings; only --updates and --minutes may change, got "
                              + ", ".join("--" + n.replace("_", "-") for n in changed + (["out"] if args.out else [])))
@@ -117,8 +142,10 @@ def cmd_train(args: argparse.Namespace) -> int:
         cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if k in budget})
         out = train(cfg, args.resume, resume=True, progress=not args.quiet)
     else:
-        cfg = preset_config(args.preset or "fast", config=args.config or "all_random", **overrides)
-        out = args.out or f"runs/{cfg.config}-{cfg.preset}-seed{cfg.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
+        [world] = worlds_of(args)
+        cfg = preset_config(args.preset or "fast", **{**world_settings(world), **overrides})
+        name = re.sub(r"[^\w.=-]+", "_", cfg.world_name).strip("_")
+        out = args.out or f"runs/{name}-{cfg.preset}-seed{cfg.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
         out = train(cfg, out, progress=not args.quiet)
     print(f"run directory: {out}  (policy: {out}/policy.pt)")
     return 0
@@ -144,7 +171,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 def cmd_render(args: argparse.Namespace) -> int:
     from plumeseek.episodes import save_episode
 
-    path = save_episode(args.policy, args.config, args.seed, args.index, args.out)
+    [world] = worlds_of(args)
+    path = save_episode(args.policy, world, args.seed, args.index, args.out, other_world=args.other_world)
     print(f"wrote {path}")
     return 0
 
@@ -154,7 +182,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser("demo", help="print one baseline episode as a grid")
-    demo.add_argument("--config", choices=PRESETS, default="all_random")
+    add_world_options(demo, "an environment preset (default: all_random)")
     demo.add_argument("--policy", choices=BASELINES, default="space_aware_infotaxis")
     demo.add_argument("--seed", type=seed_int, default=0)
     demo.add_argument("--every-step", action="store_true", help="print the grid after every step")
@@ -162,14 +190,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser("evaluate", help="evaluate a policy on seeded test episodes")
     ev.add_argument("--policy", required=True, help=f"a baseline ({', '.join(BASELINES)}) or a policy file (.pt, .onnx)")
-    ev.add_argument("--config", choices=PRESETS, default="all_random")
+    add_world_options(ev, "an environment preset (default: all_random)")
+    ev.add_argument("--other-world", action="store_true", help="evaluate a policy file on a wall map other than its own, on purpose")
     ev.add_argument("--episodes", type=positive_int, default=1000)
     ev.add_argument("--seed", type=seed_int, default=0)
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(run=cmd_evaluate)
 
     cmp_ = sub.add_parser("compare", help="Tables II-IV for the baselines beside the paper's")
-    cmp_.add_argument("--config", choices=PRESETS, action="append", help="repeatable; default: all three")
+    add_world_options(cmp_, "repeatable; default: all three presets", repeat=True)
+    cmp_.add_argument("--other-world", action="store_true", help="evaluate policy files on wall maps other than their own, on purpose")
     cmp_.add_argument("--episodes", type=positive_int, default=1000)
     cmp_.add_argument("--seed", type=seed_int, default=0)
     cmp_.add_argument("--policies", nargs="+", default=list(BASELINES), help="baselines or policy files")
@@ -177,7 +207,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.set_defaults(run=cmd_compare)
 
     tr = sub.add_parser("train", help="train the CNN-LSTM deep recurrent Q-network")
-    tr.add_argument("--config", choices=PRESETS, default=None, help="default: all_random")
+    add_world_options(tr, "an environment preset (default: all_random)")
     tr.add_argument("--preset", choices=("fast", "paper"), default=None, help="default: fast")
     tr.add_argument("--updates", type=positive_int, default=None, help="budget in gradient updates (default: the preset's)")
     tr.add_argument("--minutes", type=float, default=None, help="wall-clock cap on top of the budget (default: none)")
@@ -210,7 +240,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     rd = sub.add_parser("render", help="draw one test episode step by step (.gif) or its whole path (.png)")
     rd.add_argument("--policy", required=True, help="a baseline name or a policy file (.pt, .onnx)")
-    rd.add_argument("--config", choices=PRESETS, default="all_random")
+    add_world_options(rd, "an environment preset (default: all_random)")
+    rd.add_argument("--other-world", action="store_true", help="draw a policy file on a wall map other than its own, on purpose")
     rd.add_argument("--seed", type=seed_int, default=0)
     rd.add_argument("--index", type=int, default=0, help="which test episode of the seed")
     rd.add_argument("--out", required=True, help="episode.gif or episode.png")

@@ -10,6 +10,7 @@ import numpy as np
 
 from plumeseek._core import Env, EnvConfig, make_policy, policy_seed
 from plumeseek.evaluation import BASELINES
+from plumeseek.worlds import World, preset_world
 
 
 @dataclass
@@ -28,7 +29,7 @@ class EpisodeTrace:
         return len(self.positions) - 1 if self.success or len(self.positions) > 1 else 0
 
 
-def play_episode(policy, config: EnvConfig, episode_seed: int) -> EpisodeTrace:
+def play_episode(policy, config: EnvConfig, episode_seed: int, other_world: bool = False) -> EpisodeTrace:
     """policy: a baseline name, a policy file path, or a batch policy (reset(batch), act(obs))."""
     env = Env(config)
     env.reset(int(episode_seed))
@@ -40,7 +41,7 @@ def play_episode(policy, config: EnvConfig, episode_seed: int) -> EpisodeTrace:
         if isinstance(policy, (str, os.PathLike)):
             from plumeseek.policy_files import load_policy
 
-            policy = load_policy(policy, config)
+            policy = load_policy(policy, config, other_world)
         policy.reset(1)
         choose = lambda: int(np.asarray(policy.act(np.array(env.obs)[None]))[0])  # noqa: E731
     positions, readings, total = [env.position], [env.last_reading], 0.0
@@ -85,29 +86,30 @@ def draw_episode(ax, trace: EpisodeTrace, upto: int | None = None, title: str | 
     return points
 
 
-def save_episode(policy, config: str, seed: int, index: int, out: str | os.PathLike) -> str:
-    """Test episode `index` of `seed`: a .gif with one frame per step, or a .png of the whole path."""
+def save_episode(policy, world: World | str, seed: int, index: int, out: str | os.PathLike, other_world: bool = False) -> str:
+    """Test episode `index` of `seed` on `world` (or a preset name): a .gif with one frame per
+    step, or a .png of the whole path."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from plumeseek._core import stream_episode_seed
-    from plumeseek.gym_env import resolve_config
 
+    world = preset_world(world) if isinstance(world, str) else world
     out = os.fspath(out)
     if not out.endswith((".gif", ".png")):
         raise ValueError(f"--out must end in .gif or .png, got {out!r}")
     if not isinstance(index, int) or index < 0:
         raise ValueError(f"index must be an integer >= 0, got {index!r}")
-    trace = play_episode(policy, resolve_config(config), stream_episode_seed("test", seed, index))
+    trace = play_episode(policy, world.env_config(), stream_episode_seed("test", seed, index), other_world)
     name = os.path.basename(os.fspath(policy))
     outcome = f"found in {len(trace.positions) - 1} steps" if trace.success else "not found"
     frames = range(len(trace.positions)) if out.endswith(".gif") else [len(trace.positions) - 1]
     images = []
     for t in frames:
         fig, ax = plt.subplots(figsize=(5, 5))
-        draw_episode(ax, trace, upto=t, title=f"{name} on {config}, test episode {index}\nstep {t} of {len(trace.positions) - 1}: {outcome}")
+        draw_episode(ax, trace, upto=t, title=f"{name} on {world.name}, test episode {index}\nstep {t} of {len(trace.positions) - 1}: {outcome}")
         fig.tight_layout()
         fig.canvas.draw()
         images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())

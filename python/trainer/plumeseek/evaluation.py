@@ -18,6 +18,7 @@ import numpy as np
 
 from plumeseek._core import EnvConfig, Env, VecEnv, evaluate_baseline, policy_names, stream_episode_seed
 from plumeseek.gym_env import resolve_config
+from plumeseek.worlds import World, preset_world
 
 BASELINES = tuple(policy_names())
 STREAMS = ("validation", "test")
@@ -50,6 +51,7 @@ class EvaluationResult:
     crashes: np.ndarray
     stream: str = "test"
     wall_seconds: float = 0.0
+    world: dict | None = None  # the World it ran on (None: an EnvConfig given directly)
     extra: dict = field(default_factory=dict)
 
     @property
@@ -97,35 +99,38 @@ class EvaluationResult:
             "crash_rate": self.crash_rate,
             "success_steps_mean": self.success_steps_mean,
             "wall_seconds": self.wall_seconds,
+            "world": self.world,
             **self.extra,
         }
 
 
 def evaluate(
     policy: str | os.PathLike | Callable | Any,
-    config: EnvConfig | str = "all_random",
+    config: World | EnvConfig | str = "all_random",
     episodes: int = 1000,
     seed: int = 0,
     *,
     stream: str = "test",
     greedy_random_ties: bool = False,
+    other_world: bool = False,
 ) -> EvaluationResult:
-    """Plays `episodes` seeded episodes of `config` with `policy`.
+    """Plays `episodes` seeded episodes of `config` (a World, an EnvConfig or a preset name) with `policy`.
 
     policy: a baseline name (see BASELINES); a trained policy file (``.pt`` or ``.onnx``); an
     object with ``reset(batch)`` and ``act(obs) -> actions`` acting on a (batch, 4, H, W) array
     (the recurrent policies); or any callable ``f(obs) -> action`` for one (4, H, W) observation.
+    A policy file trained on another wall map is refused unless `other_world` is set.
     """
     check_episodes(episodes)
-    env_config = resolve_config(config)
-    config_name = config if isinstance(config, str) else "custom"
+    world = preset_world(config) if isinstance(config, str) else config if isinstance(config, World) else None
+    env_config = world.env_config() if world is not None else resolve_config(config)
     seeds = episode_seeds(seed, episodes, stream)
     started = time.perf_counter()
-    name, outcome = _play(policy, env_config, seeds, seed, stream, greedy_random_ties)
+    name, outcome = _play(policy, env_config, seeds, seed, stream, greedy_random_ties, other_world)
     elapsed = time.perf_counter() - started
     return EvaluationResult(
         policy=name,
-        config=config_name,
+        config=world.name if world is not None else "custom",
         episodes=int(episodes),
         seed=int(seed),
         stream=stream,
@@ -134,10 +139,11 @@ def evaluate(
         successes=np.asarray(outcome["success"], dtype=bool),
         crashes=np.asarray(outcome["crashed"], dtype=bool),
         wall_seconds=elapsed,
+        world=world.to_dict() if world is not None else None,
     )
 
 
-def _play(policy, config, seeds, seed, stream, greedy_random_ties):
+def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world):
     if isinstance(policy, str) and policy in BASELINES:
         return policy, evaluate_baseline(policy, config, seeds, greedy_random_ties)
     if isinstance(policy, (str, os.PathLike)):
@@ -148,7 +154,7 @@ def _play(policy, config, seeds, seed, stream, greedy_random_ties):
             )
         from plumeseek.policy_files import load_policy
 
-        return os.path.basename(path), _play_batched(load_policy(path, config), config, seed, stream, len(seeds))
+        return os.path.basename(path), _play_batched(load_policy(path, config, other_world), config, seed, stream, len(seeds))
     if hasattr(policy, "reset") and hasattr(policy, "act"):
         return type(policy).__name__, _play_batched(policy, config, seed, stream, len(seeds))
     if callable(policy):

@@ -4,6 +4,7 @@ Evaluation, export and reproduce use this module without importing the trainer."
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -74,24 +75,42 @@ def atomic_save(obj, path: Path) -> None:
     os.replace(tmp, path)
 
 
-def check_grid(path: str, height: int, width: int, config: EnvConfig) -> None:
-    if (height, width) != (config.height, config.width):
+def describe_walls(env: dict) -> str:
+    return {"random": "random walls", "none": "no walls"}.get(env["wall_mode"], "a fixed wall map")
+
+
+def check_world(path: str, trained: dict, config: EnvConfig, other_world: bool = False) -> None:
+    """Refuses a grid size other than the policy's (its network's input), and another wall map
+    unless `other_world`: a policy's results hold on the world it learned."""
+    if (trained["height"], trained["width"]) != (config.height, config.width):
         raise ValueError(
-            f"policy {path!r} was trained on a {height} x {width} grid, not the {config.height} x {config.width} grid asked for"
+            f"policy {path!r} was trained on a {trained['height']} x {trained['width']} grid, not the "
+            f"{config.height} x {config.width} grid asked for"
+        )
+    asked = config.to_dict()
+    if not other_world and any(trained.get(k) != asked[k] for k in ("wall_mode", "fixed_walls")):
+        kind = describe_walls(trained)
+        other = describe_walls(asked)
+        raise ValueError(
+            f"policy {path!r} was trained on {kind}, not on the {'other fixed wall map' if kind == other else other} asked for; "
+            "pass --other-world (other_world=True) to evaluate it there on purpose"
         )
 
 
-def load_policy(path: str | os.PathLike, config: EnvConfig):
+def load_policy(path: str | os.PathLike, config: EnvConfig, other_world: bool = False):
     """A batch policy (reset(batch), act(obs)) for `config`, from a .pt or .onnx file."""
     path = os.fspath(path)
     if path.endswith(".onnx"):
         from plumeseek.deploy import OnnxPolicy
 
         policy = OnnxPolicy(path)
-        check_grid(path, policy.height, policy.width, config)
+        if "env_config" not in policy.metadata:
+            raise ValueError(f"{path!r}: metadata lacks env_config, the world the policy was trained on (not a plumeseek export?)")
+        trained = json.loads(policy.metadata["env_config"])
+        check_world(path, trained, config, other_world)
         return policy
     if path.endswith(".pt"):
-        model, _ = load_policy_file(path)
-        check_grid(path, model.config.height, model.config.width, config)
+        model, payload = load_policy_file(path)
+        check_world(path, payload["env_config"], config, other_world)
         return TorchPolicy(model)
     raise ValueError(f"policy file {path!r} must end in .pt (PyTorch) or .onnx (ONNX Runtime)")

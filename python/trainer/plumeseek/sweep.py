@@ -34,6 +34,7 @@ import numpy as np
 import plumeseek
 from plumeseek.evaluation import check_episodes
 from plumeseek.run_directory import write_json
+from plumeseek.worlds import load_world, preset_world
 
 if typing.TYPE_CHECKING:
     from plumeseek.train import TrainConfig
@@ -134,12 +135,17 @@ def build_grid(configs, seeds, settings: dict, updates: int, out: Path, cpus_per
     """Every trial (configs x combinations of the settings' values x seeds), each one's
     TrainConfig built and validated, so bad input is refused before Ray starts. fixed: the
     settings of every trial, as check_overrides returns them."""
-    from plumeseek.train import preset_config
+    from plumeseek.train import preset_config, world_settings
 
     if not configs:
         raise ValueError("configs: give at least one configuration")
-    if len(set(configs)) < len(configs):
-        raise ValueError(f"configs: a configuration is given twice in {list(configs)!r}")
+    try:
+        worlds = [preset_world(config) if isinstance(config, str) else config for config in configs]
+    except ValueError as error:
+        raise ValueError(f"configs: {error}") from None
+    names = [world.name for world in worlds]
+    if len(set(names)) < len(names):
+        raise ValueError(f"configs: a configuration is given twice in {names!r}")
     if not seeds:
         raise ValueError("seeds: give at least one seed")
     for seed in seeds:
@@ -156,15 +162,14 @@ def build_grid(configs, seeds, settings: dict, updates: int, out: Path, cpus_per
         raise ValueError(f"settings {both} are both swept and fixed")
     combinations = [dict(zip(swept, values)) for values in itertools.product(*swept.values())]
     trials = []
-    for config, combination, seed in itertools.product(configs, combinations, seeds):
-        name = trial_name(config, combination, seed)
-        chosen = {**fixed, **combination}
+    for world, combination, seed in itertools.product(worlds, combinations, seeds):
+        name = trial_name(world.name, combination, seed)
+        chosen = {**world_settings(world), **fixed, **combination}
         try:
-            train_config = preset_config(chosen.get("preset", "fast"), **chosen, config=config, seed=seed, updates=updates,
-                                         threads=cpus_per_trial)
+            train_config = preset_config(chosen.pop("preset", "fast"), **chosen, seed=seed, updates=updates, threads=cpus_per_trial)
         except ValueError as error:
             raise ValueError(f"trial {name}: {error}") from None
-        trials.append(Trial(name, config, combination, seed, train_config, out / "trials" / name))
+        trials.append(Trial(name, world.name, combination, seed, train_config, out / "trials" / name))
     return trials
 
 
@@ -226,7 +231,7 @@ def complete_trial(trial: Trial, episodes: int, test_seed: int) -> dict:
         train(trial.train_config, run, resume=resume, progress=False)
     result = evaluate(run / "policy.pt", trial.train_config.env_config(), episodes=episodes, seed=test_seed)
     counters = json.loads((run / "summary.json").read_text())["counters"]
-    test = {**result.summary(), "config": trial.config, "updates": counters["updates"]}
+    test = {**result.summary(), "config": trial.config, "world": trial.train_config.world or None, "updates": counters["updates"]}
     write_json(run / TEST_FILE, test)
     return test
 
@@ -453,8 +458,10 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
         description="One training run per trial (configs x combinations of --set values x seeds) on Ray Tune, each "
                     "tested on seeded test episodes; writes DIR/summary.json, summary.md and curves.png. Run it "
                     "again with the same --out to finish an interrupted sweep or to add trials.")
-    parser.add_argument("--config", nargs="+", required=True, choices=EnvConfig.preset_names(), metavar="CONFIG",
+    parser.add_argument("--config", nargs="+", default=[], choices=EnvConfig.preset_names(), metavar="CONFIG",
                         help=f"one or more of {', '.join(EnvConfig.preset_names())}")
+    parser.add_argument("--world", dest="world_files", nargs="+", default=[], metavar="FILE.toml",
+                        help="one or more world files (docs/worlds.md), each a configuration of the sweep")
     parser.add_argument("--seeds", nargs="+", type=int, required=True, help="training seeds, each a trial")
     parser.add_argument("--set", dest="settings", action="append", default=[], metavar="FIELD=V1,V2",
                         help="sweep a training setting (a field of plumeseek train --help; bools as true/false); repeatable")
@@ -476,7 +483,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         if name in settings:
             raise ValueError(f"--set {name} is given twice")
         settings[name] = values
-    summary = sweep(args.config, args.seeds, settings, args.updates, args.out, address=args.address,
+    configs = args.config + [load_world(path) for path in args.world_files]
+    if not configs:
+        raise ValueError("give --config, --world or both: the configurations to sweep")
+    summary = sweep(configs, args.seeds, settings, args.updates, args.out, address=args.address,
                     cpus_per_trial=args.cpus_per_trial, gpus_per_trial=args.gpus_per_trial, episodes=args.episodes,
                     test_seed=args.test_seed)
     print(summary_markdown(summary))

@@ -32,6 +32,7 @@ from plumeseek.replay import EpisodeReplay
 from plumeseek.rollouts import EpisodesInProgress, Teacher
 from plumeseek.run_directory import EVAL_FIELDS, RunDirectory, plot_training_curves, write_json
 from plumeseek.tables import paper_tables
+from plumeseek.worlds import World
 
 PRESETS = ("fast", "paper")
 LOSSES = ("mse", "huber")
@@ -48,6 +49,9 @@ class TrainConfig:
     config: str = "all_random"  # environment preset
     height: int = 10  # grid size applied to the preset
     width: int = 10
+    # a world file's and --set's EnvConfig fields on top of the preset (plumeseek.worlds.World as a
+    # dict: name, preset, fields, source, map); {}: the preset itself
+    world: dict = field(default_factory=dict)
     preset: str = "fast"
     seed: int = 0
     # The budget is counted in gradient updates, so the same seed gives the same run on any host;
@@ -141,16 +145,38 @@ class TrainConfig:
                 raise ValueError(f"{name} must be >= 0, got {value!r}")
         if not 0 <= self.seed <= plumeseek.MAX_STREAM_SEED:
             raise ValueError(f"seed must be in 0..{plumeseek.MAX_STREAM_SEED}, got {self.seed!r}")
+        if self.world:
+            world = World.from_dict(self.world)
+            if world.preset != self.config:
+                raise ValueError(f"world {world.name!r} starts from preset {world.preset!r}, not config {self.config!r}")
+            for name in ("height", "width", "trajectory"):
+                if name in world.fields and world.fields[name] != getattr(self, name):
+                    raise ValueError(f"{name} {getattr(self, name)!r} conflicts with world {world.name!r}, whose {name} is {world.fields[name]!r}")
         self.network(self.env_config())  # refuses grids too small for conv="valid"
 
+    @property
+    def world_name(self) -> str:
+        return self.world["name"] if self.world else self.config
+
     def env_config(self) -> EnvConfig:
-        return EnvConfig.preset(self.config).replace(height=self.height, width=self.width, trajectory=self.trajectory)
+        fields = {"height": self.height, "width": self.width, "trajectory": self.trajectory, **self.world.get("fields", {})}
+        return EnvConfig.preset(self.config).replace(**fields)
 
     def network(self, env: EnvConfig) -> NetworkConfig:
         return NetworkConfig(
             height=env.height, width=env.width, conv=self.conv, edge_walls=self.edge_walls, mask_illegal=self.mask_illegal,
             trajectory=env.trajectory,
         )
+
+
+def world_settings(world: World) -> dict:
+    """The TrainConfig fields that put a run on `world`: its preset, its fields and the grid
+    size and trajectory encoding it sets (which are training settings of their own too)."""
+    if not world.fields:
+        return {"config": world.preset}
+    settings = {"config": world.preset, "world": world.to_dict()}
+    settings.update({name: world.fields[name] for name in ("height", "width", "trajectory") if name in world.fields})
+    return settings
 
 
 def preset_config(preset: str, **overrides) -> TrainConfig:
@@ -462,7 +488,8 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         if not counters.best or summary["reward_mean"] > counters.best["reward_mean"]:
             counters.best = summary
             save_policy(run.file("policy.pt"), online, env_config, dataclasses.asdict(cfg), summary)
-        target_rate = paper_tables()["table_IV_success_percent"]["drqn"][cfg.config] / 100
+        # The paper's success is a target on its own worlds only.
+        target_rate = math.inf if cfg.world else paper_tables()["table_IV_success_percent"]["drqn"][cfg.config] / 100
         if not counters.first_target_met and summary["success_rate"] >= target_rate:
             counters.first_target_met = summary
         if bar is not None:
@@ -523,7 +550,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
             board.flush()
             if bar is not None:
                 if stopped_by in ("minutes", "interrupted"):
-                    bar.set_description(f"train {cfg.config}: stopped by " + ("the --minutes cap" if stopped_by == "minutes" else "Ctrl-C"))
+                    bar.set_description(f"train {cfg.world_name}: stopped by " + ("the --minutes cap" if stopped_by == "minutes" else "Ctrl-C"))
                 bar.close()
     if stopped_by == "interrupted":
         checkpoint()  # Ctrl-C loses nothing: the run resumes from exactly here
@@ -566,4 +593,4 @@ def make_progress(cfg: TrainConfig, counters: Counters, enabled: bool):
         return None
     from tqdm import tqdm
 
-    return tqdm(total=cfg.updates, initial=counters.updates, unit="upd", desc=f"train {cfg.config}", dynamic_ncols=True, mininterval=1.0)
+    return tqdm(total=cfg.updates, initial=counters.updates, unit="upd", desc=f"train {cfg.world_name}", dynamic_ncols=True, mininterval=1.0)
