@@ -4,6 +4,7 @@ import json
 import os
 import re
 
+import numpy as np
 import pytest
 from PIL import Image
 
@@ -26,7 +27,7 @@ def test_every_output_file_is_written(pipeline):
     for name in ("report.md", "results.json", *FIGURES, *(f"fig4_training_{c}.png" for c in CONFIGS)):
         assert (pipeline / name).is_file(), name
     for config in CONFIGS:
-        for name in ("policy.onnx", "results.json", "train/policy.pt", "train/summary.json"):
+        for name in ("policy.onnx", "results.json", "seeds.json", "seed0/policy.pt", "seed0/summary.json"):
             assert (pipeline / config / name).is_file(), f"{config}/{name}"
 
 
@@ -56,10 +57,10 @@ def test_report_and_results_agree(pipeline):
         learner = results["configs"][config]["results"]["drqn"]
         assert learner["episodes"] == 40
         assert learner["pytorch_onnx_same_successes"] is True
-        training = results["configs"][config]["training"]
+        [training] = results["configs"][config]["training"]
         assert training["env_steps"] > 0 and training["seed"] == 0 and training["eval_episodes"] == TINY["eval_episodes"]
     training_rows = [line for line in report.split("## Training")[1].splitlines() if line.startswith("| ") and "(update " in line]
-    assert len(training_rows) == len(CONFIGS) and all(line.split("|")[2].strip() == "0" and f"; {TINY['eval_episodes']})" in line for line in training_rows)
+    assert len(training_rows) == len(CONFIGS) and all(line.split("|")[2].strip() == "0" and line.split("|")[3].strip() == str(training["threads"]) and f"; {TINY['eval_episodes']})" in line for line in training_rows)
     assert results["machine"] in report
 
 
@@ -68,17 +69,17 @@ def modified_times(pipeline, name):
 
 
 def test_running_again_resumes_the_finished_parts(pipeline):
-    stamps = modified_times(pipeline, "train/summary.json")
+    stamps = modified_times(pipeline, "seed0/summary.json")
     onnx = modified_times(pipeline, "policy.onnx")
     reproduce(pipeline, updates=TINY_UPDATES, episodes=40, seed=0, overrides=TINY)
-    assert stamps == modified_times(pipeline, "train/summary.json")
+    assert stamps == modified_times(pipeline, "seed0/summary.json")
     assert onnx == modified_times(pipeline, "policy.onnx")
 
 
 def test_a_retrained_policy_is_exported_and_evaluated_again(pipeline):
     onnx = modified_times(pipeline, "policy.onnx")
     results = modified_times(pipeline, "results.json")
-    policy = pipeline / "no_walls" / "train" / "policy.pt"
+    policy = pipeline / "no_walls" / "seed0" / "policy.pt"
     newer = onnx["no_walls"] + 10**9
     os.utime(policy, ns=(newer, newer))  # as if the run had been replaced by another one
     reproduce(pipeline, updates=TINY_UPDATES, episodes=40, seed=0, overrides=TINY, ship_to=pipeline.parent / "models")
@@ -93,7 +94,7 @@ def test_shipped_policies_carry_a_card_and_serve_skip_training(pipeline, tmp_pat
     models = pipeline.parent / "models"
     for config in CONFIGS:
         card = (models / config / "report.md").read_text()
-        assert f"plumeseek reproduce --updates {TINY_UPDATES}" in card and f"--config {config}" in card
+        assert f"--updates {TINY_UPDATES} --seeds 0 " in card and f"--config {config}" in card
         assert (models / config / "policy.onnx").read_bytes() == (pipeline / config / "policy.onnx").read_bytes()
     out = reproduce(tmp_path / "shipped", skip_training=True, episodes=30, seed=0, configs=("no_walls",), models=models)
     results = json.loads((out / "results.json").read_text())
@@ -101,3 +102,40 @@ def test_shipped_policies_carry_a_card_and_serve_skip_training(pipeline, tmp_pat
     assert "shipped" in (out / "report.md").read_text()
     with pytest.raises(ValueError, match="--skip-training"):
         reproduce(tmp_path / "bad", skip_training=True, ship_to=tmp_path / "m")
+
+
+def test_several_training_seeds_ship_the_one_best_on_validation(tmp_path):
+    out = tmp_path / "seeds"
+    reproduce(out, updates=TINY_UPDATES, episodes=30, seed=0, configs=("no_walls",), overrides=TINY, training_seeds=(3, 4, 5),
+              ship_to=tmp_path / "models")
+    results = json.loads((out / "results.json").read_text())["configs"]["no_walls"]
+    seeds = results["seeds"]
+    validation = {e["seed"]: e["validation"]["reward_mean"] for e in seeds["per_seed"]}
+    assert seeds["chosen"] == max(validation, key=validation.get) and [e["seed"] for e in seeds["per_seed"]] == [3, 4, 5]
+    successes = [e["success_rate"] for e in seeds["per_seed"]]
+    assert seeds["success_rate"]["mean"] == pytest.approx(np.mean(successes))
+    low, high = seeds["success_rate"]["ci95"]
+    assert min(successes) - 1e-12 <= low <= high <= max(successes) + 1e-12
+    from plumeseek.deploy import OnnxPolicy
+
+    assert OnnxPolicy(out / "no_walls" / "policy.onnx").describe()["train_config"]["seed"] == seeds["chosen"]
+    card = (tmp_path / "models" / "no_walls" / "report.md").read_text()
+    assert "## The learner across training seeds" in card and f"| {seeds['chosen']} (" in card
+    assert "--seeds 3 4 5" in card
+    # A finished run of another recipe in the same place is refused, not reported.
+    with pytest.raises(ValueError, match=r"seed3 holds a run with other settings \(batch_size=8 there, 16 here\)"):
+        reproduce(out, updates=TINY_UPDATES, episodes=30, seed=0, configs=("no_walls",), overrides=dict(TINY, batch_size=16),
+                  training_seeds=(3,))
+
+
+def test_a_world_file_runs_through_the_pipeline(tmp_path):
+    from pathlib import Path
+
+    from plumeseek.worlds import load_world
+
+    room = load_world(Path(__file__).resolve().parents[2] / "examples" / "room.toml")
+    out = reproduce(tmp_path / "room", updates=TINY_UPDATES, episodes=20, seed=0, configs=(room,), overrides=TINY)
+    results = json.loads((out / "results.json").read_text())["configs"]["room"]
+    assert results["world"]["source"].endswith("room.toml") and results["results"]["drqn"]["episodes"] == 20
+    report = (out / "report.md").read_text()
+    assert "| policy | room |" in report and "no paper target" in report

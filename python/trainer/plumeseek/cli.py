@@ -163,8 +163,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from plumeseek.reproduce import reproduce
 
     reproduce(args.out, updates=args.updates, skip_training=args.skip_training, episodes=args.episodes,
-              seed=args.seed, configs=tuple(args.config or ("all_random", "no_walls", "fixed_start")), ship_to=args.ship,
-              models=args.models)
+              seed=args.seed, configs=tuple(worlds_of(args, default=PRESETS)), ship_to=args.ship, models=args.models,
+              training_seeds=tuple(args.seeds))
     return 0
 
 
@@ -230,8 +230,10 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--updates", type=positive_int, default=MAKE_RUN_UPDATES, help="training budget per configuration, in gradient updates")
     rp.add_argument("--skip-training", action="store_true", help="use the shipped models/*/policy.onnx")
     rp.add_argument("--episodes", type=positive_int, default=1000, help="test episodes per configuration")
-    rp.add_argument("--seed", type=seed_int, default=0)
-    rp.add_argument("--config", choices=PRESETS, action="append", help="repeatable; default: all three")
+    rp.add_argument("--seed", type=seed_int, default=0, help="seed of the test episodes")
+    rp.add_argument("--seeds", type=seed_int, nargs="+", default=[0],
+                    help="training seeds per configuration (default: 0); the one best on validation is shipped")
+    add_world_options(rp, "repeatable; default: all three presets", repeat=True)
     rp.add_argument("--models", default="models", help="where --skip-training finds the shipped policies")
     rp.add_argument("--ship", metavar="DIR", default=None, help="copy the trained policies and their cards into DIR (models/)")
     rp.set_defaults(run=cmd_reproduce)

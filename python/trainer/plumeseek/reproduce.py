@@ -1,15 +1,18 @@
 """`plumeseek reproduce`: train, export, verify and evaluate per configuration, then the paper's
 Tables II-IV and Figures 1, 4 and 5 with our numbers beside the paper's.
 
-Each finished part leaves its output in OUT/CONFIG/ (train/summary.json, policy.onnx,
-results.json), so an interrupted run started again picks up where it stopped.
+Each finished part leaves its output in OUT/CONFIG/ (seedS/, one training run per seed;
+policy.onnx, the seed best on validation; results.json; seeds.json, every seed on the test
+episodes), so an interrupted run started again picks up where it stopped.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import platform
+import re
 import shutil
 import time
 from pathlib import Path
@@ -17,9 +20,11 @@ from pathlib import Path
 import numpy as np
 
 import plumeseek
-from plumeseek._core import EnvConfig, stream_episode_seed
+from plumeseek._core import stream_episode_seed
 from plumeseek.evaluation import evaluate
+from plumeseek.stats import bootstrap, interval_text
 from plumeseek.tables import CONFIG_TITLES, TABLES, our_cell, paper_cell
+from plumeseek.worlds import World, preset_world
 
 CONFIGS = ("all_random", "no_walls", "fixed_start")
 BASELINE_ROWS = ("random", "greedy", "infotaxis", "space_aware_infotaxis", "oracle")
@@ -45,74 +50,129 @@ def machine_description() -> str:
     return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
 
 
-def train_stage(config: str, folder: Path, updates: int, seed: int, overrides: dict) -> dict:
-    from plumeseek.train import preset_config, train
+def folder_name(world: World) -> str:
+    return re.sub(r"[^\w.=-]+", "_", world.name).strip("_")
 
-    run = folder / "train"
-    cfg = preset_config("fast", config=config, updates=updates, seed=seed, **overrides)
+
+def train_stage(world: World, run: Path, updates: int, seed: int, overrides: dict) -> dict:
+    """One training seed of a world in `run`: reused when finished with the same settings,
+    resumed from its checkpoint when interrupted, started otherwise."""
+    from plumeseek.train import preset_config, train, world_settings
+
+    cfg = preset_config("fast", **{**world_settings(world), **overrides, "updates": updates, "seed": seed})
+    label = f"{world.name} seed {seed}"
     if (run / "summary.json").exists():
-        log(f"{config}: training already finished in {run}")
+        check_same_recipe(run, cfg)
+        log(f"{label}: training already finished in {run}")
     elif (run / "checkpoint.pt").exists():
-        log(f"{config}: resuming the interrupted training in {run}")
+        check_same_recipe(run, cfg)
+        log(f"{label}: resuming the interrupted training in {run}")
         train(cfg, run, resume=True)
     else:
         if run.exists():
             shutil.rmtree(run)  # started but never checkpointed: nothing to keep
-        log(f"{config}: training for {updates:,} updates (fast preset)")
+        log(f"{label}: training for {updates:,} updates (fast preset)")
         train(cfg, run)
     return json.loads((run / "summary.json").read_text())
 
 
+# Settings that change how fast a run goes, not what it learns from: a finished run may differ in them.
+HOST_SETTINGS = ("threads", "device", "minutes")
+
+
+def check_same_recipe(run: Path, cfg) -> None:
+    """A run found in OUT is reported only if it was trained with this very recipe and seed."""
+    saved = json.loads((run / "config.json").read_text())["train"]
+    wanted = dataclasses.asdict(cfg)
+    differing = sorted(k for k in wanted if k not in HOST_SETTINGS and saved.get(k, wanted[k]) != wanted[k])
+    if differing:
+        details = ", ".join(f"{k}={saved.get(k)!r} there, {wanted[k]!r} here" for k in differing)
+        raise ValueError(f"{run} holds a run with other settings ({details}): remove it or choose another --out")
+
+
 def up_to_date(output: Path, source: Path) -> bool:
     """A finished part is reused only if it is newer than what it was made from: a retrained (or
-    replaced) train/policy.pt must not be reported with the previous policy's export and results."""
+    replaced) policy.pt must not be reported with the previous policy's export and results."""
     return output.exists() and (not source.exists() or output.stat().st_mtime_ns >= source.stat().st_mtime_ns)
 
 
-def export_stage(config: str, folder: Path, skip_training: bool, episodes: int, seed: int, models: Path) -> Path:
+def chosen_seed(trainings: dict[int, dict]) -> int:
+    """The seed whose kept check scored best on the validation episodes (by mean return, the
+    trainer's own criterion); the test episodes play no part in the choice."""
+    return max(trainings, key=lambda seed: (trainings[seed]["counters"]["best"]["reward_mean"], -seed))
+
+
+def export_stage(world: World, folder: Path, chosen: int | None, episodes: int, seed: int, models: Path) -> Path:
+    """folder/policy.onnx: the chosen seed's policy, exported and verified (or the shipped one)."""
+    from plumeseek.deploy import OnnxPolicy
+
     target = folder / "policy.onnx"
-    if up_to_date(target, folder / "train" / "policy.pt"):
-        return target
-    if skip_training:
-        shipped = models / config / "policy.onnx"
+    if chosen is None:
+        shipped = models / folder.name / "policy.onnx"
         if not shipped.exists():
             raise ValueError(f"--skip-training needs the shipped policy {shipped}, which is missing")
         shutil.copyfile(shipped, target)
-        log(f"{config}: using the shipped {shipped}")
-    else:
-        from plumeseek.export import export_onnx
+        log(f"{world.name}: using the shipped {shipped}")
+        return target
+    source = folder / f"seed{chosen}"
+    if up_to_date(target, source / "policy.pt") and OnnxPolicy(target).describe()["train_config"]["seed"] == chosen:
+        return target
+    from plumeseek.export import export_onnx
 
-        log(f"{config}: exporting and verifying policy.onnx against PyTorch")
-        export_onnx(folder / "train", target, test_episodes=episodes, test_seed=seed)
+    log(f"{world.name}: exporting seed {chosen} (best on validation) and verifying policy.onnx against PyTorch")
+    export_onnx(source, target, test_episodes=episodes, test_seed=seed)
     return target
 
 
-def evaluate_stage(config: str, folder: Path, policy_path: Path, episodes: int, seed: int, skip_training: bool) -> dict:
+def evaluate_stage(world: World, folder: Path, policy_path: Path, episodes: int, seed: int, torch_policy: Path | None) -> dict:
+    """The baselines and the exported learner on the test episodes; the learner's successes must
+    be the same through PyTorch (torch_policy) and ONNX Runtime."""
     path = folder / "results.json"
     if up_to_date(path, policy_path):
         return json.loads(path.read_text())
     from plumeseek.deploy import OnnxPolicy
 
-    log(f"{config}: evaluating {', '.join(BASELINE_ROWS)} and the learner on {episodes} test episodes")
-    results = {name: evaluate(name, config, episodes=episodes, seed=seed).summary() for name in BASELINE_ROWS}
+    log(f"{world.name}: evaluating {', '.join(BASELINE_ROWS)} and the learner on {episodes} test episodes")
+    results = {name: evaluate(name, world, episodes=episodes, seed=seed).summary() for name in BASELINE_ROWS}
     recorded = OnnxPolicy(policy_path).describe().get("test_results") or {}
     if recorded.get("episodes") == episodes and recorded.get("seed") == seed:
-        results[LEARNER] = recorded  # the export evaluated these very episodes through ONNX Runtime
+        results[LEARNER] = {**recorded, "world": world.to_dict()}  # the export evaluated these very episodes through ONNX Runtime
     else:
-        results[LEARNER] = evaluate(policy_path, config, episodes=episodes, seed=seed).summary()
-    if not skip_training:
-        via_torch = evaluate(folder / "train" / "policy.pt", config, episodes=episodes, seed=seed).summary()
+        results[LEARNER] = evaluate(policy_path, world, episodes=episodes, seed=seed).summary()
+    if torch_policy is not None:
+        via_torch = evaluate(torch_policy, world, episodes=episodes, seed=seed).summary()
         same = round(via_torch["success_rate"] * episodes) == round(results[LEARNER]["success_rate"] * episodes)
         results[LEARNER]["pytorch_success_rate"] = via_torch["success_rate"]
         results[LEARNER]["pytorch_onnx_same_successes"] = same
         if not same:
-            raise RuntimeError(f"{config}: PyTorch and ONNX Runtime disagree on the test episodes "
+            raise RuntimeError(f"{world.name}: PyTorch and ONNX Runtime disagree on the test episodes "
                                f"({via_torch['success_rate']:.3f} against {results[LEARNER]['success_rate']:.3f})")
     oracle_steps = results["oracle"]["steps_mean"]
     for summary in results.values():
         summary["steps_per_oracle"] = summary["steps_mean"] / oracle_steps
     path.write_text(json.dumps(results, indent=2) + "\n")
     return results
+
+
+def seeds_stage(world: World, folder: Path, trainings: dict[int, dict], chosen: int, episodes: int, seed: int) -> dict:
+    """Every training seed's policy.pt on the test episodes, and their mean with a 95 % bootstrap
+    interval across the seeds (folder/seeds.json, redone when a seed's policy changes)."""
+    path = folder / "seeds.json"
+    policies = [folder / f"seed{s}" / "policy.pt" for s in trainings]
+    if path.exists() and all(up_to_date(path, p) for p in policies):
+        recorded = json.loads(path.read_text())
+        if [entry["seed"] for entry in recorded["per_seed"]] == list(trainings) and recorded["test_episodes"] == episodes:
+            return recorded
+    per_seed = []
+    for s, training in trainings.items():
+        test = evaluate(folder / f"seed{s}" / "policy.pt", world, episodes=episodes, seed=seed)
+        per_seed.append({"seed": s, "threads": training["config"]["threads"], "updates": training["counters"]["updates"],
+                         "validation": training["counters"]["best"], "success_rate": test.success_rate, "steps_mean": test.steps_mean})
+    entry = {"per_seed": per_seed, "chosen": chosen, "test_episodes": episodes, "test_seed": seed,
+             "success_rate": bootstrap([e["success_rate"] for e in per_seed]),
+             "steps_mean": bootstrap([e["steps_mean"] for e in per_seed])}
+    path.write_text(json.dumps(entry, indent=2) + "\n")
+    return entry
 
 
 def improvement(ours: dict, base: dict) -> dict:
@@ -124,61 +184,84 @@ def improvement(ours: dict, base: dict) -> dict:
     }
 
 
+def training_entry(training: dict) -> dict:
+    c = training["counters"]
+    return {"wall_seconds": c["wall_seconds"], "env_steps": c["env_steps"], "updates": c["updates"],
+            "episodes": c["episodes"], "best_validation": c["best"], "paper_target_first_met": c["first_target_met"],
+            # a reused run may have been trained apart, with its own checks and threads
+            "seed": training["config"]["seed"], "threads": training["config"]["threads"],
+            "eval_episodes": training["config"]["eval_episodes"]}
+
+
 def reproduce(out: str | os.PathLike = "runs/latest", updates: int = MAKE_RUN_UPDATES, skip_training: bool = False,
               episodes: int = 1000, seed: int = 0, configs: tuple = CONFIGS, overrides: dict | None = None,
-              ship_to: str | os.PathLike | None = None, models: str | os.PathLike = MODELS_DIR) -> Path:
+              ship_to: str | os.PathLike | None = None, models: str | os.PathLike = MODELS_DIR,
+              training_seeds: tuple = (0,)) -> Path:
+    """configs: preset names or Worlds. Trains each on every training seed, ships the seed best
+    on validation, and plays the test episodes of `seed` with it, every baseline and every seed."""
     if ship_to is not None and skip_training:
         raise ValueError("--ship needs trained policies: it cannot be combined with --skip-training")
+    if not training_seeds or len(set(training_seeds)) < len(training_seeds):
+        raise ValueError(f"--seeds: give one training seed or more, each once, got {list(training_seeds)}")
+    worlds = [preset_world(c) if isinstance(c, str) else c for c in configs]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     report = {"machine": machine_description(), "episodes": episodes, "seed": seed, "skip_training": skip_training,
-              "updates_per_config": None if skip_training else updates, "configs": {}}
-    for config in configs:
-        folder = out / config
+              "updates_per_config": None if skip_training else updates,
+              "training_seeds": None if skip_training else list(training_seeds), "configs": {}}
+    for world in worlds:
+        name = folder_name(world)
+        folder = out / name
         folder.mkdir(exist_ok=True)
-        training = None if skip_training else train_stage(config, folder, updates, seed, overrides or {})
-        policy_path = export_stage(config, folder, skip_training, episodes, seed, Path(models))
-        results = evaluate_stage(config, folder, policy_path, episodes, seed, skip_training)
-        entry = {"results": results, "improvement": {b: improvement(results[LEARNER], results[b]) for b in ("random", "greedy", "infotaxis")}}
-        if training:
-            c = training["counters"]
-            entry["training"] = {"wall_seconds": c["wall_seconds"], "env_steps": c["env_steps"], "updates": c["updates"],
-                                 "episodes": c["episodes"], "best_validation": c["best"], "paper_target_first_met": c["first_target_met"],
-                                 # a reused run may have been trained apart, with its own seed and checks
-                                 "seed": training["config"]["seed"], "eval_episodes": training["config"]["eval_episodes"]}
-            shutil.copyfile(folder / "train" / "training_curves.png", out / f"fig4_training_{config}.png")
-        report["configs"][config] = entry
+        trainings = {} if skip_training else {s: train_stage(world, folder / f"seed{s}", updates, s, overrides or {})
+                                              for s in training_seeds}
+        chosen = chosen_seed(trainings) if trainings else None
+        policy_path = export_stage(world, folder, chosen, episodes, seed, Path(models))
+        torch_policy = None if chosen is None else folder / f"seed{chosen}" / "policy.pt"
+        results = evaluate_stage(world, folder, policy_path, episodes, seed, torch_policy)
+        entry = {"world": world.to_dict(), "results": results,
+                 "improvement": {b: improvement(results[LEARNER], results[b]) for b in ("random", "greedy", "infotaxis")}}
+        if trainings:
+            entry["training"] = [training_entry(t) for t in trainings.values()]
+            entry["seeds"] = seeds_stage(world, folder, trainings, chosen, episodes, seed)
+            shutil.copyfile(folder / f"seed{chosen}" / "training_curves.png", out / f"fig4_training_{name}.png")
+        report["configs"][name] = entry
     log("drawing figures")
-    draw_fig1(out, configs, seed)
+    draw_fig1(out, worlds, seed)
     draw_fig5(out, report)
     report["wall_seconds"] = time.perf_counter() - started
     (out / "results.json").write_text(json.dumps(report, indent=2) + "\n")
     (out / "report.md").write_text(render_report(report))
     if ship_to is not None:
-        ship(out, Path(ship_to), f"plumeseek reproduce --updates {updates} --episodes {episodes} --seed {seed} --ship {ship_to}")
+        seeds_text = " ".join(str(s) for s in training_seeds)
+        world_options = " ".join(f"--world {w.source}" if w.source else f"--config {w.name}" for w in worlds)
+        ship(out, Path(ship_to), f"plumeseek reproduce {world_options} --updates {updates} --seeds {seeds_text} "
+                                 f"--episodes {episodes} --seed {seed} --ship {ship_to}")
     log(f"done: {out / 'report.md'}")
     return out
 
 
 def ship(out: Path, models: Path, command: str) -> None:
     """Copies each configuration's policy.onnx into models/CONFIG/ with a card: its numbers
-    beside the baselines' and the paper's, and the command that regenerates it."""
+    beside the baselines' and the paper's, the seed it comes from, and the command that regenerates it."""
     report = json.loads((out / "results.json").read_text())
-    for config, entry in report["configs"].items():
-        folder = models / config
+    for name, entry in report["configs"].items():
+        folder = models / name
         folder.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(out / config / "policy.onnx", folder / "policy.onnx")
-        single = dict(report, configs={config: entry})
+        shutil.copyfile(out / name / "policy.onnx", folder / "policy.onnx")
+        single = dict(report, configs={name: entry})
         card = render_report(single).replace("# plumeseek reproduction of Kulbaka et al., Tables II-IV",
-                                             f"# Shipped policy: {CONFIG_TITLES[config]} (`{config}`)")
+                                             f"# Shipped policy: {CONFIG_TITLES.get(name, name)} (`{name}`)")
+        world = World.from_dict(entry["world"])
+        where = f"--world {world.source}" if world.source else f"--config {name}"
         (folder / "report.md").write_text(
             card + f"\nRegenerate with:\n\n    {command}\n\nEvaluate in one line:\n\n"
-            f"    plumeseek evaluate --policy models/{config}/policy.onnx --config {config}\n")
+            f"    plumeseek evaluate --policy models/{name}/policy.onnx {where}\n")
     log(f"shipped {', '.join(report['configs'])} into {models}")
 
 
-def draw_fig1(out: Path, configs, seed: int) -> None:
+def draw_fig1(out: Path, worlds: list[World], seed: int) -> None:
     """2 x 2 test episodes of the learner on the first configuration (the paper's Fig. 1)."""
     import matplotlib
 
@@ -187,13 +270,13 @@ def draw_fig1(out: Path, configs, seed: int) -> None:
 
     from plumeseek.episodes import draw_episode, play_episode
 
-    config = configs[0]
+    world = worlds[0]
     fig, axes = plt.subplots(2, 2, figsize=(10, 10), constrained_layout=True)
     for k, ax in enumerate(axes.flat):
-        trace = play_episode(out / config / "policy.onnx", EnvConfig.preset(config), stream_episode_seed("test", seed, k))
+        trace = play_episode(out / folder_name(world) / "policy.onnx", world.env_config(), stream_episode_seed("test", seed, k))
         points = draw_episode(ax, trace, title=f"test episode {k}: " + (f"found in {len(trace.positions) - 1} steps" if trace.success else "not found"))
     fig.colorbar(points, ax=axes, shrink=0.6, label="measured gas count")
-    fig.suptitle(f"Learned policy on {CONFIG_TITLES[config]} test episodes: walls black, source red star, start blue square, "
+    fig.suptitle(f"Learned policy on {CONFIG_TITLES.get(world.name, world.name)} test episodes: walls black, source red star, start blue square, "
                  "path blue with dots shaded by the measured count, green the expected reading")
     fig.savefig(out / "fig1_episodes.png", dpi=90)
     plt.close(fig)
@@ -215,7 +298,7 @@ def draw_fig5(out: Path, report: dict) -> None:
             bars = ax.bar(np.arange(len(configs)) + (j - 1) * width, values, width, label=f"over {base}")
             ax.bar_label(bars, fmt="%.0f", fontsize=7)
         ax.axhline(0, color="k", lw=0.8)
-        ax.set_xticks(np.arange(len(configs)), [CONFIG_TITLES[c] for c in configs])
+        ax.set_xticks(np.arange(len(configs)), [title(c) for c in configs])
         ax.set_ylabel("improvement (%)")
         ax.set_title(f"Improvement in {label}")
         ax.legend(fontsize=8)
@@ -230,44 +313,63 @@ def kept_text(check: dict, episodes: int) -> str:
     return f"{100 * check['success_rate']:.1f}% / {check['steps_mean']:.1f} (update {check['updates']:,}; {episodes:,})"
 
 
+def title(config: str) -> str:
+    return CONFIG_TITLES.get(config, config)
+
+
 def render_report(report: dict) -> str:
     configs = list(report["configs"])
     rows = ("random", "greedy", LEARNER, "infotaxis", "space_aware_infotaxis", "oracle")
     label = {LEARNER: "DRQN, ONNX Runtime", "space_aware_infotaxis": "space-aware infotaxis"}
+    columns = " | ".join(title(c) for c in configs)
     lines = ["# plumeseek reproduction of Kulbaka et al., Tables II-IV", "",
              f"Machine: {report['machine']}. {report['episodes']} seeded test episodes per configuration (seed {report['seed']}), "
              "the same episodes for every policy. Paper numbers from the published tables (Kulbaka, Dutta, Bölöni, Kreidl, Roy). "
              "Mean ± population standard deviation.", ""]
     if report["skip_training"]:
         lines += ["Policies: the shipped `models/*/policy.onnx` (no training in this run).", ""]
-    for number, title, metric in TABLES:
-        lines += [f"## Table {number}: {title}", "", "| policy | " + " | ".join(CONFIG_TITLES[c] for c in configs) + " |",
-                  "|---|" + "---|" * len(configs)]
+    else:
+        lines += [f"The DRQN rows are the policy of the training seed that scored best on the validation episodes "
+                  f"(of seeds {', '.join(map(str, report['training_seeds']))}; chosen before the test episodes are played); "
+                  "every seed's test numbers follow the tables.", ""]
+    for number, table_title, metric in TABLES:
+        lines += [f"## Table {number}: {table_title}", "", f"| policy | {columns} |", "|---|" + "---|" * len(configs)]
         for key, name in (("random", "Random (paper)"), ("greedy", "Greedy (paper)"), ("drqn", "Ours (paper's DRQN)")):
             lines.append(f"| {name} | " + " | ".join(paper_cell(key, c, metric) for c in configs) + " |")
         for row in rows:
             cells = [our_cell(report["configs"][c]["results"][row], metric) for c in configs]
             lines.append(f"| {label.get(row, row)} (plumeseek) | " + " | ".join(cells) + " |")
         lines.append("")
-    lines += ["## Mean steps as a ratio to the oracle's (shortest path)", "", "| policy | " + " | ".join(CONFIG_TITLES[c] for c in configs) + " |",
-              "|---|" + "---|" * len(configs)]
+    if not report["skip_training"]:
+        lines += ["## The learner across training seeds", "",
+                  "Each seed's kept `policy.pt` on the same test episodes; mean with a 95 % bootstrap interval across the seeds.", "",
+                  "| configuration | seeds | success % | steps | per seed: success % / steps (threads) | shipped: seed (validation return) |",
+                  "|---|---|---|---|---|---|"]
+        for c in configs:
+            seeds = report["configs"][c]["seeds"]
+            per_seed = ", ".join(f"{e['seed']}: {100 * e['success_rate']:.1f} / {e['steps_mean']:.1f} ({e['threads']})" for e in seeds["per_seed"])
+            shipped = next(e for e in seeds["per_seed"] if e["seed"] == seeds["chosen"])
+            lines.append(f"| {title(c)} | {len(seeds['per_seed'])} | {interval_text(seeds['success_rate'], 100)} | "
+                         f"{interval_text(seeds['steps_mean'])} | {per_seed} | {seeds['chosen']} ({shipped['validation']['reward_mean']:.2f}) |")
+        lines.append("")
+    lines += ["## Mean steps as a ratio to the oracle's (shortest path)", "", f"| policy | {columns} |", "|---|" + "---|" * len(configs)]
     for row in rows:
         lines.append(f"| {label.get(row, row)} | " + " | ".join(f"{report['configs'][c]['results'][row]['steps_per_oracle']:.2f}" for c in configs) + " |")
     lines += ["", "## Improvement of the learner over the baselines (%, the paper's Fig. 5)", "",
               "| configuration | over | reward | steps | success |", "|---|---|---|---|---|"]
     for c in configs:
         for base, imp in report["configs"][c]["improvement"].items():
-            lines.append(f"| {CONFIG_TITLES[c]} | {base} | {imp['reward']:+.1f} | {imp['steps']:+.1f} | {imp['success']:+.1f} |")
+            lines.append(f"| {title(c)} | {base} | {imp['reward']:+.1f} | {imp['steps']:+.1f} | {imp['success']:+.1f} |")
     if not report["skip_training"]:
-        lines += ["", "## Training (fast preset)", "", "| configuration | training seed | wall clock (min) | env steps | updates | episodes | kept policy's validation: success / steps (when; episodes per check) | paper's success first met on validation |",
-                  "|---|---|---|---|---|---|---|---|"]
+        lines += ["", "## Training (fast preset)", "", "| configuration | training seed | threads | wall clock (min) | env steps | updates | episodes | kept policy's validation: success / steps (when; episodes per check) | paper's success first met on validation |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for c in configs:
-            t = report["configs"][c]["training"]
-            met = t["paper_target_first_met"]
-            met_text = f"update {met['updates']:,} ({met['wall_seconds'] / 60:.1f} min here)" if met else "not met"
-            lines.append(f"| {CONFIG_TITLES[c]} | {t['seed']} | {t['wall_seconds'] / 60:.1f} | {t['env_steps']:,} | {t['updates']:,} | {t['episodes']:,} | "
-                         f"{kept_text(t['best_validation'], t['eval_episodes'])} | {met_text} |")
-    lines += ["", "Figures: `fig1_episodes.png` (test episodes, the paper's Fig. 1), `fig4_training_*.png` (training curves, Fig. 4), "
-              "`fig5_improvement.png` (Fig. 5).", ""]
+            for t in report["configs"][c]["training"]:
+                met = t["paper_target_first_met"]
+                met_text = f"update {met['updates']:,} ({met['wall_seconds'] / 60:.1f} min here)" if met else (
+                    "not met" if c in CONFIG_TITLES else "no paper target")
+                lines.append(f"| {title(c)} | {t['seed']} | {t['threads']} | {t['wall_seconds'] / 60:.1f} | {t['env_steps']:,} | {t['updates']:,} | {t['episodes']:,} | "
+                             f"{kept_text(t['best_validation'], t['eval_episodes'])} | {met_text} |")
+    lines += ["", "Figures: `fig1_episodes.png` (test episodes, the paper's Fig. 1), `fig4_training_*.png` (training curves of the "
+              "shipped seed, Fig. 4), `fig5_improvement.png` (Fig. 5).", ""]
     return "\n".join(lines)
-

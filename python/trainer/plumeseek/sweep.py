@@ -34,6 +34,7 @@ import numpy as np
 import plumeseek
 from plumeseek.evaluation import check_episodes
 from plumeseek.run_directory import write_json
+from plumeseek.stats import bootstrap, interval_text
 from plumeseek.worlds import load_world, preset_world
 
 if typing.TYPE_CHECKING:
@@ -43,8 +44,6 @@ SWEEP_FILE = "sweep.json"
 TEST_FILE = "test.json"
 # Training settings the sweep's own options set, so --set may not.
 SET_BY_OPTIONS = {"config": "--config", "seed": "--seeds", "updates": "--updates", "threads": "--cpus-per-trial"}
-BOOTSTRAP_SEED = 0  # fixed, so the intervals recompute exactly from summary.json's trials
-BOOTSTRAP_RESAMPLES = 10_000
 CONNECT_TIMEOUT_S = 3.0
 
 
@@ -317,17 +316,6 @@ def group_trials(trials: list[dict]) -> dict[tuple, list[dict]]:
     return groups
 
 
-def bootstrap(values: list[float]) -> dict:
-    """The mean and a 95 % percentile-bootstrap interval of it (resampling the seeds)."""
-    if not values:
-        return {"mean": None, "ci95": None}
-    sample = np.asarray(values, dtype=np.float64)
-    rng = np.random.default_rng(BOOTSTRAP_SEED)
-    means = rng.choice(sample, size=(BOOTSTRAP_RESAMPLES, len(sample))).mean(axis=1)
-    low, high = np.percentile(means, [2.5, 97.5])
-    return {"mean": float(sample.mean()), "ci95": [float(low), float(high)]}
-
-
 def aggregate(trials: list[dict]) -> list[dict]:
     """Per configuration and setting, across the seeds that finished: test success rate and
     mean steps, each as a mean with its bootstrap interval. A pure function of the trials."""
@@ -346,12 +334,6 @@ def summary_markdown(summary: dict) -> str:
     """summary.json as two tables: per configuration and setting, then per trial."""
     shared = summary["sweep"]
 
-    def interval(stat: dict, scale: float, digits: int) -> str:
-        if stat["mean"] is None:
-            return "-"
-        low, high = stat["ci95"]
-        return f"{scale * stat['mean']:.{digits}f} [{scale * low:.{digits}f}, {scale * high:.{digits}f}]"
-
     lines = [
         f"# Sweep: {len(summary['trials'])} trials, {shared['updates']} updates each",
         "",
@@ -363,7 +345,7 @@ def summary_markdown(summary: dict) -> str:
     ]
     for row in summary["aggregate"]:
         lines.append(f"| {row['config']} | {settings_text(row['settings']) or '(preset)'} | {row['seeds']} | {row['failed']} | "
-                     f"{interval(row['success_rate'], 100, 1)} | {interval(row['steps_mean'], 1, 1)} |")
+                     f"{interval_text(row['success_rate'], 100)} | {interval_text(row['steps_mean'])} |")
     lines += ["", "## Trials", "", "| trial | seed | updates | success % | steps | error |", "|---|---|---|---|---|---|"]
     for trial in summary["trials"]:
         if trial["error"] is None:
