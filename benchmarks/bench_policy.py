@@ -13,7 +13,7 @@ import numpy as np
 import torch
 
 import plumeseek
-from plumeseek.deploy import OnnxPolicy
+from plumeseek_runtime import OnnxPolicy
 from plumeseek.export import export_onnx
 from plumeseek.model import DRQN
 from plumeseek.policy_files import TorchPolicy, save_policy

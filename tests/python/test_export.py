@@ -57,7 +57,7 @@ def test_onnx_runtime_matches_pytorch_on_every_step_of_200_test_episodes(exporte
     same actions."""
     import onnxruntime as ort
 
-    from plumeseek.deploy import OnnxPolicy
+    from plumeseek_runtime import OnnxPolicy
 
     _, path, model = exported
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
@@ -104,7 +104,7 @@ def test_the_same_success_count_through_pytorch_and_onnx_runtime(exported):
 
 
 def test_batch_is_dynamic_and_state_is_carried(exported):
-    from plumeseek.deploy import OnnxPolicy
+    from plumeseek_runtime import OnnxPolicy
 
     _, path, _ = exported
     policy = OnnxPolicy(path)
@@ -127,7 +127,7 @@ def test_the_runtime_never_imports_torch(exported):
 import sys
 import numpy as np
 import plumeseek
-from plumeseek.deploy import OnnxPolicy
+from plumeseek_runtime import OnnxPolicy
 policy = OnnxPolicy({str(path)!r})
 env = plumeseek.Env(plumeseek.EnvConfig.preset("all_random"))
 env.reset(plumeseek.stream_episode_seed("test", 0, 1))
@@ -145,7 +145,7 @@ print("ok", env.steps)
 
 
 def test_bad_files_and_observations_raise_clear_value_errors(exported, tmp_path):
-    from plumeseek.deploy import OnnxPolicy
+    from plumeseek_runtime import OnnxPolicy
 
     _, path, _ = exported
     with pytest.raises(ValueError, match="does not exist"):

@@ -116,7 +116,7 @@ def test_several_training_seeds_ship_the_one_best_on_validation(tmp_path):
     assert seeds["success_rate"]["mean"] == pytest.approx(np.mean(successes))
     low, high = seeds["success_rate"]["ci95"]
     assert min(successes) - 1e-12 <= low <= high <= max(successes) + 1e-12
-    from plumeseek.deploy import OnnxPolicy
+    from plumeseek_runtime import OnnxPolicy
 
     assert OnnxPolicy(out / "no_walls" / "policy.onnx").describe()["train_config"]["seed"] == seeds["chosen"]
     card = (tmp_path / "models" / "no_walls" / "report.md").read_text()

@@ -98,7 +98,7 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
     write_metadata(graph, metadata, tmp)
     verify_equivalence(model, tmp, payload)
     if test_episodes:
-        from plumeseek.deploy import OnnxPolicy
+        from plumeseek_runtime import OnnxPolicy
         from plumeseek.evaluation import evaluate
 
         config = plumeseek.EnvConfig.from_dict(payload["env_config"])

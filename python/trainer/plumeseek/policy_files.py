@@ -101,7 +101,7 @@ def load_policy(path: str | os.PathLike, config: EnvConfig, other_world: bool = 
     """A batch policy (reset(batch), act(obs)) for `config`, from a .pt or .onnx file."""
     path = os.fspath(path)
     if path.endswith(".onnx"):
-        from plumeseek.deploy import OnnxPolicy
+        from plumeseek_runtime import OnnxPolicy
 
         policy = OnnxPolicy(path)
         if "env_config" not in policy.metadata:

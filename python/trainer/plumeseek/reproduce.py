@@ -104,7 +104,7 @@ def chosen_seed(trainings: dict[int, dict]) -> int:
 
 def export_stage(world: World, folder: Path, chosen: int | None, episodes: int, seed: int, models: Path) -> Path:
     """folder/policy.onnx: the chosen seed's policy, exported and verified (or the shipped one)."""
-    from plumeseek.deploy import OnnxPolicy
+    from plumeseek_runtime import OnnxPolicy
 
     target = folder / "policy.onnx"
     if chosen is None:
@@ -130,7 +130,7 @@ def evaluate_stage(world: World, folder: Path, policy_path: Path, episodes: int,
     path = folder / "results.json"
     if up_to_date(path, policy_path):
         return json.loads(path.read_text())
-    from plumeseek.deploy import OnnxPolicy
+    from plumeseek_runtime import OnnxPolicy
 
     log(f"{world.name}: evaluating {', '.join(BASELINE_ROWS)} and the learner on {episodes} test episodes")
     results = {name: evaluate(name, world, episodes=episodes, seed=seed).summary() for name in BASELINE_ROWS}

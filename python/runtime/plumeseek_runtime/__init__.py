@@ -1,4 +1,4 @@
-"""Run an exported plumeseek policy on a robot: numpy and ONNX Runtime only, no torch.
+"""plumeseek's runtime for robots: run an exported policy.onnx with numpy and ONNX Runtime only.
 
 The contract of a ``policy.onnx`` (docs/deploy.md):
 
@@ -22,6 +22,8 @@ import os
 
 import numpy as np
 import onnxruntime as ort
+
+__version__ = "0.1.0"
 
 INPUTS = {"obs": 4, "h": 3, "c": 3}  # name -> rank
 OUTPUTS = ("q", "h_out", "c_out")
