@@ -488,3 +488,14 @@ def test_every_setting_parses_from_the_command_line():
     args = build_parser().parse_args(argv)
     for name in names:
         assert getattr(args, name) == getattr(defaults, name), name
+
+
+def test_every_train_option_has_a_one_line_help():
+    import argparse
+
+    from plumeseek.cli import build_parser
+
+    subcommands = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    train_options = [a for a in subcommands.choices["train"]._actions if a.option_strings]
+    assert len(train_options) > 40
+    assert [a.option_strings for a in train_options if not a.help] == []

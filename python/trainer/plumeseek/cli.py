@@ -119,10 +119,17 @@ def add_train_settings(parser: argparse.ArgumentParser) -> None:
             continue
         flag = "--" + f.name.replace("_", "-")
         default = f.default_factory() if f.default is dataclasses.MISSING else f.default
+        text = f"{f.metadata['help']} (default: {default})"
         if isinstance(default, bool):
-            group.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None)
+            group.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None, help=text)
         else:
-            group.add_argument(flag, dest=f.name, type=type(default), default=None, metavar=type(default).__name__.upper())
+            group.add_argument(flag, dest=f.name, type=type(default), default=None, metavar=type(default).__name__.upper(), help=text)
+
+
+def setting_help(name: str) -> str:
+    from plumeseek.train import TrainConfig
+
+    return next(f for f in dataclasses.fields(TrainConfig) if f.name == name).metadata["help"]
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -208,10 +215,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr = sub.add_parser("train", help="train the CNN-LSTM deep recurrent Q-network")
     add_world_options(tr, "an environment preset (default: all_random)")
-    tr.add_argument("--preset", choices=("fast", "paper"), default=None, help="default: fast")
-    tr.add_argument("--updates", type=positive_int, default=None, help="budget in gradient updates (default: the preset's)")
-    tr.add_argument("--minutes", type=float, default=None, help="wall-clock cap on top of the budget (default: none)")
-    tr.add_argument("--seed", type=seed_int, default=None)
+    tr.add_argument("--preset", choices=("fast", "paper"), default=None, help=setting_help("preset") + " (default: fast)")
+    tr.add_argument("--updates", type=positive_int, default=None, help=setting_help("updates") + " (default: the preset's)")
+    tr.add_argument("--minutes", type=float, default=None, help=setting_help("minutes") + " (default: 0)")
+    tr.add_argument("--seed", type=seed_int, default=None, help=setting_help("seed") + " (default: 0)")
     tr.add_argument("--out", default=None, help="run directory (default: runs/CONFIG-PRESET-seedS-TIME)")
     tr.add_argument("--resume", metavar="DIR", default=None, help="continue the run in DIR from its last checkpoint")
     tr.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -14,6 +14,7 @@ import os
 import platform
 import re
 import shutil
+import textwrap
 import time
 from pathlib import Path
 
@@ -276,8 +277,9 @@ def draw_fig1(out: Path, worlds: list[World], seed: int) -> None:
         trace = play_episode(out / folder_name(world) / "policy.onnx", world.env_config(), stream_episode_seed("test", seed, k))
         points = draw_episode(ax, trace, title=f"test episode {k}: " + (f"found in {len(trace.positions) - 1} steps" if trace.success else "not found"))
     fig.colorbar(points, ax=axes, shrink=0.6, label="measured gas count")
-    fig.suptitle(f"Learned policy on {CONFIG_TITLES.get(world.name, world.name)} test episodes: walls black, source red star, start blue square, "
-                 "path blue with dots shaded by the measured count, green the expected reading")
+    caption = (f"Learned policy on {title(world.name)} test episodes: walls black, source red star, start blue square, "
+               "path blue with dots shaded by the measured count, green the expected reading")
+    fig.suptitle("\n".join(textwrap.wrap(caption, 80)))  # one line would run past the figure's edges
     fig.savefig(out / "fig1_episodes.png", dpi=90)
     plt.close(fig)
 

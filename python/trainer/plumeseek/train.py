@@ -42,68 +42,67 @@ TEACHERS = ("none", "infotaxis", "space_aware_infotaxis")
 
 
 # --------------------------------------------------------------------------- settings
+def setting(default, help: str):
+    """A TrainConfig field and its one-line help, which `plumeseek train --help` shows.
+    default: a value, or a callable (dict, a lambda) that makes one per config."""
+    if callable(default):
+        return field(default_factory=default, metadata={"help": help})
+    return field(default=default, metadata={"help": help})
+
+
 @dataclass
 class TrainConfig:
     """Every setting of a run; saved as config.json and overridable from the command line."""
 
-    config: str = "all_random"  # environment preset
-    height: int = 10  # grid size applied to the preset
-    width: int = 10
-    # a world file's and --set's EnvConfig fields on top of the preset (plumeseek.worlds.World as a
-    # dict: name, preset, fields, source, map); {}: the preset itself
-    world: dict = field(default_factory=dict)
-    preset: str = "fast"
-    seed: int = 0
-    # The budget is counted in gradient updates, so the same seed gives the same run on any host;
-    # `fast`: what 30 minutes made on a 2-core CPU (docs/results.md).
-    updates: int = 36_000
-    max_episodes: int = 0  # also stop after this many training episodes; 0: no limit
-    minutes: float = 0.0  # a wall-clock cap on top of the budget (the summary says when it stopped the run); 0: none
-    num_envs: int = 32
+    config: str = setting("all_random", "environment preset the run trains on")
+    height: int = setting(10, "grid rows, applied to the preset")
+    width: int = setting(10, "grid columns, applied to the preset")
+    world: dict = setting(dict, "a world file's and --set's EnvConfig fields on top of the preset (a plumeseek.worlds.World as a dict); {}: the preset itself")
+    preset: str = setting("fast", "the preset these settings start from: fast or paper")
+    seed: int = setting(0, "seed of the networks' initial weights, the training episodes, the replay sampling and the validation episodes")
+    # Counted in gradient updates, so the same seed gives the same run on any host.
+    updates: int = setting(36_000, "the budget in gradient updates (fast: what 30 minutes made on a 2-core CPU, docs/results.md)")
+    max_episodes: int = setting(0, "also stop after this many training episodes (0: no limit)")
+    minutes: float = setting(0.0, "a wall-clock cap on top of the budget; summary.json says when it stopped the run (0: none)")
+    num_envs: int = setting(32, "environments stepped side by side")
     # network
-    conv: str = "padded"
-    edge_walls: bool = False
-    mask_illegal: bool = True
-    trajectory: str = "paper"  # channel 0 encoding of the simulator: "paper" or "visits"
+    conv: str = setting("padded", "convolutions: valid (the paper's 10 -> 6 -> 4 -> 2) or padded (H x W kept, then a projection)")
+    edge_walls: bool = setting(False, "pad the wall channel with a ring of walls beyond the grid edge")
+    mask_illegal: bool = setting(True, "Q = -inf for moves into known walls or off the grid")
+    trajectory: str = setting("paper", "channel 0 encoding of the simulator: paper (1 current, 0.5 visited) or visits (visit counts)")
     # learning
-    lr: float = 1e-3
-    gamma: float = 0.9
-    n_step: int = 3
-    loss: str = "huber"
-    batch_size: int = 32  # m sequences ...
-    trace: int = 6  # ... of this many steps
-    burn_in: int = 3
-    sequence_state: str = "stored"  # LSTM state at a sampled sequence's start: zeros (DRQN) or stored (R2D2)
-    replay_size: int = 100_000  # transitions
-    learning_starts: int = 1_000  # transitions in replay before the first update
-    replay_ratio: float = 0.125  # gradient steps per environment step
-    target_update_updates: int = 500  # hard target copy every this many updates (0: use episodes)
-    target_update_episodes: int = 0
-    grad_clip: float = 10.0
-    shaping: float = 1.0  # potential-based shaping scale (Phi = -shaping * BFS distance); 0: off
-    # demonstrations (DQfD's large-margin loss): a baseline searcher labels every stored step with
-    # its move, and plays the warm-up episodes; "none": the paper's learner, from rewards alone
-    teacher: str = "space_aware_infotaxis"
-    teacher_weight: float = 10.0  # weight of the margin loss beside the TD loss (docs/results.md)
-    teacher_margin: float = 3.0  # Q(s, a_teacher) must beat every other legal move by this much
-    teacher_temperature: float = 3.0  # 0: DQfD's hard max over moves in the margin loss; > 0: a softmax (logsumexp) at this temperature
-    # exploration: warmup_episodes played by the teacher (random moves without one), then epsilon
-    # decays linearly per episode
-    warmup_episodes: int = 50
-    epsilon_start: float = 1.0
-    epsilon_end: float = 0.02
-    epsilon_decay: float = 0.002  # per episode after the warm-up
-    # bookkeeping, on the same clock: a validation check every eval_updates updates (policy.pt is the
-    # best check), a checkpoint every checkpoint_updates
-    eval_updates: int = 1_500
-    # validation episodes per check (never the test stream); on 300 the checks' noise (+-1.3 points)
-    # hid a 1.5-1.9 point spread between them (docs/results.md)
-    eval_episodes: int = 2000
-    checkpoint_updates: int = 1_000
-    # torch threads: on a quiet 2-core machine two give 1.8 x the updates per minute of one
-    # (docs/results.md); with another busy process on the cores, 1 (two then slow to a crawl)
-    threads: int = field(default_factory=lambda: min(2, os.cpu_count() or 1))
-    device: str = "auto"
+    lr: float = setting(1e-3, "Adam's learning rate")
+    gamma: float = setting(0.9, "discount factor")
+    n_step: int = setting(3, "steps of reward in each TD target")
+    loss: str = setting("huber", "TD loss: mse or huber")
+    batch_size: int = setting(32, "sequences per gradient update")
+    trace: int = setting(6, "steps per sampled sequence that the loss sees")
+    burn_in: int = setting(3, "steps before each sequence that only warm up the LSTM state")
+    sequence_state: str = setting("stored", "LSTM state at a sampled sequence's start: zeros (DRQN) or stored (R2D2)")
+    replay_size: int = setting(100_000, "replay capacity in transitions")
+    learning_starts: int = setting(1_000, "transitions in replay before the first update")
+    replay_ratio: float = setting(0.125, "gradient updates per environment step")
+    target_update_updates: int = setting(500, "hard target-network copy every this many updates (0: count episodes instead)")
+    target_update_episodes: int = setting(0, "hard target-network copy every this many episodes (0: count updates instead)")
+    grad_clip: float = setting(10.0, "gradient norm clip (0: none)")
+    shaping: float = setting(1.0, "potential-based reward shaping scale, Phi = -shaping x BFS distance to the source (0: off)")
+    # Demonstrations (DQfD's large-margin loss): a baseline searcher labels every stored step with
+    # its move and plays the warm-up episodes.
+    teacher: str = setting("space_aware_infotaxis", "searcher whose moves the margin loss teaches: none (the paper's learner, from rewards alone), infotaxis or space_aware_infotaxis")
+    teacher_weight: float = setting(10.0, "weight of the margin loss beside the TD loss (docs/results.md)")
+    teacher_margin: float = setting(3.0, "Q(s, teacher's move) must beat every other legal move by this much")
+    teacher_temperature: float = setting(3.0, "0: DQfD's hard max over moves in the margin loss; > 0: a softmax (logsumexp) at this temperature")
+    # exploration
+    warmup_episodes: int = setting(50, "first training episodes (counted over all envs) played by the teacher (random moves without one)")
+    epsilon_start: float = setting(1.0, "exploration rate after the warm-up")
+    epsilon_end: float = setting(0.02, "exploration rate at the end of its linear decay")
+    epsilon_decay: float = setting(0.002, "exploration rate decrease per episode after the warm-up")
+    # bookkeeping, on the same clock as the budget
+    eval_updates: int = setting(1_500, "a validation check every this many updates; policy.pt keeps the best check")
+    eval_episodes: int = setting(2000, "validation episodes per check, never the test stream (on 300 the checks' noise hid their spread, docs/results.md)")
+    checkpoint_updates: int = setting(1_000, "a checkpoint (for --resume) every this many updates")
+    threads: int = setting(lambda: min(2, os.cpu_count() or 1), "torch threads: 2 on a quiet 2-core machine (1.8 x the updates per minute of 1); 1 when another busy process shares the cores")
+    device: str = setting("auto", "auto (CUDA when present), cpu or cuda[:N]")
 
     def validate(self) -> None:
         if self.config not in EnvConfig.preset_names():
