@@ -74,30 +74,51 @@ py::array_t<bool> wall_array(const WallMap& walls) {
   return out;
 }
 
-// Field setters by name, shared by the keyword constructor and the properties.
-using Setter = void (*)(EnvConfig&, const py::handle&);
-#define PLUME_FIELD(name, type) {#name, [](EnvConfig& c, const py::handle& v) { c.name = v.cast<type>(); }}
-const std::map<std::string, Setter> kSetters = {
+// Every EnvConfig field once, in to_dict order: its name, how Python reads it, how Python sets it.
+struct FieldBinding {
+  const char* name;
+  py::object (*get)(const EnvConfig&);
+  void (*set)(EnvConfig&, const py::handle&);
+};
+#define PLUME_FIELD(name, type)                                             \
+  FieldBinding {                                                            \
+    #name, [](const EnvConfig& c) -> py::object { return py::cast(c.name); }, \
+        [](EnvConfig& c, const py::handle& v) { c.name = v.cast<type>(); }    \
+  }
+#define PLUME_ENUM_FIELD(name, names)                                                                   \
+  FieldBinding {                                                                                        \
+    #name, [](const EnvConfig& c) -> py::object { return py::cast(name_of(names, c.name)); },           \
+        [](EnvConfig& c, const py::handle& v) { c.name = parse(names, "EnvConfig." #name, v.cast<std::string>()); } \
+  }
+const std::vector<FieldBinding> kFields = {
     PLUME_FIELD(height, int), PLUME_FIELD(width, int), PLUME_FIELD(episode_length, int),
     PLUME_FIELD(a_w, double), PLUME_FIELD(a_d, double), PLUME_FIELD(a_c, double), PLUME_FIELD(a_r, double),
-    PLUME_FIELD(a_s, double), PLUME_FIELD(wall_segments_min, int), PLUME_FIELD(wall_segments_max, int),
-    PLUME_FIELD(wall_length_min, int), PLUME_FIELD(wall_length_max, int), PLUME_FIELD(start_row, int),
-    PLUME_FIELD(start_col, int), PLUME_FIELD(source_row, int), PLUME_FIELD(source_col, int),
-    PLUME_FIELD(min_start_distance, int), PLUME_FIELD(success_distance, int),
-    PLUME_FIELD(reward_success, double), PLUME_FIELD(reward_failure, double), PLUME_FIELD(reward_step, double),
-    {"wall_mode", [](EnvConfig& c, const py::handle& v) { c.wall_mode = parse(kWallModes, "EnvConfig.wall_mode", v.cast<std::string>()); }},
-    {"start_mode", [](EnvConfig& c, const py::handle& v) { c.start_mode = parse(kStartModes, "EnvConfig.start_mode", v.cast<std::string>()); }},
-    {"source_mode", [](EnvConfig& c, const py::handle& v) { c.source_mode = parse(kSourceModes, "EnvConfig.source_mode", v.cast<std::string>()); }},
-    {"fixed_walls", [](EnvConfig& c, const py::handle& v) { c.fixed_walls = to_wall_map(v); }},
-    {"trajectory", [](EnvConfig& c, const py::handle& v) { c.trajectory = parse(kTrajectories, "EnvConfig.trajectory", v.cast<std::string>()); }},
+    PLUME_FIELD(a_s, double), PLUME_ENUM_FIELD(wall_mode, kWallModes), PLUME_FIELD(wall_segments_min, int),
+    PLUME_FIELD(wall_segments_max, int), PLUME_FIELD(wall_length_min, int), PLUME_FIELD(wall_length_max, int),
+    {"fixed_walls",  // a list of 0/1 rows while the walls are fixed, else None
+     [](const EnvConfig& c) -> py::object {
+       return c.wall_mode == WallMode::kFixed ? py::object(wall_array(c.fixed_walls).attr("tolist")()) : py::none();
+     },
+     [](EnvConfig& c, const py::handle& v) { c.fixed_walls = to_wall_map(v); }},
+    PLUME_ENUM_FIELD(start_mode, kStartModes), PLUME_FIELD(start_row, int), PLUME_FIELD(start_col, int),
+    PLUME_ENUM_FIELD(source_mode, kSourceModes), PLUME_FIELD(source_row, int), PLUME_FIELD(source_col, int),
+    PLUME_ENUM_FIELD(trajectory, kTrajectories), PLUME_FIELD(min_start_distance, int),
+    PLUME_FIELD(success_distance, int), PLUME_FIELD(reward_success, double), PLUME_FIELD(reward_failure, double),
+    PLUME_FIELD(reward_step, double),
 };
 #undef PLUME_FIELD
+#undef PLUME_ENUM_FIELD
+
+const FieldBinding& field_named(const std::string& name) {
+  for (const FieldBinding& field : kFields)
+    if (name == field.name) return field;
+  throw std::invalid_argument("EnvConfig has no field '" + name + "'");
+}
 
 void set_field(EnvConfig& config, const std::string& name, const py::handle& value) {
-  const auto it = kSetters.find(name);
-  if (it == kSetters.end()) throw std::invalid_argument("EnvConfig has no field '" + name + "'");
+  const FieldBinding& field = field_named(name);
   try {
-    it->second(config, value);
+    field.set(config, value);
   } catch (const py::cast_error&) {
     throw std::invalid_argument("EnvConfig." + name + " got " + std::string(py::repr(value)) +
                                 " of type " + std::string(py::str(py::type::handle_of(value))));
@@ -106,32 +127,7 @@ void set_field(EnvConfig& config, const std::string& name, const py::handle& val
 
 py::dict to_dict(const EnvConfig& c) {
   py::dict d;
-  d["height"] = c.height;
-  d["width"] = c.width;
-  d["episode_length"] = c.episode_length;
-  d["a_w"] = c.a_w;
-  d["a_d"] = c.a_d;
-  d["a_c"] = c.a_c;
-  d["a_r"] = c.a_r;
-  d["a_s"] = c.a_s;
-  d["wall_mode"] = name_of(kWallModes, c.wall_mode);
-  d["wall_segments_min"] = c.wall_segments_min;
-  d["wall_segments_max"] = c.wall_segments_max;
-  d["wall_length_min"] = c.wall_length_min;
-  d["wall_length_max"] = c.wall_length_max;
-  d["fixed_walls"] = c.wall_mode == WallMode::kFixed ? py::object(wall_array(c.fixed_walls).attr("tolist")()) : py::none();
-  d["start_mode"] = name_of(kStartModes, c.start_mode);
-  d["start_row"] = c.start_row;
-  d["start_col"] = c.start_col;
-  d["source_mode"] = name_of(kSourceModes, c.source_mode);
-  d["source_row"] = c.source_row;
-  d["source_col"] = c.source_col;
-  d["trajectory"] = name_of(kTrajectories, c.trajectory);
-  d["min_start_distance"] = c.min_start_distance;
-  d["success_distance"] = c.success_distance;
-  d["reward_success"] = c.reward_success;
-  d["reward_failure"] = c.reward_failure;
-  d["reward_step"] = c.reward_step;
+  for (const FieldBinding& field : kFields) d[field.name] = field.get(c);
   return d;
 }
 
@@ -256,6 +252,14 @@ PYBIND11_MODULE(_core, m) {
   m.attr("MIN_GRID_SIZE") = kMinGridSize;
   m.attr("MAX_GRID_SIZE") = kMaxGridSize;
   m.attr("MAX_STREAM_SEED") = kMaxStreamSeed;
+  m.attr("ACTIONS") = py::tuple(py::cast(std::vector<std::string>(kActionNames.begin(), kActionNames.end())));
+  m.attr("CHANNELS") = py::tuple(py::cast(std::vector<std::string>(kChannelNames.begin(), kChannelNames.end())));
+  m.attr("TRAJECTORY_CURRENT") = kCurrentCell;
+  m.attr("TRAJECTORY_VISITED") = kVisitedCell;
+  py::list encodings;
+  for (const auto& [name, value] : kTrajectories) encodings.append(name);
+  m.attr("TRAJECTORY_ENCODINGS") = py::tuple(encodings);
+  m.attr("PRESETS") = py::tuple(py::cast(EnvConfig::preset_names()));
 
   py::class_<EnvConfig> config(m, "EnvConfig");
   config.def(py::init([](const py::kwargs& kwargs) { return from_kwargs(kwargs); }))
@@ -289,15 +293,15 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("obs_shape", [](const EnvConfig& c) {
         return py::make_tuple(kNumChannels, c.height, c.width);
       });
-  for (const auto& [name, setter] : kSetters) {
-    const std::string field = name;
+  for (const FieldBinding& field : kFields) {
+    const std::string name = field.name;
     config.def_property(
-        name.c_str(),
-        [field](const EnvConfig& c) -> py::object {
-          if (field == "fixed_walls") return wall_array(c.fixed_walls);
-          return to_dict(c)[field.c_str()];
+        field.name,
+        [name](const EnvConfig& c) -> py::object {
+          if (name == "fixed_walls") return wall_array(c.fixed_walls);  // the array, even when not in use
+          return field_named(name).get(c);
         },
-        [field](EnvConfig& c, const py::handle& value) { set_field(c, field, value); });
+        [name](EnvConfig& c, const py::handle& value) { set_field(c, name, value); });
   }
 
   py::class_<Env>(m, "Env")

@@ -1,5 +1,11 @@
 // Shared helpers of the GoogleTest suite: independent reference computations and invariant checks.
 // Not a test source itself (CMake globs only tests/cpp/*.cpp).
+// Why a second reference beside tests/python/numpy_reference.py: ctest must run on the library
+// alone (no Python, as a robot's C++ build does), so these references rebuild the wall-blocking
+// terms (A_b, A_o) from the library's own building blocks and check exact segment geometry;
+// numpy_reference.py rewrites the whole model from the specification and checks the binding end
+// to end. Where both check the same quantity (the expected-reading field), they meet the same
+// C++ result from two independent sides.
 #pragma once
 
 #include <gtest/gtest.h>

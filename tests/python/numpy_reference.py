@@ -1,8 +1,9 @@
 """An independent numpy implementation of the plume model (the paper's Eq. 4-7) and the episode
 rules, written from the specification in issue 2, not from the C++.
 
-The tests compare the C++ simulator against it; ``benchmarks/bench_sim.py`` times ``NumpyEnv``
-as "the numpy reference". Nothing here imports plumeseek: configurations are read through their
+The tests compare the C++ simulator against it through the binding; ``benchmarks/bench_sim.py``
+times ``NumpyEnv`` as "the numpy reference". tests/cpp/test_support.hpp keeps a C++ reference of
+its own because ctest runs on the library alone, without Python (its header says what each covers). Nothing here imports plumeseek: configurations are read through their
 ``to_dict()`` (or given as plain dicts), so this file stands on numpy alone.
 
 Conventions (issue 2):

@@ -27,7 +27,6 @@ __version__ = "0.1.0"
 
 INPUTS = {"obs": 4, "h": 3, "c": 3}  # name -> rank
 OUTPUTS = ("q", "h_out", "c_out")
-NUM_ACTIONS = 4
 
 
 class OnnxPolicy:
@@ -65,13 +64,19 @@ class OnnxPolicy:
             raise ValueError(f"{self.path!r}: inputs must be float32 tensors")
         if tuple(outputs) != OUTPUTS:
             raise ValueError(f"{self.path!r}: outputs must be {OUTPUTS}, got {tuple(outputs)}")
-        missing = {"grid_height", "grid_width"} - set(self.metadata)
+        missing = {"grid_height", "grid_width", "channels", "actions"} - set(self.metadata)
         if missing:
             raise ValueError(f"{self.path!r}: metadata lacks {sorted(missing)} (not a plumeseek export?)")
-        obs_shape = inputs["obs"].shape
-        if obs_shape[1] != 4 or obs_shape[2:] != [int(self.metadata["grid_height"]), int(self.metadata["grid_width"])]:
-            raise ValueError(f"{self.path!r}: obs shape {obs_shape} disagrees with the metadata grid "
+        # Channels and actions come from the file: its metadata names them, its shapes count them.
+        obs_shape, q_shape = inputs["obs"].shape, self.session.get_outputs()[0].shape
+        channels = len(json.loads(self.metadata.get("channels", "[]")))
+        if obs_shape[1] != channels or obs_shape[2:] != [int(self.metadata["grid_height"]), int(self.metadata["grid_width"])]:
+            raise ValueError(f"{self.path!r}: obs shape {obs_shape} disagrees with the metadata's {channels} channels and grid "
                              f"{self.metadata['grid_height']} x {self.metadata['grid_width']}")
+        actions = len(json.loads(self.metadata.get("actions", "[]")))
+        if len(q_shape) != 2 or q_shape[1] != actions:
+            raise ValueError(f"{self.path!r}: q shape {q_shape} disagrees with the metadata's {actions} actions")
+        self.channels, self.num_actions = channels, actions
         h_shape = inputs["h"].shape
         if not all(isinstance(d, int) for d in (h_shape[0], h_shape[2])):
             raise ValueError(f"{self.path!r}: h must have static layers and hidden sizes, got {h_shape}")
@@ -88,8 +93,8 @@ class OnnxPolicy:
         batch = int(batch)
         # A step allocates nothing: ORT reads and writes these arrays in place (IOBinding; they
         # live as long as the bindings). Two (h, c) pairs alternate: a step reads one, writes the other.
-        self._obs = np.zeros((batch, 4, self.height, self.width), np.float32)
-        self._q = np.zeros((batch, NUM_ACTIONS), np.float32)
+        self._obs = np.zeros((batch, self.channels, self.height, self.width), np.float32)
+        self._q = np.zeros((batch, self.num_actions), np.float32)
         self._states = [tuple(np.zeros((self.layers, batch, self.hidden), np.float32) for _ in "hc") for _ in range(2)]
         wrap = ort.OrtValue.ortvalue_from_numpy
         obs, q = wrap(self._obs), wrap(self._q)
@@ -119,7 +124,7 @@ class OnnxPolicy:
         return batched, single
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
-        """Q-values (batch, 4), advancing the recurrent state by one step."""
+        """Q-values (batch, actions), advancing the recurrent state by one step."""
         batched, single = self._batched(obs)
         np.copyto(self._obs, batched)
         self.session.run_with_iobinding(self._bindings[self._turn])

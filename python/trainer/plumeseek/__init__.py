@@ -5,11 +5,16 @@ gymnasium environment, the baselines and the trainer.
 """
 
 from plumeseek._core import (
+    ACTIONS,
+    CHANNELS,
     MAX_GRID_SIZE,
     MAX_STREAM_SEED,
     MIN_GRID_SIZE,
     NUM_ACTIONS,
     NUM_CHANNELS,
+    PRESETS,
+    TRAJECTORY_CURRENT,
+    TRAJECTORY_VISITED,
     Env,
     EnvConfig,
     VecEnv,
@@ -29,10 +34,6 @@ _gym.register(id="plumeseek/GasSource-v0", entry_point="plumeseek.gym_env:GasSou
 
 __version__ = "0.1.0"
 
-ACTIONS = ("up", "down", "left", "right")
-CHANNELS = ("trajectory", "reading", "wind_turns", "walls")
-PRESETS = tuple(EnvConfig.preset_names())
-
 __all__ = [
     "ACTIONS",
     "CHANNELS",
@@ -42,6 +43,8 @@ __all__ = [
     "NUM_ACTIONS",
     "NUM_CHANNELS",
     "PRESETS",
+    "TRAJECTORY_CURRENT",
+    "TRAJECTORY_VISITED",
     "Env",
     "EnvConfig",
     "GasSourceEnv",

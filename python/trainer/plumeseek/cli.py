@@ -9,15 +9,13 @@ import re
 import sys
 import time
 
-from plumeseek._core import EnvConfig
-from plumeseek.evaluation import BASELINES, evaluate
+from plumeseek._core import PRESETS
+from plumeseek.evaluation import BASELINES, evaluate, play_one
 from plumeseek.reproduce import MAKE_RUN_UPDATES
 from plumeseek.sweep import add_sweep_parser
 from plumeseek.gym_env import GasSourceEnv
 from plumeseek.tables import format_tables
 from plumeseek.worlds import World, world_from_args
-
-PRESETS = tuple(EnvConfig.preset_names())
 
 
 def positive_int(text: str) -> int:
@@ -69,16 +67,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
     policy.begin_episode(env.core, policy_seed(env.core.episode_seed))
     print(f"plumeseek demo: {args.policy} on {world.name} (S source, R robot, # wall, digits readings)\n")
     print(env.render())
-    total = 0.0
-    while True:
-        _, reward, terminated, truncated, info = env.step(policy.act(env.core))
-        total += reward
-        if terminated or truncated or args.every_step:
-            print(env.render())
-        if terminated or truncated:
-            break
-    outcome = "found the source" if info["success"] else ("crashed" if terminated else "ran out of steps")
-    print(f"{outcome} after {info['steps']} steps, reward {total:.1f}")
+    outcome = play_one(env.core, lambda: policy.act(env.core), lambda: print(env.render()) if args.every_step else None)
+    if not args.every_step:
+        print(env.render())
+    ending = "found the source" if outcome.success else ("crashed" if outcome.crashed else "ran out of steps")
+    print(f"{ending} after {outcome.steps} steps, reward {outcome.reward:.1f}")
     return 0
 
 

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from plumeseek._core import Env, EnvConfig, make_policy, policy_seed
-from plumeseek.evaluation import BASELINES
+from plumeseek.evaluation import BASELINES, play_one
 from plumeseek.worlds import World, preset_world
 
 
@@ -44,16 +44,16 @@ def play_episode(policy, config: EnvConfig, episode_seed: int, other_world: bool
             policy = load_policy(policy, config, other_world)
         policy.reset(1)
         choose = lambda: int(np.asarray(policy.act(np.array(env.obs)[None]))[0])  # noqa: E731
-    positions, readings, total = [env.position], [env.last_reading], 0.0
-    while True:
-        reward, terminated, truncated, success = env.step(choose())
-        total += reward
+    positions, readings = [env.position], [env.last_reading]
+
+    def record() -> None:
         if env.position != positions[-1]:
             positions.append(env.position)
             readings.append(env.last_reading)
-        if terminated or truncated:
-            break
-    return EpisodeTrace(env.walls, env.source, env.wind_angle, positions, readings, success, total, env.expected_reading_field())
+
+    outcome = play_one(env, choose, record)
+    return EpisodeTrace(env.walls, env.source, env.wind_angle, positions, readings, outcome.success, outcome.reward,
+                        env.expected_reading_field())
 
 
 def draw_episode(ax, trace: EpisodeTrace, upto: int | None = None, title: str | None = None) -> None:

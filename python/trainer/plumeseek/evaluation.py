@@ -16,11 +16,12 @@ from typing import Any, Callable
 
 import numpy as np
 
-from plumeseek._core import EnvConfig, Env, VecEnv, evaluate_baseline, policy_names, stream_episode_seed
+from plumeseek._core import ACTIONS, NUM_ACTIONS, EnvConfig, Env, VecEnv, evaluate_baseline, policy_names, stream_episode_seed
 from plumeseek.gym_env import resolve_config
 from plumeseek.worlds import World, preset_world
 
 BASELINES = tuple(policy_names())
+ACTION_RANGE = f"an action in 0..{NUM_ACTIONS - 1} ({', '.join(ACTIONS)})"
 STREAMS = ("validation", "test")
 
 
@@ -163,48 +164,45 @@ def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world):
 
 
 def _checked_action(action, where: str) -> int:
-    if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)) or not 0 <= action < 4:
-        raise ValueError(f"policy returned {action!r} {where}; expected an action in 0..3 (up, down, left, right)")
+    if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)) or not 0 <= action < NUM_ACTIONS:
+        raise ValueError(f"policy returned {action!r} {where}; expected {ACTION_RANGE}")
     return int(action)
 
 
-def _outcomes(n: int) -> dict:
-    return {"reward": np.zeros(n), "steps": np.zeros(n, np.int32), "success": np.zeros(n, bool), "crashed": np.zeros(n, bool)}
+# --------------------------------------------------------------------------- rollouts
+@dataclass
+class Outcome:
+    """How one episode ended."""
+
+    reward: float
+    steps: int
+    success: bool
+    crashed: bool  # a move into a wall or off the grid
 
 
-def _play_single(policy: Callable, config: EnvConfig, seeds: np.ndarray) -> dict:
-    env = Env(config)
-    out = _outcomes(len(seeds))
-    for i, episode_seed in enumerate(seeds):
-        env.reset(int(episode_seed))
-        total = 0.0
-        while True:
-            action = _checked_action(policy(env.obs), f"at step {env.steps} of episode {i}")
-            reward, terminated, truncated, success = env.step(action)
-            total += reward
-            if terminated or truncated:
-                break
-        out["reward"][i], out["steps"][i], out["success"][i] = total, env.steps, success
-        out["crashed"][i] = terminated and not success
-    return out
+def play_one(env: Env, choose: Callable[[], int], after_step: Callable[[], None] | None = None) -> Outcome:
+    """Steps `env` from its reset until the episode ends: choose() gives each move, after_step()
+    (if given) sees the env after each one."""
+    total = 0.0
+    while True:
+        reward, terminated, truncated, success = env.step(choose())
+        total += reward
+        if after_step is not None:
+            after_step()
+        if terminated or truncated:
+            return Outcome(total, env.steps, success, terminated and not success)
 
 
-def _play_batched(policy, config: EnvConfig, seed: int, stream: str, episodes: int) -> dict:
-    """All episodes side by side in one VecEnv: env i plays episode i of the stream; once it ends,
-    its later (autoreset) episodes are ignored, so a recurrent policy needs only one reset."""
-    envs = VecEnv(config, episodes, seed, stream)
-    envs.reset()
-    policy.reset(episodes)
-    active = np.ones(episodes, bool)
-    out = _outcomes(episodes)
+def play_first_episodes(envs: VecEnv, act: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> dict:
+    """Steps a reset VecEnv until each env's first episode has ended; later (autoreset) episodes
+    are ignored, so a recurrent policy needs only one reset. act(obs, active) gives the int64
+    actions of all envs (those of inactive envs are played but not counted). Returns per-env
+    arrays: reward, steps, success, crashed."""
+    n = envs.num_envs
+    active = np.ones(n, bool)
+    out = {"reward": np.zeros(n), "steps": np.zeros(n, np.int32), "success": np.zeros(n, bool), "crashed": np.zeros(n, bool)}
     while active.any():
-        actions = np.asarray(policy.act(envs.obs))
-        if actions.shape != (episodes,) or actions.dtype.kind not in "iu":
-            raise ValueError(f"policy.act returned {actions.dtype} array of shape {actions.shape}; expected integer actions of shape ({episodes},)")
-        if ((actions < 0) | (actions > 3)).any():
-            bad = int(actions[(actions < 0) | (actions > 3)][0])
-            raise ValueError(f"policy returned {bad}; expected an action in 0..3 (up, down, left, right)")
-        envs.step(actions.astype(np.int64, copy=False))
+        envs.step(act(envs.obs, active))
         out["reward"][active] += envs.rewards[active]
         ended = active & (envs.terminated | envs.truncated)
         out["steps"][ended] = envs.episode_steps[ended]
@@ -212,3 +210,31 @@ def _play_batched(policy, config: EnvConfig, seed: int, stream: str, episodes: i
         out["crashed"][ended] = envs.terminated[ended] & ~envs.success[ended]
         active &= ~ended
     return out
+
+
+def _play_single(policy: Callable, config: EnvConfig, seeds: np.ndarray) -> dict:
+    env = Env(config)
+    outcomes = []
+    for i, episode_seed in enumerate(seeds):
+        env.reset(int(episode_seed))
+        outcomes.append(play_one(env, lambda: _checked_action(policy(env.obs), f"at step {env.steps} of episode {i}")))
+    return {"reward": [o.reward for o in outcomes], "steps": [o.steps for o in outcomes],
+            "success": [o.success for o in outcomes], "crashed": [o.crashed for o in outcomes]}
+
+
+def _play_batched(policy, config: EnvConfig, seed: int, stream: str, episodes: int) -> dict:
+    """All episodes side by side in one VecEnv: env i plays episode i of the stream."""
+    envs = VecEnv(config, episodes, seed, stream)
+    envs.reset()
+    policy.reset(episodes)
+
+    def act(obs: np.ndarray, active: np.ndarray) -> np.ndarray:
+        actions = np.asarray(policy.act(obs))
+        if actions.shape != (episodes,) or actions.dtype.kind not in "iu":
+            raise ValueError(f"policy.act returned {actions.dtype} array of shape {actions.shape}; expected integer actions of shape ({episodes},)")
+        illegal = (actions < 0) | (actions >= NUM_ACTIONS)
+        if illegal.any():
+            raise ValueError(f"policy returned {int(actions[illegal][0])}; expected {ACTION_RANGE}")
+        return actions.astype(np.int64, copy=False)
+
+    return play_first_episodes(envs, act)

@@ -18,6 +18,7 @@ import onnx
 import torch
 
 import plumeseek
+from plumeseek.evaluation import play_first_episodes
 from plumeseek.model import DRQN
 from plumeseek.policy_files import load_policy_file
 
@@ -63,7 +64,7 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
     model, payload = load_policy_file(resolve_policy_path(source))
     net = model.config
     batch = 2
-    obs = torch.zeros(batch, 4, net.height, net.width)
+    obs = torch.zeros(batch, plumeseek.NUM_CHANNELS, net.height, net.width)
     h, c = model.initial_state(batch)
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
@@ -131,11 +132,12 @@ def verify_equivalence(model: DRQN, onnx_path: str | os.PathLike, payload: dict,
     envs = plumeseek.VecEnv(config, episodes, seed=0, stream="validation")
     envs.reset()
     session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
-    h, c = model.initial_state(episodes)
-    active = np.ones(episodes, bool)  # each env's first episode: the LSTM state starts from zeros
+    h, c = model.initial_state(episodes)  # each env's first episode: the LSTM state starts from zeros
     worst = 0.0
-    while active.any():
-        obs = np.array(envs.obs)
+
+    def act(obs_view: np.ndarray, active: np.ndarray) -> np.ndarray:
+        nonlocal h, c, worst
+        obs = np.array(obs_view)
         with torch.inference_mode():
             q_torch, h_next, c_next = (t.numpy() for t in model.step(torch.from_numpy(obs), h, c))
         q_onnx, h_onnx, c_onnx = session.run(None, {"obs": obs, "h": h.numpy(), "c": c.numpy()})
@@ -145,11 +147,12 @@ def verify_equivalence(model: DRQN, onnx_path: str | os.PathLike, payload: dict,
             raise RuntimeError("ONNX export disagrees with PyTorch on a masked move or a chosen action")
         worst = max(worst, float32_difference(q_torch[finite], q_onnx[finite]),
                     float32_difference(h_next, h_onnx), float32_difference(c_next, c_onnx))
+        h, c = torch.from_numpy(h_next), torch.from_numpy(c_next)
         actions = np.zeros(episodes, np.int64)
         actions[active] = q_torch.argmax(1)
-        envs.step(actions)
-        active &= ~(envs.terminated | envs.truncated)
-        h, c = torch.from_numpy(h_next), torch.from_numpy(c_next)
+        return actions
+
+    play_first_episodes(envs, act)
     if worst > EQUIVALENCE_TOLERANCE:
         raise RuntimeError(f"ONNX export differs from PyTorch by {worst:.2e} > {EQUIVALENCE_TOLERANCE:g}")
     return worst

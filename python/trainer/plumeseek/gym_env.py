@@ -7,7 +7,7 @@ import math
 import gymnasium as gym
 import numpy as np
 
-from plumeseek._core import Env, EnvConfig
+from plumeseek._core import NUM_ACTIONS, Env, EnvConfig
 
 # Render colours (RGB).
 _FREE = np.array([250, 250, 250], np.uint8)
@@ -52,7 +52,7 @@ class GasSourceEnv(gym.Env):
         if self.config.trajectory == "visits":  # -n marks the current cell on its n-th visit
             low[0] = -float(self.config.episode_length + 1)
         self.observation_space = gym.spaces.Box(low=low, high=np.inf, dtype=np.float32)
-        self.action_space = gym.spaces.Discrete(4)
+        self.action_space = gym.spaces.Discrete(NUM_ACTIONS)
 
     @property
     def core(self) -> Env:

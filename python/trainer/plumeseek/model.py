@@ -14,9 +14,13 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from plumeseek._core import NUM_ACTIONS, TRAJECTORY_CURRENT, TRAJECTORY_ENCODINGS, TRAJECTORY_VISITED
+
 CONV_MODES = ("valid", "padded")
-TRAJECTORIES = ("paper", "visits")  # the simulator's EnvConfig.trajectory
-NUM_ACTIONS = 4
+TRAJECTORIES = TRAJECTORY_ENCODINGS  # the simulator's EnvConfig.trajectory
+# The paper's trajectory codes, read back half-way between them (and 0 for a cell never visited).
+VISITED_ABOVE = TRAJECTORY_VISITED / 2
+CURRENT_ABOVE = (TRAJECTORY_VISITED + TRAJECTORY_CURRENT) / 2
 MASKED_Q = -math.inf  # Q-value of a move into a wall or off the grid when masking is on
 
 
@@ -99,7 +103,7 @@ class DRQN(nn.Module):
         trajectory, reading, wind, walls = obs[:, 0:1], obs[:, 1:2], obs[:, 2:3], obs[:, 3:4]
         current = self.current_cell(trajectory)
         if self.config.trajectory == "paper":
-            visited = (trajectory > 0.25).float()
+            visited = (trajectory > VISITED_ABOVE).float()
         else:
             visited = torch.log1p(trajectory.abs())
         angle = wind * (2 * math.pi)
@@ -114,7 +118,7 @@ class DRQN(nn.Module):
     def current_cell(self, trajectory: torch.Tensor) -> torch.Tensor:
         """1.0 at the robot's cell: 1.0 in the paper's encoding, negative with visit counts."""
         if self.config.trajectory == "paper":
-            return (trajectory > 0.75).float()
+            return (trajectory > CURRENT_ABOVE).float()
         return (trajectory < -0.5).float()
 
     def legal_actions(self, obs: torch.Tensor) -> torch.Tensor:

@@ -433,15 +433,15 @@ def parse_set_option(text: str) -> tuple[str, list[str]]:
 
 
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
-    from plumeseek._core import EnvConfig
+    from plumeseek._core import PRESETS
 
     parser = subparsers.add_parser(
         "sweep", help="train every configuration x setting x seed on Ray Tune and test each (docs/sweeps.md)",
         description="One training run per trial (configs x combinations of --set values x seeds) on Ray Tune, each "
                     "tested on seeded test episodes; writes DIR/summary.json, summary.md and curves.png. Run it "
                     "again with the same --out to finish an interrupted sweep or to add trials.")
-    parser.add_argument("--config", nargs="+", default=[], choices=EnvConfig.preset_names(), metavar="CONFIG",
-                        help=f"one or more of {', '.join(EnvConfig.preset_names())}")
+    parser.add_argument("--config", nargs="+", default=[], choices=PRESETS, metavar="CONFIG",
+                        help=f"one or more of {', '.join(PRESETS)}")
     parser.add_argument("--world", dest="world_files", nargs="+", default=[], metavar="FILE.toml",
                         help="one or more world files (docs/worlds.md), each a configuration of the sweep")
     parser.add_argument("--seeds", nargs="+", type=int, required=True, help="training seeds, each a trial")

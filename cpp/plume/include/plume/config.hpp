@@ -2,6 +2,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -24,6 +25,12 @@ constexpr int kMinGridSize = 3;
 constexpr int kMaxGridSize = 128;
 constexpr int kNumActions = 4;    // 0 up (row-1), 1 down (row+1), 2 left (col-1), 3 right (col+1)
 constexpr int kNumChannels = 4;   // trajectory, reading, wind (turns), walls
+// The names of the contract, in index order; the binding exports them to Python.
+constexpr std::array<const char*, kNumActions> kActionNames = {"up", "down", "left", "right"};
+constexpr std::array<const char*, kNumChannels> kChannelNames = {"trajectory", "reading", "wind_turns", "walls"};
+// Channel 0 codes of the paper's trajectory encoding.
+constexpr float kCurrentCell = 1.0f;
+constexpr float kVisitedCell = 0.5f;
 
 struct EnvConfig {
   int height = 10;

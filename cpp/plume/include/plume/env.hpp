@@ -21,8 +21,6 @@ struct StepResult {
 
 // Observation channels, each H x W, in this order.
 enum Channel : int { kTrajectory = 0, kReading = 1, kWind = 2, kWalls = 3 };
-constexpr float kCurrentCell = 1.0f;
-constexpr float kVisitedCell = 0.5f;
 
 // Episode seeds fall into disjoint ranges by their top two bits, so training never meets a
 // validation or test episode: 00 training, 01 validation, 10 test.

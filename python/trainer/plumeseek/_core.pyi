@@ -1,0 +1,242 @@
+"""
+plumeseek's C++ gas-plume simulator
+"""
+# Hand-kept from pybind11-stubgen's output (pip install pybind11-stubgen; pybind11-stubgen
+# plumeseek._core); tests/python/test_core_stub.py checks it against the compiled module.
+from __future__ import annotations
+import numpy
+import numpy.typing
+import typing
+__all__: list[str] = ['ACTIONS', 'CHANNELS', 'Env', 'EnvConfig', 'MAX_GRID_SIZE', 'MAX_STREAM_SEED', 'MIN_GRID_SIZE', 'NUM_ACTIONS', 'NUM_CHANNELS', 'PRESETS', 'Policy', 'SourceBelief', 'TRAJECTORY_CURRENT', 'TRAJECTORY_ENCODINGS', 'TRAJECTORY_VISITED', 'VecEnv', 'bfs_distances', 'evaluate_baseline', 'make_policy', 'policy_names', 'policy_seed', 'seed_stream_of', 'segment_blocked', 'stream_episode_seed', 'train_episode_seed']
+class EnvConfig:
+    __hash__: typing.ClassVar[None] = None
+    a_c: float
+    a_d: float
+    a_r: float
+    a_s: float
+    a_w: float
+    episode_length: int
+    fixed_walls: numpy.typing.NDArray[numpy.bool_]
+    height: int
+    min_start_distance: int
+    reward_failure: float
+    reward_step: float
+    reward_success: float
+    source_col: int
+    source_mode: str
+    source_row: int
+    start_col: int
+    start_mode: str
+    start_row: int
+    success_distance: int
+    trajectory: str
+    wall_length_max: int
+    wall_length_min: int
+    wall_mode: str
+    wall_segments_max: int
+    wall_segments_min: int
+    width: int
+    @staticmethod
+    def from_dict(arg0: dict) -> EnvConfig:
+        ...
+    @staticmethod
+    def preset(name: str) -> EnvConfig:
+        ...
+    @staticmethod
+    def preset_names() -> list[str]:
+        ...
+    def __copy__(self) -> EnvConfig:
+        ...
+    def __deepcopy__(self, arg0: dict) -> EnvConfig:
+        ...
+    def __eq__(self, arg0: EnvConfig) -> bool:
+        ...
+    def __getstate__(self) -> dict:
+        ...
+    def __init__(self, **kwargs) -> None:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def __setstate__(self, arg0: dict) -> None:
+        ...
+    def replace(self, **kwargs) -> EnvConfig:
+        ...
+    def to_dict(self) -> dict:
+        ...
+    def validate(self) -> None:
+        ...
+    @property
+    def obs_shape(self) -> tuple[int, int, int]:
+        ...
+class Env:
+    def __init__(self, config: EnvConfig) -> None:
+        ...
+    def expected_reading(self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex) -> float:
+        ...
+    def expected_reading_field(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
+        ...
+    def reset(self, episode_seed: typing.Any) -> None:
+        ...
+    def source_distance(self) -> int:
+        """
+        BFS moves from the robot to the source (for shaping and analysis).
+        """
+    def step(self, action: typing.Any) -> tuple[float, bool, bool, bool]:
+        """
+        Returns (reward, terminated, truncated, success).
+        """
+    @property
+    def config(self) -> EnvConfig:
+        ...
+    @property
+    def done(self) -> bool:
+        ...
+    @property
+    def episode_seed(self) -> int:
+        ...
+    @property
+    def last_reading(self) -> int:
+        ...
+    @property
+    def obs(self) -> numpy.ndarray:
+        ...
+    @property
+    def position(self) -> tuple[int, int]:
+        ...
+    @property
+    def source(self) -> tuple[int, int]:
+        ...
+    @property
+    def start(self) -> tuple[int, int]:
+        ...
+    @property
+    def steps(self) -> int:
+        ...
+    @property
+    def walls(self) -> numpy.typing.NDArray[numpy.bool]:
+        ...
+    @property
+    def wind_angle(self) -> float:
+        ...
+class VecEnv:
+    def __init__(self, config: EnvConfig, num_envs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, stream: str = 'train', obs_buffer: typing.Any = None, track_distances: bool = False) -> None:
+        ...
+    def env(self, index: typing.SupportsInt | typing.SupportsIndex) -> Env:
+        ...
+    def episode_seed_of(self, env_index: typing.SupportsInt | typing.SupportsIndex, episode: typing.Any) -> int:
+        ...
+    def reset(self) -> None:
+        ...
+    def resume(self, episodes_started: typing.Any) -> None:
+        """
+        After a restart: with each env(i) reset to its episode episodes_started[i] - 1 and replayed, sets the episode counters and refreshes the per-env arrays.
+        """
+    def step(self, actions: typing.Any) -> None:
+        ...
+    @property
+    def config(self) -> EnvConfig:
+        ...
+    @property
+    def distances(self) -> numpy.ndarray:
+        ...
+    @property
+    def episode_seeds(self) -> numpy.ndarray:
+        ...
+    @property
+    def episode_steps(self) -> numpy.ndarray:
+        ...
+    @property
+    def episodes_started(self) -> numpy.ndarray:
+        ...
+    @property
+    def final_obs(self) -> numpy.ndarray:
+        ...
+    @property
+    def num_envs(self) -> int:
+        ...
+    @property
+    def obs(self) -> numpy.ndarray:
+        ...
+    @property
+    def rewards(self) -> numpy.ndarray:
+        ...
+    @property
+    def seed(self) -> int:
+        ...
+    @property
+    def step_distances(self) -> numpy.ndarray:
+        ...
+    @property
+    def stream(self) -> str:
+        ...
+    @property
+    def success(self) -> numpy.ndarray:
+        ...
+    @property
+    def terminated(self) -> numpy.ndarray:
+        ...
+    @property
+    def truncated(self) -> numpy.ndarray:
+        ...
+class Policy:
+    """
+    A C++ baseline searcher: begin_episode(env, seed) after env.reset, then act(env).
+    """
+    def act(self, env: Env) -> int:
+        ...
+    def begin_episode(self, env: Env, seed: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+class SourceBelief:
+    """
+    The infotaxis posterior over source cells.
+    """
+    def __init__(self) -> None:
+        ...
+    def entropy_bits(self) -> float:
+        ...
+    def lambda_at(self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+        ...
+    def observe(self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex, reading: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def reset(self, env: Env) -> None:
+        ...
+    def score_move(self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex) -> dict:
+        ...
+    def set_probabilities(self, probabilities: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> None:
+        ...
+    @property
+    def probabilities(self) -> numpy.typing.NDArray[numpy.float64]:
+        ...
+def bfs_distances(walls: typing.Any, from_cell: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex]) -> numpy.typing.NDArray[numpy.int32]:
+    """
+    BFS distances in moves; -1 where unreachable.
+    """
+def evaluate_baseline(name: str, config: EnvConfig, episode_seeds: typing.Any, greedy_random_ties: bool = False) -> dict:
+    """
+    Plays one episode per seed with a C++ baseline; returns per-episode reward, steps, success, crashed.
+    """
+def make_policy(name: str, greedy_random_ties: bool = False) -> Policy:
+    ...
+def policy_names() -> list[str]:
+    ...
+def policy_seed(episode_seed: typing.SupportsInt | typing.SupportsIndex) -> int:
+    ...
+def seed_stream_of(episode_seed: typing.SupportsInt | typing.SupportsIndex) -> str:
+    ...
+def segment_blocked(walls: typing.Any, a: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex], b: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex]) -> bool:
+    ...
+def stream_episode_seed(stream: str, seed: typing.Any, index: typing.Any) -> int:
+    ...
+def train_episode_seed(seed: typing.Any, env_index: typing.Any, episode: typing.Any) -> int:
+    ...
+ACTIONS: tuple[str, ...] = ('up', 'down', 'left', 'right')
+CHANNELS: tuple[str, ...] = ('trajectory', 'reading', 'wind_turns', 'walls')
+MAX_GRID_SIZE: int = 128
+MAX_STREAM_SEED: int = 1073741823
+MIN_GRID_SIZE: int = 3
+NUM_ACTIONS: int = 4
+NUM_CHANNELS: int = 4
+PRESETS: tuple[str, ...] = ('all_random', 'no_walls', 'fixed_start')
+TRAJECTORY_CURRENT: float = 1.0
+TRAJECTORY_ENCODINGS: tuple[str, ...] = ('paper', 'visits')
+TRAJECTORY_VISITED: float = 0.5
