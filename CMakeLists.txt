@@ -10,6 +10,22 @@ endif()
 
 find_package(Eigen3 3.3 REQUIRED CONFIG)
 
+# Sanitizers for the library and everything built with it, e.g. -DPLUMESEEK_SANITIZE=address,undefined
+# (make ctest-sanitize). A finding stops the program: nothing is recovered from.
+set(PLUMESEEK_SANITIZE "" CACHE STRING "comma-separated -fsanitize= list for the library and its tests")
+# The libFuzzer targets of tests/fuzz (make fuzz); clang only.
+option(PLUMESEEK_FUZZ "build the libFuzzer targets (clang)" OFF)
+if(PLUMESEEK_FUZZ AND NOT PLUMESEEK_SANITIZE)
+  set(PLUMESEEK_SANITIZE address,undefined)
+endif()
+if(PLUMESEEK_SANITIZE)
+  add_compile_options(-fsanitize=${PLUMESEEK_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${PLUMESEEK_SANITIZE})
+endif()
+if(PLUMESEEK_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link)  # coverage feedback from the library too
+endif()
+
 add_library(plume STATIC
   cpp/plume/src/config.cpp
   cpp/plume/src/grid.cpp
@@ -29,6 +45,14 @@ if(SKBUILD)
   pybind11_add_module(_core cpp/bindings/module.cpp)
   target_link_libraries(_core PRIVATE plume)
   install(TARGETS _core DESTINATION plumeseek)
+elseif(PLUMESEEK_FUZZ)
+  file(GLOB PLUME_FUZZ_SOURCES CONFIGURE_DEPENDS tests/fuzz/fuzz_*.cpp)
+  foreach(source ${PLUME_FUZZ_SOURCES})
+    get_filename_component(name ${source} NAME_WE)
+    add_executable(${name} ${source})
+    target_link_libraries(${name} PRIVATE plume)
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  endforeach()
 else()
   # Plain CMake: the C++ library and its GoogleTest suite.
   include(CTest)

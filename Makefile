@@ -4,25 +4,35 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 BUILD := build/cmake
-APT_PACKAGES := cmake ninja-build g++ libeigen3-dev libgtest-dev python3-dev python3-venv
+APT_PACKAGES := cmake ninja-build g++ clang libeigen3-dev libgtest-dev python3-dev python3-venv
+SANITIZE_BUILD := build/sanitize
+FUZZ_BUILD := build/fuzz
+FUZZ_TARGETS := fuzz_config fuzz_env fuzz_belief fuzz_baselines
+FUZZ_RUNS ?= 100000
 SOURCES := $(shell find cpp python -type f \( -name '*.cpp' -o -name '*.hpp' -o -name '*.py' -o -name '*.pyi' -o -name '*.json' \) 2>/dev/null)
 
-.PHONY: run test setup system-deps ctest pytest bench clean
+.PHONY: run test setup system-deps ctest ctest-sanitize fuzz pytest bench clean
 
 run: setup
 	$(PY) -m plumeseek reproduce --out runs/latest
 
-test: setup ctest pytest
+test: setup ctest ctest-sanitize fuzz pytest
 
 setup: system-deps $(VENV)/.stamp-installed
 
 # Debian packages, only when one of them is missing.
 system-deps:
-	@if ! command -v cmake >/dev/null || ! command -v ninja >/dev/null || ! command -v g++ >/dev/null \
+	@if ! command -v cmake >/dev/null || ! command -v ninja >/dev/null || ! command -v g++ >/dev/null || ! command -v clang++ >/dev/null \
 	   || [ ! -f /usr/include/eigen3/Eigen/Core ] || [ ! -f /usr/include/gtest/gtest.h ] \
 	   || ! $(PYTHON) -c 'import venv, ensurepip' 2>/dev/null; then \
 	  echo "installing Debian packages: $(APT_PACKAGES)"; \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(APT_PACKAGES); \
+	fi
+	@# libFuzzer and the sanitizer runtimes: the Debian packages of the installed clang's version.
+	@if [ ! -f "$$(clang++ -print-file-name=libclang_rt.fuzzer-$$(uname -m).a)" ]; then \
+	  major=$$(clang++ --version | sed -n 's/.*clang version \([0-9]*\).*/\1/p'); \
+	  echo "installing libFuzzer for clang $$major"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libfuzzer-$$major-dev libclang-rt-$$major-dev; \
 	fi
 
 # The virtual environment with the build tools; made once, then reused.
@@ -41,6 +51,28 @@ ctest: system-deps
 	cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
 	cmake --build $(BUILD)
 	ctest --test-dir $(BUILD) --output-on-failure
+
+# The library and its GoogleTest suite under AddressSanitizer and UndefinedBehaviorSanitizer.
+ctest-sanitize: system-deps
+	cmake -S . -B $(SANITIZE_BUILD) -G Ninja -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DPLUMESEEK_SANITIZE=address,undefined >/dev/null
+	cmake --build $(SANITIZE_BUILD)
+	ctest --test-dir $(SANITIZE_BUILD) --output-on-failure
+
+# Every libFuzzer target for FUZZ_RUNS inputs, from the seed corpus of tests/fuzz/corpus (new
+# inputs go to build/fuzz/corpus, never into the tree); a crash or a broken invariant fails.
+fuzz: system-deps
+	cmake -S . -B $(FUZZ_BUILD) -G Ninja -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+	  -DPLUMESEEK_FUZZ=ON >/dev/null
+	cmake --build $(FUZZ_BUILD)
+	@for target in $(FUZZ_TARGETS); do \
+	  mkdir -p $(FUZZ_BUILD)/corpus/$$target; \
+	  if ! $(FUZZ_BUILD)/$$target $(FUZZ_BUILD)/corpus/$$target tests/fuzz/corpus/$$target -runs=$(FUZZ_RUNS) -seed=1 \
+	       -print_final_stats=1 -artifact_prefix=$(FUZZ_BUILD)/ >$(FUZZ_BUILD)/$$target.log 2>&1; then \
+	    tail -n 40 $(FUZZ_BUILD)/$$target.log; echo "fuzz: $$target failed (input in $(FUZZ_BUILD)/, log $(FUZZ_BUILD)/$$target.log)"; exit 1; \
+	  fi; \
+	  echo "fuzz: $$target $$(grep -o 'Done [0-9]* runs in [0-9]* second(s)' $(FUZZ_BUILD)/$$target.log), $$(grep -o 'stat::average_exec_per_sec: *[0-9]*' $(FUZZ_BUILD)/$$target.log)"; \
+	done
 
 pytest: $(VENV)/.stamp-installed
 	$(PY) -m pytest -q

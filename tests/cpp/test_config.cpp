@@ -355,3 +355,30 @@ TEST(VecEnvConfig, StreamSeedRange) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(EnvConfig, PeakExpectedReadingIsBounded) {
+  EnvConfig c;
+  c.a_s = std::numeric_limits<double>::max();
+  expect_invalid(c, {"a_s", "peak expected reading"});
+  c.a_r = 1.0;
+  c.a_s = plume::kMaxExpectedReading / 2;  // peak exactly at the bound
+  EXPECT_NO_THROW(c.validate());
+  c.a_r = 0.5;  // the same release rate, a sharper molecular term: 1.5e6
+  expect_invalid(c, {"a_s", "a_r = 0.5"});
+  c.a_s = 1.0;
+  c.a_r = 1e-300;  // 1 / a_r overflows the bound, not the arithmetic
+  expect_invalid(c, {"a_s"});
+}
+
+TEST(EnvConfig, TheLongestEpisodeBuildsAndSteps) {
+  EnvConfig c;
+  c.episode_length = std::numeric_limits<int>::max();
+  plume::Env env(c);
+  env.reset(3);
+  for (int i = 0; i < 5 && !env.done(); ++i) env.step(i % 2 == 0 ? 1 : 3);
+  SUCCEED();
+}
+
+}  // namespace

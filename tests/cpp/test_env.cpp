@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "plume/env.hpp"
+#include "plume/policies.hpp"
 #include "test_support.hpp"
 
 namespace {
@@ -797,6 +798,27 @@ TEST(EnvDeterminism, DifferentSeedsDiffer) {
   }
   EXPECT_GT(layouts.size(), 45u);
   EXPECT_EQ(winds.size(), 50u);
+}
+
+}  // namespace
+
+namespace {
+
+TEST(SourceBelief, RefusesABrokenSensorReadingAndAnOffGridCell) {
+  plume::EnvConfig c;
+  plume::Env env(c);
+  env.reset(11);
+  plume::SourceBelief belief;
+  belief.reset(env);
+  const std::vector<double> before = belief.probabilities();
+  EXPECT_THROW(belief.observe(env.position(), -1), std::invalid_argument);
+  EXPECT_THROW(belief.observe({-1, 0}, 0), std::invalid_argument);
+  EXPECT_THROW(belief.observe({0, c.width}, 0), std::invalid_argument);
+  EXPECT_EQ(belief.probabilities(), before);  // nothing was learnt from them
+  belief.observe(env.position(), 0);
+  double total = 0.0;
+  for (const double p : belief.probabilities()) total += p;
+  EXPECT_NEAR(total, 1.0, 1e-12);
 }
 
 }  // namespace

@@ -47,6 +47,8 @@ BAD_CONFIGS = [
     (dict(a_d=INF), r"EnvConfig\.a_d .*got inf$"),
     (dict(a_s=-2.0), r"EnvConfig\.a_s .*got -2$"),
     (dict(a_s=NAN), r"EnvConfig\.a_s .*got nan$"),
+    (dict(a_s=1.7976931348623157e308), r"EnvConfig\.a_s must keep the peak expected reading a_s \(1 \+ 1 / a_r\) at most 1000000 \(a_r = 1\.5\), got 1\.79.*e\+308$"),
+    (dict(a_s=1.0, a_r=1e-300), r"EnvConfig\.a_s must keep the peak expected reading .*a_r = 1e-300"),
     # episode length
     (dict(episode_length=0), r"EnvConfig\.episode_length .*>= 1.*got 0$"),
     (dict(episode_length=-10), r"EnvConfig\.episode_length .*got -10$"),

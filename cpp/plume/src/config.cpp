@@ -115,6 +115,12 @@ void EnvConfig::validate() const {
   require_positive("a_c", a_c);
   require_positive("a_r", a_r);
   require_non_negative("a_s", a_s);
+  if (!(a_s * (1.0 + 1.0 / a_r) <= kMaxExpectedReading)) {
+    std::ostringstream rule;
+    rule.precision(17);
+    rule << "must keep the peak expected reading a_s (1 + 1 / a_r) at most " << kMaxExpectedReading << " (a_r = " << a_r << ")";
+    fail("a_s", a_s, rule.str());
+  }
   require_finite("reward_success", reward_success);
   require_finite("reward_failure", reward_failure);
   require_finite("reward_step", reward_step);

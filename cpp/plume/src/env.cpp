@@ -58,7 +58,8 @@ Env::Env(const EnvConfig& config, float* obs)
     obs_ = obs;
   }
   bfs_queue_.reserve(static_cast<std::size_t>(cells_));
-  visited_.reserve(static_cast<std::size_t>(std::min(cells_, config_.episode_length + 1)));
+  // An episode visits at most episode_length + 1 cells (in 64 bits: episode_length may be INT_MAX).
+  visited_.reserve(static_cast<std::size_t>(std::min<std::int64_t>(cells_, std::int64_t{config_.episode_length} + 1)));
 }
 
 bool Env::draw_free_cell(Rng& rng, Cell* out) {

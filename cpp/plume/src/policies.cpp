@@ -194,6 +194,7 @@ const std::vector<double>& SourceBelief::lambda_at(Cell cell) {
 }
 
 void SourceBelief::observe(Cell position, int reading) {
+  if (reading < 0) throw std::invalid_argument("reading must be a count >= 0, got " + std::to_string(reading));
   const std::vector<double>& lambda = lambda_at(position);
   std::vector<double> updated(belief_.size(), 0.0);
   double total = 0.0;

@@ -22,6 +22,9 @@ enum class SourceMode { kRandom, kFixed };
 enum class TrajectoryEncoding { kPaper, kVisits };
 
 constexpr int kMinGridSize = 3;
+// The largest expected reading a config may give, a_s (1 + 1 / a_r) at the source: far above any
+// gas sensor's count, and low enough that a Poisson draw always fits an int and a float exactly.
+constexpr double kMaxExpectedReading = 1e6;
 constexpr int kMaxGridSize = 128;
 constexpr int kNumActions = 4;    // 0 up (row-1), 1 down (row+1), 2 left (col-1), 3 right (col+1)
 constexpr int kNumChannels = 4;   // trajectory, reading, wind (turns), walls
