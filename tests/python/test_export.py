@@ -183,3 +183,30 @@ def test_export_refuses_what_is_not_a_policy(tmp_path):
     (tmp_path / "policy.pt").write_bytes(b"garbage")
     with pytest.raises(ValueError, match="not a readable plumeseek policy"):
         export_onnx(tmp_path, tmp_path / "p.onnx")
+
+
+@pytest.mark.parametrize("channel, value, message", [
+    (1, np.nan, r"obs channel 1 \(reading\) holds nan at cell \(row 4, col 7\): a reading must be a finite count >= 0"),
+    (1, np.inf, r"obs channel 1 \(reading\) holds inf at cell \(row 4, col 7\)"),
+    (1, -1.0, r"obs channel 1 \(reading\) holds -1\.0 at cell \(row 4, col 7\)"),
+    (2, np.nan, r"obs channel 2 \(wind\) holds nan at cell \(row 4, col 7\): values must be finite"),
+    (0, -np.inf, r"obs channel 0 \(trajectory\) holds -inf"),
+])
+def test_a_broken_sensor_value_is_refused_never_acted_on(exported, channel, value, message):
+    from plumeseek_runtime import OnnxPolicy
+
+    _, path, _ = exported
+    policy = OnnxPolicy(path)
+    env = plumeseek.Env(plumeseek.EnvConfig.preset("all_random"))
+    env.reset(5)
+    policy.reset(1)
+    good = np.array(env.obs)
+    policy.act(good)
+    broken = good.copy()
+    broken[channel, 4, 7] = value
+    with pytest.raises(ValueError, match=message):
+        policy.act(broken)
+    batch = np.stack([good, broken])
+    policy.reset(2)
+    with pytest.raises(ValueError, match=r"of robot 1"):
+        policy.act(batch)

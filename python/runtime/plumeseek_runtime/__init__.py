@@ -77,6 +77,10 @@ class OnnxPolicy:
         if len(q_shape) != 2 or q_shape[1] != actions:
             raise ValueError(f"{self.path!r}: q shape {q_shape} disagrees with the metadata's {actions} actions")
         self.channels, self.num_actions = channels, actions
+        self._channel_names = [text.split(":")[0] for text in json.loads(self.metadata["channels"])]
+        if "reading" not in self._channel_names:
+            raise ValueError(f"{self.path!r}: metadata channels name no reading channel: {self._channel_names}")
+        self._reading_channel = self._channel_names.index("reading")
         h_shape = inputs["h"].shape
         if not all(isinstance(d, int) for d in (h_shape[0], h_shape[2])):
             raise ValueError(f"{self.path!r}: h must have static layers and hidden sizes, got {h_shape}")
@@ -121,6 +125,15 @@ class OnnxPolicy:
         if batched.shape != self._obs.shape:
             expected = self._obs.shape
             raise ValueError(f"obs must have shape {expected} (or {expected[1:]} with batch 1), got {obs.shape}")
+        # A sensor fault must never become a move: refuse it, naming where it is.
+        broken = ~np.isfinite(batched)
+        broken[:, self._reading_channel] |= batched[:, self._reading_channel] < 0
+        if broken.any():
+            robot, channel, row, col = (int(i) for i in np.argwhere(broken)[0])
+            value = float(batched[robot, channel, row, col])
+            where = f"cell (row {row}, col {col})" + (f" of robot {robot}" if not single else "")
+            raise ValueError(f"obs channel {channel} ({self._channel_names[channel]}) holds {value!r} at {where}: "
+                             + ("a reading must be a finite count >= 0" if channel == self._reading_channel else "values must be finite"))
         return batched, single
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:

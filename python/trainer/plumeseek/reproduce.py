@@ -23,6 +23,7 @@ import numpy as np
 import plumeseek
 from plumeseek._core import stream_episode_seed
 from plumeseek.evaluation import evaluate
+from plumeseek.run_directory import read_json
 from plumeseek.stats import bootstrap, interval_text
 from plumeseek.tables import CONFIG_TITLES, TABLES, our_cell, paper_cell
 from plumeseek.worlds import World, preset_world
@@ -74,7 +75,7 @@ def train_stage(world: World, run: Path, updates: int, seed: int, overrides: dic
             shutil.rmtree(run)  # started but never checkpointed: nothing to keep
         log(f"{label}: training for {updates:,} updates (fast preset)")
         train(cfg, run)
-    return json.loads((run / "summary.json").read_text())
+    return read_json(run / "summary.json")
 
 
 # Settings that change how fast a run goes, not what it learns from: a finished run may differ in them.
@@ -83,7 +84,7 @@ HOST_SETTINGS = ("threads", "device", "minutes")
 
 def check_same_recipe(run: Path, cfg) -> None:
     """A run found in OUT is reported only if it was trained with this very recipe and seed."""
-    saved = json.loads((run / "config.json").read_text())["train"]
+    saved = read_json(run / "config.json", "train")
     wanted = dataclasses.asdict(cfg)
     differing = sorted(k for k in wanted if k not in HOST_SETTINGS and saved.get(k, wanted[k]) != wanted[k])
     if differing:
@@ -130,7 +131,7 @@ def evaluate_stage(world: World, folder: Path, policy_path: Path, episodes: int,
     be the same through PyTorch (torch_policy) and ONNX Runtime."""
     path = folder / "results.json"
     if up_to_date(path, policy_path):
-        return json.loads(path.read_text())
+        return read_json(path)
     from plumeseek_runtime import OnnxPolicy
 
     log(f"{world.name}: evaluating {', '.join(BASELINE_ROWS)} and the learner on {episodes} test episodes")
@@ -161,7 +162,7 @@ def seeds_stage(world: World, folder: Path, trainings: dict[int, dict], chosen: 
     path = folder / "seeds.json"
     policies = [folder / f"seed{s}" / "policy.pt" for s in trainings]
     if path.exists() and all(up_to_date(path, p) for p in policies):
-        recorded = json.loads(path.read_text())
+        recorded = read_json(path)
         if [entry["seed"] for entry in recorded["per_seed"]] == list(trainings) and recorded["test_episodes"] == episodes:
             return recorded
     per_seed = []
@@ -246,7 +247,7 @@ def reproduce(out: str | os.PathLike = "runs/latest", updates: int = MAKE_RUN_UP
 def ship(out: Path, models: Path, command: str) -> None:
     """Copies each configuration's policy.onnx into models/CONFIG/ with a card: its numbers
     beside the baselines' and the paper's, the seed it comes from, and the command that regenerates it."""
-    report = json.loads((out / "results.json").read_text())
+    report = read_json(out / "results.json")
     for name, entry in report["configs"].items():
         folder = models / name
         folder.mkdir(parents=True, exist_ok=True)

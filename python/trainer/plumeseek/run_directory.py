@@ -24,6 +24,20 @@ def write_json(path: Path, value) -> None:
     os.replace(tmp, path)
 
 
+def read_json(path: Path, *keys: str):
+    """A JSON file written by plumeseek, and the entries `keys` lead to; a damaged or foreign
+    file is a ValueError naming it and what is wrong."""
+    try:
+        value = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ValueError(f"{str(path)!r} is not a readable JSON file: {error}") from None
+    for key in keys:
+        if not isinstance(value, dict) or key not in value:
+            raise ValueError(f"{str(path)!r} has no {key!r} entry: not the file plumeseek wrote there")
+        value = value[key]
+    return value
+
+
 class RunDirectory:
     def __init__(self, path: str | os.PathLike):
         self.path = Path(path)
@@ -48,7 +62,10 @@ class RunDirectory:
         path = self.file("config.json")
         if not path.exists():
             raise ValueError(f"--resume {str(self.path)!r}: no config.json there (not a plumeseek run directory)")
-        return json.loads(path.read_text())["train"]
+        settings = read_json(path, "train")
+        if not isinstance(settings, dict):
+            raise ValueError(f"{str(path)!r}: its 'train' entry is not a dict of training settings")
+        return settings
 
     def truncate_csv(self, name: str, column: str, keep_up_to: int) -> None:
         """Drops the rows whose `column` exceeds keep_up_to: what was written after the
@@ -95,7 +112,7 @@ def plot_training_curves(run_dir: str | os.PathLike) -> Path:
     axes[2].set_ylabel("validation success (%)")
     axes[2].set_ylim(0, 101)
     axes[2].grid(alpha=0.3)
-    config = json.loads((run_dir / "config.json").read_text())["train"]["config"]
+    config = read_json(run_dir / "config.json", "train", "config")
     fig.suptitle(f"DRQN training on {config}: reward, steps (paper's Fig. 4) and held-out success")
     fig.tight_layout()
     path = run_dir / "training_curves.png"

@@ -33,7 +33,7 @@ import numpy as np
 
 import plumeseek
 from plumeseek.evaluation import check_episodes
-from plumeseek.run_directory import write_json
+from plumeseek.run_directory import read_json, write_json
 from plumeseek.stats import bootstrap, interval_text
 from plumeseek.worlds import load_world, preset_world
 
@@ -205,7 +205,7 @@ def claim_directory(out: Path, shared: dict) -> None:
     must share the same (it may add configurations, values or seeds)."""
     path = out / SWEEP_FILE
     if path.is_file():
-        recorded = json.loads(path.read_text())
+        recorded = read_json(path)
         differing = [key for key in shared if recorded.get(key) != shared[key]]
         if differing:
             details = ", ".join(f"{key}={recorded.get(key)!r} there, {shared[key]!r} here" for key in differing)
@@ -229,7 +229,7 @@ def complete_trial(trial: Trial, episodes: int, test_seed: int) -> dict:
             shutil.rmtree(run)  # a start that stopped before its first checkpoint left nothing to resume
         train(trial.train_config, run, resume=resume, progress=False)
     result = evaluate(run / "policy.pt", trial.train_config.env_config(), episodes=episodes, seed=test_seed)
-    counters = json.loads((run / "summary.json").read_text())["counters"]
+    counters = read_json(run / "summary.json", "counters")
     test = {**result.summary(), "config": trial.config, "world": trial.train_config.world or None, "updates": counters["updates"]}
     write_json(run / TEST_FILE, test)
     return test
@@ -301,7 +301,7 @@ def trial_entry(trial: Trial, error: str | None) -> dict:
     entry = {"name": trial.name, "config": trial.config, "settings": trial.settings, "seed": trial.seed,
              "updates": None, "success_rate": None, "steps_mean": None, "run_dir": str(trial.run_dir), "error": error}
     if trial.finished:
-        test = json.loads((trial.run_dir / TEST_FILE).read_text())
+        test = read_json(trial.run_dir / TEST_FILE)
         entry.update(updates=test["updates"], success_rate=test["success_rate"], steps_mean=test["steps_mean"], error=None)
     elif error is None:
         entry["error"] = "did not finish (the sweep was interrupted?): run the same sweep again to continue it"
