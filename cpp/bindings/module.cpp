@@ -112,7 +112,8 @@ const std::vector<FieldBinding> kFields = {
 const FieldBinding& field_named(const std::string& name) {
   for (const FieldBinding& field : kFields)
     if (name == field.name) return field;
-  throw std::invalid_argument("EnvConfig has no field '" + name + "'");
+  // Python's repr of the name: a NUL or a control character would cut or garble the message.
+  throw std::invalid_argument("EnvConfig has no field " + std::string(py::repr(py::str(name))));
 }
 
 void set_field(EnvConfig& config, const std::string& name, const py::handle& value) {

@@ -15,3 +15,11 @@ if str(HERE) not in sys.path:
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+# Hypothesis: the same examples on every run and host (derandomized, no example database) and no
+# deadline, so no property test depends on the host's speed.
+from hypothesis import settings  # noqa: E402
+
+settings.register_profile("plumeseek", derandomize=True, database=None, deadline=None, max_examples=100)
+settings.load_profile("plumeseek")
