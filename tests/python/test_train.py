@@ -499,3 +499,71 @@ def test_every_train_option_has_a_one_line_help():
     train_options = [a for a in subcommands.choices["train"]._actions if a.option_strings]
     assert len(train_options) > 40
     assert [a.option_strings for a in train_options if not a.help] == []
+
+
+# Run by a training subprocess: on the nth os.replace onto a file named TARGET it kills itself
+# with SIGKILL, either in the middle of writing the new file (its temporary copy cut to half,
+# the old file untouched) or right after the new file took the old one's place.
+KILL_AT_WRITE = r"""
+import os, signal, sys
+target, nth, moment = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+real_replace, seen = os.replace, 0
+def replace(src, dst, *args, **kwargs):
+    global seen
+    if os.path.basename(os.fspath(dst)) == target:
+        seen += 1
+        if seen == nth and moment == "mid-write":
+            with open(src, "r+b") as f:
+                f.truncate(os.path.getsize(src) // 2)
+            os.kill(os.getpid(), signal.SIGKILL)
+        if seen == nth and moment == "after":
+            real_replace(src, dst, *args, **kwargs)
+            os.kill(os.getpid(), signal.SIGKILL)
+    return real_replace(src, dst, *args, **kwargs)
+os.replace = replace
+from plumeseek.cli import main
+sys.exit(main(sys.argv[4:]))
+"""
+
+
+def assert_whole_run_files(run) -> None:
+    """What a kill may leave: no partial policy.pt, checkpoint.pt or CSV file."""
+    from plumeseek.policy_files import load_policy_file
+
+    if (run / "policy.pt").exists():
+        load_policy_file(run / "policy.pt")
+    if (run / CHECKPOINT).exists():
+        assert "online" in torch.load(run / CHECKPOINT, weights_only=False)
+    for name in ("metrics.csv", "validation.csv"):
+        for row in read_rows(run / name):  # a cut row would miss cells (None) or hold a cut number
+            assert None not in row.values() and None not in row, name
+            [float(value) for value in row.values() if value != ""]  # (loss is empty before the first update)
+
+
+def test_kills_in_the_middle_of_every_kind_of_write_always_resume_to_the_uninterrupted_weights(uninterrupted, tmp_path):
+    """Killed before its first checkpoint, in the middle of writing a checkpoint, a policy.pt and
+    the metrics, and right after a checkpoint: each time the run directory holds only whole
+    files, the run resumes, and it ends exactly where the run that was never killed ends."""
+    import subprocess
+    import sys
+
+    flags = [f"--{k.replace('_', '-')}={v}" for k, v in REPRODUCIBLE.items()]
+    run = tmp_path / "run"
+    start = cli_train(run, *flags)[3:]  # the arguments after `python -m plumeseek`
+    resume = ["train", "--resume", str(run), "--quiet"]
+    # (file, which write of it in this process, when): metrics.csv's first write is its header.
+    kills = [("metrics.csv", 2, "mid-write"), ("checkpoint.pt", 2, "mid-write"), ("policy.pt", 1, "mid-write"),
+             ("metrics.csv", 1, "mid-write"), ("checkpoint.pt", 1, "after"), ("validation.csv", 1, "after")]
+    for k, (target, nth, moment) in enumerate(kills):
+        argv = start if k == 0 else resume
+        killed = subprocess.run([sys.executable, "-c", KILL_AT_WRITE, target, str(nth), moment, *argv],
+                                cwd=tmp_path, capture_output=True, text=True, timeout=600)
+        assert killed.returncode == -9, (target, nth, moment, killed.stderr[-2000:])
+        assert not (run / "summary.json").exists()
+        assert_whole_run_files(run)
+        if k == 0:
+            assert not (run / CHECKPOINT).exists()  # killed before its first checkpoint: --resume starts it over
+    finished = subprocess.run([sys.executable, "-m", "plumeseek", *resume], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert finished.returncode == 0, finished.stderr
+    assert_whole_run_files(run)
+    assert_same_run(uninterrupted, run)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -45,15 +46,19 @@ class RunDirectory:
     def file(self, name: str) -> Path:
         return self.path / name
 
-    def create(self, description: dict) -> None:
-        """A new run: config.json holds `description`, and the CSV files their headers."""
-        if self.path.exists() and any(self.path.iterdir()):
+    def create(self, description: dict, over_unfinished_start: bool = False) -> None:
+        """A new run: config.json holds `description`, and the CSV files their headers.
+        over_unfinished_start: the directory holds a start of this very run that was killed
+        before its first checkpoint, whose files are replaced (the same seed gives the same run)."""
+        if not over_unfinished_start and self.path.exists() and any(self.path.iterdir()):
             raise ValueError(f"output directory {str(self.path)!r} already holds files (a different run?): choose another --out, or --resume it")
         self.path.mkdir(parents=True, exist_ok=True)
-        self.file("config.json").write_text(json.dumps(description, indent=2) + "\n")
+        for name in ("policy.pt", "summary.json"):
+            self.file(name).unlink(missing_ok=True)
+        shutil.rmtree(self.file("tensorboard"), ignore_errors=True)
+        write_json(self.file("config.json"), description)
         for name, fields in (("metrics.csv", METRIC_FIELDS), ("validation.csv", EVAL_FIELDS)):
-            with open(self.file(name), "w", newline="") as f:
-                csv.writer(f).writerow(fields)
+            self._write_csv(name, [fields])
 
     def saved_settings(self) -> dict:
         """The training settings in config.json (a TrainConfig as a dict)."""
@@ -70,17 +75,25 @@ class RunDirectory:
     def truncate_csv(self, name: str, column: str, keep_up_to: int) -> None:
         """Drops the rows whose `column` exceeds keep_up_to: what was written after the
         checkpoint, the part of the run a resume redoes."""
-        path = self.file(name)
-        with open(path, newline="") as f:
+        with open(self.file(name), newline="") as f:
             rows = list(csv.reader(f))
         index = rows[0].index(column)
         kept = [rows[0]] + [r for r in rows[1:] if r and int(r[index]) <= keep_up_to]
-        with open(path, "w", newline="") as f:
-            csv.writer(f).writerows(kept)
+        self._write_csv(name, kept)
 
     def append(self, name: str, rows: list) -> None:
-        with open(self.file(name), "a", newline="") as f:
+        """Adds rows to a CSV file through a copy, so a kill mid-write leaves the old file whole."""
+        tmp = self.file(name + ".tmp")
+        shutil.copyfile(self.file(name), tmp)
+        with open(tmp, "a", newline="") as f:
             csv.writer(f).writerows(rows)
+        os.replace(tmp, self.file(name))
+
+    def _write_csv(self, name: str, rows: list) -> None:
+        tmp = self.file(name + ".tmp")
+        with open(tmp, "w", newline="") as f:
+            csv.writer(f).writerows(rows)
+        os.replace(tmp, self.file(name))
 
 
 def plot_training_curves(run_dir: str | os.PathLike) -> Path:

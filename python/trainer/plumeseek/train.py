@@ -345,7 +345,9 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     counters = Counters()
     update_debt, recent_loss, recent_success = 0.0, math.nan, []  # what the loop carries from step to step
 
-    if resume:
+    # A run killed before its first checkpoint has nothing to go on from: it starts over.
+    restart = resume and run.path.is_dir() and not run.file(CHECKPOINT).exists()
+    if resume and not restart:
         checkpoint = load_checkpoint(run, network)
         online.load_state_dict(checkpoint["online"])
         target.load_state_dict(checkpoint["target"])
@@ -369,7 +371,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         run.truncate_csv("validation.csv", "updates", counters.updates)
     else:
         run.create({"train": dataclasses.asdict(cfg), "env": env_config.to_dict(), "network": network.to_dict(),
-                    "plumeseek_version": plumeseek.__version__})
+                    "plumeseek_version": plumeseek.__version__}, over_unfinished_start=restart)
 
     from torch.utils.tensorboard import SummaryWriter
 
@@ -576,8 +578,6 @@ def load_checkpoint(run: RunDirectory, network: NetworkConfig) -> dict:
     path = run.file(CHECKPOINT)
     if not run.path.is_dir():
         raise ValueError(f"--resume {str(run.path)!r}: no such run directory")
-    if not path.exists():
-        raise ValueError(f"--resume {str(run.path)!r}: no {CHECKPOINT} there yet (the run stopped before its first checkpoint)")
     try:
         checkpoint = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as error:
