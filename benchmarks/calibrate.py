@@ -67,7 +67,7 @@ def main() -> None:
     default_score = score(defaults, args.episodes)
     noise = 2 * 100 * np.sqrt(0.25 / args.episodes) / SUCCESS_TOLERANCE
     chosen = defaults if default_score <= 1.0 and default_score - best_score <= noise else best
-    print(f"## Search\n\n{len(candidates)} candidates x 3 configurations x {args.episodes} validation episodes of greedy "
+    print(f"## Grid search results\n\n{len(candidates)} candidates x 3 configurations x {args.episodes} validation episodes of greedy "
           f"({time.perf_counter() - started:.0f} s). Score: worst deviation from the paper in tolerance units "
           f"(1.0 = 5 points of success or 8 steps); ties go to fewer changes from the current defaults.\n")
     print("| rank | A_w | A_d | A_c | A_r | A_s | score |\n|---|---|---|---|---|---|---|")
@@ -75,7 +75,8 @@ def main() -> None:
         print(f"| {rank} | {p['a_w']} | {p['a_d']} | {p['a_c']} | {p['a_r']} | {p['a_s']} | {s:.3f} |")
     print(f"\nCurrent defaults {defaults}: score {default_score:.3f}; best candidate {best_score:.3f}; "
           f"sampling noise {noise:.3f}. Chosen: {'the current defaults' if chosen is defaults else chosen}.\n")
-    print(f"## Paper vs ours with {chosen}, {args.episodes} test episodes per configuration\n")
+    print(f"## Calibrated plume parameters against the paper\n\n{args.episodes} test episodes per configuration with\n\n"
+          f"```\n{chosen}\n```\n")
     print("| config | policy | success % paper | ours | steps paper | ours | reward paper | ours | within tolerance |")
     print("|---|---|---|---|---|---|---|---|---|")
     for config in CONFIGS:
