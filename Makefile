@@ -9,14 +9,16 @@ SANITIZE_BUILD := build/sanitize
 FUZZ_BUILD := build/fuzz
 FUZZ_TARGETS := fuzz_config fuzz_env fuzz_belief fuzz_baselines
 FUZZ_RUNS ?= 100000
+SHARED_BUILD := build/shared
+PACKAGE_PREFIX := build/prefix
 SOURCES := $(shell find cpp python -type f \( -name '*.cpp' -o -name '*.hpp' -o -name '*.py' -o -name '*.pyi' -o -name '*.json' \) 2>/dev/null)
 
-.PHONY: run test setup system-deps ctest ctest-sanitize fuzz pytest bench clean
+.PHONY: run test setup system-deps ctest ctest-sanitize fuzz cpp-package pytest bench clean
 
 run: setup
 	$(PY) -m plumeseek reproduce --out runs/latest
 
-test: setup ctest ctest-sanitize fuzz pytest
+test: setup ctest ctest-sanitize fuzz cpp-package pytest
 
 setup: system-deps $(VENV)/.stamp-installed
 
@@ -73,6 +75,17 @@ fuzz: system-deps
 	  fi; \
 	  echo "fuzz: $$target $$(grep -o 'Done [0-9]* runs in [0-9]* second(s)' $(FUZZ_BUILD)/$$target.log), $$(grep -o 'stat::average_exec_per_sec: *[0-9]*' $(FUZZ_BUILD)/$$target.log)"; \
 	done
+
+# The library built shared and installed into a fresh prefix as a CMake package, then a downstream
+# project (tests/cpp_package) that finds it, links it and runs it.
+cpp-package: system-deps
+	cmake -S . -B $(SHARED_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DBUILD_SHARED_LIBS=ON -DBUILD_TESTING=OFF >/dev/null
+	cmake --build $(SHARED_BUILD)
+	rm -rf $(PACKAGE_PREFIX) build/downstream
+	cmake --install $(SHARED_BUILD) --prefix $(PACKAGE_PREFIX) >/dev/null
+	cmake -S tests/cpp_package -B build/downstream -G Ninja -DCMAKE_PREFIX_PATH=$(abspath $(PACKAGE_PREFIX)) >/dev/null
+	cmake --build build/downstream
+	build/downstream/downstream
 
 pytest: $(VENV)/.stamp-installed
 	$(PY) -m pytest -q

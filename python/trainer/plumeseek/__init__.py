@@ -28,11 +28,12 @@ from plumeseek._core import (
 from plumeseek.gym_env import GasSourceEnv  # noqa: E402
 
 import gymnasium as _gym  # noqa: E402
+from importlib import metadata as _metadata  # noqa: E402
 
 # gymnasium.make("plumeseek/GasSource-v0", config="no_walls")
 _gym.register(id="plumeseek/GasSource-v0", entry_point="plumeseek.gym_env:GasSourceEnv")
 
-__version__ = "0.1.0"
+__version__ = _metadata.version("plumeseek")  # pyproject.toml's, as the C++ library's
 
 __all__ = [
     "ACTIONS",

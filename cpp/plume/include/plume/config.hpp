@@ -1,6 +1,8 @@
 // One struct holds every number of the simulated world: shapes, plume parameters, rewards.
 #pragma once
 
+#include "plume/export.hpp"
+
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
@@ -35,7 +37,7 @@ constexpr std::array<const char*, kNumChannels> kChannelNames = {"trajectory", "
 constexpr float kCurrentCell = 1.0f;
 constexpr float kVisitedCell = 0.5f;
 
-struct EnvConfig {
+struct PLUME_API EnvConfig {
   int height = 10;
   int width = 10;
   int episode_length = 100;

@@ -2,6 +2,8 @@
 // 4 x H x W observation written in place into a buffer that may belong to the caller.
 #pragma once
 
+#include "plume/export.hpp"
+
 #include <cstdint>
 #include <vector>
 
@@ -30,11 +32,11 @@ constexpr std::uint64_t kMaxStreamIndex = (1ULL << 32) - 1;  // validation/test 
 
 // Validation and test: (stream << 62) | (seed << 32) | index, the same episode for the same
 // (seed, index) whoever runs it. Training: a hash of (seed, env_index, episode) in the low 62 bits.
-std::uint64_t stream_episode_seed(SeedStream stream, std::uint64_t seed, std::uint64_t index);
-std::uint64_t train_episode_seed(std::uint64_t seed, std::uint64_t env_index, std::uint64_t episode);
-SeedStream seed_stream_of(std::uint64_t episode_seed);
+PLUME_API std::uint64_t stream_episode_seed(SeedStream stream, std::uint64_t seed, std::uint64_t index);
+PLUME_API std::uint64_t train_episode_seed(std::uint64_t seed, std::uint64_t env_index, std::uint64_t episode);
+PLUME_API SeedStream seed_stream_of(std::uint64_t episode_seed);
 
-class Env {
+class PLUME_API Env {
  public:
   // obs: the caller's buffer of config.obs_size() floats, or nullptr for one owned by the Env.
   // The Env owns the buffer's contents from its first reset on: it updates them incrementally.

@@ -1,6 +1,8 @@
 // Cells, moves, walls: breadth-first distances and straight-line visibility on the grid.
 #pragma once
 
+#include "plume/export.hpp"
+
 #include <cstdint>
 #include <cstdlib>
 #include <vector>
@@ -34,11 +36,11 @@ constexpr int kUnreachable = -1;
 
 // BFS distances (in moves through free cells) from `from` to every cell; kUnreachable where none.
 // `from` itself must be free.
-std::vector<int> bfs_distances(const WallMap& walls, Cell from);
+PLUME_API std::vector<int> bfs_distances(const WallMap& walls, Cell from);
 
 // Whether the straight segment between the centres of a and b passes through the interior of a
 // wall cell other than a and b themselves. A segment that only grazes a wall's corner is not
 // blocked (it passes between two diagonal cells without entering either).
-bool segment_blocked(const WallMap& walls, Cell a, Cell b);
+PLUME_API bool segment_blocked(const WallMap& walls, Cell a, Cell b);
 
 }  // namespace plume

@@ -1,6 +1,8 @@
 // The expected gas reading lambda of the paper's Eq. 4-7, for one episode's walls, source and wind.
 #pragma once
 
+#include "plume/export.hpp"
+
 #include <cstdint>
 #include <vector>
 
@@ -17,11 +19,11 @@ struct PlumeParams {
 // Eq. 4-7 for a cell at downwind distance x and crosswind distance y from the source.
 // airflow (A_b) and around_edge (A_o) are the wall indicators. r_y is evaluated only where
 // r_x > 0, so the plume width a_w + a_d x is never divided by where x < 0.
-double expected_reading(const PlumeParams& p, double x, double y, bool airflow, bool around_edge);
+PLUME_API double expected_reading(const PlumeParams& p, double x, double y, bool airflow, bool around_edge);
 
 // Wind angle convention: radians counter-clockwise from the +column direction ("east"), with
 // rows growing downward ("south"); the wind blows toward that direction.
-struct WindFrame {
+struct PLUME_API WindFrame {
   double cos_angle, sin_angle;
   explicit WindFrame(double angle);
   // Downwind (x) and crosswind (y) distances, in cells, of `cell` from `source`.
@@ -30,7 +32,7 @@ struct WindFrame {
 
 // Lambda over one episode, computed lazily and cached per cell: an episode needs it only at the
 // cells the robot visits, while model-based searchers and plots ask for the whole field.
-class PlumeField {
+class PLUME_API PlumeField {
  public:
   PlumeField(const PlumeParams& params, int height, int width);
 

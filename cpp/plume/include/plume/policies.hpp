@@ -2,6 +2,8 @@
 // would (its walls, wind, position and readings), except the oracle, which is told the source.
 #pragma once
 
+#include "plume/export.hpp"
+
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -15,7 +17,7 @@ struct PolicyOptions {
   bool greedy_random_ties = false;  // the paper's greedy takes the first best move in action order
 };
 
-class Policy {
+class PLUME_API Policy {
  public:
   virtual ~Policy() = default;
   // Called right after env.reset(); `seed` drives the policy's own randomness.
@@ -25,11 +27,11 @@ class Policy {
 };
 
 // "random", "greedy", "oracle", "infotaxis" or "space_aware_infotaxis".
-std::unique_ptr<Policy> make_policy(const std::string& name, const PolicyOptions& options = {});
-const std::vector<std::string>& policy_names();
+PLUME_API std::unique_ptr<Policy> make_policy(const std::string& name, const PolicyOptions& options = {});
+PLUME_API const std::vector<std::string>& policy_names();
 
 // Seed of a policy's randomness in an episode, derived from the episode seed.
-std::uint64_t policy_seed(std::uint64_t episode_seed);
+PLUME_API std::uint64_t policy_seed(std::uint64_t episode_seed);
 
 // The posterior over source cells kept by both infotaxis variants (public for tests).
 //
@@ -38,7 +40,7 @@ std::uint64_t policy_seed(std::uint64_t episode_seed);
 // candidate source s is weighted by the Poisson likelihood lambda_s(p)^C exp(-lambda_s(p)) / C!,
 // where lambda_s is Eq. 4-7 with the source at s, the known walls and the measured wind; and every
 // s within success_distance of p is ruled out (the search did not end there).
-class SourceBelief {
+class PLUME_API SourceBelief {
  public:
   void reset(Env& env);
   void observe(Cell position, int reading);
@@ -80,7 +82,7 @@ struct MoveScores {
   double expected_space_aware = 0.0;
   double p_found = 0.0;
 };
-MoveScores score_move(SourceBelief& belief, Cell cell);
+PLUME_API MoveScores score_move(SourceBelief& belief, Cell cell);
 
 struct EpisodeOutcome {
   double reward = 0.0;
@@ -90,7 +92,7 @@ struct EpisodeOutcome {
 };
 
 // Plays one episode per seed; the same seeds give the same episodes whatever the policy.
-std::vector<EpisodeOutcome> evaluate_policy(const EnvConfig& config, Policy& policy,
+PLUME_API std::vector<EpisodeOutcome> evaluate_policy(const EnvConfig& config, Policy& policy,
                                             const std::vector<std::uint64_t>& episode_seeds);
 
 }  // namespace plume

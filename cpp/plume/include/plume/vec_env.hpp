@@ -3,6 +3,8 @@
 // observation of every episode that just ended.
 #pragma once
 
+#include "plume/export.hpp"
+
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -11,7 +13,7 @@
 
 namespace plume {
 
-class VecEnv {
+class PLUME_API VecEnv {
  public:
   // Env i's k-th episode has seed train_episode_seed(seed, i, k) on the training stream, so a
   // given env plays the same episodes whatever num_envs is; on the validation and test streams it
