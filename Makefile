@@ -77,7 +77,7 @@ fuzz: system-deps
 	done
 
 # The library built shared and installed into a fresh prefix as a CMake package, then a downstream
-# project (tests/cpp_package) that finds it, links it and runs it.
+# project (tests/cpp_package) and the robot loop example (examples/cpp) that find it, link it and run.
 cpp-package: system-deps
 	cmake -S . -B $(SHARED_BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release -DBUILD_SHARED_LIBS=ON -DBUILD_TESTING=OFF >/dev/null
 	cmake --build $(SHARED_BUILD)
@@ -86,6 +86,9 @@ cpp-package: system-deps
 	cmake -S tests/cpp_package -B build/downstream -G Ninja -DCMAKE_PREFIX_PATH=$(abspath $(PACKAGE_PREFIX)) >/dev/null
 	cmake --build build/downstream
 	build/downstream/downstream
+	cmake -S examples/cpp -B build/robot_loop -G Ninja -DCMAKE_PREFIX_PATH=$(abspath $(PACKAGE_PREFIX)) >/dev/null
+	cmake --build build/robot_loop
+	build/robot_loop/robot_loop examples/robot_log.txt | tail -n 2
 
 pytest: $(VENV)/.stamp-installed
 	$(PY) -m pytest -q

@@ -45,22 +45,22 @@ std::string name_of(const std::map<std::string, Enum>& names, Enum value) {
   return "?";
 }
 
-WallMap to_wall_map(const py::handle& value) {
+WallMap to_wall_map(const py::handle& value, const std::string& what = "EnvConfig.fixed_walls") {
   const py::array array = py::array::ensure(value);
   if (!array || array.ndim() != 2)
-    throw std::invalid_argument("EnvConfig.fixed_walls must be a 2-D array of 0/1 or bool, got " +
+    throw std::invalid_argument(what + " must be a 2-D array of 0/1 or bool, got " +
                                 std::string(py::str(py::type::handle_of(value))) +
                                 (array ? " with " + std::to_string(array.ndim()) + " dimensions" : ""));
   const char kind = array.dtype().kind();
   if (kind != 'b' && kind != 'i' && kind != 'u')
-    throw std::invalid_argument("EnvConfig.fixed_walls must hold bool or integer 0/1, got dtype " +
+    throw std::invalid_argument(what + " must hold bool or integer 0/1, got dtype " +
                                 std::string(py::str(array.dtype())));
   const auto cells = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(array);
   WallMap walls(array.shape(0), array.shape(1));
   const std::int64_t* data = cells.data();
   for (py::ssize_t i = 0; i < cells.size(); ++i) {
     if (data[i] != 0 && data[i] != 1)
-      throw std::invalid_argument("EnvConfig.fixed_walls must hold only 0 and 1, got " + std::to_string(data[i]));
+      throw std::invalid_argument(what + " must hold only 0 and 1, got " + std::to_string(data[i]));
     walls.data()[i] = static_cast<std::uint8_t>(data[i]);
   }
   return walls;
@@ -472,9 +472,23 @@ PYBIND11_MODULE(_core, m) {
   }, py::arg("name"), py::arg("config"), py::arg("episode_seeds"), py::arg("greedy_random_ties") = false,
      "Plays one episode per seed with a C++ baseline; returns per-episode reward, steps, success, crashed.");
 
+  py::class_<ReadingSearcher>(m, "ReadingSearcher",
+                              "Infotaxis or space-aware infotaxis driven by a robot's own map, wind and readings.")
+      .def(py::init<const std::string&>(), py::arg("name"))
+      .def("begin", [](ReadingSearcher& s, const EnvConfig& config, const py::handle& walls, std::pair<int, int> start,
+                       double wind_angle) { s.begin(config, to_wall_map(walls, "walls"), {start.first, start.second}, wind_angle); },
+           py::arg("config"), py::arg("walls"), py::arg("start"), py::arg("wind_angle"),
+           "A new search from `start` on the map `walls` (H x W, 1 a wall) with the measured wind angle (radians).")
+      .def("next_move", [](ReadingSearcher& s, std::pair<int, int> position, double reading) {
+             return s.next_move({position.first, position.second}, reading);
+           }, py::arg("position"), py::arg("reading"),
+           "The reading measured at `position`: the next move (0 up, 1 down, 2 left, 3 right).")
+      .def_property_readonly("posterior", [](const ReadingSearcher& s) { return field_array(s.posterior(), s.width()); })
+      .def("entropy_bits", &ReadingSearcher::entropy_bits);
+
   py::class_<SourceBelief>(m, "SourceBelief", "The infotaxis posterior over source cells.")
       .def(py::init<>())
-      .def("reset", &SourceBelief::reset, py::arg("env"), py::keep_alive<1, 2>())
+      .def("reset", py::overload_cast<Env&>(&SourceBelief::reset), py::arg("env"), py::keep_alive<1, 2>())
       .def("observe", [](SourceBelief& b, int row, int col, int reading) { b.observe({row, col}, reading); },
            py::arg("row"), py::arg("col"), py::arg("reading"))
       .def_property_readonly("probabilities", [](const SourceBelief& b) { return field_array(b.probabilities(), b.width()); })

@@ -822,3 +822,77 @@ TEST(SourceBelief, RefusesABrokenSensorReadingAndAnOffGridCell) {
 }
 
 }  // namespace
+
+namespace {
+
+// A simulated episode's record: what a robot would have logged, and the move the simulator's
+// policy made at each reading.
+struct Logged {
+  plume::Cell position;
+  int reading;
+  int move;
+};
+
+TEST(ReadingSearcher, ReplayingAnEpisodeGivesTheSimulatorsMovesAndPosterior) {
+  for (const std::string name : {"infotaxis", "space_aware_infotaxis"}) {
+    for (const std::string preset : {"all_random", "no_walls"}) {
+      const plume::EnvConfig config = plume::EnvConfig::preset(preset);
+      for (std::uint64_t seed = 0; seed < 8; ++seed) {
+        plume::Env env(config);
+        env.reset(seed);
+        const plume::WallMap walls = env.walls();  // the robot's own copy of its map
+        const plume::Cell start = env.position();
+        const double wind = env.wind_angle();
+        const auto policy = plume::make_policy(name);
+        policy->begin_episode(env, plume::policy_seed(seed));
+        std::vector<Logged> log;
+        while (!env.done()) {
+          const int move = policy->act(env);
+          log.push_back({env.position(), env.last_reading(), move});
+          env.step(move);
+        }
+        plume::ReadingSearcher searcher(name);
+        searcher.begin(config, walls, start, wind);
+        plume::SourceBelief reference;
+        reference.reset(config, walls, start, wind);
+        for (const Logged& step : log) {
+          ASSERT_EQ(searcher.next_move(step.position, static_cast<double>(step.reading)), step.move)
+              << name << " " << preset << " seed " << seed;
+          reference.observe(step.position, step.reading);
+          for (std::size_t i = 0; i < reference.probabilities().size(); ++i)
+            ASSERT_NEAR(searcher.posterior()[i], reference.probabilities()[i], 1e-12);
+        }
+      }
+    }
+  }
+}
+
+TEST(ReadingSearcher, RefusesBadInputNamingTheValue) {
+  const plume::EnvConfig config = plume::EnvConfig::preset("all_random");
+  plume::WallMap walls = plume::WallMap::Zero(10, 10);
+  walls(2, 2) = 1;
+  EXPECT_THROW(plume::ReadingSearcher("greedy"), std::invalid_argument);
+  plume::ReadingSearcher searcher("space_aware_infotaxis");
+  EXPECT_THROW(searcher.next_move({0, 0}, 0.0), std::logic_error);  // before begin()
+  auto expect_message = [](auto call, const std::string& piece) {
+    try {
+      call();
+      ADD_FAILURE() << "accepted; expected a message with '" << piece << "'";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(piece), std::string::npos) << e.what();
+    }
+  };
+  expect_message([&] { searcher.begin(config, plume::WallMap::Zero(9, 10), {0, 0}, 0.0); }, "9 x 10");
+  expect_message([&] { searcher.begin(config, walls, {2, 2}, 0.0); }, "start (2, 2)");
+  expect_message([&] { searcher.begin(config, walls, {0, 0}, std::nan("")); }, "wind_angle");
+  searcher.begin(config, walls, {0, 0}, 1.0);
+  expect_message([&] { searcher.next_move({2, 2}, 0.0); }, "position (2, 2)");
+  expect_message([&] { searcher.next_move({-1, 0}, 0.0); }, "position (-1, 0)");
+  expect_message([&] { searcher.next_move({0, 0}, -1.0); }, "reading");
+  expect_message([&] { searcher.next_move({0, 0}, std::nan("")); }, "reading");
+  expect_message([&] { searcher.next_move({0, 0}, 1.5); }, "reading");
+  const int move = searcher.next_move({0, 0}, 0.0);
+  EXPECT_TRUE(move == 1 || move == 3);  // down or right: the only moves on the grid from (0, 0)
+}
+
+}  // namespace

@@ -11,14 +11,6 @@ namespace {
 
 constexpr std::uint64_t kPolicyStream = 0x706f6c6963795f5fULL;
 
-// Actions that keep the robot on the grid and off walls, in action order.
-int legal_moves(const Env& env, int* out) {
-  int n = 0;
-  for (int a = 0; a < kNumActions; ++a)
-    if (is_free(env.walls(), moved(env.position(), a))) out[n++] = a;
-  return n;
-}
-
 class RandomPolicy final : public Policy {
  public:
   void begin_episode(Env&, std::uint64_t seed) override { rng_.reseed(seed); }
@@ -76,35 +68,17 @@ class OraclePolicy final : public Policy {
   std::vector<int> distance_;
 };
 
+// The simulator's infotaxis: a ReadingSearcher fed with the Env's walls, wind and readings.
 class InfotaxisPolicy final : public Policy {
  public:
-  explicit InfotaxisPolicy(bool space_aware) : space_aware_(space_aware) {}
-  void begin_episode(Env& env, std::uint64_t) override { belief_.reset(env); }
-  int act(Env& env) override {
-    belief_.observe(env.position(), env.last_reading());
-    int moves[kNumActions];
-    const int n = legal_moves(env, moves);
-    if (n == 0) throw std::logic_error("infotaxis: the robot is walled in");
-    // Ties (for instance every move scoring 0 once the posterior is certain) go to the move more
-    // likely to end the search, then to the first in action order.
-    int best = moves[0];
-    double best_score = std::numeric_limits<double>::infinity(), best_found = -1.0;
-    for (int i = 0; i < n; ++i) {
-      const MoveScores s = score_move(belief_, moved(env.position(), moves[i]));
-      const double score = space_aware_ ? s.expected_space_aware : s.expected_entropy;
-      const bool tie = std::fabs(score - best_score) <= 1e-12 * std::max(1.0, std::fabs(score));
-      if ((!tie && score < best_score) || (tie && s.p_found > best_found)) {
-        best_score = score;
-        best_found = s.p_found;
-        best = moves[i];
-      }
-    }
-    return best;
+  explicit InfotaxisPolicy(const std::string& name) : searcher_(name) {}
+  void begin_episode(Env& env, std::uint64_t) override {
+    searcher_.begin(env.config(), env.walls(), env.position(), env.wind_angle());
   }
+  int act(Env& env) override { return searcher_.next_move(env.position(), env.last_reading()); }
 
  private:
-  bool space_aware_;
-  SourceBelief belief_;
+  ReadingSearcher searcher_;
 };
 
 double poisson_pmf(int k, double lambda) {
@@ -123,22 +97,22 @@ std::unique_ptr<Policy> make_policy(const std::string& name, const PolicyOptions
   if (name == "random") return std::make_unique<RandomPolicy>();
   if (name == "greedy") return std::make_unique<GreedyPolicy>(options.greedy_random_ties);
   if (name == "oracle") return std::make_unique<OraclePolicy>();
-  if (name == "infotaxis") return std::make_unique<InfotaxisPolicy>(false);
-  if (name == "space_aware_infotaxis") return std::make_unique<InfotaxisPolicy>(true);
+  if (name == "infotaxis" || name == "space_aware_infotaxis") return std::make_unique<InfotaxisPolicy>(name);
   throw std::invalid_argument("unknown policy '" + name +
                               "': expected one of random, greedy, oracle, infotaxis, space_aware_infotaxis");
 }
 
 std::uint64_t policy_seed(std::uint64_t episode_seed) { return splitmix64(episode_seed ^ kPolicyStream); }
 
-void SourceBelief::reset(Env& env) {
-  const EnvConfig& config = env.config();
+void SourceBelief::reset(Env& env) { reset(env.config(), env.walls(), env.position(), env.wind_angle()); }
+
+void SourceBelief::reset(const EnvConfig& config, const WallMap& walls, Cell start, double wind_angle) {
   params_ = PlumeParams::from(config);
-  walls_ = &env.walls();
-  has_walls_ = env.has_walls();
+  walls_ = &walls;
+  has_walls_ = (walls != 0).any();
   width_ = config.width;
   success_distance_ = config.success_distance;
-  wind_ = WindFrame(env.wind_angle());
+  wind_ = WindFrame(wind_angle);
   const auto cells = static_cast<std::size_t>(config.cells());
   belief_.assign(cells, 0.0);
   if (columns_.size() != cells) {
@@ -147,7 +121,6 @@ void SourceBelief::reset(Env& env) {
     epoch_ = 0;
   }
   invalidate_columns();
-  const Cell start = env.position();
   const std::vector<int> distance = bfs_distances(*walls_, start);
   double total = 0.0;
   for (std::size_t i = 0; i < cells; ++i) {
@@ -288,6 +261,56 @@ MoveScores score_move(SourceBelief& belief, Cell cell) {
     out.expected_space_aware += p_k * std::log2(weighted_distance / p_k + std::exp2(entropy - 1.0) - 0.5);
   }
   return out;
+}
+
+ReadingSearcher::ReadingSearcher(const std::string& name) : space_aware_(name == "space_aware_infotaxis") {
+  if (name != "infotaxis" && name != "space_aware_infotaxis")
+    throw std::invalid_argument("searcher must be infotaxis or space_aware_infotaxis, got '" + name + "'");
+}
+
+void ReadingSearcher::begin(const EnvConfig& config, const WallMap& walls, Cell start, double wind_angle) {
+  config.validate();
+  if (walls.rows() != config.height || walls.cols() != config.width)
+    throw std::invalid_argument("walls must be height x width = " + std::to_string(config.height) + " x " +
+                                std::to_string(config.width) + ", got " + std::to_string(walls.rows()) + " x " +
+                                std::to_string(walls.cols()));
+  if ((walls > 1).any()) throw std::invalid_argument("walls must hold only 0 (free) and 1 (wall)");
+  if (!is_free(walls, start))
+    throw std::invalid_argument("start (" + std::to_string(start.row) + ", " + std::to_string(start.col) +
+                                ") must be a free cell of the map");
+  if (!std::isfinite(wind_angle)) throw std::invalid_argument("wind_angle must be finite, got " + std::to_string(wind_angle));
+  walls_ = walls;
+  belief_.reset(config, walls_, start, wind_angle);
+}
+
+int ReadingSearcher::next_move(Cell position, double reading) {
+  if (walls_.size() == 0) throw std::logic_error("ReadingSearcher: call begin(config, walls, start, wind_angle) first");
+  if (!is_free(walls_, position))
+    throw std::invalid_argument("position (" + std::to_string(position.row) + ", " + std::to_string(position.col) +
+                                ") is off the map or on a wall");
+  if (!std::isfinite(reading) || reading < 0.0 || reading != std::floor(reading) || reading > kMaxExpectedReading * 10)
+    throw std::invalid_argument("reading must be a whole count in 0..1e7, got " + std::to_string(reading));
+  belief_.observe(position, static_cast<int>(reading));
+  int moves[kNumActions], n = 0;
+  for (int a = 0; a < kNumActions; ++a)
+    if (is_free(walls_, moved(position, a))) moves[n++] = a;
+  if (n == 0) throw std::logic_error("the robot is walled in at (" + std::to_string(position.row) + ", " +
+                                     std::to_string(position.col) + ")");
+  // Ties (for instance every move scoring 0 once the posterior is certain) go to the move more
+  // likely to end the search, then to the first in action order.
+  int best = moves[0];
+  double best_score = std::numeric_limits<double>::infinity(), best_found = -1.0;
+  for (int i = 0; i < n; ++i) {
+    const MoveScores s = score_move(belief_, moved(position, moves[i]));
+    const double score = space_aware_ ? s.expected_space_aware : s.expected_entropy;
+    const bool tie = std::fabs(score - best_score) <= 1e-12 * std::max(1.0, std::fabs(score));
+    if ((!tie && score < best_score) || (tie && s.p_found > best_found)) {
+      best_score = score;
+      best_found = s.p_found;
+      best = moves[i];
+    }
+  }
+  return best;
 }
 
 std::vector<EpisodeOutcome> evaluate_policy(const EnvConfig& config, Policy& policy,

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['ACTIONS', 'CHANNELS', 'Env', 'EnvConfig', 'MAX_GRID_SIZE', 'MAX_STREAM_SEED', 'MIN_GRID_SIZE', 'NUM_ACTIONS', 'NUM_CHANNELS', 'PRESETS', 'Policy', 'SourceBelief', 'TRAJECTORY_CURRENT', 'TRAJECTORY_ENCODINGS', 'TRAJECTORY_VISITED', 'VecEnv', 'bfs_distances', 'evaluate_baseline', 'make_policy', 'policy_names', 'policy_seed', 'seed_stream_of', 'segment_blocked', 'stream_episode_seed', 'train_episode_seed']
+__all__: list[str] = ['ACTIONS', 'CHANNELS', 'Env', 'EnvConfig', 'MAX_GRID_SIZE', 'MAX_STREAM_SEED', 'MIN_GRID_SIZE', 'NUM_ACTIONS', 'NUM_CHANNELS', 'PRESETS', 'Policy', 'ReadingSearcher', 'SourceBelief', 'TRAJECTORY_CURRENT', 'TRAJECTORY_ENCODINGS', 'TRAJECTORY_VISITED', 'VecEnv', 'bfs_distances', 'evaluate_baseline', 'make_policy', 'policy_names', 'policy_seed', 'seed_stream_of', 'segment_blocked', 'stream_episode_seed', 'train_episode_seed']
 class EnvConfig:
     __hash__: typing.ClassVar[None] = None
     a_c: float
@@ -185,6 +185,25 @@ class Policy:
     def act(self, env: Env) -> int:
         ...
     def begin_episode(self, env: Env, seed: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+class ReadingSearcher:
+    """
+    Infotaxis or space-aware infotaxis driven by a robot's own map, wind and readings.
+    """
+    def __init__(self, name: str) -> None:
+        ...
+    def begin(self, config: EnvConfig, walls: typing.Any, start: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex], wind_angle: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        """
+        A new search from `start` on the map `walls` (H x W, 1 a wall) with the measured wind angle (radians).
+        """
+    def entropy_bits(self) -> float:
+        ...
+    def next_move(self, position: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex], reading: typing.SupportsFloat | typing.SupportsIndex) -> int:
+        """
+        The reading measured at `position`: the next move (0 up, 1 down, 2 left, 3 right).
+        """
+    @property
+    def posterior(self) -> numpy.typing.NDArray[numpy.float64]:
         ...
 class SourceBelief:
     """

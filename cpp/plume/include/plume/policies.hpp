@@ -43,6 +43,9 @@ PLUME_API std::uint64_t policy_seed(std::uint64_t episode_seed);
 class PLUME_API SourceBelief {
  public:
   void reset(Env& env);
+  // The same prior from what a robot knows: its walls (kept by reference: they must outlive the
+  // belief), the start cell, the measured wind direction and the config's plume and rules.
+  void reset(const EnvConfig& config, const WallMap& walls, Cell start, double wind_angle);
   void observe(Cell position, int reading);
   // Expected reading at `cell` for every candidate source (0 where not a candidate when the
   // column was computed; columns are cached until reset/set_probabilities, so a source ruled out
@@ -83,6 +86,36 @@ struct MoveScores {
   double p_found = 0.0;
 };
 PLUME_API MoveScores score_move(SourceBelief& belief, Cell cell);
+
+// Infotaxis or space-aware infotaxis driven by a robot's own map, wind and readings: no simulator
+// state and no random numbers. The simulator's infotaxis policies are this, fed from an Env.
+class PLUME_API ReadingSearcher {
+ public:
+  // name: "infotaxis" or "space_aware_infotaxis".
+  explicit ReadingSearcher(const std::string& name);
+  ReadingSearcher(const ReadingSearcher&) = delete;  // the belief points into walls_
+  ReadingSearcher& operator=(const ReadingSearcher&) = delete;
+
+  // A new search. config: the grid size, the plume parameters and the search rules
+  // (min_start_distance, success_distance) of the robot's world; walls: its map, height x width,
+  // 1 a wall; start: where the search begins, a free cell; wind_angle: the measured wind direction
+  // in radians, counter-clockwise from +column. Throws std::invalid_argument naming a bad value.
+  void begin(const EnvConfig& config, const WallMap& walls, Cell start, double wind_angle);
+
+  // The reading measured at `position` (the start, then the cell after each move): the next
+  // move, 0 up, 1 down, 2 left, 3 right. Throws std::invalid_argument for a position off the map
+  // or on a wall, or a reading that is negative, not finite or not a whole count.
+  int next_move(Cell position, double reading);
+  // P(source at cell), row-major H x W, after the readings so far.
+  const std::vector<double>& posterior() const { return belief_.probabilities(); }
+  double entropy_bits() const { return belief_.entropy_bits(); }
+  int width() const { return static_cast<int>(walls_.cols()); }
+
+ private:
+  bool space_aware_;
+  WallMap walls_;
+  SourceBelief belief_;
+};
 
 struct EpisodeOutcome {
   double reward = 0.0;
