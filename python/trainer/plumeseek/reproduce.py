@@ -258,7 +258,10 @@ def ship(out: Path, models: Path, command: str) -> None:
         world = World.from_dict(entry["world"])
         where = f"--world {world.source}" if world.source else f"--config {name}"
         (folder / "report.md").write_text(
-            card + f"\nRegenerate with:\n\n    {command}\n\nEvaluate in one line:\n\n"
+            card + f"\nRegenerate with:\n\n    {command}\n\n"
+            "A seed's weights are bit-identical only with the same thread count (the threads column above): "
+            f"`plumeseek train {where} --updates U --seed S --threads T --out OUT/{name}/seedS` retrains one seed, "
+            "and reproduce uses a finished run it finds there.\n\nEvaluate in one line:\n\n"
             f"    plumeseek evaluate --policy models/{name}/policy.onnx {where}\n")
     log(f"shipped {', '.join(report['configs'])} into {models}")
 
