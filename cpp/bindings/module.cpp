@@ -486,6 +486,12 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("posterior", [](const ReadingSearcher& s) { return field_array(s.posterior(), s.width()); })
       .def("entropy_bits", &ReadingSearcher::entropy_bits);
 
+  m.def("greedy_move", [](const py::handle& walls, std::pair<int, int> position, const std::array<double, kNumActions>& readings) {
+          return greedy_move(to_wall_map(walls, "walls"), {position.first, position.second}, readings);
+        }, py::arg("walls"), py::arg("position"), py::arg("readings"),
+        "The paper's greedy from a robot's readings at its free neighbours (readings[a]: the count at the cell "
+        "move a leads to; ignored where that is a wall or off the map): the move to the highest, ties to the first.");
+
   py::class_<SourceBelief>(m, "SourceBelief", "The infotaxis posterior over source cells.")
       .def(py::init<>())
       .def("reset", py::overload_cast<Env&>(&SourceBelief::reset), py::arg("env"), py::keep_alive<1, 2>())

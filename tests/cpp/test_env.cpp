@@ -896,3 +896,28 @@ TEST(ReadingSearcher, RefusesBadInputNamingTheValue) {
 }
 
 }  // namespace
+
+namespace {
+
+TEST(GreedyMove, TheHighestFreeNeighbourFirstOnTiesAndBadInputRefused) {
+  plume::WallMap walls = plume::WallMap::Zero(5, 5);
+  walls(1, 2) = 1;  // above (2, 2)
+  const double nan = std::nan("");
+  // Up is a wall: its reading is ignored, even when NaN or huge.
+  EXPECT_EQ(plume::greedy_move(walls, {2, 2}, {nan, 1.0, 3.0, 2.0}), 2);
+  EXPECT_EQ(plume::greedy_move(walls, {2, 2}, {99.0, 4.0, 4.0, 4.0}), 1);  // ties: first in action order
+  EXPECT_EQ(plume::greedy_move(walls, {0, 0}, {nan, 0.0, nan, 0.0}), 1);   // up and left are off the map
+  EXPECT_THROW(plume::greedy_move(walls, {1, 2}, {0.0, 0.0, 0.0, 0.0}), std::invalid_argument);  // on a wall
+  EXPECT_THROW(plume::greedy_move(walls, {5, 0}, {0.0, 0.0, 0.0, 0.0}), std::invalid_argument);  // off the map
+  EXPECT_THROW(plume::greedy_move(walls, {2, 2}, {0.0, -1.0, 0.0, 0.0}), std::invalid_argument);
+  EXPECT_THROW(plume::greedy_move(walls, {2, 2}, {0.0, 0.0, nan, 0.0}), std::invalid_argument);
+  // Random ties: each tied move, never a lower one.
+  plume::Rng rng(5);
+  int seen[4] = {0, 0, 0, 0};
+  for (int i = 0; i < 400; ++i) ++seen[plume::greedy_move(walls, {2, 2}, {0.0, 4.0, 1.0, 4.0}, &rng)];
+  EXPECT_EQ(seen[0] + seen[2], 0);
+  EXPECT_GT(seen[1], 120);
+  EXPECT_GT(seen[3], 120);
+}
+
+}  // namespace

@@ -1,12 +1,12 @@
 """An independent numpy implementation of the plume model (the paper's Eq. 4-7) and the episode
-rules, written from the specification in issue 2, not from the C++.
+rules, written from the paper's specification (Eq. 4-7 and the episode rules below), not from the C++.
 
 The tests compare the C++ simulator against it through the binding; ``benchmarks/bench_sim.py``
 times ``NumpyEnv`` as "the numpy reference". tests/cpp/test_support.hpp keeps a C++ reference of
 its own because ctest runs on the library alone, without Python (its header says what each covers). Nothing here imports plumeseek: configurations are read through their
 ``to_dict()`` (or given as plain dicts), so this file stands on numpy alone.
 
-Conventions (issue 2):
+Conventions:
 - Cells are unit squares centred on integer coordinates (row, col); row 0 is the top.
 - Wind angle theta: radians counter-clockwise from the +column direction (east), rows growing
   downward (south). For cell (r, c) and source (rs, cs): east = c - cs, north = rs - r,
@@ -304,7 +304,7 @@ def reachable(walls, start, goal) -> bool:
 
 
 class NumpyEnv:
-    """The episode of issue 2 in plain numpy: walls, source, start and wind drawn with a numpy
+    """The episode in plain numpy: walls, source, start and wind drawn with a numpy
     Generator; Poisson readings with ``rng.poisson``; lambda computed lazily at visited cells.
 
     reset(seed=None) -> obs; step(action) -> (obs, reward, terminated, truncated, success).

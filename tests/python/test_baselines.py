@@ -508,3 +508,14 @@ def test_source_belief_bad_input():
         belief.set_probabilities(np.zeros((10, 10)))
     with pytest.raises(ValueError, match="unknown policy 'nope'"):
         make_policy("nope")
+
+
+def test_greedy_move_from_a_robots_neighbour_readings():
+    walls = np.zeros((5, 5), np.uint8)
+    walls[1, 2] = 1
+    assert plumeseek._core.greedy_move(walls, (2, 2), [float("nan"), 1, 3, 2]) == 2  # up is a wall: ignored
+    assert plumeseek._core.greedy_move(walls, (2, 2), [0, 4, 4, 4]) == 1  # ties: the first move
+    with pytest.raises(ValueError, match=r"readings\[1\].*got -1"):
+        plumeseek._core.greedy_move(walls, (2, 2), [0, -1, 0, 0])
+    with pytest.raises(ValueError, match=r"position \(1, 2\) is off the map or on a wall"):
+        plumeseek._core.greedy_move(walls, (1, 2), [0, 0, 0, 0])

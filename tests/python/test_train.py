@@ -477,7 +477,8 @@ def test_every_setting_parses_from_the_command_line():
     from plumeseek.train import TrainConfig
 
     defaults = TrainConfig()
-    names = [f.name for f in dataclasses.fields(TrainConfig) if f.name not in ("config", "preset")]
+    # config, preset and world come from --config, --preset and --world / --set (test_worlds.py)
+    names = [f.name for f in dataclasses.fields(TrainConfig) if f.name not in ("config", "preset", "world")]
     argv = ["train"]
     for name in names:
         value, flag = getattr(defaults, name), name.replace("_", "-")

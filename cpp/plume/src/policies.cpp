@@ -26,20 +26,12 @@ class GreedyPolicy final : public Policy {
   explicit GreedyPolicy(bool random_ties) : random_ties_(random_ties) {}
   void begin_episode(Env&, std::uint64_t seed) override { rng_.reseed(seed); }
   int act(Env& env) override {
-    int best_action = 0, best_reading = -1, ties = 0;
+    std::array<double, kNumActions> readings{};
     for (int a = 0; a < kNumActions; ++a) {
       const Cell n = moved(env.position(), a);
-      if (!is_free(env.walls(), n)) continue;
-      const int reading = rng_.poisson(env.expected_reading(n));
-      if (reading > best_reading) {
-        best_reading = reading;
-        best_action = a;
-        ties = 1;
-      } else if (reading == best_reading && random_ties_ && rng_.below(static_cast<std::uint32_t>(++ties)) == 0) {
-        best_action = a;  // reservoir sampling: each tied move kept with probability 1/ties
-      }
+      if (is_free(env.walls(), n)) readings[static_cast<std::size_t>(a)] = rng_.poisson(env.expected_reading(n));
     }
-    return best_action;
+    return greedy_move(env.walls(), env.position(), readings, random_ties_ ? &rng_ : nullptr);
   }
 
  private:
@@ -311,6 +303,31 @@ int ReadingSearcher::next_move(Cell position, double reading) {
     }
   }
   return best;
+}
+
+int greedy_move(const WallMap& walls, Cell position, const std::array<double, kNumActions>& readings, Rng* tie_breaker) {
+  if (!is_free(walls, position))
+    throw std::invalid_argument("position (" + std::to_string(position.row) + ", " + std::to_string(position.col) +
+                                ") is off the map or on a wall");
+  int best_action = -1, ties = 0;
+  double best_reading = -1.0;
+  for (int a = 0; a < kNumActions; ++a) {
+    if (!is_free(walls, moved(position, a))) continue;
+    const double reading = readings[static_cast<std::size_t>(a)];
+    if (!std::isfinite(reading) || reading < 0.0)
+      throw std::invalid_argument("readings[" + std::to_string(a) + "] (a free neighbour's) must be a finite count >= 0, got " +
+                                  std::to_string(reading));
+    if (reading > best_reading) {
+      best_reading = reading;
+      best_action = a;
+      ties = 1;
+    } else if (reading == best_reading && tie_breaker != nullptr &&
+               tie_breaker->below(static_cast<std::uint32_t>(++ties)) == 0) {
+      best_action = a;  // reservoir sampling: each tied move kept with probability 1/ties
+    }
+  }
+  if (best_action < 0) throw std::logic_error("greedy: the robot is walled in");
+  return best_action;
 }
 
 std::vector<EpisodeOutcome> evaluate_policy(const EnvConfig& config, Policy& policy,

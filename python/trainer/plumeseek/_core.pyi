@@ -4,10 +4,11 @@ plumeseek's C++ gas-plume simulator
 # Hand-kept from pybind11-stubgen's output (pip install pybind11-stubgen; pybind11-stubgen
 # plumeseek._core); tests/python/test_core_stub.py checks it against the compiled module.
 from __future__ import annotations
+import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['ACTIONS', 'CHANNELS', 'Env', 'EnvConfig', 'MAX_GRID_SIZE', 'MAX_STREAM_SEED', 'MIN_GRID_SIZE', 'NUM_ACTIONS', 'NUM_CHANNELS', 'PRESETS', 'Policy', 'ReadingSearcher', 'SourceBelief', 'TRAJECTORY_CURRENT', 'TRAJECTORY_ENCODINGS', 'TRAJECTORY_VISITED', 'VecEnv', 'bfs_distances', 'evaluate_baseline', 'make_policy', 'policy_names', 'policy_seed', 'seed_stream_of', 'segment_blocked', 'stream_episode_seed', 'train_episode_seed']
+__all__: list[str] = ['ACTIONS', 'CHANNELS', 'Env', 'EnvConfig', 'MAX_GRID_SIZE', 'MAX_STREAM_SEED', 'MIN_GRID_SIZE', 'NUM_ACTIONS', 'NUM_CHANNELS', 'PRESETS', 'Policy', 'ReadingSearcher', 'SourceBelief', 'TRAJECTORY_CURRENT', 'TRAJECTORY_ENCODINGS', 'TRAJECTORY_VISITED', 'VecEnv', 'bfs_distances', 'evaluate_baseline', 'greedy_move', 'make_policy', 'policy_names', 'policy_seed', 'seed_stream_of', 'segment_blocked', 'stream_episode_seed', 'train_episode_seed']
 class EnvConfig:
     __hash__: typing.ClassVar[None] = None
     a_c: float
@@ -233,6 +234,10 @@ def bfs_distances(walls: typing.Any, from_cell: tuple[typing.SupportsInt | typin
 def evaluate_baseline(name: str, config: EnvConfig, episode_seeds: typing.Any, greedy_random_ties: bool = False) -> dict:
     """
     Plays one episode per seed with a C++ baseline; returns per-episode reward, steps, success, crashed.
+    """
+def greedy_move(walls: typing.Any, position: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex], readings: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(4)"]) -> int:
+    """
+    The paper's greedy from a robot's readings at its free neighbours (readings[a]: the count at the cell move a leads to; ignored where that is a wall or off the map): the move to the highest, ties to the first.
     """
 def make_policy(name: str, greedy_random_ties: bool = False) -> Policy:
     ...

@@ -4,12 +4,14 @@
 
 #include "plume/export.hpp"
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "plume/env.hpp"
+#include "plume/rng.hpp"
 
 namespace plume {
 
@@ -116,6 +118,15 @@ class PLUME_API ReadingSearcher {
   WallMap walls_;
   SourceBelief belief_;
 };
+
+// The paper's greedy, driven by readings a robot takes at its free neighbours: readings[a] is the
+// count measured at the cell move a leads to (ignored where that cell is off the map or a wall).
+// The move to the highest reading; ties go to the first move in action order, or, with
+// tie_breaker, uniformly at random from its draws. Throws std::invalid_argument for a position
+// off the map or on a wall, or a free neighbour's reading that is negative or not finite. The
+// simulator's greedy is this, with the readings drawn from the plume.
+PLUME_API int greedy_move(const WallMap& walls, Cell position, const std::array<double, kNumActions>& readings,
+                          Rng* tie_breaker = nullptr);
 
 struct EpisodeOutcome {
   double reward = 0.0;
