@@ -5,6 +5,7 @@
 #include <pybind11/stl.h>
 
 #include <map>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -104,7 +105,9 @@ const std::vector<FieldBinding> kFields = {
     PLUME_ENUM_FIELD(source_mode, kSourceModes), PLUME_FIELD(source_row, int), PLUME_FIELD(source_col, int),
     PLUME_ENUM_FIELD(trajectory, kTrajectories), PLUME_FIELD(min_start_distance, int),
     PLUME_FIELD(success_distance, int), PLUME_FIELD(reward_success, double), PLUME_FIELD(reward_failure, double),
-    PLUME_FIELD(reward_step, double),
+    PLUME_FIELD(reward_step, double), PLUME_FIELD(wind_offset_deg, double), PLUME_FIELD(wind_noise_deg, double),
+    PLUME_FIELD(wind_drift_deg, double), PLUME_FIELD(sensor_background, double), PLUME_FIELD(sensor_gain, double),
+    PLUME_FIELD(sensor_dropout, double),
 };
 #undef PLUME_FIELD
 #undef PLUME_ENUM_FIELD
@@ -322,6 +325,8 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("start", [](const Env& env) { return cell_tuple(env.start()); })
       .def_property_readonly("position", [](const Env& env) { return cell_tuple(env.position()); })
       .def_property_readonly("wind_angle", &Env::wind_angle)
+      .def_property_readonly("measured_wind_angle", &Env::measured_wind_angle,
+                             "The wind direction measured at the latest reading (the true one unless perturbed).")
       .def_property_readonly("steps", &Env::steps)
       .def_property_readonly("done", &Env::done)
       .def_property_readonly("episode_seed", &Env::episode_seed)
@@ -438,16 +443,18 @@ PYBIND11_MODULE(_core, m) {
   py::class_<Policy>(m, "Policy", "A C++ baseline searcher: begin_episode(env, seed) after env.reset, then act(env).")
       .def("begin_episode", &Policy::begin_episode, py::arg("env"), py::arg("seed"))
       .def("act", &Policy::act, py::arg("env"));
-  m.def("make_policy", [](const std::string& name, bool greedy_random_ties) {
-    return make_policy(name, PolicyOptions{greedy_random_ties});
-  }, py::arg("name"), py::arg("greedy_random_ties") = false);
+  m.def("make_policy", [](const std::string& name, bool greedy_random_ties, std::optional<EnvConfig> model) {
+    return make_policy(name, PolicyOptions{greedy_random_ties, std::move(model)});
+  }, py::arg("name"), py::arg("greedy_random_ties") = false, py::arg("model") = py::none(),
+     "A baseline; model: the EnvConfig the infotaxis searchers reason with (default: the world's).");
   m.def("policy_names", &policy_names);
   m.def("policy_seed", &policy_seed, py::arg("episode_seed"));
   m.def("evaluate_baseline", [](const std::string& name, const EnvConfig& config, const py::object& seeds_in,
-                                bool greedy_random_ties) {
+                                bool greedy_random_ties, std::optional<EnvConfig> model) {
     config.validate();
+    if (model) model->validate();
     const std::vector<std::uint64_t> seeds = seed_vector(seeds_in);
-    auto policy = make_policy(name, PolicyOptions{greedy_random_ties});
+    auto policy = make_policy(name, PolicyOptions{greedy_random_ties, std::move(model)});
     std::vector<EpisodeOutcome> outcomes;
     {
       py::gil_scoped_release release;
@@ -470,6 +477,7 @@ PYBIND11_MODULE(_core, m) {
     out["crashed"] = crashed;
     return out;
   }, py::arg("name"), py::arg("config"), py::arg("episode_seeds"), py::arg("greedy_random_ties") = false,
+     py::arg("model") = py::none(),
      "Plays one episode per seed with a C++ baseline; returns per-episode reward, steps, success, crashed.");
 
   py::class_<ReadingSearcher>(m, "ReadingSearcher",

@@ -96,6 +96,14 @@ inline plume::EnvConfig fuzzed_config(FuzzedDataProvider& in, bool wide, int max
   c.reward_success = real(-50.0, 50.0);
   c.reward_failure = real(-50.0, 50.0);
   c.reward_step = real(-5.0, 5.0);
+  if (in.ConsumeBool()) {  // the world apart from the model, half the time
+    c.wind_offset_deg = real(-180.0, 180.0);
+    c.wind_noise_deg = real(0.0, 45.0);
+    c.wind_drift_deg = real(0.0, 20.0);
+    c.sensor_background = real(0.0, 2.0);
+    c.sensor_gain = real(0.0, 3.0);
+    c.sensor_dropout = real(0.0, 1.0);
+  }
   return c;
 }
 

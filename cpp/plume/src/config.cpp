@@ -121,6 +121,14 @@ void EnvConfig::validate() const {
     rule << "must keep the peak expected reading a_s (1 + 1 / a_r) at most " << kMaxExpectedReading << " (a_r = " << a_r << ")";
     fail("a_s", a_s, rule.str());
   }
+  require_finite("wind_offset_deg", wind_offset_deg);
+  require_non_negative("wind_noise_deg", wind_noise_deg);
+  require_non_negative("wind_drift_deg", wind_drift_deg);
+  require_non_negative("sensor_background", sensor_background);
+  require_non_negative("sensor_gain", sensor_gain);
+  if (!(sensor_dropout >= 0.0 && sensor_dropout <= 1.0)) fail("sensor_dropout", sensor_dropout, "must be a probability in [0, 1]");
+  if (!(sensor_gain * a_s * (1.0 + 1.0 / a_r) + sensor_background <= kMaxExpectedReading))
+    fail("sensor_gain", sensor_gain, "must keep the peak expected reading gain a_s (1 + 1 / a_r) + background at most 1000000");
   require_finite("reward_success", reward_success);
   require_finite("reward_failure", reward_failure);
   require_finite("reward_step", reward_step);

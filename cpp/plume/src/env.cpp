@@ -14,6 +14,18 @@ constexpr double kTwoPi = 6.283185307179586476925286766559;
 // Domain separation of the streams drawn from one episode seed.
 constexpr std::uint64_t kLayoutStream = 0x6c61796f75745f5fULL;
 constexpr std::uint64_t kReadingStream = 0x72656164696e6773ULL;
+constexpr std::uint64_t kPerturbStream = 0x7065727475726221ULL;
+constexpr double kRadiansPerDegree = kTwoPi / 360.0;
+
+double wrapped_angle(double angle) {
+  angle = std::fmod(angle, kTwoPi);
+  return angle < 0.0 ? angle + kTwoPi : angle;
+}
+
+float turns_of(double angle) {
+  const float turns = static_cast<float>(angle / kTwoPi);
+  return turns >= 1.0f ? 0.0f : turns;  // float rounding of angles just below 2 pi
+}
 
 const EnvConfig& validated(const EnvConfig& config) {
   config.validate();
@@ -156,8 +168,8 @@ void Env::reset(std::uint64_t episode_seed) {
   reading_rng_.reseed(splitmix64(episode_seed ^ kReadingStream));
   episode_seed_ = episode_seed;
   plume_.set_episode(&walls_, has_walls_, source_, wind_angle_);
-  wind_turns_ = static_cast<float>(wind_angle_ / kTwoPi);
-  if (wind_turns_ >= 1.0f) wind_turns_ = 0.0f;  // float rounding of angles just below 2 pi
+  wind_turns_ = turns_of(wind_angle_);
+  perturb_rng_.reseed(splitmix64(episode_seed ^ kPerturbStream));
   position_ = start_;
   source_distances_ready_ = false;
   steps_ = 0;
@@ -187,13 +199,25 @@ void Env::reset(std::uint64_t episode_seed) {
 
 void Env::observe_current_cell() {
   const int i = position_.row * config_.width + position_.col;
-  last_reading_ = reading_rng_.poisson(plume_.at(position_));
+  float wind = wind_turns_;
+  if (!config_.perturbed()) {
+    last_reading_ = reading_rng_.poisson(plume_.at(position_));
+    measured_wind_angle_ = wind_angle_;
+  } else {
+    // Drawn whatever the dropout, so a dropout does not shift the readings that follow.
+    last_reading_ = reading_rng_.poisson(config_.sensor_gain * plume_.at(position_) + config_.sensor_background);
+    if (config_.sensor_dropout > 0.0 && perturb_rng_.uniform() < config_.sensor_dropout) last_reading_ = 0;
+    double measured = wind_angle_ + config_.wind_offset_deg * kRadiansPerDegree;
+    if (config_.wind_noise_deg > 0.0) measured += config_.wind_noise_deg * kRadiansPerDegree * perturb_rng_.normal();
+    measured_wind_angle_ = wrapped_angle(measured);
+    wind = turns_of(measured_wind_angle_);
+  }
   if (visits_[static_cast<std::size_t>(i)]++ == 0) visited_.push_back(i);
   obs_[kTrajectory * cells_ + i] = config_.trajectory == TrajectoryEncoding::kPaper
                                        ? kCurrentCell
                                        : -static_cast<float>(visits_[static_cast<std::size_t>(i)]);
   obs_[kReading * cells_ + i] = static_cast<float>(last_reading_);
-  obs_[kWind * cells_ + i] = wind_turns_;
+  obs_[kWind * cells_ + i] = wind;
 }
 
 StepResult Env::step(int action) {
@@ -203,6 +227,11 @@ StepResult Env::step(int action) {
   if (done_) throw std::logic_error("step() after the episode ended: call reset() first");
   ++steps_;
   StepResult result;
+  if (config_.wind_drift_deg > 0.0) {  // the true wind turns: the plume follows it
+    wind_angle_ = wrapped_angle(wind_angle_ + config_.wind_drift_deg * kRadiansPerDegree * perturb_rng_.normal());
+    wind_turns_ = turns_of(wind_angle_);
+    plume_.set_episode(&walls_, has_walls_, source_, wind_angle_);
+  }
   const Cell next = moved(position_, action);
   if (!is_free(walls_, next)) {
     // A crash leaves the robot, and the observation, where they were.

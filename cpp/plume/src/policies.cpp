@@ -63,14 +63,16 @@ class OraclePolicy final : public Policy {
 // The simulator's infotaxis: a ReadingSearcher fed with the Env's walls, wind and readings.
 class InfotaxisPolicy final : public Policy {
  public:
-  explicit InfotaxisPolicy(const std::string& name) : searcher_(name) {}
+  InfotaxisPolicy(const std::string& name, std::optional<EnvConfig> model) : searcher_(name), model_(std::move(model)) {}
+  // What the robot has: its map, its start, the wind it measured there, and the model.
   void begin_episode(Env& env, std::uint64_t) override {
-    searcher_.begin(env.config(), env.walls(), env.position(), env.wind_angle());
+    searcher_.begin(model_ ? *model_ : env.config(), env.walls(), env.position(), env.measured_wind_angle());
   }
   int act(Env& env) override { return searcher_.next_move(env.position(), env.last_reading()); }
 
  private:
   ReadingSearcher searcher_;
+  std::optional<EnvConfig> model_;
 };
 
 double poisson_pmf(int k, double lambda) {
@@ -89,7 +91,7 @@ std::unique_ptr<Policy> make_policy(const std::string& name, const PolicyOptions
   if (name == "random") return std::make_unique<RandomPolicy>();
   if (name == "greedy") return std::make_unique<GreedyPolicy>(options.greedy_random_ties);
   if (name == "oracle") return std::make_unique<OraclePolicy>();
-  if (name == "infotaxis" || name == "space_aware_infotaxis") return std::make_unique<InfotaxisPolicy>(name);
+  if (name == "infotaxis" || name == "space_aware_infotaxis") return std::make_unique<InfotaxisPolicy>(name, options.model);
   throw std::invalid_argument("unknown policy '" + name +
                               "': expected one of random, greedy, oracle, infotaxis, space_aware_infotaxis");
 }

@@ -29,6 +29,9 @@ class EnvConfig:
     start_col: int
     start_mode: str
     start_row: int
+    sensor_background: float
+    sensor_dropout: float
+    sensor_gain: float
     success_distance: int
     trajectory: str
     wall_length_max: int
@@ -37,6 +40,9 @@ class EnvConfig:
     wall_segments_max: int
     wall_segments_min: int
     width: int
+    wind_drift_deg: float
+    wind_noise_deg: float
+    wind_offset_deg: float
     @staticmethod
     def from_dict(arg0: dict) -> EnvConfig:
         ...
@@ -116,6 +122,11 @@ class Env:
     @property
     def walls(self) -> numpy.typing.NDArray[numpy.bool]:
         ...
+    @property
+    def measured_wind_angle(self) -> float:
+        """
+        The wind direction measured at the latest reading (the true one unless perturbed).
+        """
     @property
     def wind_angle(self) -> float:
         ...
@@ -231,7 +242,7 @@ def bfs_distances(walls: typing.Any, from_cell: tuple[typing.SupportsInt | typin
     """
     BFS distances in moves; -1 where unreachable.
     """
-def evaluate_baseline(name: str, config: EnvConfig, episode_seeds: typing.Any, greedy_random_ties: bool = False) -> dict:
+def evaluate_baseline(name: str, config: EnvConfig, episode_seeds: typing.Any, greedy_random_ties: bool = False, model: EnvConfig | None = None) -> dict:
     """
     Plays one episode per seed with a C++ baseline; returns per-episode reward, steps, success, crashed.
     """
@@ -239,8 +250,10 @@ def greedy_move(walls: typing.Any, position: tuple[typing.SupportsInt | typing.S
     """
     The paper's greedy from a robot's readings at its free neighbours (readings[a]: the count at the cell move a leads to; ignored where that is a wall or off the map): the move to the highest, ties to the first.
     """
-def make_policy(name: str, greedy_random_ties: bool = False) -> Policy:
-    ...
+def make_policy(name: str, greedy_random_ties: bool = False, model: EnvConfig | None = None) -> Policy:
+    """
+    A baseline; model: the EnvConfig the infotaxis searchers reason with (default: the world's).
+    """
 def policy_names() -> list[str]:
     ...
 def policy_seed(episode_seed: typing.SupportsInt | typing.SupportsIndex) -> int:

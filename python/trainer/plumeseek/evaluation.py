@@ -114,20 +114,23 @@ def evaluate(
     stream: str = "test",
     greedy_random_ties: bool = False,
     other_world: bool = False,
+    model: EnvConfig | None = None,
 ) -> EvaluationResult:
     """Plays `episodes` seeded episodes of `config` (a World, an EnvConfig or a preset name) with `policy`.
 
     policy: a baseline name (see BASELINES); a trained policy file (``.pt`` or ``.onnx``); an
     object with ``reset(batch)`` and ``act(obs) -> actions`` acting on a (batch, 4, H, W) array
     (the recurrent policies); or any callable ``f(obs) -> action`` for one (4, H, W) observation.
-    A policy file trained on another wall map is refused unless `other_world` is set.
+    A policy file trained on another wall map is refused unless `other_world` is set. model: the
+    EnvConfig the infotaxis baselines reason with when the world (`config`, perturbations and
+    all) is not the model (default: the world's own).
     """
     check_episodes(episodes)
     world = preset_world(config) if isinstance(config, str) else config if isinstance(config, World) else None
     env_config = world.env_config() if world is not None else resolve_config(config)
     seeds = episode_seeds(seed, episodes, stream)
     started = time.perf_counter()
-    name, outcome = _play(policy, env_config, seeds, seed, stream, greedy_random_ties, other_world)
+    name, outcome = _play(policy, env_config, seeds, seed, stream, greedy_random_ties, other_world, model)
     elapsed = time.perf_counter() - started
     return EvaluationResult(
         policy=name,
@@ -144,9 +147,9 @@ def evaluate(
     )
 
 
-def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world):
+def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world, model):
     if isinstance(policy, str) and policy in BASELINES:
-        return policy, evaluate_baseline(policy, config, seeds, greedy_random_ties)
+        return policy, evaluate_baseline(policy, config, seeds, greedy_random_ties, model)
     if isinstance(policy, (str, os.PathLike)):
         path = os.fspath(policy)
         if not os.path.exists(path):

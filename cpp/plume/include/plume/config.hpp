@@ -74,6 +74,19 @@ struct PLUME_API EnvConfig {
   double reward_failure = -10.0;
   double reward_step = -0.5;
 
+  // Where the world is not the model: what the robot measures differs from the plume model the
+  // searchers reason with. All off by default, and then episodes are exactly the unperturbed ones.
+  double wind_offset_deg = 0.0;  // the measured wind direction is off by this much ...
+  double wind_noise_deg = 0.0;   // ... plus Gaussian noise of this standard deviation, drawn at every reading
+  double wind_drift_deg = 0.0;   // the true wind turns by a Gaussian random walk of this step, every step
+  double sensor_background = 0.0;  // Poisson counts added to every reading (mean per reading)
+  double sensor_gain = 1.0;        // the sensor's counts have mean gain x lambda
+  double sensor_dropout = 0.0;     // probability that a reading comes back 0
+  bool perturbed() const {
+    return wind_offset_deg != 0.0 || wind_noise_deg != 0.0 || wind_drift_deg != 0.0 || sensor_background != 0.0 ||
+           sensor_gain != 1.0 || sensor_dropout != 0.0;
+  }
+
   // Throws std::invalid_argument naming the first invalid field and its value.
   void validate() const;
 

@@ -59,6 +59,9 @@ class PLUME_API Env {
   Cell start() const { return start_; }
   Cell position() const { return position_; }
   double wind_angle() const { return wind_angle_; }
+  // The wind direction the robot measured at its latest reading (radians in [0, 2 pi)): the true
+  // one unless EnvConfig's wind perturbations are on.
+  double measured_wind_angle() const { return measured_wind_angle_; }
   int steps() const { return steps_; }
   bool done() const { return done_; }
   bool started() const { return started_; }
@@ -92,6 +95,8 @@ class PLUME_API Env {
   Cell source_, start_, position_;
   double wind_angle_ = 0.0;
   float wind_turns_ = 0.0f;
+  double measured_wind_angle_ = 0.0;
+  Rng perturb_rng_;  // draws only for EnvConfig's perturbations, so unperturbed episodes never touch it
   int steps_ = 0;
   int last_reading_ = 0;
   bool done_ = false;

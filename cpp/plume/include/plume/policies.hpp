@@ -7,6 +7,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,9 @@ namespace plume {
 
 struct PolicyOptions {
   bool greedy_random_ties = false;  // the paper's greedy takes the first best move in action order
+  // The plume model the infotaxis searchers reason with (its plume parameters and rules; the grid
+  // size must be the world's); none: the world's own config, a model that is exactly right.
+  std::optional<EnvConfig> model;
 };
 
 class PLUME_API Policy {

@@ -41,6 +41,13 @@ class Rng {
   // Uniform in [0, 1).
   double uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
 
+  // A standard normal draw (Box-Muller; two uniforms per draw, the second half discarded).
+  double normal() {
+    const double u1 = 1.0 - uniform();  // (0, 1]: log is finite
+    const double u2 = uniform();
+    return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586476925286766559 * u2);
+  }
+
   // Uniform integer in [0, n), unbiased (Lemire's multiply-and-reject).
   std::uint32_t below(std::uint32_t n) {
     std::uint64_t m = static_cast<std::uint64_t>(static_cast<std::uint32_t>(next() >> 32)) * n;
