@@ -26,10 +26,16 @@ class GreedyPolicy final : public Policy {
   explicit GreedyPolicy(bool random_ties) : random_ties_(random_ties) {}
   void begin_episode(Env&, std::uint64_t seed) override { rng_.reseed(seed); }
   int act(Env& env) override {
+    // Its samples go through the world's sensor too (gain, background, dropouts; exactly lambda
+    // when the world is unperturbed).
+    const EnvConfig& c = env.config();
     std::array<double, kNumActions> readings{};
     for (int a = 0; a < kNumActions; ++a) {
       const Cell n = moved(env.position(), a);
-      if (is_free(env.walls(), n)) readings[static_cast<std::size_t>(a)] = rng_.poisson(env.expected_reading(n));
+      if (!is_free(env.walls(), n)) continue;
+      int reading = rng_.poisson(c.sensor_gain * env.expected_reading(n) + c.sensor_background);
+      if (c.sensor_dropout > 0.0 && rng_.uniform() < c.sensor_dropout) reading = 0;
+      readings[static_cast<std::size_t>(a)] = reading;
     }
     return greedy_move(env.walls(), env.position(), readings, random_ties_ ? &rng_ : nullptr);
   }

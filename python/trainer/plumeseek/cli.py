@@ -12,6 +12,7 @@ import time
 from plumeseek._core import PRESETS
 from plumeseek.evaluation import BASELINES, evaluate, play_one
 from plumeseek.reproduce import MAKE_RUN_UPDATES
+from plumeseek.robustness import add_robustness_parser
 from plumeseek.sweep import add_sweep_parser
 from plumeseek.gym_env import GasSourceEnv
 from plumeseek.tables import format_tables
@@ -239,6 +240,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.set_defaults(run=cmd_reproduce)
 
     add_sweep_parser(sub)
+    add_robustness_parser(sub)
 
     rd = sub.add_parser("render", help="draw one test episode step by step (.gif) or its whole path (.png)")
     rd.add_argument("--policy", required=True, help="a baseline name or a policy file (.pt, .onnx)")

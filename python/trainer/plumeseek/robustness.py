@@ -1,0 +1,135 @@
+"""`plumeseek robustness`: every policy on the same seeded test episodes of worlds that differ
+from the model, one perturbation axis at a time from none to strong, plus a few combined.
+
+The model-based searchers reason with the unperturbed configuration (the model); the world is
+that configuration with one perturbation applied (docs/worlds.md, "When the world is not the
+model"). Writes DIR/robustness.json, robustness.md (success % / mean steps per axis) and
+robustness.png (success against strength, one line per policy, one panel per axis).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from plumeseek._core import PRESETS, EnvConfig
+from plumeseek.evaluation import BASELINES, check_episodes, evaluate
+from plumeseek.run_directory import write_json
+
+# Each axis: the EnvConfig field it sets, its values from none to strong, and how a value reads.
+# release_rate scales the world's a_s; the others set the field itself.
+AXES = {
+    "release_rate": ("a_s", (0.25, 0.5, 1.0, 2.0, 4.0), "x{:g}"),
+    "wind_offset_deg": ("wind_offset_deg", (0.0, 15.0, 30.0, 60.0, 90.0), "{:g} deg"),
+    "wind_drift_deg": ("wind_drift_deg", (0.0, 2.0, 5.0, 10.0, 20.0), "{:g} deg/step"),
+    "sensor_background": ("sensor_background", (0.0, 0.1, 0.25, 0.5, 1.0), "{:g}"),
+    "sensor_dropout": ("sensor_dropout", (0.0, 0.1, 0.2, 0.3, 0.5), "{:g}"),
+}
+COMBINED = {
+    "mild": {"release_rate": 2.0, "wind_offset_deg": 15.0, "sensor_background": 0.1, "sensor_dropout": 0.1},
+    "hard": {"release_rate": 0.5, "wind_offset_deg": 30.0, "wind_drift_deg": 5.0, "sensor_background": 0.25, "sensor_dropout": 0.2},
+}
+
+
+def perturbed(model: EnvConfig, settings: dict) -> EnvConfig:
+    """The world: the model with the given axis values."""
+    fields = {}
+    for axis, value in settings.items():
+        field, _, _ = AXES[axis]
+        fields[field] = model.a_s * value if axis == "release_rate" else value
+    return model.replace(**fields)
+
+
+def robustness(config: str, policies: list[str], episodes: int = 1000, seed: int = 0, out: str | os.PathLike = "runs/robustness") -> dict:
+    if config not in PRESETS:
+        raise ValueError(f"config must be one of {', '.join(PRESETS)}, got {config!r}")
+    check_episodes(episodes)
+    if not policies:
+        raise ValueError("policies: give at least one baseline or policy file")
+    for policy in policies:
+        if policy not in BASELINES and not os.path.isfile(policy):
+            raise ValueError(f"policy {policy!r} is neither a baseline ({', '.join(BASELINES)}) nor an existing policy file")
+    model = EnvConfig.preset(config)
+    names = [os.path.basename(p) if p not in BASELINES else p for p in policies]
+
+    def play(world: EnvConfig) -> dict:
+        results = {}
+        for policy, name in zip(policies, names):
+            r = evaluate(policy, world, episodes=episodes, seed=seed, model=model)
+            results[name] = {"success_rate": r.success_rate, "steps_mean": r.steps_mean}
+        return results
+
+    report = {"config": config, "episodes": episodes, "seed": seed, "policies": names, "axes": {}, "combined": {}}
+    for axis, (_, values, _) in AXES.items():
+        cells = [play(perturbed(model, {axis: value})) for value in values]
+        report["axes"][axis] = {"values": list(values), "results": {n: [cell[n] for cell in cells] for n in names}}
+    for label, settings in COMBINED.items():
+        report["combined"][label] = {"settings": settings, "results": play(perturbed(model, settings))}
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "robustness.json", report)
+    (out / "robustness.md").write_text(render(report))
+    draw(report, out / "robustness.png")
+    return report
+
+
+def render(report: dict) -> str:
+    lines = [f"# Robustness on {report['config']}: the world apart from the model", "",
+             f"{report['episodes']} seeded test episodes per cell (seed {report['seed']}), the same episodes for every policy; "
+             "the model-based searchers reason with the unperturbed configuration. Success % / mean steps.", ""]
+    for axis, (_, values, fmt) in AXES.items():
+        data = report["axes"][axis]
+        lines += [f"## {axis}", "", "| policy | " + " | ".join(fmt.format(v) for v in values) + " | worst success % |",
+                  "|---|" + "---|" * (len(values) + 1)]
+        for name in report["policies"]:
+            cells = data["results"][name]
+            lines.append(f"| {name} | " + " | ".join(f"{100 * c['success_rate']:.1f} / {c['steps_mean']:.1f}" for c in cells)
+                         + f" | {100 * min(c['success_rate'] for c in cells):.1f} |")
+        lines.append("")
+    lines += ["## Combined", "", "| policy | " + " | ".join(report["combined"]) + " |", "|---|" + "---|" * len(report["combined"])]
+    for name in report["policies"]:
+        lines.append(f"| {name} | " + " | ".join(f"{100 * c['results'][name]['success_rate']:.1f} / {c['results'][name]['steps_mean']:.1f}"
+                                                 for c in report["combined"].values()) + " |")
+    lines += ["", "Combined settings: " + "; ".join(f"{label}: " + ", ".join(f"{k} {v:g}" for k, v in c["settings"].items())
+                                                   for label, c in report["combined"].items()), ""]
+    return "\n".join(lines)
+
+
+def draw(report: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(AXES), figsize=(4 * len(AXES), 3.8), sharey=True)
+    for ax, (axis, (_, values, fmt)) in zip(axes, AXES.items()):
+        for name in report["policies"]:
+            ax.plot(range(len(values)), [100 * c["success_rate"] for c in report["axes"][axis]["results"][name]], marker="o", label=name)
+        ax.set_xticks(range(len(values)), [fmt.format(v) for v in values], fontsize=8)
+        ax.set_title(axis)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("success %")
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"{report['config']}: success when the world is not the model ({report['episodes']} test episodes per point)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def add_robustness_parser(subparsers) -> None:
+    parser = subparsers.add_parser("robustness", help="every policy on worlds that differ from the model, axis by axis",
+                                   description=__doc__.split("\n\n")[0])
+    parser.add_argument("--config", choices=PRESETS, default="all_random")
+    parser.add_argument("--policies", nargs="+", default=list(BASELINES), help="baselines or policy files (.pt, .onnx)")
+    parser.add_argument("--episodes", type=int, default=1000, help="test episodes per cell")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the test episodes")
+    parser.add_argument("--out", default="runs/robustness")
+    parser.set_defaults(run=cmd_robustness)
+
+
+def cmd_robustness(args: argparse.Namespace) -> int:
+    report = robustness(args.config, args.policies, episodes=args.episodes, seed=args.seed, out=args.out)
+    print(render(report))
+    print(f"wrote {Path(args.out) / 'robustness.json'}, robustness.md and robustness.png")
+    return 0

@@ -1,0 +1,40 @@
+"""plumeseek robustness on a few episodes: every axis and combination evaluated, the unperturbed
+cells equal to a plain evaluation, the outputs written, and bad input refused."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from plumeseek.cli import main
+from plumeseek.evaluation import evaluate
+from plumeseek.robustness import AXES, COMBINED, robustness
+
+MODELS = Path(__file__).resolve().parents[2] / "models"
+
+
+def test_every_axis_and_combination_on_the_same_episodes(tmp_path):
+    policies = ["greedy", "space_aware_infotaxis", str(MODELS / "no_walls" / "policy.onnx")]
+    report = robustness("no_walls", policies, episodes=30, out=tmp_path)
+    assert set(report["axes"]) == set(AXES) and set(report["combined"]) == set(COMBINED)
+    names = ["greedy", "space_aware_infotaxis", "policy.onnx"]
+    plain = {n: evaluate(p, "no_walls", episodes=30) for n, p in zip(names, policies)}
+    for axis, (_, values, _) in AXES.items():
+        unperturbed = values.index(1.0 if axis == "release_rate" else 0.0)
+        for name in names:
+            cell = report["axes"][axis]["results"][name][unperturbed]
+            assert cell == {"success_rate": plain[name].success_rate, "steps_mean": plain[name].steps_mean}, (axis, name)
+    # Dropping every other reading hurts the model-based searcher somewhere on the grid.
+    dropout = report["axes"]["sensor_dropout"]["results"]["space_aware_infotaxis"]
+    assert dropout[-1]["steps_mean"] > dropout[0]["steps_mean"]
+    assert json.loads((tmp_path / "robustness.json").read_text()) == report
+    md = (tmp_path / "robustness.md").read_text()
+    assert all(f"## {axis}" in md for axis in AXES) and "## Combined" in md
+    assert (tmp_path / "robustness.png").stat().st_size > 10_000
+
+
+def test_bad_input_is_refused(tmp_path, capsys):
+    assert main(["robustness", "--config", "no_walls", "--policies", "nowhere.onnx", "--episodes", "5", "--out", str(tmp_path)]) == 2
+    assert "neither a baseline" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="episodes"):
+        robustness("no_walls", ["greedy"], episodes=0, out=tmp_path)
