@@ -23,7 +23,7 @@ import plumeseek
 from plumeseek.evaluation import evaluate
 from plumeseek.tables import paper_tables
 
-CONFIGS = ("all_random", "no_walls", "fixed_start")
+CONFIGS = plumeseek.PRESETS  # the paper's three configurations
 GRID = {
     "a_w": (0.5, 1.0, 1.5),
     "a_d": (0.2, 0.4, 0.6),

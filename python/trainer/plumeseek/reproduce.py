@@ -21,14 +21,14 @@ from pathlib import Path
 import numpy as np
 
 import plumeseek
-from plumeseek._core import stream_episode_seed
+from plumeseek._core import PRESETS, stream_episode_seed
 from plumeseek.evaluation import evaluate
 from plumeseek.run_directory import read_json
 from plumeseek.stats import bootstrap, interval_text
 from plumeseek.tables import CONFIG_TITLES, TABLES, our_cell, paper_cell
 from plumeseek.worlds import World, preset_world
 
-CONFIGS = ("all_random", "no_walls", "fixed_start")
+CONFIGS = PRESETS  # the core's presets, the paper's three configurations
 BASELINE_ROWS = ("random", "greedy", "infotaxis", "space_aware_infotaxis", "oracle")
 LEARNER = "drqn"
 # Per configuration: what `make run` trains, enough to meet the paper's success on all three.
