@@ -103,6 +103,7 @@ def test_a_ros_map_is_reduced_to_the_grid_with_unknown_as_wall(tmp_path):
     ('preset = "no_walls"\nheight = 4\nwalls = """\n...\n"""\n', r"world\.toml:2: height comes from the walls map"),
     ('preset = "no_walls"\nwalls = "..."\nmap = "m.yaml"\n', r"world\.toml:3: give walls or map, not both"),
     ('preset = "no_walls"\nmap = "m.yaml"\n', r"world\.toml:2: a map needs the grid size"),
+    ('preset = "no_walls"\nheight = 5\nwidth = 5\nwall_mode = "random"\nmap = "m.yaml"\n', r"world\.toml:4: wall_mode comes from the map"),
     ('preset = "no_walls"\nheight = 5\nwidth = 5\nmap = "missing.yaml"\n', r"ROS map '.*missing\.yaml' cannot be read"),
     ('preset = [\n', r"world\.toml: not a TOML file"),
 ])

@@ -47,6 +47,11 @@ int manhattan_diameter(const std::vector<Cell>& cells) {
   return cells.empty() ? -1 : std::max(hi_sum - lo_sum, hi_diff - lo_diff);
 }
 
+// The largest Manhattan distance from `c` to a cell of a height x width grid.
+int farthest_distance(Cell c, int height, int width) {
+  return std::max(c.row, height - 1 - c.row) + std::max(c.col, width - 1 - c.col);
+}
+
 std::string cell_text(Cell c) {
   return "(" + std::to_string(c.row) + ", " + std::to_string(c.col) + ")";
 }
@@ -143,7 +148,7 @@ void EnvConfig::validate() const {
     require_range("start_row", start_row, 0, height - 1);
     require_range("start_col", start_col, 0, width - 1);
     // Without this, reset() could never draw a source far enough away and would throw.
-    const int farthest = std::max(start_row, height - 1 - start_row) + std::max(start_col, width - 1 - start_col);
+    const int farthest = farthest_distance({start_row, start_col}, height, width);
     if (min_start_distance > farthest)
       fail("min_start_distance", min_start_distance,
            "must be at most the farthest distance from the fixed start = " + std::to_string(farthest));
@@ -151,7 +156,7 @@ void EnvConfig::validate() const {
   if (source_mode == SourceMode::kFixed) {
     require_range("source_row", source_row, 0, height - 1);
     require_range("source_col", source_col, 0, width - 1);
-    const int farthest = std::max(source_row, height - 1 - source_row) + std::max(source_col, width - 1 - source_col);
+    const int farthest = farthest_distance({source_row, source_col}, height, width);
     if (min_start_distance > farthest)
       fail("min_start_distance", min_start_distance,
            "must be at most the farthest distance from the fixed source = " + std::to_string(farthest));

@@ -69,15 +69,15 @@ class OnnxPolicy:
             raise ValueError(f"{self.path!r}: metadata lacks {sorted(missing)} (not a plumeseek export?)")
         # Channels and actions come from the file: its metadata names them, its shapes count them.
         obs_shape, q_shape = inputs["obs"].shape, self.session.get_outputs()[0].shape
-        channels = len(json.loads(self.metadata.get("channels", "[]")))
+        self._channel_names = [text.split(":")[0] for text in json.loads(self.metadata["channels"])]
+        channels = len(self._channel_names)
         if obs_shape[1] != channels or obs_shape[2:] != [int(self.metadata["grid_height"]), int(self.metadata["grid_width"])]:
             raise ValueError(f"{self.path!r}: obs shape {obs_shape} disagrees with the metadata's {channels} channels and grid "
                              f"{self.metadata['grid_height']} x {self.metadata['grid_width']}")
-        actions = len(json.loads(self.metadata.get("actions", "[]")))
+        actions = len(json.loads(self.metadata["actions"]))
         if len(q_shape) != 2 or q_shape[1] != actions:
             raise ValueError(f"{self.path!r}: q shape {q_shape} disagrees with the metadata's {actions} actions")
         self.channels, self.num_actions = channels, actions
-        self._channel_names = [text.split(":")[0] for text in json.loads(self.metadata["channels"])]
         if "reading" not in self._channel_names:
             raise ValueError(f"{self.path!r}: metadata channels name no reading channel: {self._channel_names}")
         self._reading_channel = self._channel_names.index("reading")

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import re
 import sys
 import time
 
@@ -16,7 +15,7 @@ from plumeseek.robustness import add_robustness_parser
 from plumeseek.sweep import add_sweep_parser
 from plumeseek.gym_env import GasSourceEnv
 from plumeseek.tables import format_tables
-from plumeseek.worlds import World, world_from_args
+from plumeseek.worlds import World, path_name, world_from_args
 
 
 def positive_int(text: str) -> int:
@@ -145,8 +144,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     else:
         [world] = worlds_of(args)
         cfg = preset_config(args.preset or "fast", **{**world_settings(world), **overrides})
-        name = re.sub(r"[^\w.=-]+", "_", cfg.world_name).strip("_")
-        out = args.out or f"runs/{name}-{cfg.preset}-seed{cfg.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
+        out = args.out or f"runs/{path_name(cfg.world_name)}-{cfg.preset}-seed{cfg.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
         out = train(cfg, out, progress=not args.quiet)
     print(f"run directory: {out}  (policy: {out}/policy.pt)")
     return 0

@@ -12,7 +12,6 @@ import dataclasses
 import json
 import os
 import platform
-import re
 import shutil
 import textwrap
 import time
@@ -26,7 +25,7 @@ from plumeseek.evaluation import evaluate
 from plumeseek.run_directory import read_json
 from plumeseek.stats import bootstrap, interval_text
 from plumeseek.tables import CONFIG_TITLES, TABLES, our_cell, paper_cell
-from plumeseek.worlds import World, preset_world
+from plumeseek.worlds import World, path_name, preset_world
 
 CONFIGS = PRESETS  # the core's presets, the paper's three configurations
 BASELINE_ROWS = ("random", "greedy", "infotaxis", "space_aware_infotaxis", "oracle")
@@ -50,10 +49,6 @@ def machine_description() -> str:
     except OSError:
         pass
     return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
-
-
-def folder_name(world: World) -> str:
-    return re.sub(r"[^\w.=-]+", "_", world.name).strip("_")
 
 
 def train_stage(world: World, run: Path, updates: int, seed: int, overrides: dict) -> dict:
@@ -213,7 +208,7 @@ def reproduce(out: str | os.PathLike = "runs/latest", updates: int = MAKE_RUN_UP
               "updates_per_config": None if skip_training else updates,
               "training_seeds": None if skip_training else list(training_seeds), "configs": {}}
     for world in worlds:
-        name = folder_name(world)
+        name = path_name(world.name)
         folder = out / name
         folder.mkdir(exist_ok=True)
         trainings = {} if skip_training else {s: train_stage(world, folder / f"seed{s}", updates, s, overrides or {})
@@ -278,7 +273,7 @@ def draw_fig1(out: Path, worlds: list[World], seed: int) -> None:
     world = worlds[0]
     fig, axes = plt.subplots(2, 2, figsize=(10, 10), constrained_layout=True)
     for k, ax in enumerate(axes.flat):
-        trace = play_episode(out / folder_name(world) / "policy.onnx", world.env_config(), stream_episode_seed("test", seed, k))
+        trace = play_episode(out / path_name(world.name) / "policy.onnx", world.env_config(), stream_episode_seed("test", seed, k))
         points = draw_episode(ax, trace, title=f"test episode {k}: " + (f"found in {len(trace.positions) - 1} steps" if trace.success else "not found"))
     fig.colorbar(points, ax=axes, shrink=0.6, label="measured gas count")
     caption = (f"Learned policy on {title(world.name)} test episodes: walls black, source red star, start blue square, "

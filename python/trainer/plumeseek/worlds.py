@@ -61,6 +61,11 @@ class World:
         return world
 
 
+def path_name(name: str) -> str:
+    """A world's name as a file or directory name."""
+    return re.sub(r"[^\w.=-]+", "_", name).strip("_")
+
+
 def preset_world(preset: str) -> World:
     EnvConfig.preset(preset)  # refuses an unknown name
     return World(preset, preset)
@@ -127,6 +132,9 @@ def load_world(path: str | os.PathLike) -> World:
     if map_file is not None:
         if not isinstance(map_file, str):
             raise ValueError(f"{where('map')}: map must be the path of a ROS map YAML file, got {map_file!r}")
+        for name in MAP_FIELDS:
+            if name in fields:
+                raise ValueError(f"{where(name)}: {name} comes from the map; give one or the other")
         walls, map_info = read_ros_map(path.parent / map_file, fields, where)
         fields.update(wall_mode="fixed", fixed_walls=walls)
     world = World(path.stem, preset, fields, str(path), map_info)
@@ -157,7 +165,7 @@ class _Locator:
 
 
 def _checked_value(where: str, name: str, value):
-    if name in MAP_FIELDS[1:]:
+    if name == "fixed_walls":
         return value  # fixed_walls as an array of 0/1 rows: EnvConfig checks it
     kind = type(FIELD_DEFAULTS[name])
     ok = (isinstance(value, str) if kind is str else
