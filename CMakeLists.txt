@@ -39,6 +39,7 @@ add_library(plume
   cpp/plume/src/plume_model.cpp
   cpp/plume/src/env.cpp
   cpp/plume/src/vec_env.cpp
+  cpp/plume/src/belief.cpp
   cpp/plume/src/policies.cpp
 )
 add_library(plumeseek::plume ALIAS plume)

@@ -7,8 +7,11 @@ next move, on the decisions of the same seeded test episodes of all_random.
   same code a C++ robot links from the installed package);
 - the learned policy: plumeseek_runtime.OnnxPolicy (numpy + ONNX Runtime, one thread) and
   TorchPolicy (PyTorch, one thread), on models/all_random/policy.onnx and the policy.pt it needs
-  for PyTorch (--policy-pt; skipped without one).
-Prints a markdown table (docs/deploy.md records it).
+  for PyTorch (--policy-pt; skipped without one);
+- a belief policy (--belief-onnx): plumeseek_runtime.BeliefTracker's update from the reading
+  (its start, the map's lines of sight, counted in the first decision of each episode), then
+  OnnxPolicy on the observation with the belief channel.
+Prints a markdown table of the median (p50) and mean decision (docs/deploy.md records it).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ import numpy as np
 
 import plumeseek
 from plumeseek._core import make_policy, policy_seed
-from plumeseek_runtime import OnnxPolicy
+from plumeseek_runtime import BeliefTracker, OnnxPolicy
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -43,29 +46,46 @@ def recorded_episodes(episodes: int) -> list[dict]:
     return out
 
 
-def time_searcher(name: str, episodes: list[dict]) -> tuple[float, int]:
+def time_searcher(name: str, episodes: list[dict]) -> np.ndarray:
+    """Seconds per decision."""
     config = plumeseek.EnvConfig.preset("all_random")
-    searcher, decisions, elapsed = plumeseek.ReadingSearcher(name), 0, 0.0
+    searcher, times = plumeseek.ReadingSearcher(name), []
     for episode in episodes:
         searcher.begin(config, episode["walls"], episode["start"], episode["wind"])
-        started = time.perf_counter()
         for _, cell, reading in episode["steps"]:
+            started = time.perf_counter()
             searcher.next_move(cell, reading)
-        elapsed += time.perf_counter() - started
-        decisions += len(episode["steps"])
-    return elapsed, decisions
+            times.append(time.perf_counter() - started)
+    return np.array(times)
 
 
-def time_recurrent(policy, episodes: list[dict]) -> tuple[float, int]:
-    decisions, elapsed = 0, 0.0
+def time_recurrent(policy, episodes: list[dict]) -> np.ndarray:
+    times = []
     for episode in episodes:
         policy.reset(1)
-        started = time.perf_counter()
         for obs, _, _ in episode["steps"]:
+            started = time.perf_counter()
             policy.act(obs[None] if obs.ndim == 3 and not isinstance(policy, OnnxPolicy) else obs)
-        elapsed += time.perf_counter() - started
-        decisions += len(episode["steps"])
-    return elapsed, decisions
+            times.append(time.perf_counter() - started)
+    return np.array(times)
+
+
+def time_belief_policy(policy: OnnxPolicy, episodes: list[dict]) -> np.ndarray:
+    """The robot's whole decision: the tracker (started at the episode's first reading), the
+    observation with its belief channel, the network."""
+    times = []
+    for episode in episodes:
+        policy.reset(1)
+        obs = np.zeros((policy.channels, policy.height, policy.width), np.float32)
+        for k, (paper_obs, cell, reading) in enumerate(episode["steps"]):
+            started = time.perf_counter()
+            if k == 0:
+                tracker = policy.belief_tracker(episode["walls"], episode["start"], episode["wind"])
+            obs[:4] = paper_obs
+            obs[4] = tracker.observe(cell, reading)
+            policy.act(obs)
+            times.append(time.perf_counter() - started)
+    return np.array(times)
 
 
 def main() -> None:
@@ -73,20 +93,24 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--onnx", default=str(ROOT / "models" / "all_random" / "policy.onnx"))
     parser.add_argument("--policy-pt", default=None, help="a policy.pt for the PyTorch row")
+    parser.add_argument("--belief-onnx", default=None, help="a policy.onnx trained with observation=belief")
     args = parser.parse_args()
     episodes = recorded_episodes(args.episodes)
-    rows = [("space-aware infotaxis", "C++ (ReadingSearcher, via the binding)", *time_searcher("space_aware_infotaxis", episodes)),
-            ("infotaxis", "C++ (ReadingSearcher, via the binding)", *time_searcher("infotaxis", episodes)),
-            ("DRQN", "ONNX Runtime, numpy (plumeseek_runtime, 1 thread)", *time_recurrent(OnnxPolicy(args.onnx), episodes))]
+    rows = [("space-aware infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("space_aware_infotaxis", episodes)),
+            ("infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("infotaxis", episodes)),
+            ("DRQN", "ONNX Runtime, numpy (plumeseek_runtime, 1 thread)", time_recurrent(OnnxPolicy(args.onnx), episodes))]
     if args.policy_pt:
         from plumeseek.policy_files import TorchPolicy, load_policy_file
 
         model, _ = load_policy_file(args.policy_pt)
-        rows.append(("DRQN", "PyTorch (TorchPolicy, 1 thread)", *time_recurrent(TorchPolicy(model), episodes)))
+        rows.append(("DRQN", "PyTorch (TorchPolicy, 1 thread)", time_recurrent(TorchPolicy(model), episodes)))
+    if args.belief_onnx:
+        rows.append(("DRQN, belief observation", "BeliefTracker (numpy) + ONNX Runtime (1 thread)",
+                     time_belief_policy(OnnxPolicy(args.belief_onnx), episodes)))
     print(f"{args.episodes} all_random test episodes (space-aware infotaxis's decisions), {platform.processor() or platform.machine()}\n")
-    print("| policy | runtime | decisions | per decision (ms) |\n|---|---|---|---|")
-    for policy, runtime, elapsed, decisions in rows:
-        print(f"| {policy} | {runtime} | {decisions} | {1000 * elapsed / decisions:.3f} |")
+    print("| policy | runtime | decisions | p50 (ms) | mean (ms) |\n|---|---|---|---|---|")
+    for policy, runtime, times in rows:
+        print(f"| {policy} | {runtime} | {len(times)} | {1000 * np.median(times):.3f} | {1000 * times.mean():.3f} |")
 
 
 if __name__ == "__main__":

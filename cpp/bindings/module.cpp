@@ -25,6 +25,8 @@ const std::map<std::string, WallMode> kWallModes = {
     {"random", WallMode::kRandom}, {"none", WallMode::kNone}, {"fixed", WallMode::kFixed}};
 const std::map<std::string, TrajectoryEncoding> kTrajectories = {
     {"paper", TrajectoryEncoding::kPaper}, {"visits", TrajectoryEncoding::kVisits}};
+const std::map<std::string, Observation> kObservations = {
+    {"paper", Observation::kPaper}, {"belief", Observation::kBelief}};
 const std::map<std::string, StartMode> kStartModes = {{"random", StartMode::kRandom}, {"fixed", StartMode::kFixed}};
 const std::map<std::string, SourceMode> kSourceModes = {{"random", SourceMode::kRandom}, {"fixed", SourceMode::kFixed}};
 const std::map<std::string, SeedStream> kStreams = {
@@ -103,7 +105,8 @@ const std::vector<FieldBinding> kFields = {
      [](EnvConfig& c, const py::handle& v) { c.fixed_walls = to_wall_map(v); }},
     PLUME_ENUM_FIELD(start_mode, kStartModes), PLUME_FIELD(start_row, int), PLUME_FIELD(start_col, int),
     PLUME_ENUM_FIELD(source_mode, kSourceModes), PLUME_FIELD(source_row, int), PLUME_FIELD(source_col, int),
-    PLUME_ENUM_FIELD(trajectory, kTrajectories), PLUME_FIELD(min_start_distance, int),
+    PLUME_ENUM_FIELD(trajectory, kTrajectories), PLUME_ENUM_FIELD(observation, kObservations),
+    PLUME_FIELD(min_start_distance, int),
     PLUME_FIELD(success_distance, int), PLUME_FIELD(reward_success, double), PLUME_FIELD(reward_failure, double),
     PLUME_FIELD(reward_step, double), PLUME_FIELD(wind_offset_deg, double), PLUME_FIELD(wind_noise_deg, double),
     PLUME_FIELD(wind_drift_deg, double), PLUME_FIELD(sensor_background, double), PLUME_FIELD(sensor_gain, double),
@@ -159,7 +162,7 @@ py::array bool_view(std::uint8_t* data, py::ssize_t n, const py::object& owner) 
   return out;
 }
 
-// Checks a caller's observation buffer: float32, C-contiguous, writable, (N, 4, H, W).
+// Checks a caller's observation buffer: float32, C-contiguous, writable, (N, C, H, W).
 float* obs_buffer(const py::object& buffer, const EnvConfig& config, int num_envs) {
   if (!py::isinstance<py::array>(buffer))
     throw std::invalid_argument("obs_buffer must be a numpy array, got " +
@@ -168,12 +171,12 @@ float* obs_buffer(const py::object& buffer, const EnvConfig& config, int num_env
   // Dtype equivalence, not identity: an equal native float32 descriptor may be another object.
   if (!py::isinstance<py::array_t<float>>(array))
     throw std::invalid_argument("obs_buffer must have dtype float32, got " + std::string(py::str(array.dtype())));
-  const std::vector<py::ssize_t> expected = {num_envs, kNumChannels, config.height, config.width};
+  const std::vector<py::ssize_t> expected = {num_envs, config.channels(), config.height, config.width};
   std::vector<py::ssize_t> shape(array.shape(), array.shape() + array.ndim());
   if (shape != expected) {
     std::string got = "(";
     for (std::size_t i = 0; i < shape.size(); ++i) got += (i ? ", " : "") + std::to_string(shape[i]);
-    throw std::invalid_argument("obs_buffer must have shape (" + std::to_string(num_envs) + ", 4, " +
+    throw std::invalid_argument("obs_buffer must have shape (" + std::to_string(num_envs) + ", " + std::to_string(config.channels()) + ", " +
                                 std::to_string(config.height) + ", " + std::to_string(config.width) + "), got " +
                                 got + (shape.size() == 1 ? ",)" : ")"));
   }
@@ -252,7 +255,6 @@ py::array_t<double> field_array(const std::vector<double>& values, int width) {
 PYBIND11_MODULE(_core, m) {
   m.doc() = "plumeseek's C++ gas-plume simulator";
   m.attr("NUM_ACTIONS") = kNumActions;
-  m.attr("NUM_CHANNELS") = kNumChannels;
   m.attr("MIN_GRID_SIZE") = kMinGridSize;
   m.attr("MAX_GRID_SIZE") = kMaxGridSize;
   m.attr("MAX_STREAM_SEED") = kMaxStreamSeed;
@@ -263,6 +265,9 @@ PYBIND11_MODULE(_core, m) {
   py::list encodings;
   for (const auto& [name, value] : kTrajectories) encodings.append(name);
   m.attr("TRAJECTORY_ENCODINGS") = py::tuple(encodings);
+  py::list observations;
+  for (const auto& [name, value] : kObservations) observations.append(name);
+  m.attr("OBSERVATIONS") = py::tuple(observations);
   m.attr("PRESETS") = py::tuple(py::cast(EnvConfig::preset_names()));
 
   py::class_<EnvConfig> config(m, "EnvConfig");
@@ -294,8 +299,9 @@ PYBIND11_MODULE(_core, m) {
       })
       .def(py::pickle([](const EnvConfig& c) { return to_dict(c); },
                       [](const py::dict& d) { return from_kwargs(d); }))
+      .def_property_readonly("channels", &EnvConfig::channels, "Observation channels: 4, or 5 with observation='belief'.")
       .def_property_readonly("obs_shape", [](const EnvConfig& c) {
-        return py::make_tuple(kNumChannels, c.height, c.width);
+        return py::make_tuple(c.channels(), c.height, c.width);
       });
   for (const FieldBinding& field : kFields) {
     const std::string name = field.name;
@@ -309,7 +315,10 @@ PYBIND11_MODULE(_core, m) {
   }
 
   py::class_<Env>(m, "Env")
-      .def(py::init<const EnvConfig&>(), py::arg("config"))
+      .def(py::init([](const EnvConfig& config, std::optional<EnvConfig> model) {
+             return std::make_unique<Env>(config, nullptr, model);
+           }), py::arg("config"), py::arg("model") = py::none(),
+           "model: the EnvConfig the belief channel reasons with (default: the world's own).")
       .def("reset", [](Env& env, const py::handle& seed) { env.reset(to_u64(seed, "episode_seed")); }, py::arg("episode_seed"))
       .def("step", [](Env& env, const py::handle& action) {
         const StepResult r = env.step(checked_action(action));
@@ -317,7 +326,7 @@ PYBIND11_MODULE(_core, m) {
       }, py::arg("action"), "Returns (reward, terminated, truncated, success).")
       .def_property_readonly("obs", [](py::object self) {
         Env& env = self.cast<Env&>();
-        return view(const_cast<float*>(env.obs()), {kNumChannels, env.config().height, env.config().width}, self);
+        return view(const_cast<float*>(env.obs()), {env.config().channels(), env.config().height, env.config().width}, self);
       })
       .def_property_readonly("config", &Env::config)
       .def_property_readonly("walls", [](const Env& env) { return wall_array(env.walls()); })
@@ -338,16 +347,17 @@ PYBIND11_MODULE(_core, m) {
 
   py::class_<VecEnv>(m, "VecEnv")
       .def(py::init([](const EnvConfig& config, int num_envs, const py::handle& seed_in, const std::string& stream,
-                       const py::object& buffer, bool track_distances) {
+                       const py::object& buffer, bool track_distances, std::optional<EnvConfig> model) {
              config.validate();
              const std::uint64_t seed = to_u64(seed_in, "seed");
              if (num_envs < 1) throw std::invalid_argument("num_envs must be >= 1, got " + std::to_string(num_envs));
              float* obs = buffer.is_none() ? nullptr : obs_buffer(buffer, config, num_envs);
              return std::make_unique<VecEnv>(config, num_envs, seed, parse(kStreams, "stream", stream), obs,
-                                             track_distances);
+                                             track_distances, model);
            }),
            py::arg("config"), py::arg("num_envs"), py::arg("seed") = 0, py::arg("stream") = "train",
-           py::arg("obs_buffer") = py::none(), py::arg("track_distances") = false, py::keep_alive<1, 6>())
+           py::arg("obs_buffer") = py::none(), py::arg("track_distances") = false, py::arg("model") = py::none(),
+           py::keep_alive<1, 6>())
       .def("reset", &VecEnv::reset, py::call_guard<py::gil_scoped_release>())
       .def("step", &step_vec, py::arg("actions"))
       .def_property_readonly("num_envs", &VecEnv::num_envs)
@@ -356,11 +366,11 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("stream", [](const VecEnv& v) { return name_of(kStreams, v.stream()); })
       .def_property_readonly("obs", [](py::object self) {
         VecEnv& v = self.cast<VecEnv&>();
-        return view(v.obs(), {v.num_envs(), kNumChannels, v.config().height, v.config().width}, self);
+        return view(v.obs(), {v.num_envs(), v.config().channels(), v.config().height, v.config().width}, self);
       })
       .def_property_readonly("final_obs", [](py::object self) {
         VecEnv& v = self.cast<VecEnv&>();
-        return view(v.final_obs(), {v.num_envs(), kNumChannels, v.config().height, v.config().width}, self);
+        return view(v.final_obs(), {v.num_envs(), v.config().channels(), v.config().height, v.config().width}, self);
       })
       .def_property_readonly("rewards", [](py::object self) {
         VecEnv& v = self.cast<VecEnv&>();

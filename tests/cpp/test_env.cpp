@@ -921,3 +921,54 @@ TEST(GreedyMove, TheHighestFreeNeighbourFirstOnTiesAndBadInputRefused) {
 }
 
 }  // namespace
+
+// The belief observation: channel 4 is the posterior a SourceBelief gives when fed the robot's
+// start, measured wind and readings; channels 0-3 are the paper observation's, bit for bit.
+TEST(BeliefObservation, IsTheSourceBeliefOfTheReadingsAndLeavesThePaperChannels) {
+  EnvConfig paper = EnvConfig::preset("all_random");
+  EnvConfig belief_config = paper;
+  belief_config.observation = plume::Observation::kBelief;
+  EXPECT_EQ(paper.channels(), 4);
+  EXPECT_EQ(belief_config.channels(), 5);
+  EXPECT_EQ(belief_config.obs_size(), 5 * 100);
+  Env env(belief_config), plain(paper);
+  const int cells = paper.cells();
+  for (std::uint64_t seed = 0; seed < 20; ++seed) {
+    env.reset(seed);
+    plain.reset(seed);
+    plume::SourceBelief belief;
+    belief.reset(belief_config, env.walls(), env.position(), env.measured_wind_angle());
+    plume::Rng moves(seed);
+    for (;;) {
+      belief.observe(env.position(), env.last_reading());
+      double total = 0.0;
+      for (int i = 0; i < cells; ++i) {
+        ASSERT_EQ(env.obs()[plume::kBelief * cells + i], static_cast<float>(belief.probabilities()[static_cast<std::size_t>(i)]));
+        total += env.obs()[plume::kBelief * cells + i];
+      }
+      EXPECT_NEAR(total, 1.0, 1e-5);
+      ASSERT_TRUE(std::equal(plain.obs(), plain.obs() + paper.obs_size(), env.obs()));
+      const int action = static_cast<int>(moves.below(4));
+      const StepResult a = env.step(action), b = plain.step(action);
+      ASSERT_EQ(a.reward, b.reward);
+      if (a.terminated || a.truncated) break;
+    }
+  }
+}
+
+TEST(BeliefObservation, ReasonsWithTheModelAndRefusesAModelOfAnotherGrid) {
+  EnvConfig world = EnvConfig::preset("no_walls");
+  world.observation = plume::Observation::kBelief;
+  EnvConfig model = world;
+  world.a_s = 4.0 * model.a_s;
+  Env env(world, nullptr, model);
+  env.reset(3);
+  plume::SourceBelief belief;
+  belief.reset(model, env.walls(), env.position(), env.measured_wind_angle());
+  belief.observe(env.position(), env.last_reading());
+  for (int i = 0; i < world.cells(); ++i)
+    ASSERT_EQ(env.obs()[plume::kBelief * world.cells() + i], static_cast<float>(belief.probabilities()[static_cast<std::size_t>(i)]));
+  EnvConfig other_grid = model;
+  other_grid.height = 8;
+  EXPECT_THROW(Env(world, nullptr, other_grid), std::invalid_argument);
+}

@@ -104,6 +104,7 @@ inline plume::EnvConfig fuzzed_config(FuzzedDataProvider& in, bool wide, int max
     c.sensor_gain = real(0.0, 3.0);
     c.sensor_dropout = real(0.0, 1.0);
   }
+  c.observation = static_cast<plume::Observation>(in.ConsumeIntegralInRange(0, 1));
   return c;
 }
 
@@ -148,6 +149,16 @@ inline void check_observation(plume::Env& env) {
   const double lambda = env.expected_reading(here);
   FUZZ_CHECK(std::isfinite(lambda) && lambda >= 0.0 && lambda <= peak_reading(c) * (1.0 + 1e-12));
   for (int i = 0; i < c.cells(); ++i) FUZZ_CHECK(obs[plume::kWalls * c.cells() + i] == (env.walls().data()[i] ? 1.0f : 0.0f));
+  if (c.observation == plume::Observation::kBelief) {  // a distribution over the free cells
+    double total = 0.0;
+    for (int i = 0; i < c.cells(); ++i) {
+      const float p = obs[plume::kBelief * c.cells() + i];
+      FUZZ_CHECK(p >= 0.0f && p <= 1.0f);
+      FUZZ_CHECK(p == 0.0f || !env.walls().data()[i]);
+      total += p;
+    }
+    FUZZ_CHECK(std::fabs(total - 1.0) < 1e-3);
+  }
 }
 
 // One step's result against the rules: success next to the source, a crash into a wall or off

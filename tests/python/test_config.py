@@ -45,7 +45,7 @@ def test_dict_and_pickle_round_trips(name, config):
         "height", "width", "episode_length", "a_w", "a_d", "a_c", "a_r", "a_s", "wall_mode",
         "wall_segments_min", "wall_segments_max", "wall_length_min", "wall_length_max", "fixed_walls",
         "start_mode", "start_row", "start_col", "source_mode", "source_row", "source_col", "min_start_distance", "success_distance",
-        "reward_success", "reward_failure", "reward_step", "trajectory", "wind_offset_deg", "wind_noise_deg",
+        "reward_success", "reward_failure", "reward_step", "trajectory", "observation", "wind_offset_deg", "wind_noise_deg",
         "wind_drift_deg", "sensor_background", "sensor_gain", "sensor_dropout",
     }
     again = EnvConfig.from_dict(d)

@@ -32,6 +32,16 @@ const EnvConfig& validated(const EnvConfig& config) {
   return config;
 }
 
+EnvConfig validated_model(const EnvConfig& world, const std::optional<EnvConfig>& model) {
+  if (!model) return world;
+  model->validate();
+  if (model->height != world.height || model->width != world.width)
+    throw std::invalid_argument("the model's grid must be the world's " + std::to_string(world.height) + " x " +
+                                std::to_string(world.width) + ", got " + std::to_string(model->height) + " x " +
+                                std::to_string(model->width));
+  return *model;
+}
+
 }  // namespace
 
 std::uint64_t stream_episode_seed(SeedStream stream, std::uint64_t seed, std::uint64_t index) {
@@ -55,8 +65,9 @@ SeedStream seed_stream_of(std::uint64_t episode_seed) {
   return static_cast<SeedStream>(episode_seed >> 62);
 }
 
-Env::Env(const EnvConfig& config, float* obs)
+Env::Env(const EnvConfig& config, float* obs, const std::optional<EnvConfig>& model)
     : config_(validated(config)),
+      model_(validated_model(config, model)),
       params_(PlumeParams::from(config)),
       cells_(config.cells()),
       walls_(WallMap::Zero(config.height, config.width)),
@@ -179,7 +190,7 @@ void Env::reset(std::uint64_t episode_seed) {
   // Channels 0-2 are non-zero only at cells the last episode visited: clear just those (a full
   // clear on the first reset), and rewrite the wall channel only when there are walls to change.
   if (visited_.empty() && !obs_initialised_) {
-    std::fill(obs_, obs_ + kNumChannels * cells_, 0.0f);
+    std::fill(obs_, obs_ + config_.obs_size(), 0.0f);
     obs_initialised_ = true;
   }
   for (const int i : visited_) {
@@ -218,6 +229,14 @@ void Env::observe_current_cell() {
                                        : -static_cast<float>(visits_[static_cast<std::size_t>(i)]);
   obs_[kReading * cells_ + i] = static_cast<float>(last_reading_);
   obs_[kWind * cells_ + i] = wind;
+  if (config_.observation == Observation::kBelief) {
+    // What the robot can compute: the prior from its start and the wind it measured there.
+    if (steps_ == 0) belief_.reset(model_, walls_, position_, measured_wind_angle_);
+    belief_.observe(position_, last_reading_);
+    const std::vector<double>& p = belief_.probabilities();
+    float* channel = obs_ + kBelief * cells_;
+    for (int c = 0; c < cells_; ++c) channel[c] = static_cast<float>(p[static_cast<std::size_t>(c)]);
+  }
 }
 
 StepResult Env::step(int action) {

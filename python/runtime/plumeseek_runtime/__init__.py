@@ -5,8 +5,10 @@ The contract of a ``policy.onnx`` (docs/deploy.md):
 ======== ======== =================== =================================================
 name     dtype    shape               meaning
 ======== ======== =================== =================================================
-obs      float32  [batch, 4, H, W]    the simulator's raw observation (trajectory,
-                                      latest reading, wind in turns, walls)
+obs      float32  [batch, C, H, W]    the simulator's raw observation (trajectory,
+                                      latest reading, wind in turns, walls; and for a
+                                      belief policy, C = 5, the posterior over source
+                                      cells that ``BeliefTracker`` computes)
 h, c     float32  [2, batch, 128]     LSTM state in (zeros at the start of an episode)
 q        float32  [batch, 4]          Q-values of up, down, left, right; -inf for a
                                       move into a known wall or off the grid
@@ -23,7 +25,10 @@ import os
 import numpy as np
 import onnxruntime as ort
 
+from plumeseek_runtime.belief import BeliefTracker
+
 __version__ = "0.1.0"
+__all__ = ["BeliefTracker", "OnnxPolicy"]
 
 INPUTS = {"obs": 4, "h": 3, "c": 3}  # name -> rank
 OUTPUTS = ("q", "h_out", "c_out")
@@ -59,7 +64,7 @@ class OnnxPolicy:
         outputs = [o.name for o in self.session.get_outputs()]
         if set(inputs) != set(INPUTS) or any(len(inputs[n].shape) != r for n, r in INPUTS.items()):
             got = {n: i.shape for n, i in inputs.items()}
-            raise ValueError(f"{self.path!r}: inputs must be obs [batch, 4, H, W], h and c [layers, batch, hidden]; got {got}")
+            raise ValueError(f"{self.path!r}: inputs must be obs [batch, C, H, W], h and c [layers, batch, hidden]; got {got}")
         if any(inputs[n].type != "tensor(float)" for n in INPUTS):
             raise ValueError(f"{self.path!r}: inputs must be float32 tensors")
         if tuple(outputs) != OUTPUTS:
@@ -81,10 +86,29 @@ class OnnxPolicy:
         if "reading" not in self._channel_names:
             raise ValueError(f"{self.path!r}: metadata channels name no reading channel: {self._channel_names}")
         self._reading_channel = self._channel_names.index("reading")
+        # A belief policy's last channel is the posterior, which the robot computes with belief_tracker().
+        self.observation = "belief" if "belief" in self._channel_names else "paper"
+        if self.observation == "belief" and "env_config" not in self.metadata:
+            raise ValueError(f"{self.path!r}: a belief policy's metadata must hold env_config, the plume model of its belief")
         h_shape = inputs["h"].shape
         if not all(isinstance(d, int) for d in (h_shape[0], h_shape[2])):
             raise ValueError(f"{self.path!r}: h must have static layers and hidden sizes, got {h_shape}")
         self._state_shape = (h_shape[0], h_shape[2])
+
+    def belief_tracker(self, walls, start, wind_angle: float, other_world: bool = False) -> BeliefTracker:
+        """The belief channel's tracker for one search on the robot's map, with the plume model
+        and rules the policy was trained with. Refused for a model-free policy, for a map of
+        another size, and (unless other_world) for a map other than a fixed-map policy's own."""
+        if self.observation != "belief":
+            raise ValueError(f"{self.path!r} is a model-free policy (channels {self._channel_names}): it takes no belief channel")
+        model = json.loads(self.metadata["env_config"])
+        shape = np.shape(walls)
+        if shape != (self.height, self.width):
+            raise ValueError(f"walls of shape {shape} do not fit policy {self.path!r}, trained on a {self.height} x {self.width} grid")
+        if model.get("wall_mode") == "fixed" and not other_world and not np.array_equal(np.asarray(walls) != 0, np.asarray(model["fixed_walls"]) != 0):
+            raise ValueError(f"policy {self.path!r} was trained on a fixed wall map that these walls are not; "
+                             "pass other_world=True to run it on another map on purpose")
+        return BeliefTracker(model, walls, start, wind_angle)
 
     @property
     def batch(self) -> int:
@@ -146,7 +170,7 @@ class OnnxPolicy:
         return q[0] if single else q
 
     def act(self, obs: np.ndarray):
-        """Greedy action(s): an int for one (4, H, W) observation, else an int64 array (batch,)."""
+        """Greedy action(s): an int for one (C, H, W) observation, else an int64 array (batch,)."""
         q = self.q_values(obs)
         return int(np.argmax(q)) if q.ndim == 1 else q.argmax(axis=1)
 

@@ -8,7 +8,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['ACTIONS', 'CHANNELS', 'Env', 'EnvConfig', 'MAX_GRID_SIZE', 'MAX_STREAM_SEED', 'MIN_GRID_SIZE', 'NUM_ACTIONS', 'NUM_CHANNELS', 'PRESETS', 'Policy', 'ReadingSearcher', 'SourceBelief', 'TRAJECTORY_CURRENT', 'TRAJECTORY_ENCODINGS', 'TRAJECTORY_VISITED', 'VecEnv', 'bfs_distances', 'evaluate_baseline', 'greedy_move', 'make_policy', 'policy_names', 'policy_seed', 'seed_stream_of', 'segment_blocked', 'stream_episode_seed', 'train_episode_seed']
+__all__: list[str] = ['ACTIONS', 'CHANNELS', 'Env', 'EnvConfig', 'MAX_GRID_SIZE', 'MAX_STREAM_SEED', 'MIN_GRID_SIZE', 'NUM_ACTIONS', 'OBSERVATIONS', 'PRESETS', 'Policy', 'ReadingSearcher', 'SourceBelief', 'TRAJECTORY_CURRENT', 'TRAJECTORY_ENCODINGS', 'TRAJECTORY_VISITED', 'VecEnv', 'bfs_distances', 'evaluate_baseline', 'greedy_move', 'make_policy', 'policy_names', 'policy_seed', 'seed_stream_of', 'segment_blocked', 'stream_episode_seed', 'train_episode_seed']
 class EnvConfig:
     __hash__: typing.ClassVar[None] = None
     a_c: float
@@ -34,6 +34,7 @@ class EnvConfig:
     sensor_gain: float
     success_distance: int
     trajectory: str
+    observation: str
     wall_length_max: int
     wall_length_min: int
     wall_mode: str
@@ -73,11 +74,18 @@ class EnvConfig:
     def validate(self) -> None:
         ...
     @property
+    def channels(self) -> int:
+        """
+        Observation channels: 4, or 5 with observation='belief'.
+        """
+    @property
     def obs_shape(self) -> tuple[int, int, int]:
         ...
 class Env:
-    def __init__(self, config: EnvConfig) -> None:
-        ...
+    def __init__(self, config: EnvConfig, model: EnvConfig | None = None) -> None:
+        """
+        model: the EnvConfig the belief channel reasons with (default: the world's own).
+        """
     def expected_reading(self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex) -> float:
         ...
     def expected_reading_field(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
@@ -131,7 +139,7 @@ class Env:
     def wind_angle(self) -> float:
         ...
 class VecEnv:
-    def __init__(self, config: EnvConfig, num_envs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, stream: str = 'train', obs_buffer: typing.Any = None, track_distances: bool = False) -> None:
+    def __init__(self, config: EnvConfig, num_envs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, stream: str = 'train', obs_buffer: typing.Any = None, track_distances: bool = False, model: EnvConfig | None = None) -> None:
         ...
     def env(self, index: typing.SupportsInt | typing.SupportsIndex) -> Env:
         ...
@@ -267,12 +275,12 @@ def stream_episode_seed(stream: str, seed: typing.Any, index: typing.Any) -> int
 def train_episode_seed(seed: typing.Any, env_index: typing.Any, episode: typing.Any) -> int:
     ...
 ACTIONS: tuple[str, ...] = ('up', 'down', 'left', 'right')
-CHANNELS: tuple[str, ...] = ('trajectory', 'reading', 'wind_turns', 'walls')
+CHANNELS: tuple[str, ...] = ('trajectory', 'reading', 'wind_turns', 'walls', 'belief')
 MAX_GRID_SIZE: int = 128
 MAX_STREAM_SEED: int = 1073741823
 MIN_GRID_SIZE: int = 3
 NUM_ACTIONS: int = 4
-NUM_CHANNELS: int = 4
+OBSERVATIONS: tuple[str, ...] = ('belief', 'paper')
 PRESETS: tuple[str, ...] = ('all_random', 'no_walls', 'fixed_start')
 TRAJECTORY_CURRENT: float = 1.0
 TRAJECTORY_ENCODINGS: tuple[str, ...] = ('paper', 'visits')

@@ -31,17 +31,18 @@ class EpisodeTrace:
 
 def play_episode(policy, config: EnvConfig, episode_seed: int, other_world: bool = False) -> EpisodeTrace:
     """policy: a baseline name, a policy file path, or a batch policy (reset(batch), act(obs))."""
+    if isinstance(policy, (str, os.PathLike)) and policy not in BASELINES:
+        from plumeseek.policy_files import load_policy, observed_by
+
+        policy = load_policy(policy, config, other_world)
+        config = observed_by(policy, config)
     env = Env(config)
     env.reset(int(episode_seed))
-    if isinstance(policy, str) and policy in BASELINES:
+    if isinstance(policy, str):
         baseline = make_policy(policy)
         baseline.begin_episode(env, policy_seed(env.episode_seed))
         choose = lambda: baseline.act(env)  # noqa: E731
     else:
-        if isinstance(policy, (str, os.PathLike)):
-            from plumeseek.policy_files import load_policy
-
-            policy = load_policy(policy, config, other_world)
         policy.reset(1)
         choose = lambda: int(np.asarray(policy.act(np.array(env.obs)[None]))[0])  # noqa: E731
     positions, readings = [env.position], [env.last_reading]

@@ -119,11 +119,13 @@ def evaluate(
     """Plays `episodes` seeded episodes of `config` (a World, an EnvConfig or a preset name) with `policy`.
 
     policy: a baseline name (see BASELINES); a trained policy file (``.pt`` or ``.onnx``); an
-    object with ``reset(batch)`` and ``act(obs) -> actions`` acting on a (batch, 4, H, W) array
-    (the recurrent policies); or any callable ``f(obs) -> action`` for one (4, H, W) observation.
+    object with ``reset(batch)`` and ``act(obs) -> actions`` acting on a (batch, C, H, W) array
+    (the recurrent policies); or any callable ``f(obs) -> action`` for one (C, H, W) observation.
     A policy file trained on another wall map is refused unless `other_world` is set. model: the
-    EnvConfig the infotaxis baselines reason with when the world (`config`, perturbations and
-    all) is not the model (default: the world's own).
+    EnvConfig the infotaxis baselines and a belief policy's belief channel reason with when the
+    world (`config`, perturbations and all) is not the model (default: the world's own). A
+    policy file trained with observation="belief" is shown the belief channel whatever
+    `config.observation` says.
     """
     check_episodes(episodes)
     world = preset_world(config) if isinstance(config, str) else config if isinstance(config, World) else None
@@ -156,11 +158,12 @@ def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world, 
             raise ValueError(
                 f"policy {path!r} is neither a baseline ({', '.join(BASELINES)}) nor an existing policy file"
             )
-        from plumeseek.policy_files import load_policy
+        from plumeseek.policy_files import load_policy, observed_by
 
-        return os.path.basename(path), _play_batched(load_policy(path, config, other_world), config, seed, stream, len(seeds))
+        loaded = load_policy(path, config, other_world)
+        return os.path.basename(path), _play_batched(loaded, observed_by(loaded, config), seed, stream, len(seeds), model)
     if hasattr(policy, "reset") and hasattr(policy, "act"):
-        return type(policy).__name__, _play_batched(policy, config, seed, stream, len(seeds))
+        return type(policy).__name__, _play_batched(policy, config, seed, stream, len(seeds), model)
     if callable(policy):
         return getattr(policy, "__name__", type(policy).__name__), _play_single(policy, config, seeds)
     raise ValueError(f"policy must be a baseline name, a policy file or a callable, got {policy!r}")
@@ -225,9 +228,10 @@ def _play_single(policy: Callable, config: EnvConfig, seeds: np.ndarray) -> dict
             "success": [o.success for o in outcomes], "crashed": [o.crashed for o in outcomes]}
 
 
-def _play_batched(policy, config: EnvConfig, seed: int, stream: str, episodes: int) -> dict:
-    """All episodes side by side in one VecEnv: env i plays episode i of the stream."""
-    envs = VecEnv(config, episodes, seed, stream)
+def _play_batched(policy, config: EnvConfig, seed: int, stream: str, episodes: int, model: EnvConfig | None = None) -> dict:
+    """All episodes side by side in one VecEnv: env i plays episode i of the stream (the belief
+    channel, if observed, reasons with `model`)."""
+    envs = VecEnv(config, episodes, seed, stream, model=model)
     envs.reset()
     policy.reset(episodes)
 

@@ -38,6 +38,10 @@ TRAJECTORY_TEXT = {
 }
 
 
+BELIEF_TEXT = ("belief: P(source at cell) from the readings so far, under env_config's plume model "
+               "(plumeseek_runtime.BeliefTracker computes it from the robot's map, start, wind and readings)")
+
+
 class _StepGraph(torch.nn.Module):
     def __init__(self, model: DRQN):
         super().__init__()
@@ -64,7 +68,7 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
     model, payload = load_policy_file(resolve_policy_path(source))
     net = model.config
     batch = 2
-    obs = torch.zeros(batch, plumeseek.NUM_CHANNELS, net.height, net.width)
+    obs = torch.zeros(batch, net.obs_channels, net.height, net.width)
     h, c = model.initial_state(batch)
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)
@@ -85,7 +89,7 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
         "channels": json.dumps([TRAJECTORY_TEXT[net.trajectory],
                                 "reading: latest Poisson count at each visited cell (raw)",
                                 "wind: direction at each visited cell in turns (angle / 2 pi, counter-clockwise from +column)",
-                                "walls: 1 wall, 0 free"]),
+                                "walls: 1 wall, 0 free"] + ([BELIEF_TEXT] if net.observation == "belief" else [])),
         "actions": json.dumps(["up (row - 1)", "down (row + 1)", "left (col - 1)", "right (col + 1)"]),
         "masked_q": "-inf" if net.mask_illegal else "none (no mask)",
         "state": json.dumps({"layers": net.lstm_layers, "hidden": net.lstm_hidden, "reset": "zeros at each episode start"}),

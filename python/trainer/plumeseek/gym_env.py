@@ -32,7 +32,8 @@ class GasSourceEnv(gym.Env):
 
     Observation: float32 (4, H, W): trajectory (1 current, 0.5 visited; or visit counts with
     EnvConfig.trajectory = "visits": -n at the current cell, +n elsewhere), latest reading at each
-    visited cell (raw count), wind direction in turns at each visited cell, walls (1).
+    visited cell (raw count), wind direction in turns at each visited cell, walls (1); with
+    EnvConfig.observation = "belief", (5, H, W): and P(source at cell) from the readings so far.
     Actions: 0 up, 1 down, 2 left, 3 right. ``reset(options={"episode_seed": s})`` replays a
     given episode; otherwise the episode seed is drawn from the env's seeded generator.
     """
@@ -51,7 +52,10 @@ class GasSourceEnv(gym.Env):
         low = np.zeros(self.config.obs_shape, np.float32)
         if self.config.trajectory == "visits":  # -n marks the current cell on its n-th visit
             low[0] = -float(self.config.episode_length + 1)
-        self.observation_space = gym.spaces.Box(low=low, high=np.inf, dtype=np.float32)
+        high = np.full(self.config.obs_shape, np.inf, np.float32)
+        if self.config.observation == "belief":
+            high[4] = 1.0  # a probability
+        self.observation_space = gym.spaces.Box(low=low, high=high, dtype=np.float32)
         self.action_space = gym.spaces.Discrete(NUM_ACTIONS)
 
     @property

@@ -1,8 +1,9 @@
 """The paper's CNN-LSTM deep recurrent Q-network (Section IV-A), taking raw observations.
 
-Everything between the simulator's raw (4, H, W) observation and the Q-values lives in the
+Everything between the simulator's raw (C, H, W) observation and the Q-values lives in the
 graph (input encoding, the grid-edge walls, the mask of moves into walls or off the grid), so an
-exported policy takes exactly what the robot measures.
+exported policy takes exactly what the robot measures: the paper's four channels, and with
+observation="belief" a fifth, the posterior over source cells that the robot's own readings give.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from plumeseek._core import NUM_ACTIONS, TRAJECTORY_CURRENT, TRAJECTORY_ENCODINGS, TRAJECTORY_VISITED
+from plumeseek._core import NUM_ACTIONS, OBSERVATIONS, EnvConfig, TRAJECTORY_CURRENT, TRAJECTORY_ENCODINGS, TRAJECTORY_VISITED
 
 CONV_MODES = ("valid", "padded")
 TRAJECTORIES = TRAJECTORY_ENCODINGS  # the simulator's EnvConfig.trajectory
@@ -36,12 +37,15 @@ class NetworkConfig:
     edge_walls: bool = True  # pad the wall channel with one ring of walls beyond the grid edge
     mask_illegal: bool = True  # Q = -inf for moves into known walls or off the grid
     trajectory: str = "paper"  # how channel 0 encodes the path: must match the simulator's
+    observation: str = "paper"  # the simulator's EnvConfig.observation: "belief" adds the posterior channel
 
     def __post_init__(self):
         if self.conv not in CONV_MODES:
             raise ValueError(f"conv must be one of {CONV_MODES}, got {self.conv!r}")
         if self.trajectory not in TRAJECTORIES:
             raise ValueError(f"trajectory must be one of {TRAJECTORIES}, got {self.trajectory!r}")
+        if self.observation not in OBSERVATIONS:
+            raise ValueError(f"observation must be one of {OBSERVATIONS}, got {self.observation!r}")
         for name in ("height", "width", "channels", "lstm_hidden", "lstm_layers", "padded_features"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -53,6 +57,11 @@ class NetworkConfig:
                     f"conv='valid' needs a grid of at least 9 x 9 (with the edge ring: {9 - 2 * self.edge_ring}), "
                     f"got {self.height} x {self.width}; use conv='padded'"
                 )
+
+    @property
+    def obs_channels(self) -> int:
+        """Raw observation channels the network takes: the simulator's for this observation."""
+        return EnvConfig(observation=self.observation).channels
 
     @property
     def edge_ring(self) -> int:
@@ -70,7 +79,9 @@ class DRQN(nn.Module):
         super().__init__()
         self.config = config
         padding = (2, 1, 1) if config.conv == "padded" else (0, 0, 0)
-        in_channels = 6  # current cell, visited (or log1p visits), log1p(reading), wind cos, wind sin, walls
+        # current cell, visited (or log1p visits), log1p(reading), wind cos, wind sin, walls; and the
+        # posterior as a density (H W P, 1 where uniform over the grid) when it is observed
+        in_channels = 7 if config.observation == "belief" else 6
         self.convs = nn.ModuleList(
             nn.Conv2d(c_in, config.channels, kernel, stride=1, padding=p)
             for c_in, kernel, p in zip((in_channels, config.channels, config.channels), (5, 3, 3), padding)
@@ -98,7 +109,7 @@ class DRQN(nn.Module):
         return torch.zeros(shape, device=device), torch.zeros(shape, device=device)
 
     def encode(self, obs: torch.Tensor) -> torch.Tensor:
-        """(N, 4, H, W) raw observations -> (N, 6, H', W') network inputs. Channel slices keep
+        """(N, C, H, W) raw observations -> (N, 6 or 7, H', W') network inputs. Channel slices keep
         their dimension, so the exported graph stays a handful of nodes."""
         trajectory, reading, wind, walls = obs[:, 0:1], obs[:, 1:2], obs[:, 2:3], obs[:, 3:4]
         current = self.current_cell(trajectory)
@@ -108,7 +119,10 @@ class DRQN(nn.Module):
             visited = torch.log1p(trajectory.abs())
         angle = wind * (2 * math.pi)
         seen = (trajectory != 0).float()
-        planes = torch.cat((current, visited, torch.log1p(reading), torch.cos(angle) * seen, torch.sin(angle) * seen), dim=1)
+        planes = (current, visited, torch.log1p(reading), torch.cos(angle) * seen, torch.sin(angle) * seen)
+        if self.config.observation == "belief":
+            planes += (obs[:, 4:5] * float(self.config.height * self.config.width),)
+        planes = torch.cat(planes, dim=1)
         ring = self.config.edge_ring
         if ring:
             planes = F.pad(planes, (ring, ring, ring, ring), value=0.0)
@@ -122,7 +136,7 @@ class DRQN(nn.Module):
         return (trajectory < -0.5).float()
 
     def legal_actions(self, obs: torch.Tensor) -> torch.Tensor:
-        """(N, 4, H, W) -> (N, 4) bool: the move from the current cell stays on the grid and off
+        """(N, C, H, W) -> (N, 4) bool: the move from the current cell stays on the grid and off
         walls. An observation with no current cell (padding past an episode's end) allows all."""
         current = self.current_cell(obs[:, 0:1])
         # Cells beyond the edge count as walls; a fixed 3 x 3 convolution reads the wall state of
@@ -131,13 +145,13 @@ class DRQN(nn.Module):
         return (blocked * current).sum(dim=(2, 3)) < 0.5
 
     def mask(self, q: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
-        """q (N, 4) for observations (N, 4, H, W), with MASKED_Q where a move is illegal."""
+        """q (N, 4) for observations (N, C, H, W), with MASKED_Q where a move is illegal."""
         if not self.config.mask_illegal:
             return q
         return q.masked_fill(~self.legal_actions(obs), MASKED_Q)
 
     def forward(self, obs: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor] | None = None):
-        """obs (B, T, 4, H, W) -> Q (B, T, 4) and the final (h, c), each (layers, B, hidden).
+        """obs (B, T, C, H, W) -> Q (B, T, 4) and the final (h, c), each (layers, B, hidden).
         Masked moves get MASKED_Q when mask_illegal is on."""
         q, state = self.q_unmasked(obs, state)
         return self.mask(q.flatten(0, 1), obs.flatten(0, 1)).view(q.shape), state
@@ -146,7 +160,7 @@ class DRQN(nn.Module):
         return self.q_from_planes(self.encode(obs.flatten(0, 1)), obs.shape[0], state)
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
-        """encode()d inputs (N, 6, H', W') -> LSTM inputs (N, features)."""
+        """encode()d inputs (N, 6 or 7, H', W') -> LSTM inputs (N, features)."""
         for conv in self.convs:
             x = F.relu(conv(x))
         x = x.flatten(1)
@@ -160,7 +174,7 @@ class DRQN(nn.Module):
         return self.head(out), state
 
     def step(self, obs: torch.Tensor, h: torch.Tensor, c: torch.Tensor):
-        """One time step: obs (B, 4, H, W), h and c (layers, B, hidden) -> q (B, 4), h, c.
+        """One time step: obs (B, C, H, W), h and c (layers, B, hidden) -> q (B, 4), h, c.
         The same computation as forward() on a sequence of length 1, without its reshapes (the
         graph that is exported)."""
         out, (h, c) = self.lstm(self.features(self.encode(obs)).unsqueeze(1), (h, c))

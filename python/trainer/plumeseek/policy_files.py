@@ -26,6 +26,7 @@ class TorchPolicy:
         if threads is not None:
             torch.set_num_threads(threads)
         self.model, self.device = model.eval(), torch.device(device)
+        self.observation = model.config.observation
         self.reset(1)
 
     def reset(self, batch: int = 1) -> None:
@@ -97,8 +98,16 @@ def check_world(path: str, trained: dict, config: EnvConfig, other_world: bool =
         )
 
 
+def observed_by(policy, config: EnvConfig) -> EnvConfig:
+    """`config` showing what a loaded policy file takes (its `observation`: the belief channel
+    or not); a policy object without one takes the config as it is."""
+    observation = getattr(policy, "observation", None)
+    return config if observation in (None, config.observation) else config.replace(observation=observation)
+
+
 def load_policy(path: str | os.PathLike, config: EnvConfig, other_world: bool = False):
-    """A batch policy (reset(batch), act(obs)) for `config`, from a .pt or .onnx file."""
+    """A batch policy (reset(batch), act(obs)) for `config`, from a .pt or .onnx file; its
+    `observation` says which observation it takes (observed_by)."""
     path = os.fspath(path)
     if path.endswith(".onnx"):
         from plumeseek_runtime import OnnxPolicy

@@ -39,6 +39,8 @@ LOSSES = ("mse", "huber")
 SEQUENCE_STATES = ("zeros", "stored")
 # Searchers that act on what the robot observes (the oracle is told the source: no teacher).
 TEACHERS = ("none", "infotaxis", "space_aware_infotaxis")
+# EnvConfig fields that are training settings too (a world file may set them; they must agree).
+WORLD_SETTINGS = ("height", "width", "trajectory", "observation")
 
 
 # --------------------------------------------------------------------------- settings
@@ -70,6 +72,7 @@ class TrainConfig:
     edge_walls: bool = setting(False, "pad the wall channel with a ring of walls beyond the grid edge")
     mask_illegal: bool = setting(True, "Q = -inf for moves into known walls or off the grid")
     trajectory: str = setting("paper", "channel 0 encoding of the simulator: paper (1 current, 0.5 visited) or visits (visit counts)")
+    observation: str = setting("paper", "what the network sees: paper (the four raw channels) or belief (and the posterior over source cells from the robot's readings)")
     # learning
     lr: float = setting(1e-3, "Adam's learning rate")
     gamma: float = setting(0.9, "discount factor")
@@ -109,6 +112,8 @@ class TrainConfig:
             raise ValueError(f"config must be one of {EnvConfig.preset_names()}, got {self.config!r}")
         if self.preset not in PRESETS:
             raise ValueError(f"preset must be one of {PRESETS}, got {self.preset!r}")
+        if self.observation not in plumeseek.OBSERVATIONS:
+            raise ValueError(f"observation must be one of {plumeseek.OBSERVATIONS}, got {self.observation!r}")
         if self.loss not in LOSSES:
             raise ValueError(f"loss must be one of {LOSSES}, got {self.loss!r}")
         if self.sequence_state not in SEQUENCE_STATES:
@@ -148,7 +153,7 @@ class TrainConfig:
             world = World.from_dict(self.world)
             if world.preset != self.config:
                 raise ValueError(f"world {world.name!r} starts from preset {world.preset!r}, not config {self.config!r}")
-            for name in ("height", "width", "trajectory"):
+            for name in WORLD_SETTINGS:
                 if name in world.fields and world.fields[name] != getattr(self, name):
                     raise ValueError(f"{name} {getattr(self, name)!r} conflicts with world {world.name!r}, whose {name} is {world.fields[name]!r}")
         self.network(self.env_config())  # refuses grids too small for conv="valid"
@@ -158,23 +163,23 @@ class TrainConfig:
         return self.world["name"] if self.world else self.config
 
     def env_config(self) -> EnvConfig:
-        fields = {"height": self.height, "width": self.width, "trajectory": self.trajectory, **self.world.get("fields", {})}
+        fields = {name: getattr(self, name) for name in WORLD_SETTINGS} | self.world.get("fields", {})
         return EnvConfig.preset(self.config).replace(**fields)
 
     def network(self, env: EnvConfig) -> NetworkConfig:
         return NetworkConfig(
             height=env.height, width=env.width, conv=self.conv, edge_walls=self.edge_walls, mask_illegal=self.mask_illegal,
-            trajectory=env.trajectory,
+            trajectory=env.trajectory, observation=env.observation,
         )
 
 
 def world_settings(world: World) -> dict:
     """The TrainConfig fields that put a run on `world`: its preset, its fields and the grid
-    size and trajectory encoding it sets (which are training settings of their own too)."""
+    size, trajectory encoding and observation it sets (which are training settings of their own too)."""
     if not world.fields:
         return {"config": world.preset}
     settings = {"config": world.preset, "world": world.to_dict()}
-    settings.update({name: world.fields[name] for name in ("height", "width", "trajectory") if name in world.fields})
+    settings.update({name: world.fields[name] for name in WORLD_SETTINGS if name in world.fields})
     return settings
 
 

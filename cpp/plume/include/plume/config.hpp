@@ -22,6 +22,9 @@ enum class SourceMode { kRandom, kFixed };
 // Channel 0: the paper's (1 current cell, 0.5 visited), or visit counts (-n at the current cell
 // on its n-th visit, +n at other cells visited n times), which tells a policy it is looping.
 enum class TrajectoryEncoding { kPaper, kVisits };
+// What the robot is shown: the paper's four channels, or those and a fifth, the Bayesian posterior
+// over source cells from its own readings (plume/belief.hpp), which the belief learner reads.
+enum class Observation { kPaper, kBelief };
 
 constexpr int kMinGridSize = 3;
 // The largest expected reading a config may give, a_s (1 + 1 / a_r) at the source: far above any
@@ -29,10 +32,11 @@ constexpr int kMinGridSize = 3;
 constexpr double kMaxExpectedReading = 1e6;
 constexpr int kMaxGridSize = 128;
 constexpr int kNumActions = 4;    // 0 up (row-1), 1 down (row+1), 2 left (col-1), 3 right (col+1)
-constexpr int kNumChannels = 4;   // trajectory, reading, wind (turns), walls
+constexpr int kPaperChannels = 4;  // trajectory, reading, wind (turns), walls
+constexpr int kBeliefChannels = 5; // ... and the posterior P(source at cell)
 // The names of the contract, in index order; the binding exports them to Python.
 constexpr std::array<const char*, kNumActions> kActionNames = {"up", "down", "left", "right"};
-constexpr std::array<const char*, kNumChannels> kChannelNames = {"trajectory", "reading", "wind_turns", "walls"};
+constexpr std::array<const char*, kBeliefChannels> kChannelNames = {"trajectory", "reading", "wind_turns", "walls", "belief"};
 // Channel 0 codes of the paper's trajectory encoding.
 constexpr float kCurrentCell = 1.0f;
 constexpr float kVisitedCell = 0.5f;
@@ -66,6 +70,7 @@ struct PLUME_API EnvConfig {
   int source_col = 0;
 
   TrajectoryEncoding trajectory = TrajectoryEncoding::kPaper;
+  Observation observation = Observation::kPaper;
 
   int min_start_distance = 2;  // Manhattan distance from start to source, at least
   int success_distance = 1;    // success when the robot is this close (Manhattan) to the source
@@ -95,7 +100,8 @@ struct PLUME_API EnvConfig {
   static const std::vector<std::string>& preset_names();
 
   int cells() const { return height * width; }
-  int obs_size() const { return kNumChannels * height * width; }
+  int channels() const { return observation == Observation::kBelief ? kBeliefChannels : kPaperChannels; }
+  int obs_size() const { return channels() * height * width; }
 };
 
 }  // namespace plume

@@ -1,12 +1,14 @@
 // One gas-source search episode at a time: the paper's Eq. 1 rewards, Eq. 8 readings, and the
-// 4 x H x W observation written in place into a buffer that may belong to the caller.
+// C x H x W observation (C = EnvConfig::channels()) written in place into a buffer that may belong to the caller.
 #pragma once
 
 #include "plume/export.hpp"
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
+#include "plume/belief.hpp"
 #include "plume/config.hpp"
 #include "plume/grid.hpp"
 #include "plume/plume_model.hpp"
@@ -21,8 +23,8 @@ struct StepResult {
   bool success = false;
 };
 
-// Observation channels, each H x W, in this order.
-enum Channel : int { kTrajectory = 0, kReading = 1, kWind = 2, kWalls = 3 };
+// Observation channels, each H x W, in this order; kBelief only with Observation::kBelief.
+enum Channel : int { kTrajectory = 0, kReading = 1, kWind = 2, kWalls = 3, kBelief = 4 };
 
 // Episode seeds fall into disjoint ranges by their top two bits, so training never meets a
 // validation or test episode: 00 training, 01 validation, 10 test.
@@ -40,7 +42,9 @@ class PLUME_API Env {
  public:
   // obs: the caller's buffer of config.obs_size() floats, or nullptr for one owned by the Env.
   // The Env owns the buffer's contents from its first reset on: it updates them incrementally.
-  explicit Env(const EnvConfig& config, float* obs = nullptr);
+  // model: the plume parameters and search rules the belief channel reasons with when the world
+  // is not the model (the grid size must be the world's); none: the world's own config.
+  explicit Env(const EnvConfig& config, float* obs = nullptr, const std::optional<EnvConfig>& model = std::nullopt);
   Env(const Env&) = delete;
   Env& operator=(const Env&) = delete;
   Env(Env&&) = delete;
@@ -52,6 +56,7 @@ class PLUME_API Env {
   StepResult step(int action);
 
   const EnvConfig& config() const { return config_; }
+  const EnvConfig& model() const { return model_; }
   const float* obs() const { return obs_; }
   const WallMap& walls() const { return walls_; }
   bool has_walls() const { return has_walls_; }
@@ -83,6 +88,7 @@ class PLUME_API Env {
   void observe_current_cell();
 
   EnvConfig config_;
+  EnvConfig model_;
   PlumeParams params_;
   std::vector<float> owned_obs_;
   float* obs_;
@@ -96,6 +102,7 @@ class PLUME_API Env {
   double wind_angle_ = 0.0;
   float wind_turns_ = 0.0f;
   double measured_wind_angle_ = 0.0;
+  SourceBelief belief_;  // fed only with Observation::kBelief
   Rng perturb_rng_;  // draws only for EnvConfig's perturbations, so unperturbed episodes never touch it
   int steps_ = 0;
   int last_reading_ = 0;

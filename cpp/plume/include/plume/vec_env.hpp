@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "plume/env.hpp"
@@ -18,11 +19,11 @@ class PLUME_API VecEnv {
   // Env i's k-th episode has seed train_episode_seed(seed, i, k) on the training stream, so a
   // given env plays the same episodes whatever num_envs is; on the validation and test streams it
   // is stream_episode_seed(stream, seed, i + k * num_envs), so num_envs envs together play
-  // episodes 0, 1, 2, ... of that stream. obs: the caller's (N, 4, H, W) float buffer, or nullptr.
+  // episodes 0, 1, 2, ... of that stream. obs: the caller's (N, C, H, W) float buffer (C = config.channels()), or nullptr.
   // track_distances fills distances() and step_distances() (BFS moves to the source), which
-  // costs a BFS per episode with walls: meant for reward shaping in training.
+  // costs a BFS per episode with walls: meant for reward shaping in training. model: as Env's.
   VecEnv(const EnvConfig& config, int num_envs, std::uint64_t seed, SeedStream stream = SeedStream::kTrain,
-         float* obs = nullptr, bool track_distances = false);
+         float* obs = nullptr, bool track_distances = false, const std::optional<EnvConfig>& model = std::nullopt);
 
   // Starts every env on its first episode (k = 0).
   void reset();

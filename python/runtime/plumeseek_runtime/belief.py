@@ -1,0 +1,193 @@
+"""The posterior over source cells from what a robot measures, in numpy: the belief channel of a
+policy exported with ``observation="belief"``.
+
+It is the simulator's ``SourceBelief`` (cpp/plume/src/belief.cpp) step for step, and matches it
+to 1e-9 (tests/python/test_belief_tracker.py). Prior: uniform over the free cells reachable from
+the start at Manhattan distance >= min_start_distance. A reading C at cell p weighs each
+candidate source s by the Poisson likelihood lambda_s(p)^C exp(-lambda_s(p)) / C!, with
+lambda_s the paper's Eq. 4-7 for a source at s, the known walls and the wind measured at the
+start; every candidate within success_distance of p is ruled out (the search did not end there).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+PLUME_FIELDS = ("a_w", "a_d", "a_c", "a_r", "a_s")
+RULE_FIELDS = ("min_start_distance", "success_distance")
+MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))  # up, down, left, right
+# Up to this many cells, every line of sight is computed when the tracker starts (cells^2
+# pairs, vectorised): a step is then lookups. Larger maps compute each target cell on first use.
+PRECOMPUTE_CELLS = 1024
+MAX_READING = 1e7  # a count above any gas sensor's, as the C++ ReadingSearcher allows
+
+
+def line_of_sight_blocked(walls: np.ndarray, a_rows, a_cols, b_rows, b_cols) -> np.ndarray:
+    """For each pair of cells (a, b), whether the segment between their centres crosses a wall
+    cell strictly between them: the C++ segment_blocked, vectorised over the pairs. It walks the
+    cells whose interior the segment crosses in exact integer arithmetic (a corner crossing
+    steps diagonally), so no rounding decides a case."""
+    r, c = np.array(a_rows, np.int64), np.array(a_cols, np.int64)
+    br, bc = np.asarray(b_rows, np.int64), np.asarray(b_cols, np.int64)
+    adr, adc = np.abs(br - r), np.abs(bc - c)
+    srow, scol = np.where(br > r, 1, -1), np.where(bc > c, 1, -1)
+    rows_crossed, cols_crossed = np.zeros_like(r), np.zeros_like(c)
+    blocked = np.zeros(r.shape, bool)
+    active = (adr > 0) | (adc > 0)
+    while active.any():
+        t_row = (2 * rows_crossed + 1) * adc
+        t_col = (2 * cols_crossed + 1) * adr
+        step_row = active & ((cols_crossed >= adc) | ((rows_crossed < adr) & (t_row <= t_col)))
+        step_col = active & ((rows_crossed >= adr) | ((cols_crossed < adc) & (t_col <= t_row)))
+        r += srow * step_row
+        c += scol * step_col
+        rows_crossed += step_row
+        cols_crossed += step_col
+        reached = active & (r == br) & (c == bc)
+        hit = active & ~reached & (walls[r, c] != 0)
+        blocked |= hit
+        active &= ~reached & ~hit
+    return blocked
+
+
+def bfs_distances(walls: np.ndarray, start: tuple[int, int]) -> np.ndarray:
+    """Moves from `start` to every cell around the walls; -1 where unreachable."""
+    height, width = walls.shape
+    distance = np.full((height, width), -1, np.int64)
+    distance[start] = 0
+    queue = deque([start])
+    while queue:
+        row, col = queue.popleft()
+        for dr, dc in MOVES:
+            n = (row + dr, col + dc)
+            if 0 <= n[0] < height and 0 <= n[1] < width and not walls[n] and distance[n] < 0:
+                distance[n] = distance[row, col] + 1
+                queue.append(n)
+    return distance
+
+
+class BeliefTracker:
+    """P(source at cell) over an H x W map from a robot's readings: ``observe(position,
+    reading)`` once per reading (the start's first), then ``probabilities`` is the belief
+    channel of the observation, row-major (H, W) float64.
+
+    model: the plume parameters a_w, a_d, a_c, a_r, a_s and the rules min_start_distance and
+    success_distance (an EnvConfig as a dict, as a policy's metadata ``env_config`` holds them);
+    walls: (H, W) of 0/1, 1 a wall; start: the free cell the search begins at; wind_angle: the
+    measured wind direction at the start, radians counter-clockwise from +column.
+    """
+
+    def __init__(self, model: dict, walls, start, wind_angle: float):
+        missing = [k for k in PLUME_FIELDS + RULE_FIELDS if k not in model]
+        if missing:
+            raise ValueError(f"model lacks {missing}: give the plume parameters and rules of the policy's env_config")
+        self.walls = checked_walls(walls)
+        self.height, self.width = self.walls.shape
+        self.start = self.free_cell("start", start)
+        if isinstance(wind_angle, bool) or not isinstance(wind_angle, (int, float, np.floating, np.integer)) or not math.isfinite(wind_angle):
+            raise ValueError(f"wind_angle must be a finite number of radians, got {wind_angle!r}")
+        self.a_w, self.a_d, self.a_c, self.a_r, self.a_s = (float(model[k]) for k in PLUME_FIELDS)
+        self.success_distance = int(model["success_distance"])
+        self.cos, self.sin = math.cos(wind_angle), math.sin(wind_angle)
+        self.has_walls = bool(self.walls.any())
+        cells = self.height * self.width
+        self.rows, self.cols = np.divmod(np.arange(cells), self.width)
+        reachable = bfs_distances(self.walls, self.start).ravel() >= 0
+        far = np.abs(self.rows - self.start[0]) + np.abs(self.cols - self.start[1]) >= int(model["min_start_distance"])
+        prior = (reachable & far).astype(np.float64)
+        if prior.sum() == 0:
+            raise ValueError(f"no candidate source: no free cell reachable from start {self.start} lies at distance "
+                             f">= min_start_distance {int(model['min_start_distance'])}")
+        self.belief = prior / prior.sum()
+        self.columns: dict[int, np.ndarray] = {}  # lambda at a cell for every candidate source
+        self.blocked: dict[int, np.ndarray] = {}  # line of sight from every source to a cell
+        if self.has_walls and cells <= PRECOMPUTE_CELLS:
+            targets = np.repeat(np.arange(cells), cells)
+            sources = np.tile(np.arange(cells), cells)
+            sight = line_of_sight_blocked(self.walls, self.rows[sources], self.cols[sources], self.rows[targets], self.cols[targets])
+            self.blocked = dict(enumerate(sight.reshape(cells, cells)))
+
+    @property
+    def probabilities(self) -> np.ndarray:
+        return self.belief.reshape(self.height, self.width)
+
+    def entropy_bits(self) -> float:
+        p = self.belief[self.belief > 0]
+        return float(-(p * np.log2(p)).sum())
+
+    def free_cell(self, name: str, cell) -> tuple[int, int]:
+        try:
+            row, col = (int(v) for v in cell)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a (row, col) pair of integers, got {cell!r}") from None
+        if not (0 <= row < self.height and 0 <= col < self.width):
+            raise ValueError(f"{name} ({row}, {col}) is off the {self.height} x {self.width} map")
+        if self.walls[row, col]:
+            raise ValueError(f"{name} ({row}, {col}) is a wall cell of the map")
+        return row, col
+
+    def observe(self, position, reading) -> np.ndarray:
+        """The reading measured at `position` (a whole count >= 0): updates and returns the
+        posterior. A reading every candidate finds impossible (it underflows) changes nothing."""
+        row, col = self.free_cell("position", position)
+        if (isinstance(reading, bool) or not isinstance(reading, (int, float, np.integer, np.floating))
+                or not math.isfinite(reading) or reading < 0 or reading != math.floor(reading) or reading > MAX_READING):
+            raise ValueError(f"reading must be a whole count in 0..{MAX_READING:g}, got {reading!r}")
+        k = int(reading)
+        lam = self.lambda_at(row, col)
+        with np.errstate(under="ignore"):
+            pmf = np.exp(k * np.log(lam) - lam - math.lgamma(k + 1.0))
+        near = np.abs(self.rows - row) + np.abs(self.cols - col) <= self.success_distance
+        updated = np.where((self.belief > 0) & ~near, self.belief * pmf, 0.0)
+        total = float(updated.sum())
+        if total > 0 and math.isfinite(total):
+            self.belief = updated / total
+        return self.probabilities
+
+    def lambda_at(self, row: int, col: int) -> np.ndarray:
+        """The expected reading at (row, col) for a source at every cell (Eq. 4-7)."""
+        target = row * self.width + col
+        if target in self.columns:
+            return self.columns[target]
+        east = col - self.cols
+        north = self.rows - row
+        x = east * self.cos + north * self.sin
+        y = north * self.cos - east * self.sin
+        possible = (x >= 0.0) & (x * x * self.a_c <= 1.0)
+        flow, edge = possible.copy(), np.zeros_like(possible)
+        if self.has_walls:
+            flow &= ~self.sight_blocked(target)
+            shadowed = possible & ~flow
+            for dr, dc in MOVES:
+                n = (row + dr, col + dc)
+                if shadowed.any() and 0 <= n[0] < self.height and 0 <= n[1] < self.width and not self.walls[n]:
+                    edge |= shadowed & ~self.sight_blocked(n[0] * self.width + n[1])
+        r_x = np.where(possible, 1.0 - self.a_c * x * x, 0.0)
+        width = self.a_w + self.a_d * x
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = y / width
+            r_y = np.where(width > 0.0, np.exp(-2.0 * ratio * ratio), (y == 0.0).astype(np.float64))
+        plume = np.where(r_x > 0.0, np.where(flow, r_x * r_y, np.where(edge, 0.5 * r_x, 0.0)), 0.0)
+        r_m = 1.0 / (self.a_r * (x * x + y * y + 1.0))
+        column = self.a_s * (plume + r_m)
+        self.columns[target] = column
+        return column
+
+    def sight_blocked(self, target: int) -> np.ndarray:
+        if target not in self.blocked:
+            cells = self.height * self.width
+            row, col = divmod(target, self.width)
+            self.blocked[target] = line_of_sight_blocked(self.walls, self.rows, self.cols, np.full(cells, row), np.full(cells, col))
+        return self.blocked[target]
+
+
+def checked_walls(walls) -> np.ndarray:
+    array = np.asarray(walls)
+    if array.ndim != 2 or array.size == 0:
+        raise ValueError(f"walls must be a 2-D (height, width) array of 0/1, got shape {array.shape}")
+    if array.dtype.kind not in "biu" or not np.isin(array, (0, 1)).all():
+        raise ValueError("walls must hold only 0 (free) and 1 (wall)")
+    return array.astype(np.uint8)

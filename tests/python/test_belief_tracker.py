@@ -1,0 +1,208 @@
+"""The belief observation: the simulator's belief channel, the torch-free BeliefTracker that a
+robot runs instead, and a belief policy end to end (train, export, evaluate, run on a robot)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+import plumeseek
+from plumeseek import EnvConfig, Env, ReadingSearcher, VecEnv
+from plumeseek._core import make_policy, policy_seed
+from plumeseek.evaluation import evaluate
+from plumeseek.export import export_onnx
+from plumeseek.model import DRQN
+from plumeseek.policy_files import save_policy
+from plumeseek.train import preset_config
+from plumeseek_runtime import BeliefTracker, OnnxPolicy
+from plumeseek_runtime.belief import line_of_sight_blocked
+
+
+def recorded_steps(config: EnvConfig, episodes: int, policy: str = "space_aware_infotaxis"):
+    """Per step of `episodes` test episodes played by `policy`: the env (after the reading), the
+    C++ posterior of a ReadingSearcher fed what the robot measured, and the episode's tracker."""
+    env = Env(config)
+    for index in range(episodes):
+        env.reset(plumeseek.stream_episode_seed("test", 0, index))
+        player = make_policy(policy)
+        player.begin_episode(env, policy_seed(env.episode_seed))
+        searcher = ReadingSearcher("space_aware_infotaxis")
+        searcher.begin(config, env.walls, env.position, env.measured_wind_angle)
+        tracker = BeliefTracker(config.to_dict(), env.walls, env.position, env.measured_wind_angle)
+        while True:
+            searcher.next_move(env.position, env.last_reading)
+            tracker.observe(env.position, env.last_reading)
+            yield env, searcher, tracker
+            _, terminated, truncated, _ = env.step(player.act(env))
+            if terminated or truncated:
+                break
+
+
+@pytest.mark.parametrize("preset", plumeseek.PRESETS)
+def test_the_tracker_is_the_cpp_belief_to_1e_9_on_recorded_episodes(preset):
+    config = EnvConfig.preset(preset).replace(observation="belief")
+    steps = 0
+    for env, searcher, tracker in recorded_steps(config, 25):
+        assert np.abs(tracker.probabilities - searcher.posterior).max() <= 1e-9
+        np.testing.assert_array_equal(tracker.probabilities.astype(np.float32), env.obs[4])
+        assert abs(tracker.entropy_bits() - searcher.entropy_bits()) <= 1e-9
+        steps += 1
+    assert steps > 200
+
+
+def test_random_moves_and_a_perturbed_world_agree_too():
+    """Off the searcher's path (random moves, revisits) and with a measured wind that is off and
+    noisy: the channel uses the wind measured at the start, as the robot would."""
+    config = EnvConfig.preset("all_random").replace(observation="belief", wind_offset_deg=20.0, wind_noise_deg=5.0,
+                                                     sensor_background=0.2)
+    for env, searcher, tracker in recorded_steps(config, 15, policy="random"):
+        assert np.abs(tracker.probabilities - searcher.posterior).max() <= 1e-9
+        np.testing.assert_array_equal(tracker.probabilities.astype(np.float32), env.obs[4])
+
+
+def test_line_of_sight_is_the_cpp_segment_test_for_every_pair_of_a_walled_map():
+    env = Env(EnvConfig.preset("all_random"))
+    for index in range(5):
+        env.reset(plumeseek.stream_episode_seed("test", 1, index))
+        walls = env.walls.astype(np.uint8)
+        cells = np.argwhere(np.ones_like(walls))
+        a = np.repeat(cells, len(cells), axis=0)
+        b = np.tile(cells, (len(cells), 1))
+        ours = line_of_sight_blocked(walls, a[:, 0], a[:, 1], b[:, 0], b[:, 1])
+        theirs = [plumeseek.segment_blocked(walls, tuple(p), tuple(q)) for p, q in zip(a, b)]
+        np.testing.assert_array_equal(ours, theirs)
+
+
+def test_the_belief_channel_leaves_the_paper_channels_as_they_were():
+    paper = EnvConfig.preset("all_random")
+    belief = paper.replace(observation="belief")
+    assert paper.obs_shape == (4, 10, 10) and belief.obs_shape == (5, 10, 10) and belief.channels == 5
+    a, b = VecEnv(paper, 4, seed=2, stream="test"), VecEnv(belief, 4, seed=2, stream="test")
+    a.reset()
+    b.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        np.testing.assert_array_equal(a.obs, b.obs[:, :4])
+        np.testing.assert_allclose(b.obs[:, 4].sum(axis=(1, 2)), 1.0, atol=1e-5)
+        actions = rng.integers(0, 4, 4)
+        a.step(actions)
+        b.step(actions)
+        np.testing.assert_array_equal(a.rewards, b.rewards)
+        np.testing.assert_array_equal(a.final_obs, b.final_obs[:, :4])
+
+
+def test_the_channel_reasons_with_the_model_when_one_is_given():
+    """A world with 4 x the release rate: the channel of a VecEnv given the unperturbed model is
+    the posterior under the model, not under the world's true rate."""
+    model = EnvConfig.preset("no_walls").replace(observation="belief")
+    world = model.replace(a_s=4 * model.a_s)
+    envs = VecEnv(world, 1, seed=0, stream="test", model=model)
+    envs.reset()
+    env = envs.env(0)
+    under_model = BeliefTracker(model.to_dict(), env.walls, env.position, env.measured_wind_angle)
+    under_world = BeliefTracker(world.to_dict(), env.walls, env.position, env.measured_wind_angle)
+    for p, r in ((under_model, env.last_reading), (under_world, env.last_reading)):
+        p.observe(env.position, r)
+    np.testing.assert_array_equal(under_model.probabilities.astype(np.float32), envs.obs[0, 4])
+    if env.last_reading > 0:
+        assert np.abs(under_world.probabilities - under_model.probabilities).max() > 1e-6
+    with pytest.raises(ValueError, match="model's grid must be the world's 10 x 10, got 8 x 10"):
+        VecEnv(world, 1, model=model.replace(height=8))
+
+
+@pytest.mark.parametrize("reading, message", [
+    (-1, "reading must be a whole count"), (float("nan"), "reading must be a whole count"),
+    (float("inf"), "reading must be a whole count"), (2.5, "reading must be a whole count"),
+    (True, "reading must be a whole count"), ("3", "reading must be a whole count"),
+])
+def test_a_reading_that_is_not_a_count_is_refused_and_changes_nothing(reading, message):
+    tracker = BeliefTracker(EnvConfig.preset("no_walls").to_dict(), np.zeros((10, 10), np.uint8), (3, 3), 0.5)
+    before = tracker.probabilities.copy()
+    with pytest.raises(ValueError, match=message):
+        tracker.observe((3, 3), reading)
+    np.testing.assert_array_equal(tracker.probabilities, before)
+
+
+def test_a_bad_map_start_position_wind_or_model_is_refused_by_name():
+    model = EnvConfig.preset("no_walls").to_dict()
+    free = np.zeros((10, 10), np.uint8)
+    walled = free.copy()
+    walled[2, 2] = 1
+    with pytest.raises(ValueError, match="walls must be a 2-D"):
+        BeliefTracker(model, np.zeros(10), (0, 0), 0.0)
+    with pytest.raises(ValueError, match="walls must hold only 0"):
+        BeliefTracker(model, free + 2, (0, 0), 0.0)
+    with pytest.raises(ValueError, match=r"start \(2, 2\) is a wall cell"):
+        BeliefTracker(model, walled, (2, 2), 0.0)
+    with pytest.raises(ValueError, match=r"start \(10, 0\) is off the 10 x 10 map"):
+        BeliefTracker(model, free, (10, 0), 0.0)
+    with pytest.raises(ValueError, match="wind_angle must be a finite number"):
+        BeliefTracker(model, free, (0, 0), float("nan"))
+    with pytest.raises(ValueError, match="model lacks"):
+        BeliefTracker({"a_s": 1.0}, free, (0, 0), 0.0)
+    tracker = BeliefTracker(model, walled, (0, 0), 0.0)
+    with pytest.raises(ValueError, match=r"position \(2, 2\) is a wall cell"):
+        tracker.observe((2, 2), 1)
+    with pytest.raises(ValueError, match=r"position \(-1, 0\) is off"):
+        tracker.observe((-1, 0), 1)
+
+
+@pytest.fixture(scope="module")
+def belief_policy(tmp_path_factory):
+    """A belief network (seeded random weights) saved as policy.pt and exported."""
+    torch.manual_seed(5)
+    cfg = preset_config("fast", config="all_random", observation="belief")
+    env = cfg.env_config()
+    model = DRQN(cfg.network(env))
+    folder = tmp_path_factory.mktemp("belief")
+    save_policy(folder / "policy.pt", model, env, dataclasses.asdict(cfg), {"success_rate": 0.0})
+    return folder, export_onnx(folder, folder / "policy.onnx", test_episodes=50)
+
+
+def test_a_belief_policy_is_shown_the_belief_channel_on_any_config(belief_policy):
+    folder, onnx_path = belief_policy
+    policy = OnnxPolicy(onnx_path)
+    assert policy.observation == "belief" and policy.channels == 5
+    # The preset's config has no belief channel: evaluation gives the policy the one it takes.
+    torch_result = evaluate(folder / "policy.pt", "all_random", episodes=50)
+    onnx_result = evaluate(onnx_path, "all_random", episodes=50)
+    assert torch_result.success_rate == onnx_result.success_rate
+    np.testing.assert_array_equal(torch_result.steps, onnx_result.steps)
+
+
+def test_a_robot_with_the_tracker_makes_the_simulators_moves(belief_policy):
+    """The robot's loop: its own tracker fills the belief channel of the observation it builds;
+    the moves are those the policy makes on the simulator's observation."""
+    _, onnx_path = belief_policy
+    config = EnvConfig.preset("all_random").replace(observation="belief")
+    env, robot, simulated = Env(config), OnnxPolicy(onnx_path), OnnxPolicy(onnx_path)
+    for index in range(5):
+        env.reset(plumeseek.stream_episode_seed("test", 0, index))
+        robot.reset(1)
+        simulated.reset(1)
+        tracker = robot.belief_tracker(env.walls, env.position, env.measured_wind_angle)
+        while True:
+            obs = np.array(env.obs[:4])  # what the robot writes itself: path, readings, wind, map
+            belief = tracker.observe(env.position, env.last_reading)
+            move = robot.act(np.concatenate([obs, belief[None].astype(np.float32)]))
+            assert move == simulated.act(np.array(env.obs))
+            _, terminated, truncated, _ = env.step(move)
+            if terminated or truncated:
+                break
+
+
+def test_the_tracker_refuses_a_model_free_policy_and_a_map_of_another_size(belief_policy, tmp_path):
+    _, onnx_path = belief_policy
+    policy = OnnxPolicy(onnx_path)
+    with pytest.raises(ValueError, match=r"walls of shape \(8, 10\) do not fit policy .* 10 x 10 grid"):
+        policy.belief_tracker(np.zeros((8, 10), np.uint8), (0, 0), 0.0)
+    cfg = preset_config("fast", config="no_walls")
+    env = cfg.env_config()
+    save_policy(tmp_path / "policy.pt", DRQN(cfg.network(env)), env, dataclasses.asdict(cfg), {"success_rate": 0.0})
+    model_free = OnnxPolicy(export_onnx(tmp_path, tmp_path / "policy.onnx", test_episodes=0))
+    assert model_free.observation == "paper"
+    with pytest.raises(ValueError, match="model-free policy"):
+        model_free.belief_tracker(np.zeros((10, 10), np.uint8), (0, 0), 0.0)
+    with pytest.raises(ValueError, match=r"obs must have shape \(1, 5, 10, 10\)"):
+        policy.act(np.zeros((4, 10, 10), np.float32))
