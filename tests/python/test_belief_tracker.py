@@ -13,7 +13,7 @@ from plumeseek._core import make_policy, policy_seed
 from plumeseek.evaluation import evaluate
 from plumeseek.export import export_onnx
 from plumeseek.model import DRQN
-from plumeseek.policy_files import save_policy
+from plumeseek.policy_files import load_policy, save_policy
 from plumeseek.train import preset_config
 from plumeseek_runtime import BeliefTracker, OnnxPolicy
 from plumeseek_runtime.belief import line_of_sight_blocked
@@ -164,6 +164,8 @@ def test_a_belief_policy_is_shown_the_belief_channel_on_any_config(belief_policy
     folder, onnx_path = belief_policy
     policy = OnnxPolicy(onnx_path)
     assert policy.observation == "belief" and policy.channels == 5
+    with pytest.raises(ValueError, match=r"shape \(batch, 5, H, W\) for this belief-observation policy"):
+        load_policy(folder / "policy.pt", EnvConfig.preset("all_random")).act(np.zeros((2, 4, 10, 10), np.float32))
     # The preset's config has no belief channel: evaluation gives the policy the one it takes.
     torch_result = evaluate(folder / "policy.pt", "all_random", episodes=50)
     onnx_result = evaluate(onnx_path, "all_random", episodes=50)
@@ -204,5 +206,5 @@ def test_the_tracker_refuses_a_model_free_policy_and_a_map_of_another_size(belie
     assert model_free.observation == "paper"
     with pytest.raises(ValueError, match="model-free policy"):
         model_free.belief_tracker(np.zeros((10, 10), np.uint8), (0, 0), 0.0)
-    with pytest.raises(ValueError, match=r"obs must have shape \(1, 5, 10, 10\)"):
+    with pytest.raises(ValueError, match=r"obs must have shape \(1, 5, 10, 10\).*the posterior from belief_tracker"):
         policy.act(np.zeros((4, 10, 10), np.float32))

@@ -1,6 +1,7 @@
 """The robot install: plumeseek-runtime alone (pip install ./python/runtime) in a fresh virtual
-environment plays a shipped policy.onnx exactly as the whole package does, and importing the
-runtime loads none of torch, gymnasium, matplotlib or the compiled core."""
+environment plays the shipped policies exactly as the whole package does, a belief policy with
+the belief channel its own BeliefTracker computes from the map, wind and readings; and importing
+the runtime loads none of torch, gymnasium, matplotlib or the compiled core."""
 
 import json
 import subprocess
@@ -14,11 +15,13 @@ import plumeseek
 from plumeseek_runtime import OnnxPolicy
 
 ROOT = Path(__file__).resolve().parents[2]
-POLICY = ROOT / "models" / "no_walls" / "policy.onnx"
+MODEL_FREE = ROOT / "models" / "no_walls" / "policy.onnx"
+BELIEF = ROOT / "models" / "all_random" / "policy.onnx"
 HEAVY = ("torch", "gymnasium", "matplotlib", "tensorboard", "ray", "plumeseek", "plumeseek._core")
 EPISODES = 3
 
-# Run by the robot environment's Python: replays the recorded observations through the runtime.
+# Run by the robot environment's Python: replays the recorded observations through the runtime;
+# for a belief policy, channel 4 comes from the robot's own tracker, not from the recording.
 REPLAY = """
 import json, sys
 import numpy as np
@@ -28,7 +31,15 @@ policy = OnnxPolicy(sys.argv[1])
 actions = []
 for k in range(int(recorded["episodes"])):
     policy.reset(1)
-    actions.append([policy.act(obs) for obs in recorded[f"obs{k}"]])
+    chosen = []
+    if policy.observation == "belief":
+        start = tuple(int(v) for v in recorded[f"cells{k}"][0])
+        tracker = policy.belief_tracker(recorded[f"walls{k}"], start, float(recorded[f"wind{k}"]))
+    for obs, cell, reading in zip(recorded[f"obs{k}"], recorded[f"cells{k}"], recorded[f"readings{k}"]):
+        if policy.observation == "belief":
+            obs = np.concatenate([obs, tracker.observe(tuple(int(v) for v in cell), int(reading))[None].astype(np.float32)])
+        chosen.append(policy.act(obs))
+    actions.append(chosen)
 heavy = sorted(m for m in json.loads(sys.argv[3]) if m in sys.modules)
 print(json.dumps({"actions": actions, "heavy_modules": heavy}))
 """
@@ -40,24 +51,30 @@ def test_importing_the_runtime_loads_nothing_heavy():
     assert json.loads(out) == []
 
 
-def record_episodes(path: Path) -> list[list[int]]:
-    """Test episodes of no_walls played by the shipped policy in the simulator: each step's
-    observation (saved to `path`) and the action the whole package's runtime chose."""
-    env, policy = plumeseek.Env(plumeseek.EnvConfig.preset("no_walls")), OnnxPolicy(POLICY)
-    observations, actions = {}, []
+def record_episodes(policy_path: Path, path: Path) -> list[list[int]]:
+    """Test episodes of the policy's configuration played by the whole package: what the robot
+    measures at each step (saved to `path`: the paper's four channels, the cell, the reading,
+    and the map and wind) and the action chosen on the simulator's observation."""
+    policy = OnnxPolicy(policy_path)
+    config = plumeseek.EnvConfig.from_dict(json.loads(policy.metadata["env_config"]))
+    env = plumeseek.Env(config)
+    recorded, actions = {}, []
     for k in range(EPISODES):
         env.reset(plumeseek.stream_episode_seed("test", 0, k))
         policy.reset(1)
-        seen, chosen = [], []
+        seen, cells, readings, chosen = [], [], [], []
         while True:
-            seen.append(np.array(env.obs))
-            chosen.append(policy.act(seen[-1]))
+            seen.append(np.array(env.obs[:4]))
+            cells.append(env.position)
+            readings.append(env.last_reading)
+            chosen.append(policy.act(np.array(env.obs)))
             _, terminated, truncated, _ = env.step(chosen[-1])
             if terminated or truncated:
                 break
-        observations[f"obs{k}"] = np.stack(seen)
+        recorded.update({f"obs{k}": np.stack(seen), f"cells{k}": np.array(cells), f"readings{k}": np.array(readings),
+                         f"walls{k}": env.walls.astype(np.uint8), f"wind{k}": env.measured_wind_angle})
         actions.append(chosen)
-    np.savez(path, episodes=EPISODES, **observations)
+    np.savez(path, episodes=EPISODES, **recorded)
     return actions
 
 
@@ -80,11 +97,13 @@ def test_the_robot_install_brings_numpy_and_onnxruntime_only(robot_python):
     assert not installed & {"torch", "gymnasium", "matplotlib", "tensorboard", "ray", "plumeseek", "onnx"}
 
 
-def test_the_robot_install_plays_a_shipped_policy_as_the_whole_package_does(robot_python, tmp_path):
+@pytest.mark.parametrize("policy, observation", [(MODEL_FREE, "paper"), (BELIEF, "belief")], ids=["no_walls", "all_random"])
+def test_the_robot_install_plays_a_shipped_policy_as_the_whole_package_does(robot_python, tmp_path, policy, observation):
+    assert OnnxPolicy(policy).observation == observation
     recorded = tmp_path / "episodes.npz"
-    expected = record_episodes(recorded)
+    expected = record_episodes(policy, recorded)
     assert sum(len(a) for a in expected) >= EPISODES  # an episode's worth of act calls each
-    out = subprocess.run([str(robot_python), "-c", REPLAY, str(POLICY), str(recorded), json.dumps(HEAVY)],
+    out = subprocess.run([str(robot_python), "-c", REPLAY, str(policy), str(recorded), json.dumps(HEAVY)],
                          check=True, capture_output=True, text=True).stdout
     result = json.loads(out)
     assert result["actions"] == expected

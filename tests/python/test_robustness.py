@@ -38,3 +38,15 @@ def test_bad_input_is_refused(tmp_path, capsys):
     assert "neither a baseline" in capsys.readouterr().err
     with pytest.raises(ValueError, match="episodes"):
         robustness("no_walls", ["greedy"], episodes=0, out=tmp_path)
+    with pytest.raises(ValueError, match="each policy once"):
+        robustness("no_walls", ["greedy", "greedy"], episodes=5, out=tmp_path)
+
+
+def test_two_policy_files_of_one_name_are_told_apart_by_their_paths(tmp_path):
+    shipped = MODELS / "no_walls" / "policy.onnx"
+    copy = tmp_path / "policy.onnx"
+    copy.write_bytes(shipped.read_bytes())
+    report = robustness("no_walls", [str(shipped), str(copy)], episodes=5, out=tmp_path / "out")
+    assert report["policies"] == [str(shipped), str(copy)]
+    cells = report["axes"]["sensor_background"]["results"]
+    assert cells[str(shipped)] == cells[str(copy)]

@@ -148,7 +148,9 @@ class OnnxPolicy:
         batched = obs[None] if single else obs
         if batched.shape != self._obs.shape:
             expected = self._obs.shape
-            raise ValueError(f"obs must have shape {expected} (or {expected[1:]} with batch 1), got {obs.shape}")
+            hint = ("; channel 4 of a belief policy is the posterior from belief_tracker()"
+                    if self.observation == "belief" and batched.shape[1:2] == (self.channels - 1,) else "")
+            raise ValueError(f"obs must have shape {expected} (or {expected[1:]} with batch 1), got {obs.shape}{hint}")
         # A sensor fault must never become a move: refuse it, naming where it is.
         broken = ~np.isfinite(batched)
         broken[:, self._reading_channel] |= batched[:, self._reading_channel] < 0

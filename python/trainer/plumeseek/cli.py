@@ -8,7 +8,7 @@ import json
 import sys
 import time
 
-from plumeseek._core import PRESETS
+from plumeseek._core import OBSERVATIONS, PRESETS
 from plumeseek.evaluation import BASELINES, evaluate, play_one
 from plumeseek.reproduce import MAKE_RUN_UPDATES
 from plumeseek.robustness import add_robustness_parser
@@ -163,7 +163,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
     reproduce(args.out, updates=args.updates, skip_training=args.skip_training, episodes=args.episodes,
               seed=args.seed, configs=tuple(worlds_of(args, default=PRESETS)), ship_to=args.ship, models=args.models,
-              training_seeds=tuple(args.seeds))
+              training_seeds=tuple(args.seeds), overrides={"observation": args.observation} if args.observation else None)
     return 0
 
 
@@ -233,6 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--seeds", type=seed_int, nargs="+", default=[0],
                     help="training seeds per configuration (default: 0); the one best on validation is shipped")
     add_world_options(rp, "repeatable; default: all three presets", repeat=True)
+    rp.add_argument("--observation", choices=OBSERVATIONS, default=None, help=setting_help("observation") + " (default: paper)")
     rp.add_argument("--models", default="models", help="where --skip-training finds the shipped policies")
     rp.add_argument("--ship", metavar="DIR", default=None, help="copy the trained policies and their cards into DIR (models/)")
     rp.set_defaults(run=cmd_reproduce)

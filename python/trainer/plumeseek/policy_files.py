@@ -33,6 +33,9 @@ class TorchPolicy:
         self.h, self.c = self.model.initial_state(batch, self.device)
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
+        channels = self.model.config.obs_channels
+        if obs.ndim != 4 or obs.shape[1] != channels:
+            raise ValueError(f"obs must have shape (batch, {channels}, H, W) for this {self.observation}-observation policy, got {obs.shape}")
         with torch.inference_mode():
             q, self.h, self.c = self.model.step(torch.tensor(obs, device=self.device), self.h, self.c)
         return q.cpu().numpy()

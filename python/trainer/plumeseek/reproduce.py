@@ -78,13 +78,17 @@ HOST_SETTINGS = ("threads", "device", "minutes")
 
 
 def check_same_recipe(run: Path, cfg) -> None:
-    """A run found in OUT is reported only if it was trained with this very recipe and seed."""
+    """A run found in OUT is reported only if it was trained with this very recipe and seed: the
+    same settings and the same environment, however its world was named (`--set
+    observation=belief` and `--observation belief` train the same run)."""
     saved = read_json(run / "config.json", "train")
     wanted = dataclasses.asdict(cfg)
-    differing = sorted(k for k in wanted if k not in HOST_SETTINGS and saved.get(k, wanted[k]) != wanted[k])
+    differing = [f"{k}={saved.get(k)!r} there, {wanted[k]!r} here" for k in sorted(wanted)
+                 if k not in HOST_SETTINGS + ("world",) and saved.get(k, wanted[k]) != wanted[k]]
+    env = read_json(run / "config.json", "env")
+    differing += [f"env.{k}={env.get(k)!r} there, {v!r} here" for k, v in cfg.env_config().to_dict().items() if env.get(k, v) != v]
     if differing:
-        details = ", ".join(f"{k}={saved.get(k)!r} there, {wanted[k]!r} here" for k in differing)
-        raise ValueError(f"{run} holds a run with other settings ({details}): remove it or choose another --out")
+        raise ValueError(f"{run} holds a run with other settings ({', '.join(differing)}): remove it or choose another --out")
 
 
 def up_to_date(output: Path, source: Path) -> bool:
@@ -233,7 +237,8 @@ def reproduce(out: str | os.PathLike = "runs/latest", updates: int = MAKE_RUN_UP
     if ship_to is not None:
         seeds_text = " ".join(str(s) for s in training_seeds)
         world_options = " ".join(f"--world {w.source}" if w.source else f"--config {w.name}" for w in worlds)
-        ship(out, Path(ship_to), f"plumeseek reproduce {world_options} --updates {updates} --seeds {seeds_text} "
+        settings = "".join(f" --{k.replace('_', '-')} {v}" for k, v in (overrides or {}).items())
+        ship(out, Path(ship_to), f"plumeseek reproduce {world_options}{settings} --updates {updates} --seeds {seeds_text} "
                                  f"--episodes {episodes} --seed {seed} --ship {ship_to}")
     log(f"done: {out / 'report.md'}")
     return out

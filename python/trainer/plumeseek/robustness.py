@@ -52,6 +52,10 @@ def robustness(config: str, policies: list[str], episodes: int = 1000, seed: int
             raise ValueError(f"policy {policy!r} is neither a baseline ({', '.join(BASELINES)}) nor an existing policy file")
     model = EnvConfig.preset(config)
     names = [os.path.basename(p) if p not in BASELINES else p for p in policies]
+    if len(set(names)) < len(names):  # two files of one name (every run's policy.onnx): their paths tell them apart
+        names = list(policies)
+    if len(set(names)) < len(names):
+        raise ValueError(f"policies: each policy once, got {policies}")
 
     def play(world: EnvConfig) -> dict:
         results = {}
