@@ -15,8 +15,15 @@ SOURCES := $(shell find cpp python -type f \( -name '*.cpp' -o -name '*.hpp' -o 
 
 .PHONY: run test setup system-deps ctest ctest-sanitize fuzz cpp-package pytest bench clean
 
+# After the pipeline, every baseline and the learner it trained on the robustness grid.
+ROBUSTNESS_POLICIES := random greedy infotaxis space_aware_infotaxis oracle
+
 run: setup
 	$(PY) -m plumeseek reproduce --out runs/latest
+	for config in all_random no_walls fixed_start; do \
+	  $(PY) -m plumeseek robustness --config $$config --policies $(ROBUSTNESS_POLICIES) runs/latest/$$config/policy.onnx \
+	    --episodes 1000 --out runs/latest/robustness-$$config || exit 1; \
+	done
 
 test: setup ctest ctest-sanitize fuzz cpp-package pytest
 

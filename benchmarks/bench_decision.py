@@ -5,12 +5,10 @@ next move, on the decisions of the same seeded test episodes of all_random.
 
 - space-aware infotaxis and infotaxis: plumeseek.ReadingSearcher (C++, through the binding; the
   same code a C++ robot links from the installed package);
-- the learned policy: plumeseek_runtime.OnnxPolicy (numpy + ONNX Runtime, one thread) and
-  TorchPolicy (PyTorch, one thread), on models/all_random/policy.onnx and the policy.pt it needs
-  for PyTorch (--policy-pt; skipped without one);
-- a belief policy (--belief-onnx): plumeseek_runtime.BeliefTracker's update from the reading
-  (its start, the map's lines of sight, counted in the first decision of each episode), then
-  OnnxPolicy on the observation with the belief channel.
+- the learned policies (--onnx, default models/all_random/policy.onnx): plumeseek_runtime.OnnxPolicy
+  (numpy + ONNX Runtime, one thread); for a belief policy, with BeliefTracker's update from the
+  reading before it (its start, the map's lines of sight, counted in the first decision of each
+  episode); and TorchPolicy (PyTorch, one thread) on a policy.pt (--policy-pt; skipped without one).
 Prints a markdown table of the median (p50) and mean decision (docs/deploy.md records it).
 """
 
@@ -91,22 +89,23 @@ def time_belief_policy(policy: OnnxPolicy, episodes: list[dict]) -> np.ndarray:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=100)
-    parser.add_argument("--onnx", default=str(ROOT / "models" / "all_random" / "policy.onnx"))
-    parser.add_argument("--policy-pt", default=None, help="a policy.pt for the PyTorch row")
-    parser.add_argument("--belief-onnx", default=None, help="a policy.onnx trained with observation=belief")
+    parser.add_argument("--onnx", nargs="+", default=[str(ROOT / "models" / "all_random" / "policy.onnx")])
+    parser.add_argument("--policy-pt", default=None, help="a model-free policy.pt for the PyTorch row")
     args = parser.parse_args()
     episodes = recorded_episodes(args.episodes)
     rows = [("space-aware infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("space_aware_infotaxis", episodes)),
-            ("infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("infotaxis", episodes)),
-            ("DRQN", "ONNX Runtime, numpy (plumeseek_runtime, 1 thread)", time_recurrent(OnnxPolicy(args.onnx), episodes))]
+            ("infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("infotaxis", episodes))]
+    for path in args.onnx:
+        policy = OnnxPolicy(path)
+        if policy.observation == "belief":
+            rows.append(("DRQN, belief observation", "BeliefTracker (numpy) + ONNX Runtime (1 thread)", time_belief_policy(policy, episodes)))
+        else:
+            rows.append(("DRQN", "ONNX Runtime, numpy (plumeseek_runtime, 1 thread)", time_recurrent(policy, episodes)))
     if args.policy_pt:
         from plumeseek.policy_files import TorchPolicy, load_policy_file
 
         model, _ = load_policy_file(args.policy_pt)
         rows.append(("DRQN", "PyTorch (TorchPolicy, 1 thread)", time_recurrent(TorchPolicy(model), episodes)))
-    if args.belief_onnx:
-        rows.append(("DRQN, belief observation", "BeliefTracker (numpy) + ONNX Runtime (1 thread)",
-                     time_belief_policy(OnnxPolicy(args.belief_onnx), episodes)))
     print(f"{args.episodes} all_random test episodes (space-aware infotaxis's decisions), {platform.processor() or platform.machine()}\n")
     print("| policy | runtime | decisions | p50 (ms) | mean (ms) |\n|---|---|---|---|---|")
     for policy, runtime, times in rows:

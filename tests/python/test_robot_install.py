@@ -1,7 +1,8 @@
 """The robot install: plumeseek-runtime alone (pip install ./python/runtime) in a fresh virtual
-environment plays the shipped policies exactly as the whole package does, a belief policy with
-the belief channel its own BeliefTracker computes from the map, wind and readings; and importing
-the runtime loads none of torch, gymnasium, matplotlib or the compiled core."""
+environment plays policies exactly as the whole package does: the shipped belief policies with
+the belief channel its own BeliefTracker computes from the map, wind and readings, and a
+model-free export; and importing the runtime loads none of torch, gymnasium, matplotlib or the
+compiled core."""
 
 import json
 import subprocess
@@ -15,8 +16,6 @@ import plumeseek
 from plumeseek_runtime import OnnxPolicy
 
 ROOT = Path(__file__).resolve().parents[2]
-MODEL_FREE = ROOT / "models" / "no_walls" / "policy.onnx"
-BELIEF = ROOT / "models" / "all_random" / "policy.onnx"
 HEAVY = ("torch", "gymnasium", "matplotlib", "tensorboard", "ray", "plumeseek", "plumeseek._core")
 EPISODES = 3
 
@@ -97,9 +96,29 @@ def test_the_robot_install_brings_numpy_and_onnxruntime_only(robot_python):
     assert not installed & {"torch", "gymnasium", "matplotlib", "tensorboard", "ray", "plumeseek", "onnx"}
 
 
-@pytest.mark.parametrize("policy, observation", [(MODEL_FREE, "paper"), (BELIEF, "belief")], ids=["no_walls", "all_random"])
-def test_the_robot_install_plays_a_shipped_policy_as_the_whole_package_does(robot_python, tmp_path, policy, observation):
-    assert OnnxPolicy(policy).observation == observation
+@pytest.fixture(scope="module")
+def model_free_export(tmp_path_factory) -> Path:
+    """A model-free (four-channel) policy.onnx of seeded random weights."""
+    import dataclasses
+
+    import torch
+
+    from plumeseek.export import export_onnx
+    from plumeseek.model import DRQN
+    from plumeseek.policy_files import save_policy
+    from plumeseek.train import preset_config
+
+    torch.manual_seed(11)
+    cfg = preset_config("fast", config="no_walls")
+    folder = tmp_path_factory.mktemp("model_free")
+    save_policy(folder / "policy.pt", DRQN(cfg.network(cfg.env_config())), cfg.env_config(), dataclasses.asdict(cfg), {})
+    return export_onnx(folder, folder / "policy.onnx", test_episodes=0)
+
+
+@pytest.mark.parametrize("which", ["models/all_random", "models/no_walls", "model-free export"])
+def test_the_robot_install_plays_a_policy_as_the_whole_package_does(robot_python, model_free_export, tmp_path, which):
+    policy = model_free_export if which == "model-free export" else ROOT / which / "policy.onnx"
+    assert OnnxPolicy(policy).observation == ("paper" if which == "model-free export" else "belief")
     recorded = tmp_path / "episodes.npz"
     expected = record_episodes(policy, recorded)
     assert sum(len(a) for a in expected) >= EPISODES  # an episode's worth of act calls each
