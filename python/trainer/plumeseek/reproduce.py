@@ -239,14 +239,15 @@ def reproduce(out: str | os.PathLike = "runs/latest", updates: int = MAKE_RUN_UP
         world_options = " ".join(f"--world {w.source}" if w.source else f"--config {w.name}" for w in worlds)
         settings = "".join(f" --{k.replace('_', '-')} {v}" for k, v in (overrides or {}).items())
         ship(out, Path(ship_to), f"plumeseek reproduce {world_options}{settings} --updates {updates} --seeds {seeds_text} "
-                                 f"--episodes {episodes} --seed {seed} --ship {ship_to}")
+                                 f"--episodes {episodes} --seed {seed} --ship {ship_to}", settings)
     log(f"done: {out / 'report.md'}")
     return out
 
 
-def ship(out: Path, models: Path, command: str) -> None:
+def ship(out: Path, models: Path, command: str, settings: str = "") -> None:
     """Copies each configuration's policy.onnx into models/CONFIG/ with a card: its numbers
-    beside the baselines' and the paper's, the seed it comes from, and the command that regenerates it."""
+    beside the baselines' and the paper's, the seed it comes from, and the command that
+    regenerates it (`settings`: the training options it was given, as command-line options)."""
     report = read_json(out / "results.json")
     for name, entry in report["configs"].items():
         folder = models / name
@@ -260,7 +261,7 @@ def ship(out: Path, models: Path, command: str) -> None:
         (folder / "report.md").write_text(
             card + f"\nRegenerate with:\n\n    {command}\n\n"
             "A seed's weights are bit-identical only with the same thread count (the threads column above): "
-            f"`plumeseek train {where} --updates U --seed S --threads T --out OUT/{name}/seedS` retrains one seed, "
+            f"`plumeseek train {where}{settings} --updates U --seed S --threads T --out OUT/{name}/seedS` retrains one seed, "
             "and reproduce uses a finished run it finds there.\n\nEvaluate in one line:\n\n"
             f"    plumeseek evaluate --policy models/{name}/policy.onnx {where}\n")
     log(f"shipped {', '.join(report['configs'])} into {models}")
