@@ -3,6 +3,7 @@ contract. Hypothesis runs derandomized with no deadline (conftest.py), so a run 
 every host and never depends on its speed."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ from plumeseek import Env, EnvConfig, VecEnv, stream_episode_seed
 
 FIELDS = EnvConfig().to_dict()
 ENUMS = {"wall_mode": ("random", "none", "fixed"), "start_mode": ("random", "fixed"), "source_mode": ("random", "fixed"),
-         "trajectory": plumeseek._core.TRAJECTORY_ENCODINGS}
+         "trajectory": plumeseek._core.TRAJECTORY_ENCODINGS, "observation": plumeseek.OBSERVATIONS}
 ints = st.one_of(st.integers(-3, 20), st.integers(-2**31, 2**31 - 1), st.sampled_from([2**31 - 1, -2**31]))
 floats = st.one_of(st.floats(-5, 60), st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0.0, -0.0, 1.8e308, 5e-324]))
 wrong_types = st.one_of(st.text(max_size=3), st.none(), st.lists(st.integers(), max_size=2), st.booleans())
@@ -59,11 +60,17 @@ def test_from_dict_gives_a_config_that_runs_or_an_error_naming_the_field(values)
         config = EnvConfig.from_dict(values)
     except ValueError as error:
         message = str(error)
-        named = [k for k in values if f"EnvConfig.{k}" in message or repr(k) in message]
-        related = "start_row/start_col" in message or "source_row/source_col" in message or "min_start_distance" in message
-        assert named or related, (values, message)
+        assert names_a_field(values, message), (values, message)
         return
     runs(config)
+
+
+def names_a_field(values: dict, message: str) -> bool:
+    """The error names a field it was given (as EnvConfig.NAME, its repr, or the bare name a
+    rule between two fields quotes), or the pair or rule a fixed cell broke."""
+    named = [k for k in values if f"EnvConfig.{k}" in message or repr(k) in message or re.search(rf"\b{re.escape(k)}\b", message)]
+    related = "start_row/start_col" in message or "source_row/source_col" in message or "min_start_distance" in message
+    return bool(named) or related
 
 
 @settings(max_examples=400)
@@ -74,8 +81,7 @@ def test_replace_gives_a_config_that_runs_or_an_error_naming_the_field(preset, v
         config = base.replace(**values)
     except (ValueError, TypeError) as error:
         message = str(error)
-        assert any(f"EnvConfig.{k}" in message or repr(k) in message for k in values) or "/" in message or \
-            "min_start_distance" in message, (values, message)
+        assert names_a_field(values, message) or "/" in message, (values, message)
         assert base == EnvConfig.preset(preset)  # the original is untouched
         return
     runs(config)
@@ -160,10 +166,15 @@ def test_an_episode_seed_gives_the_same_episode_in_any_batch_at_any_position(n, 
 def check_observation(env: Env) -> None:
     """The C++ fuzzers' invariants, from Python: finite; the paper's trajectory codes (one current
     cell, the robot's); readings whole counts >= 0, the latest at the robot's cell; wind in turns
-    [0, 1); the wall channel the walls; the robot and the source on free cells."""
+    [0, 1); the wall channel the walls; the robot and the source on free cells; a belief channel
+    a distribution over the free cells."""
     obs, config = np.asarray(env.obs), env.config
     assert np.isfinite(obs).all()
-    trajectory, reading, wind, walls = obs
+    assert obs.shape == config.obs_shape
+    trajectory, reading, wind, walls = obs[:4]
+    if config.observation == "belief":
+        belief = obs[4]
+        assert (belief >= 0).all() and (belief[env.walls] == 0).all() and abs(float(belief.sum()) - 1.0) < 1e-4
     row, col = env.position
     if config.trajectory == "paper":
         assert set(np.unique(trajectory)) <= {0.0, plumeseek.TRAJECTORY_VISITED, plumeseek.TRAJECTORY_CURRENT}
@@ -177,10 +188,11 @@ def check_observation(env: Env) -> None:
 
 @settings(max_examples=200)
 @given(st.sampled_from(plumeseek.PRESETS), st.integers(3, 14), st.integers(3, 14), st.integers(0, 2**62),
-       st.lists(st.integers(0, 3), max_size=120), st.sampled_from(plumeseek._core.TRAJECTORY_ENCODINGS))
-def test_every_step_keeps_the_observation_invariants(preset, height, width, seed, moves, trajectory):
+       st.lists(st.integers(0, 3), max_size=120), st.sampled_from(plumeseek._core.TRAJECTORY_ENCODINGS),
+       st.sampled_from(plumeseek.OBSERVATIONS))
+def test_every_step_keeps_the_observation_invariants(preset, height, width, seed, moves, trajectory, observation):
     assume(not (preset == "fixed_start" and (height < 4 or width < 4)))  # its start is cell (3, 3)
-    env = Env(EnvConfig.preset(preset).replace(height=height, width=width, trajectory=trajectory))
+    env = Env(EnvConfig.preset(preset).replace(height=height, width=width, trajectory=trajectory, observation=observation))
     env.reset(seed)
     check_observation(env)
     for move in moves:
