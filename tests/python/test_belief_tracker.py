@@ -102,11 +102,10 @@ def test_the_channel_reasons_with_the_model_when_one_is_given():
     env = envs.env(0)
     under_model = BeliefTracker(model.to_dict(), env.walls, env.position, env.measured_wind_angle)
     under_world = BeliefTracker(world.to_dict(), env.walls, env.position, env.measured_wind_angle)
-    for p, r in ((under_model, env.last_reading), (under_world, env.last_reading)):
-        p.observe(env.position, r)
+    under_model.observe(env.position, env.last_reading)
+    under_world.observe(env.position, env.last_reading)
     np.testing.assert_array_equal(under_model.probabilities.astype(np.float32), envs.obs[0, 4])
-    if env.last_reading > 0:
-        assert np.abs(under_world.probabilities - under_model.probabilities).max() > 1e-6
+    assert np.abs(under_world.probabilities - under_model.probabilities).max() > 1e-6
     with pytest.raises(ValueError, match="model's grid must be the world's 10 x 10, got 8 x 10"):
         VecEnv(world, 1, model=model.replace(height=8))
 

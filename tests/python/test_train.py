@@ -411,18 +411,6 @@ def cli_train(out, *extra):
             "--threads", "1", "--quiet", "--out", str(out), *extra]
 
 
-def wait_for_checkpoint(run, process, timeout: float = 300.0) -> None:
-    """Blocks until the training subprocess has written its first checkpoint (an event, with a
-    generous deadline only against a hung process)."""
-    import time
-
-    deadline = time.monotonic() + timeout
-    while not (run / CHECKPOINT).exists():
-        assert process.poll() is None, process.communicate()[1][-2000:]
-        assert time.monotonic() < deadline, "no checkpoint written"
-        time.sleep(0.02)
-
-
 @pytest.mark.parametrize("signal_name", ["SIGINT", "SIGKILL"])
 def test_ctrl_c_or_a_kill_then_resume_ends_with_the_uninterrupted_weights(uninterrupted, tmp_path, signal_name):
     """A run stopped by Ctrl-C (it finishes the step and checkpoints) or killed (it keeps its last
@@ -434,14 +422,16 @@ def test_ctrl_c_or_a_kill_then_resume_ends_with_the_uninterrupted_weights(uninte
 
     flags = [f"--{k.replace('_', '-')}={v}" for k, v in REPRODUCIBLE.items()]
     run = tmp_path / "run"
-    process = subprocess.Popen(cli_train(run, *flags), cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    wait_for_checkpoint(run, process)
-    process.send_signal(getattr(signal, signal_name))
-    out, err = process.communicate(timeout=120)
+    # The signal comes right after the first checkpoint is written: an event, not a moment in time.
+    stopped_run = subprocess.run([sys.executable, "-c", SIGNAL_AT_WRITE, "checkpoint.pt", "1", "after", signal_name,
+                                  *cli_train(run, *flags)[3:]], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    out, err = stopped_run.stdout, stopped_run.stderr
     assert not (run / "summary.json").exists(), "the run finished before it was stopped"
     if signal_name == "SIGINT":
-        assert process.returncode == 130 and "Traceback" not in err, err
+        assert stopped_run.returncode == 130 and "Traceback" not in err, err
         assert "plumeseek train --resume" in out
+    else:
+        assert stopped_run.returncode == -signal.SIGKILL, err[-2000:]
     stopped = torch.load(run / CHECKPOINT, weights_only=False)["counters"]
     assert 0 < stopped["updates"] < REPRODUCIBLE["updates"]
     resumed = subprocess.run([sys.executable, "-m", "plumeseek", "train", "--resume", str(run), "--quiet"],
@@ -502,28 +492,28 @@ def test_every_train_option_has_a_one_line_help():
     assert [a.option_strings for a in train_options if not a.help] == []
 
 
-# Run by a training subprocess: on the nth os.replace onto a file named TARGET it kills itself
-# with SIGKILL, either in the middle of writing the new file (its temporary copy cut to half,
-# the old file untouched) or right after the new file took the old one's place.
-KILL_AT_WRITE = r"""
+# Run by a training subprocess: on the nth os.replace onto a file named TARGET it either kills
+# itself with SIGKILL in the middle of writing the new file (its temporary copy cut to half, the
+# old file untouched), or sends itself SIGNAL right after the new file took the old one's place.
+SIGNAL_AT_WRITE = r"""
 import os, signal, sys
-target, nth, moment = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+target, nth, moment, signal_name = sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4]
 real_replace, seen = os.replace, 0
 def replace(src, dst, *args, **kwargs):
     global seen
-    if os.path.basename(os.fspath(dst)) == target:
-        seen += 1
-        if seen == nth and moment == "mid-write":
-            with open(src, "r+b") as f:
-                f.truncate(os.path.getsize(src) // 2)
-            os.kill(os.getpid(), signal.SIGKILL)
-        if seen == nth and moment == "after":
-            real_replace(src, dst, *args, **kwargs)
-            os.kill(os.getpid(), signal.SIGKILL)
-    return real_replace(src, dst, *args, **kwargs)
+    if os.path.basename(os.fspath(dst)) != target:
+        return real_replace(src, dst, *args, **kwargs)
+    seen += 1
+    if seen == nth and moment == "mid-write":
+        with open(src, "r+b") as f:
+            f.truncate(os.path.getsize(src) // 2)
+        os.kill(os.getpid(), signal.SIGKILL)
+    real_replace(src, dst, *args, **kwargs)
+    if seen == nth and moment == "after":
+        os.kill(os.getpid(), getattr(signal, signal_name))
 os.replace = replace
 from plumeseek.cli import main
-sys.exit(main(sys.argv[4:]))
+sys.exit(main(sys.argv[5:]))
 """
 
 
@@ -557,7 +547,7 @@ def test_kills_in_the_middle_of_every_kind_of_write_always_resume_to_the_uninter
              ("metrics.csv", 1, "mid-write"), ("checkpoint.pt", 1, "after"), ("validation.csv", 1, "after")]
     for k, (target, nth, moment) in enumerate(kills):
         argv = start if k == 0 else resume
-        killed = subprocess.run([sys.executable, "-c", KILL_AT_WRITE, target, str(nth), moment, *argv],
+        killed = subprocess.run([sys.executable, "-c", SIGNAL_AT_WRITE, target, str(nth), moment, "SIGKILL", *argv],
                                 cwd=tmp_path, capture_output=True, text=True, timeout=600)
         assert killed.returncode == -9, (target, nth, moment, killed.stderr[-2000:])
         assert not (run / "summary.json").exists()

@@ -161,10 +161,11 @@ class BeliefTracker:
         if self.has_walls:
             flow &= ~self.sight_blocked(target)
             shadowed = possible & ~flow
-            for dr, dc in MOVES:
-                n = (row + dr, col + dc)
-                if shadowed.any() and 0 <= n[0] < self.height and 0 <= n[1] < self.width and not self.walls[n]:
-                    edge |= shadowed & ~self.sight_blocked(n[0] * self.width + n[1])
+            if shadowed.any():  # A_o: no direct airflow, but a free neighbour has it
+                for dr, dc in MOVES:
+                    n = (row + dr, col + dc)
+                    if 0 <= n[0] < self.height and 0 <= n[1] < self.width and not self.walls[n]:
+                        edge |= shadowed & ~self.sight_blocked(n[0] * self.width + n[1])
         r_x = np.where(possible, 1.0 - self.a_c * x * x, 0.0)
         width = self.a_w + self.a_d * x
         with np.errstate(divide="ignore", invalid="ignore"):

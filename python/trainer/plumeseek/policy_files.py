@@ -26,16 +26,15 @@ class TorchPolicy:
         if threads is not None:
             torch.set_num_threads(threads)
         self.model, self.device = model.eval(), torch.device(device)
-        self.observation = model.config.observation
+        self.observation, self.channels = model.config.observation, model.config.obs_channels
         self.reset(1)
 
     def reset(self, batch: int = 1) -> None:
         self.h, self.c = self.model.initial_state(batch, self.device)
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
-        channels = self.model.config.obs_channels
-        if obs.ndim != 4 or obs.shape[1] != channels:
-            raise ValueError(f"obs must have shape (batch, {channels}, H, W) for this {self.observation}-observation policy, got {obs.shape}")
+        if obs.ndim != 4 or obs.shape[1] != self.channels:
+            raise ValueError(f"obs must have shape (batch, {self.channels}, H, W) for this {self.observation}-observation policy, got {obs.shape}")
         with torch.inference_mode():
             q, self.h, self.c = self.model.step(torch.tensor(obs, device=self.device), self.h, self.c)
         return q.cpu().numpy()
