@@ -40,6 +40,7 @@ add_library(plume
   cpp/plume/src/env.cpp
   cpp/plume/src/vec_env.cpp
   cpp/plume/src/belief.cpp
+  cpp/plume/src/randomization.cpp
   cpp/plume/src/policies.cpp
 )
 add_library(plumeseek::plume ALIAS plume)

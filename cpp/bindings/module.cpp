@@ -8,12 +8,14 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <tuple>
 
 #include "plume/config.hpp"
 #include "plume/env.hpp"
 #include "plume/grid.hpp"
 #include "plume/plume_model.hpp"
 #include "plume/policies.hpp"
+#include "plume/randomization.hpp"
 #include "plume/vec_env.hpp"
 
 namespace py = pybind11;
@@ -242,6 +244,41 @@ std::vector<std::uint64_t> seed_vector(const py::object& seeds_in) {
   return {contiguous.data(), contiguous.data() + contiguous.size()};
 }
 
+// randomize={field: (low, high), ...}, or None for none.
+Randomization randomization_of(const py::object& ranges_in) {
+  if (ranges_in.is_none()) return {};
+  if (!py::isinstance<py::dict>(ranges_in))
+    throw std::invalid_argument("randomize must be a dict {field: (low, high)}, got " + std::string(py::repr(ranges_in)));
+  std::vector<FieldRange> ranges;
+  for (const auto& [key, value] : ranges_in.cast<py::dict>()) {
+    const std::string field = py::str(key);
+    const bool is_pair = py::isinstance<py::sequence>(value) && !py::isinstance<py::str>(value) && py::len(value) == 2;
+    if (!is_pair)
+      throw std::invalid_argument("randomize[" + field + "] must be a (low, high) pair, got " + std::string(py::repr(value)));
+    const py::sequence pair = value.cast<py::sequence>();
+    for (const py::handle end : pair)
+      if (py::isinstance<py::bool_>(end) || !(py::isinstance<py::int_>(end) || py::isinstance<py::float_>(end)))
+        throw std::invalid_argument("randomize[" + field + "] must be a pair of numbers, got " + std::string(py::repr(value)));
+    ranges.push_back({field, pair[0].cast<double>(), pair[1].cast<double>()});
+  }
+  return Randomization(std::move(ranges));
+}
+
+// hypotheses=[(release_scale, wind_offset_deg, background), ...], or None for the model as it is.
+std::vector<PlumeHypothesis> hypotheses_of(const std::optional<std::vector<std::tuple<double, double, double>>>& given) {
+  if (!given) return {PlumeHypothesis{}};
+  std::vector<PlumeHypothesis> out;
+  for (const auto& [scale, offset, background] : *given) out.push_back({scale, offset, background});
+  if (out.empty()) throw std::invalid_argument("hypotheses: give at least one (release_scale, wind_offset_deg, background)");
+  return out;
+}
+
+py::dict ranges_dict(const Randomization& randomization) {
+  py::dict out;
+  for (const FieldRange& r : randomization.ranges()) out[py::str(r.field)] = py::make_tuple(r.low, r.high);
+  return out;
+}
+
 py::array_t<double> field_array(const std::vector<double>& values, int width) {
   if (width == 0) throw std::logic_error("SourceBelief: call reset(env) first");
   const py::ssize_t height = static_cast<py::ssize_t>(values.size()) / width;
@@ -269,6 +306,7 @@ PYBIND11_MODULE(_core, m) {
   for (const auto& [name, value] : kObservations) observations.append(name);
   m.attr("OBSERVATIONS") = py::tuple(observations);
   m.attr("PRESETS") = py::tuple(py::cast(EnvConfig::preset_names()));
+  m.attr("RANDOMIZABLE_FIELDS") = py::tuple(py::cast(Randomization::field_names()));
 
   py::class_<EnvConfig> config(m, "EnvConfig");
   config.def(py::init([](const py::kwargs& kwargs) { return from_kwargs(kwargs); }))
@@ -315,10 +353,11 @@ PYBIND11_MODULE(_core, m) {
   }
 
   py::class_<Env>(m, "Env")
-      .def(py::init([](const EnvConfig& config, std::optional<EnvConfig> model) {
-             return std::make_unique<Env>(config, nullptr, model);
-           }), py::arg("config"), py::arg("model") = py::none(),
-           "model: the EnvConfig the belief channel reasons with (default: the world's own).")
+      .def(py::init([](const EnvConfig& config, std::optional<EnvConfig> model, const py::object& randomize) {
+             return std::make_unique<Env>(config, nullptr, model, randomization_of(randomize));
+           }), py::arg("config"), py::arg("model") = py::none(), py::arg("randomize") = py::none(),
+           "model: the EnvConfig the belief channel and the teachers reason with (default: config as given). "
+           "randomize: {field: (low, high)} drawn uniformly per episode from its seed (RANDOMIZABLE_FIELDS).")
       .def("reset", [](Env& env, const py::handle& seed) { env.reset(to_u64(seed, "episode_seed")); }, py::arg("episode_seed"))
       .def("step", [](Env& env, const py::handle& action) {
         const StepResult r = env.step(checked_action(action));
@@ -328,7 +367,9 @@ PYBIND11_MODULE(_core, m) {
         Env& env = self.cast<Env&>();
         return view(const_cast<float*>(env.obs()), {env.config().channels(), env.config().height, env.config().width}, self);
       })
-      .def_property_readonly("config", &Env::config)
+      .def_property_readonly("config", &Env::config, "This episode's world (its randomized fields drawn).")
+      .def_property_readonly("model", &Env::model)
+      .def_property_readonly("randomize", [](const Env& env) { return ranges_dict(env.randomization()); })
       .def_property_readonly("walls", [](const Env& env) { return wall_array(env.walls()); })
       .def_property_readonly("source", [](const Env& env) { return cell_tuple(env.source()); })
       .def_property_readonly("start", [](const Env& env) { return cell_tuple(env.start()); })
@@ -347,21 +388,24 @@ PYBIND11_MODULE(_core, m) {
 
   py::class_<VecEnv>(m, "VecEnv")
       .def(py::init([](const EnvConfig& config, int num_envs, const py::handle& seed_in, const std::string& stream,
-                       const py::object& buffer, bool track_distances, std::optional<EnvConfig> model) {
+                       const py::object& buffer, bool track_distances, std::optional<EnvConfig> model,
+                       const py::object& randomize) {
              config.validate();
+             const Randomization randomization = randomization_of(randomize);
              const std::uint64_t seed = to_u64(seed_in, "seed");
              if (num_envs < 1) throw std::invalid_argument("num_envs must be >= 1, got " + std::to_string(num_envs));
              float* obs = buffer.is_none() ? nullptr : obs_buffer(buffer, config, num_envs);
              return std::make_unique<VecEnv>(config, num_envs, seed, parse(kStreams, "stream", stream), obs,
-                                             track_distances, model);
+                                             track_distances, model, randomization);
            }),
            py::arg("config"), py::arg("num_envs"), py::arg("seed") = 0, py::arg("stream") = "train",
            py::arg("obs_buffer") = py::none(), py::arg("track_distances") = false, py::arg("model") = py::none(),
-           py::keep_alive<1, 6>())
+           py::arg("randomize") = py::none(), py::keep_alive<1, 6>())
       .def("reset", &VecEnv::reset, py::call_guard<py::gil_scoped_release>())
       .def("step", &step_vec, py::arg("actions"))
       .def_property_readonly("num_envs", &VecEnv::num_envs)
       .def_property_readonly("config", &VecEnv::config)
+      .def_property_readonly("randomize", [](VecEnv& v) { return ranges_dict(v.env(0).randomization()); })
       .def_property_readonly("seed", &VecEnv::seed)
       .def_property_readonly("stream", [](const VecEnv& v) { return name_of(kStreams, v.stream()); })
       .def_property_readonly("obs", [](py::object self) {
@@ -453,22 +497,27 @@ PYBIND11_MODULE(_core, m) {
   py::class_<Policy>(m, "Policy", "A C++ baseline searcher: begin_episode(env, seed) after env.reset, then act(env).")
       .def("begin_episode", &Policy::begin_episode, py::arg("env"), py::arg("seed"))
       .def("act", &Policy::act, py::arg("env"));
-  m.def("make_policy", [](const std::string& name, bool greedy_random_ties, std::optional<EnvConfig> model) {
-    return make_policy(name, PolicyOptions{greedy_random_ties, std::move(model)});
-  }, py::arg("name"), py::arg("greedy_random_ties") = false, py::arg("model") = py::none(),
-     "A baseline; model: the EnvConfig the infotaxis searchers reason with (default: the world's).");
+  m.def("make_policy", [](const std::string& name, bool greedy_random_ties, std::optional<EnvConfig> model,
+                          const std::optional<std::vector<std::tuple<double, double, double>>>& hypotheses) {
+    return make_policy(name, PolicyOptions{greedy_random_ties, std::move(model), hypotheses_of(hypotheses)});
+  }, py::arg("name"), py::arg("greedy_random_ties") = false, py::arg("model") = py::none(), py::arg("hypotheses") = py::none(),
+     "A baseline; model: the EnvConfig the infotaxis searchers reason with (default: the Env's model); hypotheses: "
+     "[(release_scale, wind_offset_deg, background), ...], a prior their belief marginalises over (default: the model as it is).");
   m.def("policy_names", &policy_names);
   m.def("policy_seed", &policy_seed, py::arg("episode_seed"));
   m.def("evaluate_baseline", [](const std::string& name, const EnvConfig& config, const py::object& seeds_in,
-                                bool greedy_random_ties, std::optional<EnvConfig> model) {
+                                bool greedy_random_ties, std::optional<EnvConfig> model, const py::object& randomize,
+                                const std::optional<std::vector<std::tuple<double, double, double>>>& hypotheses) {
     config.validate();
     if (model) model->validate();
+    const Randomization randomization = randomization_of(randomize);
+    randomization.validate(config);
     const std::vector<std::uint64_t> seeds = seed_vector(seeds_in);
-    auto policy = make_policy(name, PolicyOptions{greedy_random_ties, std::move(model)});
+    auto policy = make_policy(name, PolicyOptions{greedy_random_ties, std::move(model), hypotheses_of(hypotheses)});
     std::vector<EpisodeOutcome> outcomes;
     {
       py::gil_scoped_release release;
-      outcomes = evaluate_policy(config, *policy, seeds);
+      outcomes = evaluate_policy(config, *policy, seeds, randomization);
     }
     const auto n = static_cast<py::ssize_t>(outcomes.size());
     py::array_t<double> reward(n);
@@ -487,15 +536,18 @@ PYBIND11_MODULE(_core, m) {
     out["crashed"] = crashed;
     return out;
   }, py::arg("name"), py::arg("config"), py::arg("episode_seeds"), py::arg("greedy_random_ties") = false,
-     py::arg("model") = py::none(),
-     "Plays one episode per seed with a C++ baseline; returns per-episode reward, steps, success, crashed.");
+     py::arg("model") = py::none(), py::arg("randomize") = py::none(), py::arg("hypotheses") = py::none(),
+     "Plays one episode per seed with a C++ baseline; returns per-episode reward, steps, success, crashed. "
+     "randomize: as Env's; hypotheses: as make_policy's.");
 
   py::class_<ReadingSearcher>(m, "ReadingSearcher",
                               "Infotaxis or space-aware infotaxis driven by a robot's own map, wind and readings.")
       .def(py::init<const std::string&>(), py::arg("name"))
       .def("begin", [](ReadingSearcher& s, const EnvConfig& config, const py::handle& walls, std::pair<int, int> start,
-                       double wind_angle) { s.begin(config, to_wall_map(walls, "walls"), {start.first, start.second}, wind_angle); },
-           py::arg("config"), py::arg("walls"), py::arg("start"), py::arg("wind_angle"),
+                       double wind_angle, const std::optional<std::vector<std::tuple<double, double, double>>>& hypotheses) {
+             s.begin(config, to_wall_map(walls, "walls"), {start.first, start.second}, wind_angle, hypotheses_of(hypotheses));
+           },
+           py::arg("config"), py::arg("walls"), py::arg("start"), py::arg("wind_angle"), py::arg("hypotheses") = py::none(),
            "A new search from `start` on the map `walls` (H x W, 1 a wall) with the measured wind angle (radians).")
       .def("next_move", [](ReadingSearcher& s, std::pair<int, int> position, double reading) {
              return s.next_move({position.first, position.second}, reading);
@@ -512,7 +564,11 @@ PYBIND11_MODULE(_core, m) {
 
   py::class_<SourceBelief>(m, "SourceBelief", "The infotaxis posterior over source cells.")
       .def(py::init<>())
-      .def("reset", py::overload_cast<Env&>(&SourceBelief::reset), py::arg("env"), py::keep_alive<1, 2>())
+      .def("reset", [](SourceBelief& b, Env& env, const std::optional<std::vector<std::tuple<double, double, double>>>& hypotheses) {
+             b.reset(env.config(), env.walls(), env.position(), env.wind_angle(), hypotheses_of(hypotheses));
+           }, py::arg("env"), py::arg("hypotheses") = py::none(), py::keep_alive<1, 2>(),
+           "The prior at the env's start, with its true wind; hypotheses: as make_policy's.")
+      .def_property_readonly("hypothesis_probabilities", &SourceBelief::hypothesis_probabilities)
       .def("observe", [](SourceBelief& b, int row, int col, int reading) { b.observe({row, col}, reading); },
            py::arg("row"), py::arg("col"), py::arg("reading"))
       .def_property_readonly("probabilities", [](const SourceBelief& b) { return field_array(b.probabilities(), b.width()); })
@@ -524,8 +580,8 @@ PYBIND11_MODULE(_core, m) {
         // The C++ column is cached: zero here the sources ruled out since it was computed.
         std::vector<double> lambda = b.lambda_at({row, col});
         for (std::size_t i = 0; i < lambda.size(); ++i)
-          if (b.probabilities()[i] <= 0.0) lambda[i] = 0.0;
-        return field_array(lambda, b.width());
+          if (b.joint()[i] <= 0.0) lambda[i] = 0.0;
+        return field_array(lambda, b.width());  // one H x W block per hypothesis, stacked
       },
            py::arg("row"), py::arg("col"))
       .def("score_move", [](SourceBelief& b, int row, int col) {

@@ -1,6 +1,9 @@
-// SourceBelief observe with arbitrary positions and readings: an off-grid cell or a negative
-// reading is refused; otherwise the belief stays a finite distribution summing to 1.
+// SourceBelief observe with arbitrary positions and readings, over the exact model or a prior of
+// arbitrary hypotheses: an off-grid cell, a negative reading or a bad hypothesis is refused;
+// otherwise the belief stays a finite distribution summing to 1, over cells and over hypotheses.
 #include <numeric>
+#include <stdexcept>
+#include <vector>
 
 #include "fuzz_support.hpp"
 #include "plume/policies.hpp"
@@ -15,6 +18,14 @@ void check_distribution(const plume::SourceBelief& belief) {
   }
   FUZZ_CHECK(std::fabs(total - 1.0) < 1e-9);
   FUZZ_CHECK(std::isfinite(belief.entropy_bits()) && belief.entropy_bits() >= 0.0);
+  const std::vector<double> hypotheses = belief.hypothesis_probabilities();
+  FUZZ_CHECK(std::fabs(std::accumulate(hypotheses.begin(), hypotheses.end(), 0.0) - 1.0) < 1e-9);
+}
+
+bool valid_hypothesis(const plume::PlumeHypothesis& h, const plume::EnvConfig& c) {
+  return std::isfinite(h.release_scale) && h.release_scale >= 0.0 && std::isfinite(h.wind_offset_deg) &&
+         std::isfinite(h.background) && h.background >= 0.0 &&
+         h.release_scale * c.a_s * (1.0 + 1.0 / c.a_r) + h.background <= plume::kMaxExpectedReading;
 }
 
 }  // namespace
@@ -26,7 +37,22 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   plume::Env env(config);
   if (!plume_fuzz::reset_or_give_up(env, in.ConsumeIntegral<std::uint64_t>())) return 0;
   plume::SourceBelief belief;
-  belief.reset(env);
+  std::vector<plume::PlumeHypothesis> hypotheses;
+  for (int i = in.ConsumeIntegralInRange(0, 4); i > 0; --i)
+    hypotheses.push_back({plume_fuzz::any_double(in), plume_fuzz::any_double(in), plume_fuzz::any_double(in)});
+  if (hypotheses.empty()) {
+    belief.reset(env);
+  } else {
+    bool valid = true;
+    for (const auto& h : hypotheses) valid = valid && valid_hypothesis(h, config);
+    try {
+      belief.reset(config, env.walls(), env.position(), env.wind_angle(), hypotheses);
+      FUZZ_CHECK(valid);
+    } catch (const std::invalid_argument&) {
+      FUZZ_CHECK(!valid);
+      return 0;
+    }
+  }
   check_distribution(belief);
   while (in.remaining_bytes() > 0) {
     const plume::Cell cell{plume_fuzz::any_int(in, -2, config.height + 1), plume_fuzz::any_int(in, -2, config.width + 1)};

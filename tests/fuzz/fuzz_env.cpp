@@ -1,5 +1,9 @@
-// Env and VecEnv reset and step with arbitrary action sequences (fixed wall maps included):
-// every step keeps the rules; a bad action or a step after the end is refused, never played.
+// Env and VecEnv reset and step with arbitrary action sequences (fixed wall maps included), Env
+// also under arbitrary domain randomization: every step keeps the rules; a bad action or a step
+// after the end is refused, never played; every drawn world is valid and inside its ranges.
+#include <optional>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "fuzz_support.hpp"
@@ -7,10 +11,58 @@
 
 namespace {
 
+// Up to three ranges of any fields and values; nullopt when they are refused (and then Env refuses them too).
+std::optional<plume::Randomization> fuzzed_randomization(const plume::EnvConfig& config, FuzzedDataProvider& in) {
+  std::vector<plume::FieldRange> ranges;
+  const std::vector<std::string>& fields = plume::Randomization::field_names();
+  for (int i = in.ConsumeIntegralInRange(0, 3); i > 0; --i)
+    ranges.push_back({fields[in.ConsumeIntegralInRange<std::size_t>(0, fields.size() - 1)], plume_fuzz::any_double(in),
+                      plume_fuzz::any_double(in)});
+  try {
+    plume::Randomization randomization(ranges);
+    randomization.validate(config);
+    return randomization;
+  } catch (const std::invalid_argument&) {
+    bool refused = false;
+    try {
+      plume::Env env(config, nullptr, std::nullopt, plume::Randomization(ranges));
+    } catch (const std::invalid_argument&) {
+      refused = true;
+    }
+    FUZZ_CHECK(refused);
+    return std::nullopt;
+  }
+}
+
+// The field a range draws, looked up independently of the library's own table.
+double drawn_value(const plume::EnvConfig& c, const std::string& field) {
+  if (field == "a_w") return c.a_w;
+  if (field == "a_d") return c.a_d;
+  if (field == "a_s") return c.a_s;
+  if (field == "wind_offset_deg") return c.wind_offset_deg;
+  if (field == "wind_noise_deg") return c.wind_noise_deg;
+  if (field == "wind_drift_deg") return c.wind_drift_deg;
+  if (field == "sensor_background") return c.sensor_background;
+  if (field == "sensor_gain") return c.sensor_gain;
+  FUZZ_CHECK(field == "sensor_dropout");
+  return c.sensor_dropout;
+}
+
+void check_drawn_world(const plume::Env& env) {
+  env.config().validate();  // throws, and the fuzzer reports it, if a draw left the valid values
+  for (const plume::FieldRange& r : env.randomization().ranges()) {
+    const double value = drawn_value(env.config(), r.field);
+    FUZZ_CHECK(r.low <= value && value <= r.high);
+  }
+}
+
 void fuzz_env(const plume::EnvConfig& config, FuzzedDataProvider& in) {
-  plume::Env env(config);
+  const std::optional<plume::Randomization> randomization = fuzzed_randomization(config, in);
+  if (!randomization) return;
+  plume::Env env(config, nullptr, std::nullopt, *randomization);
   for (int episode = 0; episode < 3 && in.remaining_bytes() > 0; ++episode) {
     if (!plume_fuzz::reset_or_give_up(env, in.ConsumeIntegral<std::uint64_t>())) return;
+    check_drawn_world(env);
     plume_fuzz::check_reset(env);
     while (!env.done() && in.remaining_bytes() > 0) {
       const int action = in.ConsumeIntegralInRange(-2, plume::kNumActions + 1);

@@ -9,6 +9,8 @@
 namespace plume {
 namespace {
 
+constexpr double kRadiansPerDegree = 6.283185307179586476925286766559 / 360.0;
+
 double poisson_pmf(int k, double lambda) {
   if (lambda <= 0.0) return k == 0 ? 1.0 : 0.0;
   return std::exp(k * std::log(lambda) - lambda - std::lgamma(k + 1.0));
@@ -18,13 +20,29 @@ double poisson_pmf(int k, double lambda) {
 
 void SourceBelief::reset(Env& env) { reset(env.config(), env.walls(), env.position(), env.wind_angle()); }
 
-void SourceBelief::reset(const EnvConfig& config, const WallMap& walls, Cell start, double wind_angle) {
+void SourceBelief::reset(const EnvConfig& config, const WallMap& walls, Cell start, double wind_angle,
+                         const std::vector<PlumeHypothesis>& hypotheses) {
+  if (hypotheses.empty()) throw std::invalid_argument("hypotheses: give at least one");
+  const double peak = config.a_s * (1.0 + 1.0 / config.a_r);
+  for (std::size_t h = 0; h < hypotheses.size(); ++h) {
+    const PlumeHypothesis& p = hypotheses[h];
+    const std::string name = "hypotheses[" + std::to_string(h) + "].";
+    if (!(std::isfinite(p.release_scale) && p.release_scale >= 0.0 && p.release_scale * peak + p.background <= kMaxExpectedReading))
+      throw std::invalid_argument(name + "release_scale must be >= 0 and keep the peak expected reading at most 1e6, got " +
+                                  std::to_string(p.release_scale));
+    if (!std::isfinite(p.wind_offset_deg))
+      throw std::invalid_argument(name + "wind_offset_deg must be finite, got " + std::to_string(p.wind_offset_deg));
+    if (!(std::isfinite(p.background) && p.background >= 0.0))
+      throw std::invalid_argument(name + "background must be finite and >= 0, got " + std::to_string(p.background));
+  }
   params_ = PlumeParams::from(config);
+  hypotheses_ = hypotheses;
+  hypothesis_wind_.clear();
+  for (const PlumeHypothesis& p : hypotheses_) hypothesis_wind_.emplace_back(wind_angle - p.wind_offset_deg * kRadiansPerDegree);
   walls_ = &walls;
   has_walls_ = (walls != 0).any();
   width_ = config.width;
   success_distance_ = config.success_distance;
-  wind_ = WindFrame(wind_angle);
   const auto cells = static_cast<std::size_t>(config.cells());
   belief_.assign(cells, 0.0);
   if (columns_.size() != cells) {
@@ -42,7 +60,12 @@ void SourceBelief::reset(const EnvConfig& config, const WallMap& walls, Cell sta
       total += 1.0;
     }
   }
+  const double weight = 1.0 / static_cast<double>(hypotheses_.size());
   for (double& b : belief_) b /= total;
+  joint_.resize(cells * hypotheses_.size());
+  for (std::size_t h = 0; h < hypotheses_.size(); ++h)
+    for (std::size_t i = 0; i < cells; ++i) joint_[h * cells + i] = belief_[i] * weight;
+  update_marginal();
 }
 
 const std::vector<double>& SourceBelief::lambda_at(Cell cell) {
@@ -53,27 +76,34 @@ const std::vector<double>& SourceBelief::lambda_at(Cell cell) {
   std::vector<double>& column = columns_[c];
   if (column_epoch_[c] == epoch_) return column;
   column_epoch_[c] = epoch_;
-  column.resize(belief_.size());
-  for (std::size_t i = 0; i < column.size(); ++i) {
-    if (belief_[i] <= 0.0) {
-      column[i] = 0.0;  // ruled out for good: beliefs only ever shrink to zero
-      continue;
-    }
+  const std::size_t cells = belief_.size();
+  column.resize(joint_.size());
+  for (std::size_t i = 0; i < cells; ++i) {
     const Cell s{static_cast<int>(i) / width_, static_cast<int>(i) % width_};
-    double x, y;
-    wind_.coordinates(s, cell, &x, &y);
-    const bool plume_possible = x >= 0.0 && x * x * params_.a_c <= 1.0;
-    bool flow = true, edge = false;
-    if (has_walls_ && plume_possible) {
-      flow = !segment_blocked(*walls_, s, cell);
-      if (!flow) {
-        for (int a = 0; a < kNumActions && !edge; ++a) {
-          const Cell n = moved(cell, a);
-          edge = is_free(*walls_, n) && !segment_blocked(*walls_, s, n);
+    // Line of sight does not depend on the wind: tested once per candidate, and only if needed.
+    bool sight_known = false, flow = true, edge = false;
+    for (std::size_t h = 0; h < hypotheses_.size(); ++h) {
+      const std::size_t k = h * cells + i;
+      if (joint_[k] <= 0.0) {
+        column[k] = 0.0;  // ruled out for good: beliefs only ever shrink to zero
+        continue;
+      }
+      double x, y;
+      hypothesis_wind_[h].coordinates(s, cell, &x, &y);
+      const bool plume_possible = x >= 0.0 && x * x * params_.a_c <= 1.0;
+      if (has_walls_ && plume_possible && !sight_known) {
+        sight_known = true;
+        flow = !segment_blocked(*walls_, s, cell);
+        if (!flow) {
+          for (int a = 0; a < kNumActions && !edge; ++a) {
+            const Cell n = moved(cell, a);
+            edge = is_free(*walls_, n) && !segment_blocked(*walls_, s, n);
+          }
         }
       }
+      const PlumeHypothesis& p = hypotheses_[h];
+      column[k] = p.release_scale * expected_reading(params_, x, y, plume_possible && flow, plume_possible && edge) + p.background;
     }
-    column[i] = expected_reading(params_, x, y, plume_possible && flow, plume_possible && edge);
   }
   return column;
 }
@@ -81,19 +111,35 @@ const std::vector<double>& SourceBelief::lambda_at(Cell cell) {
 void SourceBelief::observe(Cell position, int reading) {
   if (reading < 0) throw std::invalid_argument("reading must be a count >= 0, got " + std::to_string(reading));
   const std::vector<double>& lambda = lambda_at(position);
+  const std::size_t cells = belief_.size();
   std::vector<double>& updated = updated_;
-  updated.assign(belief_.size(), 0.0);
+  updated.assign(joint_.size(), 0.0);
   double total = 0.0;
-  for (std::size_t i = 0; i < belief_.size(); ++i) {
-    if (belief_[i] <= 0.0) continue;
+  for (std::size_t k = 0; k < joint_.size(); ++k) {
+    if (joint_[k] <= 0.0) continue;
+    const std::size_t i = k % cells;
     const Cell s{static_cast<int>(i) / width_, static_cast<int>(i) % width_};
     if (manhattan(s, position) <= success_distance_) continue;
-    updated[i] = belief_[i] * poisson_pmf(reading, lambda[i]);
-    total += updated[i];
+    updated[k] = joint_[k] * poisson_pmf(reading, lambda[k]);
+    total += updated[k];
   }
   // A reading every candidate finds impossible (underflow) carries no usable information.
   if (total <= 0.0 || !std::isfinite(total)) return;
-  for (std::size_t i = 0; i < belief_.size(); ++i) belief_[i] = updated[i] / total;
+  for (std::size_t k = 0; k < joint_.size(); ++k) joint_[k] = updated[k] / total;
+  update_marginal();
+}
+
+void SourceBelief::update_marginal() {
+  const std::size_t cells = belief_.size();
+  std::fill(belief_.begin(), belief_.end(), 0.0);
+  for (std::size_t k = 0; k < joint_.size(); ++k) belief_[k % cells] += joint_[k];
+}
+
+std::vector<double> SourceBelief::hypothesis_probabilities() const {
+  const std::size_t cells = belief_.size();
+  std::vector<double> out(hypotheses_.size(), 0.0);
+  for (std::size_t k = 0; k < joint_.size(); ++k) out[k / cells] += joint_[k];
+  return out;
 }
 
 double SourceBelief::entropy_bits() const {
@@ -113,7 +159,10 @@ void SourceBelief::set_probabilities(const std::vector<double>& p) {
     total += v;
   }
   if (total <= 0.0) throw std::invalid_argument("belief must have a positive sum");
-  for (std::size_t i = 0; i < p.size(); ++i) belief_[i] = p[i] / total;
+  const double weight = 1.0 / static_cast<double>(hypotheses_.size());
+  for (std::size_t h = 0; h < hypotheses_.size(); ++h)
+    for (std::size_t i = 0; i < p.size(); ++i) joint_[h * p.size() + i] = p[i] / total * weight;
+  update_marginal();
   invalidate_columns();  // cached columns hold zeros outside the old support
 }
 

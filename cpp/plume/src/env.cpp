@@ -27,8 +27,9 @@ float turns_of(double angle) {
   return turns >= 1.0f ? 0.0f : turns;  // float rounding of angles just below 2 pi
 }
 
-const EnvConfig& validated(const EnvConfig& config) {
+const EnvConfig& validated(const EnvConfig& config, const Randomization& randomization) {
   config.validate();
+  randomization.validate(config);
   return config;
 }
 
@@ -65,9 +66,11 @@ SeedStream seed_stream_of(std::uint64_t episode_seed) {
   return static_cast<SeedStream>(episode_seed >> 62);
 }
 
-Env::Env(const EnvConfig& config, float* obs, const std::optional<EnvConfig>& model)
-    : config_(validated(config)),
+Env::Env(const EnvConfig& config, float* obs, const std::optional<EnvConfig>& model, const Randomization& randomization)
+    : base_(validated(config, randomization)),
+      config_(config),
       model_(validated_model(config, model)),
+      randomization_(randomization),
       params_(PlumeParams::from(config)),
       cells_(config.cells()),
       walls_(WallMap::Zero(config.height, config.width)),
@@ -174,6 +177,11 @@ void Env::draw_layout(Rng& rng) {
 }
 
 void Env::reset(std::uint64_t episode_seed) {
+  if (!randomization_.empty()) {
+    config_ = randomization_.draw(base_, episode_seed);
+    params_ = PlumeParams::from(config_);
+    plume_.set_params(params_);
+  }
   Rng layout_rng(splitmix64(episode_seed ^ kLayoutStream));
   draw_layout(layout_rng);
   reading_rng_.reseed(splitmix64(episode_seed ^ kReadingStream));

@@ -69,16 +69,18 @@ class OraclePolicy final : public Policy {
 // The simulator's infotaxis: a ReadingSearcher fed with the Env's walls, wind and readings.
 class InfotaxisPolicy final : public Policy {
  public:
-  InfotaxisPolicy(const std::string& name, std::optional<EnvConfig> model) : searcher_(name), model_(std::move(model)) {}
+  InfotaxisPolicy(const std::string& name, std::optional<EnvConfig> model, std::vector<PlumeHypothesis> hypotheses)
+      : searcher_(name), model_(std::move(model)), hypotheses_(std::move(hypotheses)) {}
   // What the robot has: its map, its start, the wind it measured there, and the model.
   void begin_episode(Env& env, std::uint64_t) override {
-    searcher_.begin(model_ ? *model_ : env.config(), env.walls(), env.position(), env.measured_wind_angle());
+    searcher_.begin(model_ ? *model_ : env.model(), env.walls(), env.position(), env.measured_wind_angle(), hypotheses_);
   }
   int act(Env& env) override { return searcher_.next_move(env.position(), env.last_reading()); }
 
  private:
   ReadingSearcher searcher_;
   std::optional<EnvConfig> model_;
+  std::vector<PlumeHypothesis> hypotheses_;
 };
 
 }  // namespace
@@ -92,7 +94,7 @@ std::unique_ptr<Policy> make_policy(const std::string& name, const PolicyOptions
   if (name == "random") return std::make_unique<RandomPolicy>();
   if (name == "greedy") return std::make_unique<GreedyPolicy>(options.greedy_random_ties);
   if (name == "oracle") return std::make_unique<OraclePolicy>();
-  if (name == "infotaxis" || name == "space_aware_infotaxis") return std::make_unique<InfotaxisPolicy>(name, options.model);
+  if (name == "infotaxis" || name == "space_aware_infotaxis") return std::make_unique<InfotaxisPolicy>(name, options.model, options.hypotheses);
   throw std::invalid_argument("unknown policy '" + name +
                               "': expected one of random, greedy, oracle, infotaxis, space_aware_infotaxis");
 }
@@ -101,18 +103,23 @@ std::uint64_t policy_seed(std::uint64_t episode_seed) { return splitmix64(episod
 
 MoveScores score_move(SourceBelief& belief, Cell cell) {
   const std::vector<double>& b = belief.probabilities();
+  const std::vector<double>& joint = belief.joint();
   const std::vector<double>& lambda = belief.lambda_at(cell);
   const int width = belief.width();
+  const std::size_t cells = b.size();
   // D is the distance the robot must walk, around the walls (Loisy and Eloy's domain has none): the
   // Manhattan distance counts a candidate behind a wall as near, and cost 3.8 points of success
   // on all_random (docs/baselines.md).
   std::vector<int> walk;
   if (belief.has_walls()) walk = bfs_distances(belief.walls(), cell);
   MoveScores out;
-  std::vector<std::size_t> live;
-  std::vector<double> pmf, distance;
+  // Live cells (the search goes on if the source is there) and, for each, its live (hypothesis,
+  // cell) pairs: a reading's likelihood is per pair, its entropy and distance per cell.
+  std::vector<double> distance, cell_weight;
+  std::vector<std::size_t> pair_index, pair_cell;
+  std::vector<double> pmf;
   double lambda_max = 0.0, p_continue = 0.0;
-  for (std::size_t i = 0; i < b.size(); ++i) {
+  for (std::size_t i = 0; i < cells; ++i) {
     if (b[i] <= 0.0) continue;
     const Cell s{static_cast<int>(i) / width, static_cast<int>(i) % width};
     const int d = manhattan(s, cell);
@@ -120,27 +127,34 @@ MoveScores score_move(SourceBelief& belief, Cell cell) {
       out.p_found += b[i];
       continue;
     }
-    live.push_back(i);
-    pmf.push_back(std::exp(-lambda[i]));  // P(k = 0), advanced to P(k) below
     // Only a belief set by hand can hold a candidate the robot cannot walk to.
     distance.push_back(walk.empty() || walk[i] == kUnreachable ? d : walk[i]);
-    lambda_max = std::max(lambda_max, lambda[i]);
     p_continue += b[i];
+    for (std::size_t k = i; k < joint.size(); k += cells) {
+      if (joint[k] <= 0.0) continue;
+      pair_index.push_back(k);
+      pair_cell.push_back(distance.size() - 1);
+      pmf.push_back(std::exp(-lambda[k]));  // P(reading 0), advanced to P(reading) below
+      lambda_max = std::max(lambda_max, lambda[k]);
+    }
   }
-  if (live.empty()) return out;
+  if (distance.empty()) return out;
+  cell_weight.resize(distance.size());
   // Readings beyond this bound carry less than ~1e-12 of the predictive mass.
   const int k_max = static_cast<int>(lambda_max + 12.0 * std::sqrt(lambda_max) + 30.0);
   double covered = 0.0;
   for (int k = 0; k <= k_max && covered < p_continue * (1.0 - 1e-12); ++k) {
     if (k > 0)
-      for (std::size_t j = 0; j < live.size(); ++j) pmf[j] *= lambda[live[j]] / k;
+      for (std::size_t j = 0; j < pmf.size(); ++j) pmf[j] *= lambda[pair_index[j]] / k;
+    std::fill(cell_weight.begin(), cell_weight.end(), 0.0);
+    for (std::size_t j = 0; j < pmf.size(); ++j) cell_weight[pair_cell[j]] += joint[pair_index[j]] * pmf[j];
     double p_k = 0.0, weighted_log = 0.0, weighted_distance = 0.0;
-    for (std::size_t j = 0; j < live.size(); ++j) {
-      const double w = b[live[j]] * pmf[j];
+    for (std::size_t c = 0; c < cell_weight.size(); ++c) {
+      const double w = cell_weight[c];
       if (w <= 0.0) continue;
       p_k += w;
       weighted_log += w * std::log2(w);
-      weighted_distance += w * distance[j];
+      weighted_distance += w * distance[c];
     }
     if (p_k <= 0.0) continue;
     covered += p_k;
@@ -156,7 +170,8 @@ ReadingSearcher::ReadingSearcher(const std::string& name) : space_aware_(name ==
     throw std::invalid_argument("searcher must be infotaxis or space_aware_infotaxis, got '" + name + "'");
 }
 
-void ReadingSearcher::begin(const EnvConfig& config, const WallMap& walls, Cell start, double wind_angle) {
+void ReadingSearcher::begin(const EnvConfig& config, const WallMap& walls, Cell start, double wind_angle,
+                            const std::vector<PlumeHypothesis>& hypotheses) {
   config.validate();
   if (walls.rows() != config.height || walls.cols() != config.width)
     throw std::invalid_argument("walls must be height x width = " + std::to_string(config.height) + " x " +
@@ -168,7 +183,7 @@ void ReadingSearcher::begin(const EnvConfig& config, const WallMap& walls, Cell 
                                 ") must be a free cell of the map");
   if (!std::isfinite(wind_angle)) throw std::invalid_argument("wind_angle must be finite, got " + std::to_string(wind_angle));
   walls_ = walls;
-  belief_.reset(config, walls_, start, wind_angle);
+  belief_.reset(config, walls_, start, wind_angle, hypotheses);
 }
 
 int ReadingSearcher::next_move(Cell position, double reading) {
@@ -227,8 +242,9 @@ int greedy_move(const WallMap& walls, Cell position, const std::array<double, kN
 }
 
 std::vector<EpisodeOutcome> evaluate_policy(const EnvConfig& config, Policy& policy,
-                                            const std::vector<std::uint64_t>& episode_seeds) {
-  Env env(config);
+                                            const std::vector<std::uint64_t>& episode_seeds,
+                                            const Randomization& randomization) {
+  Env env(config, nullptr, std::nullopt, randomization);
   std::vector<EpisodeOutcome> outcomes;
   outcomes.reserve(episode_seeds.size());
   for (const std::uint64_t seed : episode_seeds) {

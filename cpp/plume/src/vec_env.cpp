@@ -7,10 +7,11 @@
 namespace plume {
 
 VecEnv::VecEnv(const EnvConfig& config, int num_envs, std::uint64_t seed, SeedStream stream, float* obs,
-               bool track_distances, const std::optional<EnvConfig>& model)
+               bool track_distances, const std::optional<EnvConfig>& model, const Randomization& randomization)
     : config_(config), num_envs_(num_envs), seed_(seed), stream_(stream), obs_size_(0),
       track_distances_(track_distances) {
   config_.validate();
+  randomization.validate(config_);
   if (num_envs < 1) throw std::invalid_argument("num_envs must be >= 1, got " + std::to_string(num_envs));
   if (stream != SeedStream::kTrain) {
     if (seed > kMaxStreamSeed)
@@ -28,7 +29,7 @@ VecEnv::VecEnv(const EnvConfig& config, int num_envs, std::uint64_t seed, SeedSt
   }
   envs_.reserve(n);
   for (std::size_t i = 0; i < n; ++i)
-    envs_.push_back(std::make_unique<Env>(config_, obs_ + i * static_cast<std::size_t>(obs_size_), model));
+    envs_.push_back(std::make_unique<Env>(config_, obs_ + i * static_cast<std::size_t>(obs_size_), model, randomization));
   episodes_started_.assign(n, 0);
   final_obs_.assign(total, 0.0f);
   rewards_.assign(n, 0.0f);

@@ -8,7 +8,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['ACTIONS', 'CHANNELS', 'Env', 'EnvConfig', 'MAX_GRID_SIZE', 'MAX_STREAM_SEED', 'MIN_GRID_SIZE', 'NUM_ACTIONS', 'OBSERVATIONS', 'PRESETS', 'Policy', 'ReadingSearcher', 'SourceBelief', 'TRAJECTORY_CURRENT', 'TRAJECTORY_ENCODINGS', 'TRAJECTORY_VISITED', 'VecEnv', 'bfs_distances', 'evaluate_baseline', 'greedy_move', 'make_policy', 'policy_names', 'policy_seed', 'seed_stream_of', 'segment_blocked', 'stream_episode_seed', 'train_episode_seed']
+__all__: list[str] = ['ACTIONS', 'CHANNELS', 'Env', 'EnvConfig', 'MAX_GRID_SIZE', 'MAX_STREAM_SEED', 'MIN_GRID_SIZE', 'NUM_ACTIONS', 'OBSERVATIONS', 'PRESETS', 'Policy', 'RANDOMIZABLE_FIELDS', 'ReadingSearcher', 'SourceBelief', 'TRAJECTORY_CURRENT', 'TRAJECTORY_ENCODINGS', 'TRAJECTORY_VISITED', 'VecEnv', 'bfs_distances', 'evaluate_baseline', 'greedy_move', 'make_policy', 'policy_names', 'policy_seed', 'seed_stream_of', 'segment_blocked', 'stream_episode_seed', 'train_episode_seed']
 class EnvConfig:
     __hash__: typing.ClassVar[None] = None
     a_c: float
@@ -82,9 +82,9 @@ class EnvConfig:
     def obs_shape(self) -> tuple[int, int, int]:
         ...
 class Env:
-    def __init__(self, config: EnvConfig, model: EnvConfig | None = None) -> None:
+    def __init__(self, config: EnvConfig, model: EnvConfig | None = None, randomize: dict[str, tuple[typing.SupportsFloat, typing.SupportsFloat]] | None = None) -> None:
         """
-        model: the EnvConfig the belief channel reasons with (default: the world's own).
+        model: the EnvConfig the belief channel and the teachers reason with (default: config as given). randomize: {field: (low, high)} drawn uniformly per episode from its seed (RANDOMIZABLE_FIELDS).
         """
     def expected_reading(self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex) -> float:
         ...
@@ -102,7 +102,9 @@ class Env:
         """
     @property
     def config(self) -> EnvConfig:
-        ...
+        """
+        This episode's world (its randomized fields drawn).
+        """
     @property
     def done(self) -> bool:
         ...
@@ -136,10 +138,16 @@ class Env:
         The wind direction measured at the latest reading (the true one unless perturbed).
         """
     @property
+    def model(self) -> EnvConfig:
+        ...
+    @property
+    def randomize(self) -> dict:
+        ...
+    @property
     def wind_angle(self) -> float:
         ...
 class VecEnv:
-    def __init__(self, config: EnvConfig, num_envs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, stream: str = 'train', obs_buffer: typing.Any = None, track_distances: bool = False, model: EnvConfig | None = None) -> None:
+    def __init__(self, config: EnvConfig, num_envs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, stream: str = 'train', obs_buffer: typing.Any = None, track_distances: bool = False, model: EnvConfig | None = None, randomize: dict[str, tuple[typing.SupportsFloat, typing.SupportsFloat]] | None = None) -> None:
         ...
     def env(self, index: typing.SupportsInt | typing.SupportsIndex) -> Env:
         ...
@@ -181,6 +189,9 @@ class VecEnv:
     def rewards(self) -> numpy.ndarray:
         ...
     @property
+    def randomize(self) -> dict:
+        ...
+    @property
     def seed(self) -> int:
         ...
     @property
@@ -212,7 +223,7 @@ class ReadingSearcher:
     """
     def __init__(self, name: str) -> None:
         ...
-    def begin(self, config: EnvConfig, walls: typing.Any, start: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex], wind_angle: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    def begin(self, config: EnvConfig, walls: typing.Any, start: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex], wind_angle: typing.SupportsFloat | typing.SupportsIndex, hypotheses: list[tuple[typing.SupportsFloat, typing.SupportsFloat, typing.SupportsFloat]] | None = None) -> None:
         """
         A new search from `start` on the map `walls` (H x W, 1 a wall) with the measured wind angle (radians).
         """
@@ -237,11 +248,16 @@ class SourceBelief:
         ...
     def observe(self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex, reading: typing.SupportsInt | typing.SupportsIndex) -> None:
         ...
-    def reset(self, env: Env) -> None:
-        ...
+    def reset(self, env: Env, hypotheses: list[tuple[typing.SupportsFloat, typing.SupportsFloat, typing.SupportsFloat]] | None = None) -> None:
+        """
+        The prior at the env's start, with its true wind; hypotheses: as make_policy's.
+        """
     def score_move(self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex) -> dict:
         ...
     def set_probabilities(self, probabilities: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> None:
+        ...
+    @property
+    def hypothesis_probabilities(self) -> list[float]:
         ...
     @property
     def probabilities(self) -> numpy.typing.NDArray[numpy.float64]:
@@ -250,17 +266,17 @@ def bfs_distances(walls: typing.Any, from_cell: tuple[typing.SupportsInt | typin
     """
     BFS distances in moves; -1 where unreachable.
     """
-def evaluate_baseline(name: str, config: EnvConfig, episode_seeds: typing.Any, greedy_random_ties: bool = False, model: EnvConfig | None = None) -> dict:
+def evaluate_baseline(name: str, config: EnvConfig, episode_seeds: typing.Any, greedy_random_ties: bool = False, model: EnvConfig | None = None, randomize: dict[str, tuple[typing.SupportsFloat, typing.SupportsFloat]] | None = None, hypotheses: list[tuple[typing.SupportsFloat, typing.SupportsFloat, typing.SupportsFloat]] | None = None) -> dict:
     """
-    Plays one episode per seed with a C++ baseline; returns per-episode reward, steps, success, crashed.
+    Plays one episode per seed with a C++ baseline; returns per-episode reward, steps, success, crashed. randomize: as Env's; hypotheses: as make_policy's.
     """
 def greedy_move(walls: typing.Any, position: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex], readings: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(4)"]) -> int:
     """
     The paper's greedy from a robot's readings at its free neighbours (readings[a]: the count at the cell move a leads to; ignored where that is a wall or off the map): the move to the highest, ties to the first.
     """
-def make_policy(name: str, greedy_random_ties: bool = False, model: EnvConfig | None = None) -> Policy:
+def make_policy(name: str, greedy_random_ties: bool = False, model: EnvConfig | None = None, hypotheses: list[tuple[typing.SupportsFloat, typing.SupportsFloat, typing.SupportsFloat]] | None = None) -> Policy:
     """
-    A baseline; model: the EnvConfig the infotaxis searchers reason with (default: the world's).
+    A baseline; model: the EnvConfig the infotaxis searchers reason with (default: the Env's model); hypotheses: [(release_scale, wind_offset_deg, background), ...], a prior their belief marginalises over (default: the model as it is).
     """
 def policy_names() -> list[str]:
     ...
@@ -282,6 +298,7 @@ MIN_GRID_SIZE: int = 3
 NUM_ACTIONS: int = 4
 OBSERVATIONS: tuple[str, ...] = ('belief', 'paper')
 PRESETS: tuple[str, ...] = ('all_random', 'no_walls', 'fixed_start')
+RANDOMIZABLE_FIELDS: tuple[str, ...] = ('a_w', 'a_d', 'a_s', 'wind_offset_deg', 'wind_noise_deg', 'wind_drift_deg', 'sensor_background', 'sensor_gain', 'sensor_dropout')
 TRAJECTORY_CURRENT: float = 1.0
 TRAJECTORY_ENCODINGS: tuple[str, ...] = ('paper', 'visits')
 TRAJECTORY_VISITED: float = 0.5

@@ -15,7 +15,7 @@ from plumeseek.robustness import add_robustness_parser
 from plumeseek.sweep import add_sweep_parser
 from plumeseek.gym_env import GasSourceEnv
 from plumeseek.tables import format_tables
-from plumeseek.worlds import World, path_name, world_from_args
+from plumeseek.worlds import World, field_range, path_name, ranges_of, world_from_args
 
 
 def positive_int(text: str) -> int:
@@ -36,6 +36,10 @@ def seed_int(text: str) -> int:
     if not 0 <= value < 2**30:
         raise argparse.ArgumentTypeError(f"seed must be in 0..{2**30 - 1}, got {value}")
     return value
+
+
+def add_randomize_option(parser: argparse.ArgumentParser, help: str) -> None:
+    parser.add_argument("--randomize", nargs="+", type=field_range, metavar="FIELD=LOW:HIGH", default=None, help=help)
 
 
 def add_world_options(parser: argparse.ArgumentParser, config_help: str, repeat: bool = False) -> None:
@@ -77,7 +81,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     [world] = worlds_of(args)
-    result = evaluate(args.policy, world, episodes=args.episodes, seed=args.seed, other_world=args.other_world)
+    result = evaluate(args.policy, world, episodes=args.episodes, seed=args.seed, other_world=args.other_world,
+                      randomize=ranges_of(args.randomize))
     if args.json:
         print(json.dumps(result.summary()))
         return 0
@@ -105,7 +110,7 @@ def add_train_settings(parser: argparse.ArgumentParser) -> None:
     """One --option per TrainConfig field, so every setting is overridable."""
     from plumeseek.train import TrainConfig
 
-    shown = {"config", "preset", "updates", "minutes", "seed", "world"}
+    shown = {"config", "preset", "updates", "minutes", "seed", "world", "randomize"}
     group = parser.add_argument_group("training settings (defaults from the preset)")
     for f in dataclasses.fields(TrainConfig):
         if f.name in shown:
@@ -128,6 +133,7 @@ def setting_help(name: str) -> str:
 def cmd_train(args: argparse.Namespace) -> int:
     from plumeseek.train import TrainConfig, load_run_config, preset_config, train, world_settings
 
+    args.randomize = ranges_of(args.randomize)
     overrides = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig)
                  if f.name not in ("config", "preset", "world") and getattr(args, f.name, None) is not None}
     if args.resume:
@@ -158,12 +164,17 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def reproduce_overrides(args: argparse.Namespace) -> dict | None:
+    overrides = {"observation": args.observation, "randomize": ranges_of(args.randomize)}
+    return {k: v for k, v in overrides.items() if v is not None} or None
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from plumeseek.reproduce import reproduce
 
     reproduce(args.out, updates=args.updates, skip_training=args.skip_training, episodes=args.episodes,
               seed=args.seed, configs=tuple(worlds_of(args, default=PRESETS)), ship_to=args.ship, models=args.models,
-              training_seeds=tuple(args.seeds), overrides={"observation": args.observation} if args.observation else None)
+              training_seeds=tuple(args.seeds), overrides=reproduce_overrides(args))
     return 0
 
 
@@ -193,6 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--other-world", action="store_true", help="evaluate a policy file on a wall map other than its own, on purpose")
     ev.add_argument("--episodes", type=positive_int, default=1000)
     ev.add_argument("--seed", type=seed_int, default=0)
+    add_randomize_option(ev, "play test episodes whose world fields are drawn per episode (domain randomization, docs/worlds.md)")
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(run=cmd_evaluate)
 
@@ -214,6 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--out", default=None, help="run directory (default: runs/CONFIG-PRESET-seedS-TIME)")
     tr.add_argument("--resume", metavar="DIR", default=None, help="continue the run in DIR from its last checkpoint")
     tr.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_randomize_option(tr, setting_help("randomize"))
     add_train_settings(tr)
     tr.set_defaults(run=cmd_train)
 
@@ -234,6 +247,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="training seeds per configuration (default: 0); the one best on validation is shipped")
     add_world_options(rp, "repeatable; default: all three presets", repeat=True)
     rp.add_argument("--observation", choices=OBSERVATIONS, default=None, help=setting_help("observation") + " (default: paper)")
+    add_randomize_option(rp, setting_help("randomize") + "; the test episodes stay the world's own")
     rp.add_argument("--models", default="models", help="where --skip-training finds the shipped policies")
     rp.add_argument("--ship", metavar="DIR", default=None, help="copy the trained policies and their cards into DIR (models/)")
     rp.set_defaults(run=cmd_reproduce)

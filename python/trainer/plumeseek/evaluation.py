@@ -33,6 +33,34 @@ def episode_seeds(seed: int, episodes: int, stream: str = "test") -> np.ndarray:
     return np.array([stream_episode_seed(stream, seed, i) for i in range(episodes)], dtype=np.uint64)
 
 
+# The model's numbers a marginalising belief can be unsure of (SourceBelief's PlumeHypothesis).
+PRIOR_FIELDS = ("a_s", "wind_offset_deg", "sensor_background")
+
+
+def marginal_prior(model: EnvConfig, ranges: dict, points: int = 5) -> list[tuple[float, float, float]]:
+    """The hypotheses of a belief unsure of the model's release rate, wind offset or sensor
+    background: for each field of `ranges` ({field: (low, high)}, a uniform prior, a_s absolute as
+    in --randomize), the midpoints of `points` equal bins; every combination, equally likely."""
+    if isinstance(points, bool) or not isinstance(points, int) or points < 1:
+        raise ValueError(f"points must be an integer >= 1, got {points!r}")
+    unknown = sorted(set(ranges) - set(PRIOR_FIELDS))
+    if unknown:
+        raise ValueError(f"prior: fields {unknown} cannot be marginalised; expected some of {', '.join(PRIOR_FIELDS)}")
+    axes = {}
+    for field in PRIOR_FIELDS:
+        low, high = ranges.get(field, (None, None))
+        if low is None:
+            axes[field] = [model.a_s if field == "a_s" else 0.0]
+            continue
+        if not (math.isfinite(low) and math.isfinite(high) and low <= high):
+            raise ValueError(f"prior {field}={low:g}:{high:g}: need finite LOW <= HIGH")
+        axes[field] = [low + (high - low) * (i + 0.5) / points for i in range(points)]
+    if model.a_s <= 0:
+        raise ValueError(f"prior: the model's a_s must be > 0 to scale, got {model.a_s!r}")
+    return [(a_s / model.a_s, offset, background) for a_s in axes["a_s"] for offset in axes["wind_offset_deg"]
+            for background in axes["sensor_background"]]
+
+
 def check_episodes(episodes: Any) -> None:
     if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
@@ -115,6 +143,8 @@ def evaluate(
     greedy_random_ties: bool = False,
     other_world: bool = False,
     model: EnvConfig | None = None,
+    randomize: dict | None = None,
+    hypotheses: list | None = None,
 ) -> EvaluationResult:
     """Plays `episodes` seeded episodes of `config` (a World, an EnvConfig or a preset name) with `policy`.
 
@@ -125,14 +155,19 @@ def evaluate(
     EnvConfig the infotaxis baselines and a belief policy's belief channel reason with when the
     world (`config`, perturbations and all) is not the model (default: the world's own). A
     policy file trained with observation="belief" is shown the belief channel whatever
-    `config.observation` says.
+    `config.observation` says. randomize: {field: (low, high)}, world fields drawn per episode
+    from its seed (domain randomization; the model stays `config` as given, or `model`).
+    hypotheses: for the infotaxis baselines, a prior their belief marginalises over
+    ([(release_scale, wind_offset_deg, background), ...], see marginal_prior).
     """
     check_episodes(episodes)
     world = preset_world(config) if isinstance(config, str) else config if isinstance(config, World) else None
     env_config = world.env_config() if world is not None else resolve_config(config)
     seeds = episode_seeds(seed, episodes, stream)
     started = time.perf_counter()
-    name, outcome = _play(policy, env_config, seeds, seed, stream, greedy_random_ties, other_world, model)
+    if hypotheses is not None and policy not in ("infotaxis", "space_aware_infotaxis"):
+        raise ValueError(f"hypotheses: only the infotaxis baselines keep a belief to marginalise, not {policy!r}")
+    name, outcome = _play(policy, env_config, seeds, seed, stream, greedy_random_ties, other_world, model, randomize, hypotheses)
     elapsed = time.perf_counter() - started
     return EvaluationResult(
         policy=name,
@@ -146,12 +181,13 @@ def evaluate(
         crashes=np.asarray(outcome["crashed"], dtype=bool),
         wall_seconds=elapsed,
         world=world.to_dict() if world is not None else None,
+        extra={"randomize": {k: list(v) for k, v in randomize.items()}} if randomize else {},
     )
 
 
-def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world, model):
+def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world, model, randomize, hypotheses):
     if isinstance(policy, str) and policy in BASELINES:
-        return policy, evaluate_baseline(policy, config, seeds, greedy_random_ties, model)
+        return policy, evaluate_baseline(policy, config, seeds, greedy_random_ties, model, randomize, hypotheses)
     if isinstance(policy, (str, os.PathLike)):
         path = os.fspath(policy)
         if not os.path.exists(path):
@@ -161,11 +197,11 @@ def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world, 
         from plumeseek.policy_files import load_policy, observed_by
 
         loaded = load_policy(path, config, other_world)
-        return os.path.basename(path), _play_batched(loaded, observed_by(loaded, config), seed, stream, len(seeds), model)
+        return os.path.basename(path), _play_batched(loaded, observed_by(loaded, config), seed, stream, len(seeds), model, randomize)
     if hasattr(policy, "reset") and hasattr(policy, "act"):
-        return type(policy).__name__, _play_batched(policy, config, seed, stream, len(seeds), model)
+        return type(policy).__name__, _play_batched(policy, config, seed, stream, len(seeds), model, randomize)
     if callable(policy):
-        return getattr(policy, "__name__", type(policy).__name__), _play_single(policy, config, seeds)
+        return getattr(policy, "__name__", type(policy).__name__), _play_single(policy, config, seeds, model, randomize)
     raise ValueError(f"policy must be a baseline name, a policy file or a callable, got {policy!r}")
 
 
@@ -218,8 +254,9 @@ def play_first_episodes(envs: VecEnv, act: Callable[[np.ndarray, np.ndarray], np
     return out
 
 
-def _play_single(policy: Callable, config: EnvConfig, seeds: np.ndarray) -> dict:
-    env = Env(config)
+def _play_single(policy: Callable, config: EnvConfig, seeds: np.ndarray, model: EnvConfig | None = None,
+                 randomize: dict | None = None) -> dict:
+    env = Env(config, model=model, randomize=randomize)
     outcomes = []
     for i, episode_seed in enumerate(seeds):
         env.reset(int(episode_seed))
@@ -228,10 +265,11 @@ def _play_single(policy: Callable, config: EnvConfig, seeds: np.ndarray) -> dict
             "success": [o.success for o in outcomes], "crashed": [o.crashed for o in outcomes]}
 
 
-def _play_batched(policy, config: EnvConfig, seed: int, stream: str, episodes: int, model: EnvConfig | None = None) -> dict:
+def _play_batched(policy, config: EnvConfig, seed: int, stream: str, episodes: int, model: EnvConfig | None = None,
+                  randomize: dict | None = None) -> dict:
     """All episodes side by side in one VecEnv: env i plays episode i of the stream (the belief
     channel, if observed, reasons with `model`)."""
-    envs = VecEnv(config, episodes, seed, stream, model=model)
+    envs = VecEnv(config, episodes, seed, stream, model=model, randomize=randomize)
     envs.reset()
     policy.reset(episodes)
 

@@ -3,7 +3,9 @@ from the model, one perturbation axis at a time from none to strong, plus a few 
 
 The model-based searchers reason with the unperturbed configuration (the model); the world is
 that configuration with one perturbation applied (docs/worlds.md, "When the world is not the
-model"). Writes DIR/robustness.json, robustness.md (success % / mean steps per axis) and
+model"). An infotaxis searcher named with MARGINAL ("space_aware_infotaxis+marginal") does not
+trust the model's numbers: its belief marginalises over a uniform prior on the release rate and
+the wind offset (--prior), its best answer to not knowing them. Writes DIR/robustness.json, robustness.md (success % / mean steps per axis) and
 robustness.png (success against strength, one line per policy, one panel per axis).
 """
 
@@ -14,8 +16,9 @@ import os
 from pathlib import Path
 
 from plumeseek._core import PRESETS, EnvConfig
-from plumeseek.evaluation import BASELINES, check_episodes, evaluate
+from plumeseek.evaluation import BASELINES, check_episodes, evaluate, marginal_prior
 from plumeseek.run_directory import write_json
+from plumeseek.worlds import field_range, ranges_of
 
 # Each axis: the EnvConfig field it sets, its values from none to strong, and how a value reads.
 # release_rate scales the world's a_s; the others set the field itself.
@@ -32,6 +35,12 @@ COMBINED = {
 }
 
 
+MARGINAL = "+marginal"
+MARGINALISING = tuple(name + MARGINAL for name in ("infotaxis", "space_aware_infotaxis"))
+# The release rates and wind offsets of the grid, as a uniform prior.
+DEFAULT_PRIOR = {"a_s": (0.25, 4.0), "wind_offset_deg": (-90.0, 90.0)}
+
+
 def perturbed(model: EnvConfig, settings: dict) -> EnvConfig:
     """The world: the model with the given axis values."""
     fields = {}
@@ -41,17 +50,21 @@ def perturbed(model: EnvConfig, settings: dict) -> EnvConfig:
     return model.replace(**fields)
 
 
-def robustness(config: str, policies: list[str], episodes: int = 1000, seed: int = 0, out: str | os.PathLike = "runs/robustness") -> dict:
+def robustness(config: str, policies: list[str], episodes: int = 1000, seed: int = 0, out: str | os.PathLike = "runs/robustness",
+               prior: dict | None = None, prior_points: int = 5) -> dict:
+    """prior, prior_points: the marginalising searchers' prior (marginal_prior; default DEFAULT_PRIOR)."""
     if config not in PRESETS:
         raise ValueError(f"config must be one of {', '.join(PRESETS)}, got {config!r}")
     check_episodes(episodes)
     if not policies:
         raise ValueError("policies: give at least one baseline or policy file")
     for policy in policies:
-        if policy not in BASELINES and not os.path.isfile(policy):
-            raise ValueError(f"policy {policy!r} is neither a baseline ({', '.join(BASELINES)}) nor an existing policy file")
+        if policy not in BASELINES + MARGINALISING and not os.path.isfile(policy):
+            raise ValueError(f"policy {policy!r} is neither a baseline ({', '.join(BASELINES + MARGINALISING)}) nor an existing policy file")
     model = EnvConfig.preset(config)
-    names = [os.path.basename(p) if p not in BASELINES else p for p in policies]
+    prior = dict(DEFAULT_PRIOR if prior is None else prior)
+    hypotheses = marginal_prior(model, prior, prior_points)
+    names = [os.path.basename(p) if p not in BASELINES + MARGINALISING else p for p in policies]
     if len(set(names)) < len(names):  # two files of one name (every run's policy.onnx): their paths tell them apart
         names = list(policies)
     if len(set(names)) < len(names):
@@ -60,11 +73,16 @@ def robustness(config: str, policies: list[str], episodes: int = 1000, seed: int
     def play(world: EnvConfig) -> dict:
         results = {}
         for policy, name in zip(policies, names):
-            r = evaluate(policy, world, episodes=episodes, seed=seed, model=model)
+            if policy in MARGINALISING:
+                r = evaluate(policy.removesuffix(MARGINAL), world, episodes=episodes, seed=seed, model=model, hypotheses=hypotheses)
+            else:
+                r = evaluate(policy, world, episodes=episodes, seed=seed, model=model)
             results[name] = {"success_rate": r.success_rate, "steps_mean": r.steps_mean}
         return results
 
     report = {"config": config, "episodes": episodes, "seed": seed, "policies": names, "axes": {}, "combined": {}}
+    if any(p in MARGINALISING for p in policies):
+        report["prior"] = {"ranges": prior, "points": prior_points, "hypotheses": len(hypotheses)}
     for axis, (_, values, _) in AXES.items():
         cells = [play(perturbed(model, {axis: value})) for value in values]
         report["axes"][axis] = {"values": list(values), "results": {n: [cell[n] for cell in cells] for n in names}}
@@ -82,6 +100,10 @@ def render(report: dict) -> str:
     lines = [f"# Robustness on {report['config']}: the world apart from the model", "",
              f"{report['episodes']} seeded test episodes per cell (seed {report['seed']}), the same episodes for every policy; "
              "the model-based searchers reason with the unperturbed configuration. Success % / mean steps.", ""]
+    if "prior" in report:
+        prior = report["prior"]
+        lines += [f"The `{MARGINAL}` searchers marginalise over a uniform prior on " + ", ".join(f"{f} {lo:g} to {hi:g}" for f, (lo, hi) in prior["ranges"].items())
+                  + f" ({prior['points']} points each, {prior['hypotheses']} hypotheses).", ""]
     for axis, (_, values, fmt) in AXES.items():
         data = report["axes"][axis]
         lines += [f"## {axis}", "", "| policy | " + " | ".join(fmt.format(v) for v in values) + " | worst success % |",
@@ -125,7 +147,12 @@ def add_robustness_parser(subparsers) -> None:
     parser = subparsers.add_parser("robustness", help="every policy on worlds that differ from the model, axis by axis",
                                    description=__doc__.split("\n\n")[0])
     parser.add_argument("--config", choices=PRESETS, default="all_random")
-    parser.add_argument("--policies", nargs="+", default=list(BASELINES), help="baselines or policy files (.pt, .onnx)")
+    parser.add_argument("--policies", nargs="+", default=list(BASELINES),
+                        help=f"baselines ({', '.join(BASELINES + MARGINALISING)}) or policy files (.pt, .onnx)")
+    parser.add_argument("--prior", nargs="+", type=field_range, metavar="FIELD=LOW:HIGH", default=None,
+                        help="the marginalising searchers' uniform prior (a_s, wind_offset_deg, sensor_background; default: "
+                             + " ".join(f"{f}={lo:g}:{hi:g}" for f, (lo, hi) in DEFAULT_PRIOR.items()) + ")")
+    parser.add_argument("--prior-points", type=int, default=5, help="points per prior field (midpoints of equal bins)")
     parser.add_argument("--episodes", type=int, default=1000, help="test episodes per cell")
     parser.add_argument("--seed", type=int, default=0, help="seed of the test episodes")
     parser.add_argument("--out", default="runs/robustness")
@@ -133,7 +160,8 @@ def add_robustness_parser(subparsers) -> None:
 
 
 def cmd_robustness(args: argparse.Namespace) -> int:
-    report = robustness(args.config, args.policies, episodes=args.episodes, seed=args.seed, out=args.out)
+    report = robustness(args.config, args.policies, episodes=args.episodes, seed=args.seed, out=args.out,
+                        prior=ranges_of(args.prior, "--prior"), prior_points=args.prior_points)
     print(render(report))
     print(f"wrote {Path(args.out) / 'robustness.json'}, robustness.md and robustness.png")
     return 0

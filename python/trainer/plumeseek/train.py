@@ -24,7 +24,7 @@ import torch
 from torch.nn import functional as F
 
 import plumeseek
-from plumeseek._core import EnvConfig, VecEnv
+from plumeseek._core import Env, EnvConfig, VecEnv
 from plumeseek.evaluation import evaluate
 from plumeseek.model import DRQN, NetworkConfig
 from plumeseek.policy_files import TorchPolicy, atomic_save, save_policy
@@ -73,6 +73,7 @@ class TrainConfig:
     mask_illegal: bool = setting(True, "Q = -inf for moves into known walls or off the grid")
     trajectory: str = setting("paper", "channel 0 encoding of the simulator: paper (1 current, 0.5 visited) or visits (visit counts)")
     observation: str = setting("paper", "what the network sees: paper (the four raw channels) or belief (and the posterior over source cells from the robot's readings)")
+    randomize: dict = setting(dict, "domain randomization: {field: [low, high]} of world fields drawn uniformly per training and validation episode (--randomize FIELD=LOW:HIGH ...; docs/worlds.md); the teacher and the belief channel keep the world as given for their model; {}: none")
     # learning
     lr: float = setting(1e-3, "Adam's learning rate")
     gamma: float = setting(0.9, "discount factor")
@@ -156,6 +157,10 @@ class TrainConfig:
             for name in WORLD_SETTINGS:
                 if name in world.fields and world.fields[name] != getattr(self, name):
                     raise ValueError(f"{name} {getattr(self, name)!r} conflicts with world {world.name!r}, whose {name} is {world.fields[name]!r}")
+        if not isinstance(self.randomize, dict):
+            raise ValueError(f"randomize must be a dict {{field: [low, high]}}, got {self.randomize!r}")
+        if self.randomize:
+            Env(self.env_config(), randomize=self.randomize)  # refuses unknown fields, LOW > HIGH and invalid ends by name
         self.network(self.env_config())  # refuses grids too small for conv="valid"
 
     @property
@@ -337,7 +342,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     n = cfg.num_envs
 
     def start_envs(seed: int) -> tuple[VecEnv, Teacher | None]:
-        envs = VecEnv(env_config, n, seed=seed, stream="train", track_distances=cfg.shaping > 0)
+        envs = VecEnv(env_config, n, seed=seed, stream="train", track_distances=cfg.shaping > 0, randomize=cfg.randomize or None)
         envs.reset()
         teacher = Teacher(cfg.teacher, envs) if cfg.teacher != "none" else None
         if teacher is not None:
@@ -480,7 +485,8 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     def validate() -> None:
         """A check on the validation episodes; policy.pt keeps the best by mean return."""
         counters.checked_at = counters.updates
-        result = evaluate(TorchPolicy(online, device, threads=None), env_config, episodes=cfg.eval_episodes, seed=cfg.seed, stream="validation")
+        result = evaluate(TorchPolicy(online, device, threads=None), env_config, episodes=cfg.eval_episodes, seed=cfg.seed, stream="validation",
+                          randomize=cfg.randomize or None)
         online.train()
         summary = {"success_rate": result.success_rate, "steps_mean": result.steps_mean, "reward_mean": result.reward_mean,
                    "episode": counters.episodes, "env_steps": counters.env_steps, "updates": counters.updates,

@@ -9,6 +9,7 @@ reports and trained policies record: its name, where it came from, and the field
 
 from __future__ import annotations
 
+import argparse
 import math
 import os
 import re
@@ -88,6 +89,29 @@ def parse_set(text: str) -> tuple[str, object]:
     except ValueError:
         raise ValueError(f"--set {text}: {name} takes {'an integer' if kind is int else 'a number'}, got {value!r}") from None
     return name, typed
+
+
+def field_range(text: str) -> tuple[str, list[float]]:
+    """FIELD=LOW:HIGH, one item of --randomize or --prior; the C++ core checks the field and the range."""
+    name, _, bounds = text.partition("=")
+    try:
+        low, high = (float(p) for p in bounds.split(":"))
+    except ValueError:
+        low = None
+    if not name or low is None:
+        raise argparse.ArgumentTypeError(f"expected FIELD=LOW:HIGH (for example a_s=0.25:4), got {text!r}")
+    return name, [low, high]
+
+
+def ranges_of(items: list | None, option: str = "--randomize") -> dict | None:
+    """The items of --randomize or --prior as {field: [low, high]} (TrainConfig.randomize); each field once."""
+    if items is None:
+        return None
+    names = [name for name, _ in items]
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise ValueError(f"{option}: each field once, got {', '.join(repeated)} more than once")
+    return dict(items)
 
 
 def world_from_args(config: str | None, world_file: str | None, sets: list[str] | None) -> World:

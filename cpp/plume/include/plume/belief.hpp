@@ -14,6 +14,15 @@ namespace plume {
 
 class Env;
 
+// One guess at how the world differs from the model: its release rate is release_scale x the
+// model's a_s, the measured wind is off by wind_offset_deg (the true wind is the measured one
+// minus the offset), and every reading carries `background` extra counts on average.
+struct PlumeHypothesis {
+  double release_scale = 1.0;
+  double wind_offset_deg = 0.0;
+  double background = 0.0;
+};
+
 // The posterior over source cells kept by both infotaxis variants and written into the 'belief'
 // observation channel.
 //
@@ -22,20 +31,35 @@ class Env;
 // candidate source s is weighted by the Poisson likelihood lambda_s(p)^C exp(-lambda_s(p)) / C!,
 // where lambda_s is Eq. 4-7 with the source at s, the known walls and the measured wind; and every
 // s within success_distance of p is ruled out (the search did not end there).
+//
+// Given several PlumeHypothesis (a prior over an unknown release rate, wind offset or sensor
+// background, equally likely a priori), the posterior is over (hypothesis, source cell) pairs and
+// probabilities() is its marginal over cells: the belief that does not trust the model's numbers.
+// With the one default hypothesis it is the exact model's posterior above.
 class PLUME_API SourceBelief {
  public:
   void reset(Env& env);
   // The same prior from what a robot knows: its walls (kept by reference: they must outlive the
   // belief), the start cell, the measured wind direction and the config's plume and rules.
-  void reset(const EnvConfig& config, const WallMap& walls, Cell start, double wind_angle);
+  // Throws std::invalid_argument naming a bad hypothesis (none, a scale < 0 or one taking the
+  // peak reading past kMaxExpectedReading, a background < 0, a value not finite).
+  void reset(const EnvConfig& config, const WallMap& walls, Cell start, double wind_angle,
+             const std::vector<PlumeHypothesis>& hypotheses = {PlumeHypothesis{}});
   void observe(Cell position, int reading);
-  // Expected reading at `cell` for every candidate source (0 where not a candidate when the
-  // column was computed; columns are cached until reset/set_probabilities, so a source ruled out
-  // later keeps its value: weigh by probabilities()).
+  // Expected reading at `cell` for every (hypothesis, candidate source), hypothesis-major: entry
+  // h * cells + s (0 where not a candidate when the column was computed; columns are cached until
+  // reset/set_probabilities, so a pair ruled out later keeps its value: weigh by joint()).
   const std::vector<double>& lambda_at(Cell cell);
+  // P(source at cell), row-major, summed over the hypotheses.
   const std::vector<double>& probabilities() const { return belief_; }
+  // P(hypothesis h and source at s), entry h * cells + s.
+  const std::vector<double>& joint() const { return joint_; }
+  int hypotheses() const { return static_cast<int>(hypotheses_.size()); }
+  // P(hypothesis h) for each h, after the readings so far.
+  std::vector<double> hypothesis_probabilities() const;
   double entropy_bits() const;
-  // Replaces the posterior (for tests); normalised here. Size must be H * W.
+  // Replaces the posterior over cells (for tests), the hypotheses equally likely at every cell;
+  // normalised here. Size must be H * W.
   void set_probabilities(const std::vector<double>& p);
   int width() const { return width_; }
   bool has_walls() const { return has_walls_; }
@@ -44,13 +68,16 @@ class PLUME_API SourceBelief {
 
  private:
   void invalidate_columns();
+  void update_marginal();
 
   PlumeParams params_{};
+  std::vector<PlumeHypothesis> hypotheses_{PlumeHypothesis{}};
+  std::vector<WindFrame> hypothesis_wind_;  // the true wind each hypothesis infers
   const WallMap* walls_ = nullptr;
   bool has_walls_ = false;
   int width_ = 0;
   int success_distance_ = 1;
-  WindFrame wind_{0.0};
+  std::vector<double> joint_;
   std::vector<double> belief_;
   std::vector<double> updated_;  // observe()'s scratch, kept to allocate once
   std::vector<std::uint32_t> column_epoch_;

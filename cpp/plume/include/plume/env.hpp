@@ -12,6 +12,7 @@
 #include "plume/config.hpp"
 #include "plume/grid.hpp"
 #include "plume/plume_model.hpp"
+#include "plume/randomization.hpp"
 #include "plume/rng.hpp"
 
 namespace plume {
@@ -44,7 +45,10 @@ class PLUME_API Env {
   // The Env owns the buffer's contents from its first reset on: it updates them incrementally.
   // model: the plume parameters and search rules the belief channel reasons with when the world
   // is not the model (the grid size must be the world's); none: the world's own config.
-  explicit Env(const EnvConfig& config, float* obs = nullptr, const std::optional<EnvConfig>& model = std::nullopt);
+  // randomization: world fields drawn per episode from the episode seed (validated against
+  // `config`); the model stays `model`, or `config` as given.
+  explicit Env(const EnvConfig& config, float* obs = nullptr, const std::optional<EnvConfig>& model = std::nullopt,
+               const Randomization& randomization = {});
   Env(const Env&) = delete;
   Env& operator=(const Env&) = delete;
   Env(Env&&) = delete;
@@ -55,8 +59,10 @@ class PLUME_API Env {
   // Throws std::invalid_argument for an action outside 0..3, std::logic_error after the end.
   StepResult step(int action);
 
+  // The world of the current episode: the config given, with the randomized fields drawn.
   const EnvConfig& config() const { return config_; }
   const EnvConfig& model() const { return model_; }
+  const Randomization& randomization() const { return randomization_; }
   const float* obs() const { return obs_; }
   const WallMap& walls() const { return walls_; }
   bool has_walls() const { return has_walls_; }
@@ -87,8 +93,10 @@ class PLUME_API Env {
   bool reachable(Cell from, Cell to);
   void observe_current_cell();
 
-  EnvConfig config_;
+  EnvConfig base_;    // the world as given, before any randomized field is drawn
+  EnvConfig config_;  // this episode's world
   EnvConfig model_;
+  Randomization randomization_;
   PlumeParams params_;
   std::vector<float> owned_obs_;
   float* obs_;

@@ -36,6 +36,8 @@ class PLUME_API PlumeField {
  public:
   PlumeField(const PlumeParams& params, int height, int width);
 
+  // New plume parameters (a randomized world's), used from the next set_episode on.
+  void set_params(const PlumeParams& params) { params_ = params; }
   // Starts a new episode; `walls` must outlive the episode. Invalidates every cached value.
   void set_episode(const WallMap* walls, bool has_walls, Cell source, double wind_angle);
 

@@ -22,6 +22,10 @@ struct PolicyOptions {
   // The plume model the infotaxis searchers reason with (its plume parameters and rules; the grid
   // size must be the world's); none: the world's own config, a model that is exactly right.
   std::optional<EnvConfig> model;
+  // What the infotaxis searchers do not trust in that model: a prior over release rates, wind
+  // offsets and sensor backgrounds that their belief marginalises over (SourceBelief); the one
+  // default hypothesis: the model as it is.
+  std::vector<PlumeHypothesis> hypotheses{PlumeHypothesis{}};
 };
 
 class PLUME_API Policy {
@@ -64,8 +68,10 @@ class PLUME_API ReadingSearcher {
   // A new search. config: the grid size, the plume parameters and the search rules
   // (min_start_distance, success_distance) of the robot's world; walls: its map, height x width,
   // 1 a wall; start: where the search begins, a free cell; wind_angle: the measured wind direction
-  // in radians, counter-clockwise from +column. Throws std::invalid_argument naming a bad value.
-  void begin(const EnvConfig& config, const WallMap& walls, Cell start, double wind_angle);
+  // in radians, counter-clockwise from +column; hypotheses: as PolicyOptions'. Throws
+  // std::invalid_argument naming a bad value.
+  void begin(const EnvConfig& config, const WallMap& walls, Cell start, double wind_angle,
+             const std::vector<PlumeHypothesis>& hypotheses = {PlumeHypothesis{}});
 
   // The reading measured at `position` (the start, then the cell after each move): the next
   // move, 0 up, 1 down, 2 left, 3 right. Throws std::invalid_argument for a position off the map
@@ -99,7 +105,9 @@ struct EpisodeOutcome {
 };
 
 // Plays one episode per seed; the same seeds give the same episodes whatever the policy.
+// randomization: as Env's (the infotaxis searchers then reason with `config` as given).
 PLUME_API std::vector<EpisodeOutcome> evaluate_policy(const EnvConfig& config, Policy& policy,
-                                            const std::vector<std::uint64_t>& episode_seeds);
+                                                      const std::vector<std::uint64_t>& episode_seeds,
+                                                      const Randomization& randomization = {});
 
 }  // namespace plume

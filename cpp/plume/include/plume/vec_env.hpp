@@ -21,9 +21,11 @@ class PLUME_API VecEnv {
   // is stream_episode_seed(stream, seed, i + k * num_envs), so num_envs envs together play
   // episodes 0, 1, 2, ... of that stream. obs: the caller's (N, C, H, W) float buffer (C = config.channels()), or nullptr.
   // track_distances fills distances() and step_distances() (BFS moves to the source), which
-  // costs a BFS per episode with walls: meant for reward shaping in training. model: as Env's.
+  // costs a BFS per episode with walls: meant for reward shaping in training. model and
+  // randomization: as Env's (each episode's world is drawn from its seed).
   VecEnv(const EnvConfig& config, int num_envs, std::uint64_t seed, SeedStream stream = SeedStream::kTrain,
-         float* obs = nullptr, bool track_distances = false, const std::optional<EnvConfig>& model = std::nullopt);
+         float* obs = nullptr, bool track_distances = false, const std::optional<EnvConfig>& model = std::nullopt,
+         const Randomization& randomization = {});
 
   // Starts every env on its first episode (k = 0).
   void reset();
