@@ -50,3 +50,29 @@ def test_two_policy_files_of_one_name_are_told_apart_by_their_paths(tmp_path):
     assert report["policies"] == [str(shipped), str(copy)]
     cells = report["axes"]["sensor_background"]["results"]
     assert cells[str(shipped)] == cells[str(copy)]
+
+
+def test_a_folder_of_training_seeds_is_each_seed_and_their_mean_with_an_interval(tmp_path):
+    from plumeseek.train import train
+    from test_train import small_settings
+
+    folder = tmp_path / "recipe"
+    for seed in (0, 1):
+        train(small_settings(height=10, width=10, updates=60, seed=seed), folder / f"seed{seed}", progress=False)
+    report = robustness("no_walls", ["greedy", str(folder)], episodes=8, out=tmp_path / "out")
+    members = [str(folder / f"seed{s}" / "policy.pt") for s in (0, 1)]
+    assert report["policies"] == ["greedy", *members]
+    group = report["groups"][str(folder)]
+    assert group["members"] == members
+    for axis, data in report["axes"].items():
+        for i, cell in enumerate(group["axes"][axis]):
+            each = [data["results"][m][i]["success_rate"] for m in members]
+            assert cell["success_rate"]["mean"] == pytest.approx(sum(each) / 2)
+            assert min(each) <= cell["success_rate"]["ci95"][0] <= cell["success_rate"]["ci95"][1] <= max(each)
+    worst = [min([c["success_rate"] for d in report["axes"].values() for c in d["results"][m]]
+                 + [c["results"][m]["success_rate"] for c in report["combined"].values()]) for m in members]
+    assert group["worst_success_rate"]["mean"] == pytest.approx(sum(worst) / 2)
+    assert "2 training seeds as one recipe" in (tmp_path / "out" / "robustness.md").read_text()
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(ValueError, match="holds no seed"):
+        robustness("no_walls", [str(tmp_path / "empty")], episodes=5, out=tmp_path / "none")

@@ -5,8 +5,10 @@ The model-based searchers reason with the unperturbed configuration (the model);
 that configuration with one perturbation applied (docs/worlds.md, "When the world is not the
 model"). An infotaxis searcher named with MARGINAL ("space_aware_infotaxis+marginal") does not
 trust the model's numbers: its belief marginalises over a uniform prior on the release rate and
-the wind offset (--prior), its best answer to not knowing them. Writes DIR/robustness.json, robustness.md (success % / mean steps per axis) and
-robustness.png (success against strength, one line per policy, one panel per axis).
+the wind offset (--prior), its best answer to not knowing them. A folder of training seeds is
+each seed's policy, and their mean with a 95 % interval. Writes DIR/robustness.json,
+robustness.md (success % / mean steps per axis) and robustness.png (success against strength,
+one line per policy, one panel per axis).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pathlib import Path
 from plumeseek._core import PRESETS, EnvConfig
 from plumeseek.evaluation import BASELINES, check_episodes, evaluate, marginal_prior
 from plumeseek.run_directory import write_json
+from plumeseek.stats import bootstrap, interval_text
 from plumeseek.worlds import field_range, ranges_of
 
 # Each axis: the EnvConfig field it sets, its values from none to strong, and how a value reads.
@@ -58,9 +61,21 @@ def robustness(config: str, policies: list[str], episodes: int = 1000, seed: int
     check_episodes(episodes)
     if not policies:
         raise ValueError("policies: give at least one baseline or policy file")
+    groups = {}  # a training folder (reproduce's OUT/CONFIG): its seeds' policies, reported as one recipe too
+    expanded = []
     for policy in policies:
-        if policy not in BASELINES + MARGINALISING and not os.path.isfile(policy):
-            raise ValueError(f"policy {policy!r} is neither a baseline ({', '.join(BASELINES + MARGINALISING)}) nor an existing policy file")
+        if os.path.isdir(policy):
+            members = sorted(str(p) for p in Path(policy).glob("seed*/policy.pt"))
+            if not members:
+                raise ValueError(f"policy folder {policy!r} holds no seed*/policy.pt (a folder of `plumeseek reproduce --seeds ...`)")
+            groups[policy] = members
+            expanded += members
+        elif policy not in BASELINES + MARGINALISING and not os.path.isfile(policy):
+            raise ValueError(f"policy {policy!r} is neither a baseline ({', '.join(BASELINES + MARGINALISING)}), a policy file "
+                             "nor a folder of training seeds")
+        else:
+            expanded.append(policy)
+    policies = expanded
     model = EnvConfig.preset(config)
     prior = dict(DEFAULT_PRIOR if prior is None else prior)
     hypotheses = marginal_prior(model, prior, prior_points)
@@ -88,12 +103,33 @@ def robustness(config: str, policies: list[str], episodes: int = 1000, seed: int
         report["axes"][axis] = {"values": list(values), "results": {n: [cell[n] for cell in cells] for n in names}}
     for label, settings in COMBINED.items():
         report["combined"][label] = {"settings": settings, "results": play(perturbed(model, settings))}
+    name_of = dict(zip(policies, names))
+    report["groups"] = {folder: seed_statistics(report, [name_of[m] for m in members]) for folder, members in groups.items()}
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "robustness.json", report)
     (out / "robustness.md").write_text(render(report))
     draw(report, out / "robustness.png")
     return report
+
+
+def seed_statistics(report: dict, members: list[str]) -> dict:
+    """Training seeds of one recipe: per cell, and for each seed's worst cell over the grid, the
+    mean and a 95 % bootstrap interval across the seeds."""
+    def across(cells: list[dict]) -> dict:
+        return {"success_rate": bootstrap([c["success_rate"] for c in cells]), "steps_mean": bootstrap([c["steps_mean"] for c in cells])}
+
+    axes = {axis: [across([data["results"][m][i] for m in members]) for i in range(len(data["values"]))]
+            for axis, data in report["axes"].items()}
+    combined = {label: across([c["results"][m] for m in members]) for label, c in report["combined"].items()}
+    worst = [min(cell["success_rate"] for cell in grid_cells(report, m)) for m in members]
+    return {"members": members, "axes": axes, "combined": combined, "worst_success_rate": bootstrap(worst)}
+
+
+def grid_cells(report: dict, name: str) -> list[dict]:
+    """Every cell of the grid for one policy: each axis's, then each combined setting's."""
+    return [cell for data in report["axes"].values() for cell in data["results"][name]] + \
+           [c["results"][name] for c in report["combined"].values()]
 
 
 def render(report: dict) -> str:
@@ -119,6 +155,19 @@ def render(report: dict) -> str:
                                                  for c in report["combined"].values()) + " |")
     lines += ["", "Combined settings: " + "; ".join(f"{label}: " + ", ".join(f"{k} {v:g}" for k, v in c["settings"].items())
                                                    for label, c in report["combined"].items()), ""]
+    for folder, group in report.get("groups", {}).items():
+        lines += [f"## {folder}: {len(group['members'])} training seeds as one recipe", "",
+                  "Mean success % [95 % bootstrap interval across the seeds] / mean steps; worst cell over the grid, per seed, "
+                  f"then averaged: {interval_text(group['worst_success_rate'], 100)} %.", "",
+                  "| axis | " + " | ".join(f"value {i + 1}" for i in range(max(len(d['values']) for d in report['axes'].values()))) + " |",
+                  "|---|" + "---|" * max(len(d["values"]) for d in report["axes"].values())]
+        for axis, (_, values, fmt) in AXES.items():
+            cells = group["axes"][axis]
+            lines.append(f"| {axis} | " + " | ".join(f"{fmt.format(v)}: {interval_text(c['success_rate'], 100)} / {c['steps_mean']['mean']:.1f}"
+                                                    for v, c in zip(values, cells)) + " |")
+        lines.append("| combined | " + " | ".join(f"{label}: {interval_text(c['success_rate'], 100)} / {c['steps_mean']['mean']:.1f}"
+                                                   for label, c in group["combined"].items()) + " |")
+        lines.append("")
     return "\n".join(lines)
 
 
@@ -148,7 +197,8 @@ def add_robustness_parser(subparsers) -> None:
                                    description=__doc__.split("\n\n")[0])
     parser.add_argument("--config", choices=PRESETS, default="all_random")
     parser.add_argument("--policies", nargs="+", default=list(BASELINES),
-                        help=f"baselines ({', '.join(BASELINES + MARGINALISING)}) or policy files (.pt, .onnx)")
+                        help=f"baselines ({', '.join(BASELINES + MARGINALISING)}), policy files (.pt, .onnx) or folders of "
+                             "training seeds (reproduce's OUT/CONFIG: every seed*/policy.pt, and their mean and 95 %% interval)")
     parser.add_argument("--prior", nargs="+", type=field_range, metavar="FIELD=LOW:HIGH", default=None,
                         help="the marginalising searchers' uniform prior (a_s, wind_offset_deg, sensor_background; default: "
                              + " ".join(f"{f}={lo:g}:{hi:g}" for f, (lo, hi) in DEFAULT_PRIOR.items()) + ")")
