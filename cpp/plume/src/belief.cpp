@@ -1,5 +1,6 @@
 #include "plume/belief.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -117,9 +118,8 @@ void SourceBelief::observe(Cell position, int reading) {
   double total = 0.0;
   for (std::size_t k = 0; k < joint_.size(); ++k) {
     if (joint_[k] <= 0.0) continue;
-    const std::size_t i = k % cells;
-    const Cell s{static_cast<int>(i) / width_, static_cast<int>(i) % width_};
-    if (manhattan(s, position) <= success_distance_) continue;
+    const int i = static_cast<int>(k < cells ? k : k % cells);
+    if (manhattan({i / width_, i % width_}, position) <= success_distance_) continue;
     updated[k] = joint_[k] * poisson_pmf(reading, lambda[k]);
     total += updated[k];
   }
@@ -131,8 +131,8 @@ void SourceBelief::observe(Cell position, int reading) {
 
 void SourceBelief::update_marginal() {
   const std::size_t cells = belief_.size();
-  std::fill(belief_.begin(), belief_.end(), 0.0);
-  for (std::size_t k = 0; k < joint_.size(); ++k) belief_[k % cells] += joint_[k];
+  std::copy(joint_.begin(), joint_.begin() + static_cast<std::ptrdiff_t>(cells), belief_.begin());
+  for (std::size_t k = cells; k < joint_.size(); ++k) belief_[k % cells] += joint_[k];
 }
 
 std::vector<double> SourceBelief::hypothesis_probabilities() const {

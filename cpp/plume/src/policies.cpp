@@ -114,8 +114,9 @@ MoveScores score_move(SourceBelief& belief, Cell cell) {
   if (belief.has_walls()) walk = bfs_distances(belief.walls(), cell);
   MoveScores out;
   // Live cells (the search goes on if the source is there) and, for each, its live (hypothesis,
-  // cell) pairs: a reading's likelihood is per pair, its entropy and distance per cell.
-  std::vector<double> distance, cell_weight;
+  // cell) pairs, one cell's pairs side by side: a reading's likelihood is per pair, its entropy
+  // and distance per cell.
+  std::vector<double> distance;
   std::vector<std::size_t> pair_index, pair_cell;
   std::vector<double> pmf;
   double lambda_max = 0.0, p_continue = 0.0;
@@ -139,22 +140,23 @@ MoveScores score_move(SourceBelief& belief, Cell cell) {
     }
   }
   if (distance.empty()) return out;
-  cell_weight.resize(distance.size());
   // Readings beyond this bound carry less than ~1e-12 of the predictive mass.
   const int k_max = static_cast<int>(lambda_max + 12.0 * std::sqrt(lambda_max) + 30.0);
   double covered = 0.0;
   for (int k = 0; k <= k_max && covered < p_continue * (1.0 - 1e-12); ++k) {
     if (k > 0)
       for (std::size_t j = 0; j < pmf.size(); ++j) pmf[j] *= lambda[pair_index[j]] / k;
-    std::fill(cell_weight.begin(), cell_weight.end(), 0.0);
-    for (std::size_t j = 0; j < pmf.size(); ++j) cell_weight[pair_cell[j]] += joint[pair_index[j]] * pmf[j];
     double p_k = 0.0, weighted_log = 0.0, weighted_distance = 0.0;
-    for (std::size_t c = 0; c < cell_weight.size(); ++c) {
-      const double w = cell_weight[c];
-      if (w <= 0.0) continue;
-      p_k += w;
-      weighted_log += w * std::log2(w);
-      weighted_distance += w * distance[c];
+    double w = 0.0;  // P(reading k and source at the current cell), summed over its pairs
+    for (std::size_t j = 0; j < pmf.size(); ++j) {
+      w += joint[pair_index[j]] * pmf[j];
+      if (j + 1 < pmf.size() && pair_cell[j + 1] == pair_cell[j]) continue;
+      if (w > 0.0) {
+        p_k += w;
+        weighted_log += w * std::log2(w);
+        weighted_distance += w * distance[pair_cell[j]];
+      }
+      w = 0.0;
     }
     if (p_k <= 0.0) continue;
     covered += p_k;
