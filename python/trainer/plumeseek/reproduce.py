@@ -191,7 +191,7 @@ def training_entry(training: dict) -> dict:
             "episodes": c["episodes"], "best_validation": c["best"], "paper_target_first_met": c["first_target_met"],
             # a reused run may have been trained apart, with its own checks and threads
             "seed": training["config"]["seed"], "threads": training["config"]["threads"],
-            "eval_episodes": training["config"]["eval_episodes"]}
+            "eval_episodes": training["config"]["eval_episodes"], "randomize": training["config"].get("randomize", {})}
 
 
 def reproduce(out: str | os.PathLike = "runs/latest", updates: int = MAKE_RUN_UPDATES, skip_training: bool = False,
@@ -384,6 +384,11 @@ def render_report(report: dict) -> str:
                     "not met" if c in CONFIG_TITLES else "no paper target")
                 lines.append(f"| {title(c)} | {t['seed']} | {t['threads']} | {t['wall_seconds'] / 60:.1f} | {t['env_steps']:,} | {t['updates']:,} | {t['episodes']:,} | "
                              f"{kept_text(t['best_validation'], t['eval_episodes'])} | {met_text} |")
+        randomized = sorted({setting_option("randomize", t["randomize"]) for c in configs for t in report["configs"][c]["training"] if t.get("randomize")})
+        if randomized:
+            lines += ["", "Trained with domain randomization (" + "; ".join(r.strip() for r in randomized) + "): its training and validation "
+                      "episodes drew those world fields per episode, so the validation columns are on randomized worlds; the test "
+                      "episodes above are the configuration's own."]
     lines += ["", "Figures: `fig1_episodes.png` (test episodes, the paper's Fig. 1), `fig4_training_*.png` (training curves of the "
               "shipped seed, Fig. 4), `fig5_improvement.png` (Fig. 5).", ""]
     return "\n".join(lines)
