@@ -465,11 +465,13 @@ def test_every_setting_parses_from_the_command_line():
 
     from plumeseek.cli import build_parser
     from plumeseek.train import TrainConfig
+    from plumeseek.worlds import ranges_of
 
     defaults = TrainConfig()
-    # config, preset and world come from --config, --preset and --world / --set (test_worlds.py)
-    names = [f.name for f in dataclasses.fields(TrainConfig) if f.name not in ("config", "preset", "world")]
-    argv = ["train"]
+    # config, preset and world come from --config, --preset and --world / --set (test_worlds.py);
+    # randomize from --randomize FIELD=LOW:HIGH ... (test_randomization.py)
+    names = [f.name for f in dataclasses.fields(TrainConfig) if f.name not in ("config", "preset", "world", "randomize")]
+    argv = ["train", "--randomize", "a_s=0.5:2", "sensor_background=0:1"]
     for name in names:
         value, flag = getattr(defaults, name), name.replace("_", "-")
         if isinstance(value, bool):
@@ -479,6 +481,7 @@ def test_every_setting_parses_from_the_command_line():
     args = build_parser().parse_args(argv)
     for name in names:
         assert getattr(args, name) == getattr(defaults, name), name
+    assert ranges_of(args.randomize) == {"a_s": [0.5, 2.0], "sensor_background": [0.0, 1.0]}
 
 
 def test_every_train_option_has_a_one_line_help():
