@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -79,6 +80,17 @@ TEST(Randomization, DrawsEachFieldInItsRangeFromTheEpisodeSeedAndLeavesTheLayout
   }
   EXPECT_LT(lowest, 0.25 + 0.1 * 3.75);  // the draws cover the range
   EXPECT_GT(highest, 4.0 - 0.1 * 3.75);
+}
+
+// Found by fuzz_env: a range as wide as the doubles drew an infinite wind offset.
+TEST(Randomization, TheWidestRangeStillDrawsFiniteValuesInsideIt) {
+  const double big = std::numeric_limits<double>::max();
+  const Randomization widest({{"wind_offset_deg", -big, big}});
+  for (std::uint64_t seed = 0; seed < 100; ++seed) {
+    const EnvConfig world = widest.draw(EnvConfig{}, seed);
+    ASSERT_TRUE(std::isfinite(world.wind_offset_deg));
+    EXPECT_NO_THROW(world.validate());
+  }
 }
 
 TEST(Randomization, TheOrderOfTheRangesDoesNotChangeTheDraws) {

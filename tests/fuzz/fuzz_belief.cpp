@@ -52,6 +52,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       FUZZ_CHECK(!valid);
       return 0;
     }
+    // Beyond the readings a sensor gives (as fuzzed_config keeps the plume), score_move sums
+    // over up to a million readings per call: valid, refused nowhere, and too slow to fuzz.
+    check_distribution(belief);
+    for (const auto& h : hypotheses)
+      if (h.release_scale * plume_fuzz::peak_reading(config) + h.background > 1000.0) return 0;
   }
   check_distribution(belief);
   while (in.remaining_bytes() > 0) {

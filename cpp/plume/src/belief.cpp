@@ -146,7 +146,8 @@ double SourceBelief::entropy_bits() const {
   double h = 0.0;
   for (const double p : belief_)
     if (p > 0.0) h -= p * std::log2(p);
-  return h;
+  // A point mass summed over hypotheses can round to just above 1, and its entropy to just below 0.
+  return std::max(0.0, h);
 }
 
 void SourceBelief::set_probabilities(const std::vector<double>& p) {

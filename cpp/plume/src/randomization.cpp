@@ -89,7 +89,13 @@ void Randomization::validate(const EnvConfig& world) const {
 EnvConfig Randomization::draw(const EnvConfig& world, std::uint64_t episode_seed) const {
   EnvConfig drawn = world;
   Rng rng(splitmix64(episode_seed ^ kRandomizeStream));
-  for (const FieldRange& r : ranges_) drawn.*kFields[field_index(r.field)].member = r.low + (r.high - r.low) * rng.uniform();
+  for (const FieldRange& r : ranges_) {
+    const double u = rng.uniform();
+    // A range wider than the largest double (-DBL_MAX:DBL_MAX) would overflow high - low.
+    const double width = r.high - r.low;
+    const double value = std::isfinite(width) ? r.low + width * u : r.low * (1.0 - u) + r.high * u;
+    drawn.*kFields[field_index(r.field)].member = std::min(std::max(value, r.low), r.high);  // rounding only
+  }
   return drawn;
 }
 
