@@ -510,8 +510,7 @@ PYBIND11_MODULE(_core, m) {
                                 const std::optional<std::vector<std::tuple<double, double, double>>>& hypotheses) {
     config.validate();
     if (model) model->validate();
-    const Randomization randomization = randomization_of(randomize);
-    randomization.validate(config);
+    const Randomization randomization = randomization_of(randomize);  // checked against config by the Env
     const std::vector<std::uint64_t> seeds = seed_vector(seeds_in);
     auto policy = make_policy(name, PolicyOptions{greedy_random_ties, std::move(model), hypotheses_of(hypotheses)});
     std::vector<EpisodeOutcome> outcomes;

@@ -59,13 +59,15 @@ Randomization::Randomization(std::vector<FieldRange> ranges) : ranges_(std::move
   for (std::size_t i = 1; i < ranges_.size(); ++i)
     if (ranges_[i].field == ranges_[i - 1].field)
       throw std::invalid_argument("randomize: field '" + ranges_[i].field + "' is given twice");
+  for (const FieldRange& r : ranges_) members_.push_back(kFields[field_index(r.field)].member);
 }
 
 void Randomization::validate(const EnvConfig& world) const {
-  for (const FieldRange& r : ranges_) {
+  for (std::size_t i = 0; i < ranges_.size(); ++i) {
+    const FieldRange& r = ranges_[i];
     for (const double end : {r.low, r.high}) {
       EnvConfig c = world;
-      c.*kFields[field_index(r.field)].member = end;
+      c.*members_[i] = end;
       try {
         c.validate();
       } catch (const std::invalid_argument& error) {
@@ -77,7 +79,7 @@ void Randomization::validate(const EnvConfig& world) const {
   // their rules are monotone, so the world with every field at its low, and at its high, covers them.
   for (const bool high : {false, true}) {
     EnvConfig c = world;
-    for (const FieldRange& r : ranges_) c.*kFields[field_index(r.field)].member = high ? r.high : r.low;
+    for (std::size_t i = 0; i < ranges_.size(); ++i) c.*members_[i] = high ? ranges_[i].high : ranges_[i].low;
     try {
       c.validate();
     } catch (const std::invalid_argument& error) {
@@ -89,12 +91,13 @@ void Randomization::validate(const EnvConfig& world) const {
 EnvConfig Randomization::draw(const EnvConfig& world, std::uint64_t episode_seed) const {
   EnvConfig drawn = world;
   Rng rng(splitmix64(episode_seed ^ kRandomizeStream));
-  for (const FieldRange& r : ranges_) {
+  for (std::size_t i = 0; i < ranges_.size(); ++i) {
+    const FieldRange& r = ranges_[i];
     const double u = rng.uniform();
     // A range wider than the largest double (-DBL_MAX:DBL_MAX) would overflow high - low.
     const double width = r.high - r.low;
     const double value = std::isfinite(width) ? r.low + width * u : r.low * (1.0 - u) + r.high * u;
-    drawn.*kFields[field_index(r.field)].member = std::min(std::max(value, r.low), r.high);  // rounding only
+    drawn.*members_[i] = std::min(std::max(value, r.low), r.high);  // rounding only
   }
   return drawn;
 }

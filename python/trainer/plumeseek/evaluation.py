@@ -21,6 +21,8 @@ from plumeseek.gym_env import resolve_config
 from plumeseek.worlds import World, preset_world
 
 BASELINES = tuple(policy_names())
+# The baselines that keep a belief, which `hypotheses` can make marginalise.
+BELIEF_SEARCHERS = ("infotaxis", "space_aware_infotaxis")
 ACTION_RANGE = f"an action in 0..{NUM_ACTIONS - 1} ({', '.join(ACTIONS)})"
 STREAMS = ("validation", "test")
 
@@ -165,7 +167,7 @@ def evaluate(
     env_config = world.env_config() if world is not None else resolve_config(config)
     seeds = episode_seeds(seed, episodes, stream)
     started = time.perf_counter()
-    if hypotheses is not None and policy not in ("infotaxis", "space_aware_infotaxis"):
+    if hypotheses is not None and policy not in BELIEF_SEARCHERS:
         raise ValueError(f"hypotheses: only the infotaxis baselines keep a belief to marginalise, not {policy!r}")
     name, outcome = _play(policy, env_config, seeds, seed, stream, greedy_random_ties, other_world, model, randomize, hypotheses)
     elapsed = time.perf_counter() - started

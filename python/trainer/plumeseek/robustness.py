@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 
 from plumeseek._core import PRESETS, EnvConfig
-from plumeseek.evaluation import BASELINES, check_episodes, evaluate, marginal_prior
+from plumeseek.evaluation import BASELINES, BELIEF_SEARCHERS, check_episodes, evaluate, marginal_prior
 from plumeseek.run_directory import write_json
 from plumeseek.stats import bootstrap, interval_text
 from plumeseek.worlds import field_range, ranges_of
@@ -39,7 +39,7 @@ COMBINED = {
 
 
 MARGINAL = "+marginal"
-MARGINALISING = tuple(name + MARGINAL for name in ("infotaxis", "space_aware_infotaxis"))
+MARGINALISING = tuple(name + MARGINAL for name in BELIEF_SEARCHERS)
 # The release rates and wind offsets of the grid, as a uniform prior.
 DEFAULT_PRIOR = {"a_s": (0.25, 4.0), "wind_offset_deg": (-90.0, 90.0)}
 

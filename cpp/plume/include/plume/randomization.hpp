@@ -43,6 +43,7 @@ class PLUME_API Randomization {
 
  private:
   std::vector<FieldRange> ranges_;
+  std::vector<double EnvConfig::*> members_;  // the field each range sets, looked up once
 };
 
 }  // namespace plume
