@@ -52,7 +52,7 @@ def time_updates(conv: str, shape: str, device: str, threads: int, seconds: floa
     optimizer = torch.optim.Adam(online.parameters(), lr=cfg.lr)
 
     def update():
-        loss = q_loss(online, target, replay.sample(cfg.batch_size, cfg.trace, cfg.burn_in), cfg, torch.device(device))
+        loss = q_loss(online, target, replay.sample(cfg.batch_size, cfg.trace, cfg.burn_in), cfg, torch.device(device), cfg.teacher_weight)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()

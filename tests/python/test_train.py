@@ -20,7 +20,7 @@ from plumeseek.policy_files import TorchPolicy, load_policy_file
 from plumeseek.replay import EpisodeReplay, nstep_targets
 from plumeseek.rollouts import Teacher
 from plumeseek.run_directory import WALL_CLOCK_FIELDS
-from plumeseek.train import CHECKPOINT, preset_config, q_loss, train
+from plumeseek.train import CHECKPOINT, preset_config, q_loss, teacher_weight_at, train
 
 
 def save_to_buffer(obj) -> io.BytesIO:
@@ -165,6 +165,13 @@ def test_teacher_labels_random_walks_with_legal_moves():
         teacher.start(np.flatnonzero(envs.terminated | envs.truncated))
 
 
+def test_the_teacher_weight_holds_then_decays_linearly_to_its_end_value():
+    cfg = preset_config("fast", teacher_weight=10.0, teacher_weight_end=2.0, teacher_anneal_start=100, teacher_anneal_updates=50)
+    assert [teacher_weight_at(cfg, u) for u in (0, 100, 125, 150, 10_000)] == [10.0, 10.0, 6.0, 2.0, 2.0]
+    assert teacher_weight_at(dataclasses.replace(cfg, teacher_anneal_updates=0), 10_000) == 10.0
+    assert teacher_weight_at(dataclasses.replace(cfg, teacher="none"), 0) == 0.0
+
+
 @pytest.mark.parametrize("temperature", [0.0, 0.5])
 def test_margin_loss_is_dqfd_large_margin_over_legal_moves(temperature):
     cfg = preset_config("fast", config="no_walls", teacher="space_aware_infotaxis", teacher_weight=1.0, teacher_margin=0.8,
@@ -188,8 +195,8 @@ def test_margin_loss_is_dqfd_large_margin_over_legal_moves(temperature):
                    teacher_actions=np.array(labels))
     batch = replay.sample(16, cfg.trace, 0)
     with torch.no_grad():
-        total = q_loss(model, model, batch, cfg, "cpu").item()
-        td_only = q_loss(model, model, batch, dataclasses.replace(cfg, teacher="none"), "cpu").item()
+        total = q_loss(model, model, batch, cfg, "cpu", teacher_weight_at(cfg, 0)).item()
+        td_only = q_loss(model, model, batch, cfg, "cpu", 0.0).item()
         q = model(torch.as_tensor(batch["obs"]))[0]  # masked: -inf on illegal moves
         label = torch.as_tensor(batch["teacher_action"])
         wanted = torch.as_tensor(batch["mask"]) & (label >= 0)
@@ -286,6 +293,7 @@ def test_resume_of_a_checkpoint_without_a_replay_refills_it(smoke_run, tmp_path)
     ("config", "maze"), ("preset", "slow"), ("lr", 0.0), ("lr", -1e-3), ("batch_size", 0), ("trace", 0),
     ("minutes", -5.0), ("minutes", float("nan")), ("updates", 0), ("eval_updates", 0), ("checkpoint_updates", -1), ("num_envs", 0), ("loss", "l1"), ("sequence_state", "random"),
     ("teacher", "oracle"), ("teacher", "greedy"), ("teacher_weight", -1.0), ("teacher_margin", float("nan")),
+    ("teacher_weight_end", -0.5), ("teacher_anneal_start", -1), ("teacher_anneal_updates", -10),
     ("teacher_temperature", -0.1),
 ])
 def test_bad_settings_are_refused_by_name(field, value):

@@ -1,7 +1,7 @@
 """Deep recurrent Q-learning for gas source search (the paper's Algorithm 1), in one file.
 
 Read top to bottom: the settings (TrainConfig and its two presets), the update (Double DQN on
-sequences, with DQfD's margin loss towards a teacher), then train(): a loop of named steps (act,
+sequences, with DQfD's margin loss towards a teacher at a weight that may anneal), then train(): a loop of named steps (act,
 step the envs, store what finished, learn, check, checkpoint) on a clock of gradient updates, so
 a seed reproduces a run on any host. The replay, the episodes in progress and the teacher, the
 run directory and the policy files each have a module of their own.
@@ -94,6 +94,10 @@ class TrainConfig:
     # its move and plays the warm-up episodes.
     teacher: str = setting("space_aware_infotaxis", "searcher whose moves the margin loss teaches: none (the paper's learner, from rewards alone), infotaxis or space_aware_infotaxis")
     teacher_weight: float = setting(10.0, "weight of the margin loss beside the TD loss (docs/results.md)")
+    # Annealing hands the policy over to the TD targets once the teacher is matched, so they can improve on it.
+    teacher_weight_end: float = setting(0.0, "the margin loss's weight once the anneal is over")
+    teacher_anneal_start: int = setting(0, "update at which the margin loss's weight starts its linear decay to teacher_weight_end")
+    teacher_anneal_updates: int = setting(0, "updates the decay takes (0: no anneal, teacher_weight throughout)")
     teacher_margin: float = setting(3.0, "Q(s, teacher's move) must beat every other legal move by this much")
     teacher_temperature: float = setting(3.0, "0: DQfD's hard max over moves in the margin loss; > 0: a softmax (logsumexp) at this temperature")
     # exploration
@@ -131,7 +135,8 @@ class TrainConfig:
                 raise ValueError(f"{name} must be > 0, got {value!r}")
         if not (math.isfinite(self.minutes) and self.minutes >= 0):
             raise ValueError(f"minutes must be >= 0 (0: no cap), got {self.minutes!r}")
-        for name in ("max_episodes", "burn_in", "warmup_episodes", "learning_starts", "target_update_updates", "target_update_episodes"):
+        for name in ("max_episodes", "burn_in", "warmup_episodes", "learning_starts", "target_update_updates", "target_update_episodes",
+                     "teacher_anneal_start", "teacher_anneal_updates"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
         if self.target_update_updates == 0 and self.target_update_episodes == 0:
@@ -144,7 +149,7 @@ class TrainConfig:
             raise ValueError(f"shaping must be >= 0, got {self.shaping!r}")
         if self.teacher not in TEACHERS:
             raise ValueError(f"teacher must be one of {TEACHERS}, got {self.teacher!r}")
-        for name in ("teacher_weight", "teacher_margin", "teacher_temperature"):
+        for name in ("teacher_weight", "teacher_weight_end", "teacher_margin", "teacher_temperature"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be >= 0, got {value!r}")
@@ -220,10 +225,22 @@ def epsilon_at(cfg: TrainConfig, episodes: int) -> float:
 
 
 # --------------------------------------------------------------------------- update
-def q_loss(online: DRQN, target: DRQN, batch: dict, cfg: TrainConfig, device) -> torch.Tensor:
+def teacher_weight_at(cfg: TrainConfig, updates: int) -> float:
+    """The margin loss's weight after `updates` gradient updates: teacher_weight, then a linear
+    decay over teacher_anneal_updates from teacher_anneal_start, then teacher_weight_end."""
+    if cfg.teacher == "none":
+        return 0.0
+    if cfg.teacher_anneal_updates == 0:
+        return cfg.teacher_weight
+    done = min(1.0, max(0.0, (updates - cfg.teacher_anneal_start) / cfg.teacher_anneal_updates))
+    return cfg.teacher_weight + done * (cfg.teacher_weight_end - cfg.teacher_weight)
+
+
+def q_loss(online: DRQN, target: DRQN, batch: dict, cfg: TrainConfig, device, teacher_weight: float) -> torch.Tensor:
     """Double DQN on sequences: y = R^(n) + discount * Q_target(s', argmax_a Q_online(s', a));
     with a teacher, plus DQfD's large-margin loss max_a [Q(s, a) + margin * (a != a_T)] - Q(s, a_T)
-    over the legal moves (Hester et al. 2018), its max softened at cfg.teacher_temperature."""
+    over the legal moves (Hester et al. 2018), its max softened at cfg.teacher_temperature, at
+    weight `teacher_weight` (teacher_weight_at)."""
     obs = torch.as_tensor(batch["obs"], device=device)
     state = None
     if batch["state"] is not None:
@@ -242,12 +259,12 @@ def q_loss(online: DRQN, target: DRQN, batch: dict, cfg: TrainConfig, device) ->
     mask = torch.as_tensor(batch["mask"], device=device, dtype=torch.float32)
     error = F.huber_loss(taken, y, reduction="none") if cfg.loss == "huber" else (taken - y) ** 2
     loss = (error * mask).sum() / mask.sum().clamp(min=1.0)
-    if cfg.teacher != "none" and cfg.teacher_weight > 0:
+    if teacher_weight > 0:
         teacher = torch.as_tensor(batch["teacher_action"], device=device)
         # Steps without a label (burn-in, padding past an episode's end) add nothing.
         labelled = mask * (teacher >= 0)
         margin = large_margin(q, teacher.clamp(min=0), cfg.teacher_margin, legal, cfg.teacher_temperature)
-        loss = loss + cfg.teacher_weight * (margin * labelled).sum() / labelled.sum().clamp(min=1.0)
+        loss = loss + teacher_weight * (margin * labelled).sum() / labelled.sum().clamp(min=1.0)
     return loss
 
 
@@ -468,7 +485,8 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         update_debt += cfg.replay_ratio * n
         while update_debt >= 1.0 and counters.updates < cfg.updates:
             update_debt -= 1.0
-            loss = q_loss(online, target, replay.sample(cfg.batch_size, cfg.trace, cfg.burn_in), cfg, device)
+            loss = q_loss(online, target, replay.sample(cfg.batch_size, cfg.trace, cfg.burn_in), cfg, device,
+                          teacher_weight_at(cfg, counters.updates))
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             if cfg.grad_clip > 0:
