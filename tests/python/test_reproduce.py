@@ -76,6 +76,19 @@ def test_running_again_resumes_the_finished_parts(pipeline):
     assert onnx == modified_times(pipeline, "policy.onnx")
 
 
+def test_a_larger_budget_goes_on_from_the_runs_it_finds(tmp_path):
+    out = tmp_path / "extended"
+    reproduce(out, updates=TINY_UPDATES, episodes=20, seed=0, configs=("no_walls",), overrides={**TINY, "threads": 3})
+    reproduce(out, updates=TINY_UPDATES + 20, episodes=20, seed=0, configs=("no_walls",), overrides=TINY)
+    run = out / "no_walls" / "seed0"
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["counters"]["updates"] == TINY_UPDATES + 20 and summary["counters"]["resumes"] == 1
+    assert summary["config"]["threads"] == 3  # it goes on with its own settings, not this call's defaults
+    assert json.loads((run / "config.json").read_text())["train"]["updates"] == TINY_UPDATES + 20
+    with pytest.raises(ValueError, match=f"updates={TINY_UPDATES + 20} there"):  # a smaller budget than the run's
+        reproduce(out, updates=TINY_UPDATES, episodes=20, seed=0, configs=("no_walls",), overrides=TINY)
+
+
 def test_a_retrained_policy_is_exported_and_evaluated_again(pipeline):
     onnx = modified_times(pipeline, "policy.onnx")
     results = modified_times(pipeline, "results.json")

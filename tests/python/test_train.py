@@ -266,6 +266,7 @@ def test_resume_continues_the_counters_and_the_policy(smoke_run, tmp_path):
     later = torch.load(run / CHECKPOINT, weights_only=False)
     assert later["counters"]["updates"] >= before["counters"]["updates"] + 40
     assert later["counters"]["episodes"] > before["counters"]["episodes"]
+    assert json.loads((run / "config.json").read_text())["train"]["updates"] == before["counters"]["updates"] + 40  # the budget it now trains to
     # New episodes join the old ones (the small replay has not wrapped yet).
     kept = before["replay"]["filled"]
     assert later["replay"]["filled"] > kept and later["replay"]["transitions"] > before["replay"]["transitions"]

@@ -53,18 +53,25 @@ def machine_description() -> str:
 
 def train_stage(world: World, run: Path, updates: int, seed: int, overrides: dict) -> dict:
     """One training seed of a world in `run`: reused when finished with the same settings,
-    resumed from its checkpoint when interrupted, started otherwise."""
-    from plumeseek.train import preset_config, train, world_settings
+    resumed from its checkpoint when interrupted or trained on a smaller budget, started otherwise."""
+    from plumeseek.train import load_run_config, preset_config, train, world_settings
 
     cfg = preset_config("fast", **{**world_settings(world), **overrides, "updates": updates, "seed": seed})
     label = f"{world.name} seed {seed}"
-    if (run / "summary.json").exists():
+    trained = read_json(run / "config.json", "train")["updates"] if (run / "config.json").exists() else updates
+    if trained < updates and (run / "checkpoint.pt").exists():
+        # The same recipe on a smaller budget goes on from its last checkpoint with its own
+        # settings, threads included, as train --resume --updates does.
+        check_same_recipe(run, dataclasses.replace(cfg, updates=trained))
+        log(f"{label}: extending the training in {run} from {trained:,} to {updates:,} updates")
+        train(dataclasses.replace(load_run_config(run), updates=updates), run, resume=True)
+    elif (run / "summary.json").exists():
         check_same_recipe(run, cfg)
         log(f"{label}: training already finished in {run}")
     elif (run / "checkpoint.pt").exists():
         check_same_recipe(run, cfg)
         log(f"{label}: resuming the interrupted training in {run}")
-        train(cfg, run, resume=True)
+        train(load_run_config(run), run, resume=True)
     else:
         if run.exists():
             shutil.rmtree(run)  # started but never checkpointed: nothing to keep

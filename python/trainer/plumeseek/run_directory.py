@@ -72,6 +72,13 @@ class RunDirectory:
             raise ValueError(f"{str(path)!r}: its 'train' entry is not a dict of training settings")
         return settings
 
+    def record_budget(self, updates: int, minutes: float) -> None:
+        """A resumed run given another budget: config.json says the budget it now trains to."""
+        path = self.file("config.json")
+        description = read_json(path)
+        description["train"].update(updates=updates, minutes=minutes)
+        write_json(path, description)
+
     def truncate_csv(self, name: str, column: str, keep_up_to: int) -> None:
         """Drops the rows whose `column` exceeds keep_up_to: what was written after the
         checkpoint, the part of the run a resume redoes."""

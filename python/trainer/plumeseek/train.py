@@ -396,6 +396,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
             envs, teacher = start_envs(plumeseek.train_episode_seed(cfg.seed, 0, counters.resumes))
         run.truncate_csv("metrics.csv", "episode", counters.episodes)
         run.truncate_csv("validation.csv", "updates", counters.updates)
+        run.record_budget(cfg.updates, cfg.minutes)
     else:
         run.create({"train": dataclasses.asdict(cfg), "env": env_config.to_dict(), "network": network.to_dict(),
                     "plumeseek_version": plumeseek.__version__}, over_unfinished_start=restart)
