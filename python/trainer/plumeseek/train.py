@@ -1,10 +1,10 @@
 """Deep recurrent Q-learning for gas source search (the paper's Algorithm 1), in one file.
 
 Read top to bottom: the settings (TrainConfig and its two presets), the update (Double DQN on
-sequences, with DQfD's margin loss towards a teacher at a weight that may anneal), then train(): a loop of named steps (act,
-step the envs, store what finished, learn, check, checkpoint) on a clock of gradient updates, so
-a seed reproduces a run on any host. The replay, the episodes in progress and the teacher, the
-run directory and the policy files each have a module of their own.
+sequences, with DQfD's margin loss towards a teacher at a weight that may anneal), then train():
+a loop of named steps (act, step the envs, store what finished, learn, check, checkpoint) on a
+clock of gradient updates, so a seed reproduces a run on any host. The replay, the episodes in
+progress and the teacher, the run directory and the policy files each have a module of their own.
 """
 
 from __future__ import annotations
@@ -497,6 +497,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
             recent_loss = loss.item()
             if counters.updates % 100 == 0:
                 board.add_scalar("train/loss", recent_loss, counters.updates)
+                board.add_scalar("train/teacher_weight", teacher_weight_at(cfg, counters.updates), counters.updates)
                 board.add_scalar("train/updates_per_s", updates_per_s, counters.updates)
             if cfg.target_update_updates and counters.updates % cfg.target_update_updates == 0:
                 target.load_state_dict(online.state_dict())
