@@ -486,8 +486,8 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         update_debt += cfg.replay_ratio * n
         while update_debt >= 1.0 and counters.updates < cfg.updates:
             update_debt -= 1.0
-            loss = q_loss(online, target, replay.sample(cfg.batch_size, cfg.trace, cfg.burn_in), cfg, device,
-                          teacher_weight_at(cfg, counters.updates))
+            teacher_weight = teacher_weight_at(cfg, counters.updates)
+            loss = q_loss(online, target, replay.sample(cfg.batch_size, cfg.trace, cfg.burn_in), cfg, device, teacher_weight)
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             if cfg.grad_clip > 0:
@@ -497,7 +497,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
             recent_loss = loss.item()
             if counters.updates % 100 == 0:
                 board.add_scalar("train/loss", recent_loss, counters.updates)
-                board.add_scalar("train/teacher_weight", teacher_weight_at(cfg, counters.updates), counters.updates)
+                board.add_scalar("train/teacher_weight", teacher_weight, counters.updates)
                 board.add_scalar("train/updates_per_s", updates_per_s, counters.updates)
             if cfg.target_update_updates and counters.updates % cfg.target_update_updates == 0:
                 target.load_state_dict(online.state_dict())
