@@ -7,8 +7,8 @@ next move, on the decisions of the same seeded test episodes of all_random.
   same code a C++ robot links from the installed package);
 - the learned policies (--onnx, default models/all_random/policy.onnx): plumeseek_runtime.OnnxPolicy
   (numpy + ONNX Runtime, one thread); for a belief policy, with BeliefTracker's update from the
-  reading before it (its start, the map's lines of sight, counted in the first decision of each
-  episode); and TorchPolicy (PyTorch, one thread) on a policy.pt (--policy-pt; skipped without one).
+  reading before it (its start, the map's lines of sight and, for belief_distance, its walking
+  distances, counted in the first decision of each episode); and TorchPolicy (PyTorch, one thread) on a policy.pt (--policy-pt; skipped without one).
 Prints a markdown table of the median (p50) and mean decision (docs/deploy.md records it).
 """
 
@@ -70,7 +70,7 @@ def time_recurrent(policy, episodes: list[dict]) -> np.ndarray:
 
 def time_belief_policy(policy: OnnxPolicy, episodes: list[dict]) -> np.ndarray:
     """The robot's whole decision: the tracker (started at the episode's first reading), the
-    observation with its belief channel, the network."""
+    observation with its belief channels, the network."""
     times = []
     for episode in episodes:
         policy.reset(1)
@@ -81,6 +81,8 @@ def time_belief_policy(policy: OnnxPolicy, episodes: list[dict]) -> np.ndarray:
                 tracker = policy.belief_tracker(episode["walls"], episode["start"], episode["wind"])
             obs[:4] = paper_obs
             obs[4] = tracker.observe(cell, reading)
+            if policy.observation == "belief_distance":
+                obs[5] = tracker.expected_distances()
             policy.act(obs)
             times.append(time.perf_counter() - started)
     return np.array(times)
@@ -97,8 +99,9 @@ def main() -> None:
             ("infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("infotaxis", episodes))]
     for path in args.onnx:
         policy = OnnxPolicy(path)
-        if policy.observation == "belief":
-            rows.append(("DRQN, belief observation", "BeliefTracker (numpy) + ONNX Runtime (1 thread)", time_belief_policy(policy, episodes)))
+        if policy.observation != "paper":
+            rows.append((f"DRQN, {policy.observation} observation", "BeliefTracker (numpy) + ONNX Runtime (1 thread)",
+                         time_belief_policy(policy, episodes)))
         else:
             rows.append(("DRQN", "ONNX Runtime, numpy (plumeseek_runtime, 1 thread)", time_recurrent(policy, episodes)))
     if args.policy_pt:

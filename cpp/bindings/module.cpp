@@ -28,7 +28,7 @@ const std::map<std::string, WallMode> kWallModes = {
 const std::map<std::string, TrajectoryEncoding> kTrajectories = {
     {"paper", TrajectoryEncoding::kPaper}, {"visits", TrajectoryEncoding::kVisits}};
 const std::map<std::string, Observation> kObservations = {
-    {"paper", Observation::kPaper}, {"belief", Observation::kBelief}};
+    {"paper", Observation::kPaper}, {"belief", Observation::kBelief}, {"belief_distance", Observation::kBeliefDistance}};
 const std::map<std::string, StartMode> kStartModes = {{"random", StartMode::kRandom}, {"fixed", StartMode::kFixed}};
 const std::map<std::string, SourceMode> kSourceModes = {{"random", SourceMode::kRandom}, {"fixed", SourceMode::kFixed}};
 const std::map<std::string, SeedStream> kStreams = {
@@ -337,7 +337,7 @@ PYBIND11_MODULE(_core, m) {
       })
       .def(py::pickle([](const EnvConfig& c) { return to_dict(c); },
                       [](const py::dict& d) { return from_kwargs(d); }))
-      .def_property_readonly("channels", &EnvConfig::channels, "Observation channels: 4, or 5 with observation='belief'.")
+      .def_property_readonly("channels", &EnvConfig::channels, "Observation channels: 4, 5 with observation='belief', 6 with 'belief_distance'.")
       .def_property_readonly("obs_shape", [](const EnvConfig& c) {
         return py::make_tuple(c.channels(), c.height, c.width);
       });

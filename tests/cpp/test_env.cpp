@@ -972,3 +972,58 @@ TEST(BeliefObservation, ReasonsWithTheModelAndRefusesAModelOfAnotherGrid) {
   other_grid.height = 8;
   EXPECT_THROW(Env(world, nullptr, other_grid), std::invalid_argument);
 }
+
+// The belief_distance observation: channels 0-4 are the belief observation's, bit for bit, and
+// channel 5 is sum_s P(s) BFS(cell, s) around the walls, or cells() where no walk reaches the
+// start's region (walls, enclosed pockets).
+TEST(BeliefDistanceObservation, IsTheMeanWalkToTheSourceUnderTheBelief) {
+  EnvConfig belief_config = EnvConfig::preset("all_random");
+  belief_config.observation = plume::Observation::kBelief;
+  EnvConfig config = belief_config;
+  config.observation = plume::Observation::kBeliefDistance;
+  EXPECT_EQ(config.channels(), 6);
+  Env env(config), plain(belief_config);
+  const int cells = config.cells();
+  for (std::uint64_t seed = 0; seed < 20; ++seed) {
+    env.reset(seed);
+    plain.reset(seed);
+    const std::vector<int> region = plume::bfs_distances(env.walls(), env.position());
+    plume::Rng moves(seed);
+    for (;;) {
+      ASSERT_TRUE(std::equal(plain.obs(), plain.obs() + belief_config.obs_size(), env.obs()));
+      const float* p = env.obs() + plume::kBelief * cells;
+      for (int c = 0; c < cells; ++c) {
+        const float got = env.obs()[plume::kExpectedDistance * cells + c];
+        if (region[static_cast<std::size_t>(c)] == plume::kUnreachable) {
+          ASSERT_EQ(got, static_cast<float>(cells));
+          continue;
+        }
+        const std::vector<int> walk = plume::bfs_distances(env.walls(), {c / config.width, c % config.width});
+        double expected = 0.0;
+        for (int s = 0; s < cells; ++s)
+          if (p[s] > 0.0f) expected += static_cast<double>(p[s]) * walk[static_cast<std::size_t>(s)];
+        ASSERT_NEAR(got, expected, 1e-4 * (1.0 + expected));
+      }
+      const int action = static_cast<int>(moves.below(4));
+      const StepResult a = env.step(action), b = plain.step(action);
+      ASSERT_EQ(a.reward, b.reward);
+      if (a.terminated || a.truncated) break;
+    }
+  }
+}
+
+TEST(BeliefDistanceObservation, IsRefusedAboveItsGridSize) {
+  EnvConfig config;
+  config.observation = plume::Observation::kBeliefDistance;
+  config.height = config.width = 32;
+  EXPECT_NO_THROW(config.validate());
+  config.width = 33;
+  try {
+    config.validate();
+    FAIL() << "a 32 x 33 grid was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(),
+                 "EnvConfig.observation belief_distance needs height x width <= 1024 cells (it keeps the walking distance "
+                 "of every pair), got 32 x 33");
+  }
+}

@@ -104,7 +104,7 @@ inline plume::EnvConfig fuzzed_config(FuzzedDataProvider& in, bool wide, int max
     c.sensor_gain = real(0.0, 3.0);
     c.sensor_dropout = real(0.0, 1.0);
   }
-  c.observation = static_cast<plume::Observation>(in.ConsumeIntegralInRange(0, 1));
+  c.observation = static_cast<plume::Observation>(in.ConsumeIntegralInRange(0, 2));
   return c;
 }
 
@@ -149,7 +149,7 @@ inline void check_observation(plume::Env& env) {
   const double lambda = env.expected_reading(here);
   FUZZ_CHECK(std::isfinite(lambda) && lambda >= 0.0 && lambda <= peak_reading(c) * (1.0 + 1e-12));
   for (int i = 0; i < c.cells(); ++i) FUZZ_CHECK(obs[plume::kWalls * c.cells() + i] == (env.walls().data()[i] ? 1.0f : 0.0f));
-  if (c.observation == plume::Observation::kBelief) {  // a distribution over the free cells
+  if (c.observes_belief()) {  // a distribution over the free cells
     double total = 0.0;
     for (int i = 0; i < c.cells(); ++i) {
       const float p = obs[plume::kBelief * c.cells() + i];
@@ -158,6 +158,13 @@ inline void check_observation(plume::Env& env) {
       total += p;
     }
     FUZZ_CHECK(std::fabs(total - 1.0) < 1e-3);
+  }
+  if (c.observation == plume::Observation::kBeliefDistance) {  // a mean walk, or cells() where no walk exists
+    for (int i = 0; i < c.cells(); ++i) {
+      const float d = obs[plume::kExpectedDistance * c.cells() + i];
+      FUZZ_CHECK(d >= 0.0f && d <= static_cast<float>(c.cells()));
+      FUZZ_CHECK(!env.walls().data()[i] || d == static_cast<float>(c.cells()));
+    }
   }
 }
 

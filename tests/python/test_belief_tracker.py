@@ -16,7 +16,7 @@ from plumeseek.model import DRQN
 from plumeseek.policy_files import load_policy, save_policy
 from plumeseek.train import preset_config
 from plumeseek_runtime import BeliefTracker, OnnxPolicy
-from plumeseek_runtime.belief import line_of_sight_blocked
+from plumeseek_runtime.belief import bfs_distances, line_of_sight_blocked
 
 
 def recorded_steps(config: EnvConfig, episodes: int, policy: str = "space_aware_infotaxis"):
@@ -59,6 +59,27 @@ def test_random_moves_and_a_perturbed_world_agree_too():
     for env, searcher, tracker in recorded_steps(config, 15, policy="random"):
         assert np.abs(tracker.probabilities - searcher.posterior).max() <= 1e-9
         np.testing.assert_array_equal(tracker.probabilities.astype(np.float32), env.obs[4])
+
+
+@pytest.mark.parametrize("preset", plumeseek.PRESETS)
+def test_the_trackers_expected_distances_are_the_simulators_channel(preset):
+    """The belief_distance channel: the tracker's mean walk to the source matches the simulator's
+    channel and a reference summed over one breadth-first search per cell, on the searcher's path
+    and on random moves (revisits, crashes)."""
+    config = EnvConfig.preset(preset).replace(observation="belief_distance")
+    cells, steps, table = config.height * config.width, 0, None
+    for policy in ("space_aware_infotaxis", "random"):
+        for env, _, tracker in recorded_steps(config, 12, policy=policy):
+            if env.steps == 0:
+                region = bfs_distances(env.walls, env.position).ravel() >= 0
+                table = np.array([bfs_distances(env.walls, divmod(c, config.width)).ravel() for c in range(cells)], float)
+            reference = np.where(region, np.where(region[None], table, 0.0) @ tracker.belief, float(cells))
+            distances = tracker.expected_distances().ravel()
+            assert np.abs(distances - reference).max() <= 1e-9 * cells
+            np.testing.assert_allclose(distances.astype(np.float32), env.obs[5].ravel(), rtol=1e-6)
+            assert (distances[env.walls.ravel() != 0] == cells).all()
+            steps += 1
+    assert steps > 150
 
 
 def test_line_of_sight_is_the_cpp_segment_test_for_every_pair_of_a_walled_map():
@@ -147,11 +168,11 @@ def test_a_bad_map_start_position_wind_or_model_is_refused_by_name():
         tracker.observe((-1, 0), 1)
 
 
-@pytest.fixture(scope="module")
-def belief_policy(tmp_path_factory):
-    """A belief network (seeded random weights) saved as policy.pt and exported."""
+@pytest.fixture(scope="module", params=["belief", "belief_distance"])
+def belief_policy(request, tmp_path_factory):
+    """A network of each belief observation (seeded random weights) saved as policy.pt and exported."""
     torch.manual_seed(5)
-    cfg = preset_config("fast", config="all_random", observation="belief")
+    cfg = preset_config("fast", config="all_random", observation=request.param)
     env = cfg.env_config()
     model = DRQN(cfg.network(env))
     folder = tmp_path_factory.mktemp("belief")
@@ -162,8 +183,9 @@ def belief_policy(tmp_path_factory):
 def test_a_belief_policy_is_shown_the_belief_channel_on_any_config(belief_policy):
     folder, onnx_path = belief_policy
     policy = OnnxPolicy(onnx_path)
-    assert policy.observation == "belief" and policy.channels == 5
-    with pytest.raises(ValueError, match=r"shape \(batch, 5, H, W\) for this belief-observation policy"):
+    observation = load_policy(folder / "policy.pt", EnvConfig.preset("all_random")).observation
+    assert policy.observation == observation and policy.channels == EnvConfig(observation=observation).channels
+    with pytest.raises(ValueError, match=rf"shape \(batch, {policy.channels}, H, W\) for this {observation}-observation policy"):
         load_policy(folder / "policy.pt", EnvConfig.preset("all_random")).act(np.zeros((2, 4, 10, 10), np.float32))
     # The preset's config has no belief channel: evaluation gives the policy the one it takes.
     torch_result = evaluate(folder / "policy.pt", "all_random", episodes=50)
@@ -176,8 +198,8 @@ def test_a_robot_with_the_tracker_makes_the_simulators_moves(belief_policy):
     """The robot's loop: its own tracker fills the belief channel of the observation it builds;
     the moves are those the policy makes on the simulator's observation."""
     _, onnx_path = belief_policy
-    config = EnvConfig.preset("all_random").replace(observation="belief")
-    env, robot, simulated = Env(config), OnnxPolicy(onnx_path), OnnxPolicy(onnx_path)
+    robot, simulated = OnnxPolicy(onnx_path), OnnxPolicy(onnx_path)
+    env = Env(EnvConfig.preset("all_random").replace(observation=robot.observation))
     for index in range(5):
         env.reset(plumeseek.stream_episode_seed("test", 0, index))
         robot.reset(1)
@@ -185,8 +207,10 @@ def test_a_robot_with_the_tracker_makes_the_simulators_moves(belief_policy):
         tracker = robot.belief_tracker(env.walls, env.position, env.measured_wind_angle)
         while True:
             obs = np.array(env.obs[:4])  # what the robot writes itself: path, readings, wind, map
-            belief = tracker.observe(env.position, env.last_reading)
-            move = robot.act(np.concatenate([obs, belief[None].astype(np.float32)]))
+            planes = [tracker.observe(env.position, env.last_reading)]
+            if robot.observation == "belief_distance":
+                planes.append(tracker.expected_distances())
+            move = robot.act(np.concatenate([obs, np.stack(planes).astype(np.float32)]))
             assert move == simulated.act(np.array(env.obs))
             _, terminated, truncated, _ = env.step(move)
             if terminated or truncated:
@@ -205,5 +229,5 @@ def test_the_tracker_refuses_a_model_free_policy_and_a_map_of_another_size(belie
     assert model_free.observation == "paper"
     with pytest.raises(ValueError, match="model-free policy"):
         model_free.belief_tracker(np.zeros((10, 10), np.uint8), (0, 0), 0.0)
-    with pytest.raises(ValueError, match=r"obs must have shape \(1, 5, 10, 10\).*the posterior from belief_tracker"):
+    with pytest.raises(ValueError, match=rf"obs must have shape \(1, {policy.channels}, 10, 10\).*the posterior .*from belief_tracker"):
         policy.act(np.zeros((4, 10, 10), np.float32))

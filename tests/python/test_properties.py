@@ -167,14 +167,22 @@ def check_observation(env: Env) -> None:
     """The C++ fuzzers' invariants, from Python: finite; the paper's trajectory codes (one current
     cell, the robot's); readings whole counts >= 0, the latest at the robot's cell; wind in turns
     [0, 1); the wall channel the walls; the robot and the source on free cells; a belief channel
-    a distribution over the free cells."""
+    a distribution over the free cells; an expected-distance channel a mean walk, no shorter than
+    to the nearest candidate, and the cell count at walls."""
     obs, config = np.asarray(env.obs), env.config
     assert np.isfinite(obs).all()
     assert obs.shape == config.obs_shape
     trajectory, reading, wind, walls = obs[:4]
-    if config.observation == "belief":
+    if config.observation != "paper":
         belief = obs[4]
         assert (belief >= 0).all() and (belief[env.walls] == 0).all() and abs(float(belief.sum()) - 1.0) < 1e-4
+    if config.observation == "belief_distance":  # a mean walk around the walls, >= the Manhattan distance to the nearest candidate
+        distance, cells = obs[5], config.height * config.width
+        assert (distance[env.walls] == cells).all() and ((distance >= 0) & (distance <= cells)).all()
+        rows, cols = np.nonzero(belief > 0)
+        nearest = np.min(np.abs(np.arange(config.height)[:, None, None] - rows) + np.abs(np.arange(config.width)[None, :, None] - cols), axis=2)
+        reached = distance < cells
+        assert (distance[reached] >= nearest[reached] * (1 - 1e-6) - 1e-6).all()
     row, col = env.position
     if config.trajectory == "paper":
         assert set(np.unique(trajectory)) <= {0.0, plumeseek.TRAJECTORY_VISITED, plumeseek.TRAJECTORY_CURRENT}

@@ -31,12 +31,15 @@ actions = []
 for k in range(int(recorded["episodes"])):
     policy.reset(1)
     chosen = []
-    if policy.observation == "belief":
+    if policy.observation != "paper":
         start = tuple(int(v) for v in recorded[f"cells{k}"][0])
         tracker = policy.belief_tracker(recorded[f"walls{k}"], start, float(recorded[f"wind{k}"]))
     for obs, cell, reading in zip(recorded[f"obs{k}"], recorded[f"cells{k}"], recorded[f"readings{k}"]):
-        if policy.observation == "belief":
-            obs = np.concatenate([obs, tracker.observe(tuple(int(v) for v in cell), int(reading))[None].astype(np.float32)])
+        if policy.observation != "paper":
+            planes = [tracker.observe(tuple(int(v) for v in cell), int(reading))]
+            if policy.observation == "belief_distance":
+                planes.append(tracker.expected_distances())
+            obs = np.concatenate([obs, np.stack(planes).astype(np.float32)])
         chosen.append(policy.act(obs))
     actions.append(chosen)
 heavy = sorted(m for m in json.loads(sys.argv[3]) if m in sys.modules)

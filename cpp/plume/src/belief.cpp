@@ -174,4 +174,28 @@ void SourceBelief::invalidate_columns() {
   }
 }
 
+void WalkingDistances::reset(const WallMap& walls, Cell start) {
+  const int cells = static_cast<int>(walls.size());
+  const std::vector<int> from_start = bfs_distances(walls, start);
+  in_region_.assign(static_cast<std::size_t>(cells), false);
+  for (int c = 0; c < cells; ++c) in_region_[static_cast<std::size_t>(c)] = from_start[static_cast<std::size_t>(c)] != kUnreachable;
+  moves_.setZero(cells, cells);
+  const int width = static_cast<int>(walls.cols());
+  for (int s = 0; s < cells; ++s) {
+    if (!in_region_[static_cast<std::size_t>(s)]) continue;
+    const std::vector<int> from_s = bfs_distances(walls, Cell{s / width, s % width});
+    for (int c = 0; c < cells; ++c)
+      if (in_region_[static_cast<std::size_t>(c)]) moves_(c, s) = from_s[static_cast<std::size_t>(c)];
+  }
+}
+
+void WalkingDistances::expected(const std::vector<double>& p, float* out) const {
+  const Eigen::Index cells = moves_.rows();
+  if (static_cast<Eigen::Index>(p.size()) != cells)
+    throw std::invalid_argument("posterior must have " + std::to_string(cells) + " entries, got " + std::to_string(p.size()));
+  const Eigen::VectorXd distance = moves_ * Eigen::Map<const Eigen::VectorXd>(p.data(), cells);
+  for (Eigen::Index c = 0; c < cells; ++c)
+    out[c] = in_region_[static_cast<std::size_t>(c)] ? static_cast<float>(distance[c]) : static_cast<float>(cells);
+}
+
 }  // namespace plume

@@ -114,6 +114,10 @@ void validate_fixed_walls(const EnvConfig& c) {
 void EnvConfig::validate() const {
   require_range("height", height, kMinGridSize, kMaxGridSize);
   require_range("width", width, kMinGridSize, kMaxGridSize);
+  if (observation == Observation::kBeliefDistance && cells() > kMaxDistanceCells)
+    throw std::invalid_argument("EnvConfig.observation belief_distance needs height x width <= " +
+                                std::to_string(kMaxDistanceCells) + " cells (it keeps the walking distance of every pair), got " +
+                                std::to_string(height) + " x " + std::to_string(width));
   if (episode_length < 1) fail("episode_length", episode_length, "must be >= 1");
   require_non_negative("a_w", a_w);
   require_non_negative("a_d", a_d);

@@ -237,13 +237,18 @@ void Env::observe_current_cell() {
                                        : -static_cast<float>(visits_[static_cast<std::size_t>(i)]);
   obs_[kReading * cells_ + i] = static_cast<float>(last_reading_);
   obs_[kWind * cells_ + i] = wind;
-  if (config_.observation == Observation::kBelief) {
+  if (config_.observes_belief()) {
     // What the robot can compute: the prior from its start and the wind it measured there.
-    if (steps_ == 0) belief_.reset(model_, walls_, position_, measured_wind_angle_);
+    const bool distances = config_.observation == Observation::kBeliefDistance;
+    if (steps_ == 0) {
+      belief_.reset(model_, walls_, position_, measured_wind_angle_);
+      if (distances) walking_.reset(walls_, position_);
+    }
     belief_.observe(position_, last_reading_);
     const std::vector<double>& p = belief_.probabilities();
     float* channel = obs_ + kBelief * cells_;
     for (int c = 0; c < cells_; ++c) channel[c] = static_cast<float>(p[static_cast<std::size_t>(c)]);
+    if (distances) walking_.expected(p, obs_ + kExpectedDistance * cells_);
   }
 }
 

@@ -8,7 +8,9 @@ name     dtype    shape               meaning
 obs      float32  [batch, C, H, W]    the simulator's raw observation (trajectory,
                                       latest reading, wind in turns, walls; and for a
                                       belief policy, C = 5, the posterior over source
-                                      cells that ``BeliefTracker`` computes)
+                                      cells that ``BeliefTracker`` computes; for a
+                                      belief_distance policy, C = 6, also its
+                                      ``expected_distances()``)
 h, c     float32  [2, batch, 128]     LSTM state in (zeros at the start of an episode)
 q        float32  [batch, 4]          Q-values of up, down, left, right; -inf for a
                                       move into a known wall or off the grid
@@ -86,9 +88,11 @@ class OnnxPolicy:
         if "reading" not in self._channel_names:
             raise ValueError(f"{self.path!r}: metadata channels name no reading channel: {self._channel_names}")
         self._reading_channel = self._channel_names.index("reading")
-        # A belief policy's last channel is the posterior, which the robot computes with belief_tracker().
-        self.observation = "belief" if "belief" in self._channel_names else "paper"
-        if self.observation == "belief" and "env_config" not in self.metadata:
+        # A belief policy's channel 4 is the posterior, and a belief_distance policy's channel 5 its
+        # expected walking distances, which the robot computes with belief_tracker().
+        self.observation = ("belief_distance" if "expected_distance" in self._channel_names
+                            else "belief" if "belief" in self._channel_names else "paper")
+        if self.observation != "paper" and "env_config" not in self.metadata:
             raise ValueError(f"{self.path!r}: a belief policy's metadata must hold env_config, the plume model of its belief")
         h_shape = inputs["h"].shape
         if not all(isinstance(d, int) for d in (h_shape[0], h_shape[2])):
@@ -96,10 +100,10 @@ class OnnxPolicy:
         self._state_shape = (h_shape[0], h_shape[2])
 
     def belief_tracker(self, walls, start, wind_angle: float, other_world: bool = False) -> BeliefTracker:
-        """The belief channel's tracker for one search on the robot's map, with the plume model
+        """The belief channels' tracker for one search on the robot's map, with the plume model
         and rules the policy was trained with. Refused for a model-free policy, for a map of
         another size, and (unless other_world) for a map other than a fixed-map policy's own."""
-        if self.observation != "belief":
+        if self.observation == "paper":
             raise ValueError(f"{self.path!r} is a model-free policy (channels {self._channel_names}): it takes no belief channel")
         model = json.loads(self.metadata["env_config"])
         shape = np.shape(walls)
@@ -148,8 +152,10 @@ class OnnxPolicy:
         batched = obs[None] if single else obs
         if batched.shape != self._obs.shape:
             expected = self._obs.shape
-            hint = ("; channel 4 of a belief policy is the posterior from belief_tracker()"
-                    if self.observation == "belief" and batched.shape[1:2] == (self.channels - 1,) else "")
+            hint = {"belief": "; channel 4 of a belief policy is the posterior from belief_tracker()",
+                    "belief_distance": "; channels 4 and 5 of a belief_distance policy are the posterior and its "
+                                       "expected_distances() from belief_tracker()"}.get(self.observation, "")
+            hint = hint if batched.ndim == 4 and batched.shape[1] < self.channels else ""
             raise ValueError(f"obs must have shape {expected} (or {expected[1:]} with batch 1), got {obs.shape}{hint}")
         # A sensor fault must never become a move: refuse it, naming where it is.
         broken = ~np.isfinite(batched)

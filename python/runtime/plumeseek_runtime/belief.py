@@ -1,5 +1,6 @@
 """The posterior over source cells from what a robot measures, in numpy: the belief channel of a
-policy exported with ``observation="belief"``.
+policy exported with ``observation="belief"``, and for ``"belief_distance"`` also the posterior's
+expected walking distance to the source from every cell.
 
 It is the simulator's ``SourceBelief`` (cpp/plume/src/belief.cpp) step for step, and matches it
 to 1e-9 (tests/python/test_belief_tracker.py). Prior: uniform over the free cells reachable from
@@ -69,6 +70,33 @@ def bfs_distances(walls: np.ndarray, start: tuple[int, int]) -> np.ndarray:
     return distance
 
 
+def walking_distances(walls: np.ndarray, start: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """(cells, cells) moves between every pair of cells of the free region `start` lies in (0
+    outside it), and that region as a (cells,) mask: one breadth-first search from every cell of
+    the region, all of them advanced together a move at a time."""
+    height, width = walls.shape
+    free = walls == 0
+    region = bfs_distances(walls, start).ravel() >= 0
+    sources = np.flatnonzero(region)
+    reached = np.zeros((sources.size, height, width), bool)
+    reached[np.arange(sources.size), sources // width, sources % width] = True
+    frontier, moves_from = reached.copy(), np.zeros(reached.shape)
+    moves = 0
+    while frontier.any():
+        moves += 1
+        grown = np.zeros_like(frontier)
+        grown[:, 1:] |= frontier[:, :-1]
+        grown[:, :-1] |= frontier[:, 1:]
+        grown[:, :, 1:] |= frontier[:, :, :-1]
+        grown[:, :, :-1] |= frontier[:, :, 1:]
+        frontier = grown & free & ~reached
+        reached |= frontier
+        moves_from[frontier] = moves
+    table = np.zeros((walls.size, walls.size))
+    table[:, sources] = moves_from.reshape(sources.size, walls.size).T
+    return table, region
+
+
 class BeliefTracker:
     """P(source at cell) over an H x W map from a robot's readings: ``observe(position,
     reading)`` once per reading (the start's first), then ``probabilities`` is the belief
@@ -102,6 +130,8 @@ class BeliefTracker:
             raise ValueError(f"no candidate source: no free cell reachable from start {self.start} lies at distance "
                              f">= min_start_distance {int(model['min_start_distance'])}")
         self.belief = prior / prior.sum()
+        self.moves: np.ndarray | None = None  # moves between every pair of cells, on first use
+        self.in_region: np.ndarray | None = None
         self.columns: dict[int, np.ndarray] = {}  # lambda at a cell for every candidate source
         self.blocked: dict[int, np.ndarray] = {}  # line of sight from every source to a cell
         if self.has_walls and cells <= PRECOMPUTE_CELLS:
@@ -113,6 +143,16 @@ class BeliefTracker:
     @property
     def probabilities(self) -> np.ndarray:
         return self.belief.reshape(self.height, self.width)
+
+    def expected_distances(self) -> np.ndarray:
+        """(H, W) float64: the posterior's mean walking distance in moves from each cell to the
+        source, around the walls; H x W at cells no walk reaches a candidate from (walls, enclosed
+        pockets). The expected_distance channel of a belief_distance policy, as the C++
+        WalkingDistances computes it."""
+        if self.moves is None:
+            self.moves, self.in_region = walking_distances(self.walls, self.start)
+        cells = self.height * self.width
+        return np.where(self.in_region, self.moves @ self.belief, float(cells)).reshape(self.height, self.width)
 
     def entropy_bits(self) -> float:
         p = self.belief[self.belief > 0]

@@ -76,7 +76,7 @@ class EnvConfig:
     @property
     def channels(self) -> int:
         """
-        Observation channels: 4, or 5 with observation='belief'.
+        Observation channels: 4, 5 with observation='belief', 6 with 'belief_distance'.
         """
     @property
     def obs_shape(self) -> tuple[int, int, int]:
@@ -291,12 +291,12 @@ def stream_episode_seed(stream: str, seed: typing.Any, index: typing.Any) -> int
 def train_episode_seed(seed: typing.Any, env_index: typing.Any, episode: typing.Any) -> int:
     ...
 ACTIONS: tuple[str, ...] = ('up', 'down', 'left', 'right')
-CHANNELS: tuple[str, ...] = ('trajectory', 'reading', 'wind_turns', 'walls', 'belief')
+CHANNELS: tuple[str, ...] = ('trajectory', 'reading', 'wind_turns', 'walls', 'belief', 'expected_distance')
 MAX_GRID_SIZE: int = 128
 MAX_STREAM_SEED: int = 1073741823
 MIN_GRID_SIZE: int = 3
 NUM_ACTIONS: int = 4
-OBSERVATIONS: tuple[str, ...] = ('belief', 'paper')
+OBSERVATIONS: tuple[str, ...] = ('belief', 'belief_distance', 'paper')
 PRESETS: tuple[str, ...] = ('all_random', 'no_walls', 'fixed_start')
 RANDOMIZABLE_FIELDS: tuple[str, ...] = ('a_w', 'a_d', 'a_s', 'wind_offset_deg', 'wind_noise_deg', 'wind_drift_deg', 'sensor_background', 'sensor_gain', 'sensor_dropout')
 TRAJECTORY_CURRENT: float = 1.0

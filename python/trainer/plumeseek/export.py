@@ -40,6 +40,9 @@ TRAJECTORY_TEXT = {
 
 BELIEF_TEXT = ("belief: P(source at cell) from the readings so far, under env_config's plume model "
                "(plumeseek_runtime.BeliefTracker computes it from the robot's map, start, wind and readings)")
+DISTANCE_TEXT = ("expected_distance: the belief's mean walking distance in moves from each cell to the source, "
+                 "around the walls; H x W where no walk reaches a candidate (BeliefTracker.expected_distances())")
+OBSERVATION_TEXTS = {"paper": [], "belief": [BELIEF_TEXT], "belief_distance": [BELIEF_TEXT, DISTANCE_TEXT]}
 
 
 class _StepGraph(torch.nn.Module):
@@ -89,7 +92,7 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
         "channels": json.dumps([TRAJECTORY_TEXT[net.trajectory],
                                 "reading: latest Poisson count at each visited cell (raw)",
                                 "wind: direction at each visited cell in turns (angle / 2 pi, counter-clockwise from +column)",
-                                "walls: 1 wall, 0 free"] + ([BELIEF_TEXT] if net.observation == "belief" else [])),
+                                "walls: 1 wall, 0 free"] + OBSERVATION_TEXTS[net.observation]),
         "actions": json.dumps(["up (row - 1)", "down (row + 1)", "left (col - 1)", "right (col + 1)"]),
         "masked_q": "-inf" if net.mask_illegal else "none (no mask)",
         "state": json.dumps({"layers": net.lstm_layers, "hidden": net.lstm_hidden, "reset": "zeros at each episode start"}),

@@ -33,7 +33,9 @@ class GasSourceEnv(gym.Env):
     Observation: float32 (4, H, W): trajectory (1 current, 0.5 visited; or visit counts with
     EnvConfig.trajectory = "visits": -n at the current cell, +n elsewhere), latest reading at each
     visited cell (raw count), wind direction in turns at each visited cell, walls (1); with
-    EnvConfig.observation = "belief", (5, H, W): and P(source at cell) from the readings so far.
+    EnvConfig.observation = "belief", (5, H, W): and P(source at cell) from the readings so far;
+    with "belief_distance", (6, H, W): and that belief's expected walking distance to the source
+    from each cell (H x W where no walk reaches a candidate).
     Actions: 0 up, 1 down, 2 left, 3 right. ``reset(options={"episode_seed": s})`` replays a
     given episode; otherwise the episode seed is drawn from the env's seeded generator.
     """
@@ -53,8 +55,10 @@ class GasSourceEnv(gym.Env):
         if self.config.trajectory == "visits":  # -n marks the current cell on its n-th visit
             low[0] = -float(self.config.episode_length + 1)
         high = np.full(self.config.obs_shape, np.inf, np.float32)
-        if self.config.observation == "belief":
+        if self.config.observation != "paper":
             high[4] = 1.0  # a probability
+        if self.config.observation == "belief_distance":
+            high[5] = float(self.config.height * self.config.width)
         self.observation_space = gym.spaces.Box(low=low, high=high, dtype=np.float32)
         self.action_space = gym.spaces.Discrete(NUM_ACTIONS)
 

@@ -3,7 +3,8 @@
 Everything between the simulator's raw (C, H, W) observation and the Q-values lives in the
 graph (input encoding, the grid-edge walls, the mask of moves into walls or off the grid), so an
 exported policy takes exactly what the robot measures: the paper's four channels, and with
-observation="belief" a fifth, the posterior over source cells that the robot's own readings give.
+observation="belief" a fifth, the posterior over source cells that the robot's own readings give,
+and with "belief_distance" a sixth, that posterior's expected walking distance to the source.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ class NetworkConfig:
     edge_walls: bool = True  # pad the wall channel with one ring of walls beyond the grid edge
     mask_illegal: bool = True  # Q = -inf for moves into known walls or off the grid
     trajectory: str = "paper"  # how channel 0 encodes the path: must match the simulator's
-    observation: str = "paper"  # the simulator's EnvConfig.observation: "belief" adds the posterior channel
+    observation: str = "paper"  # the simulator's EnvConfig.observation: "belief" adds the posterior channel, "belief_distance" also its expected distance
 
     def __post_init__(self):
         if self.conv not in CONV_MODES:
@@ -79,9 +80,10 @@ class DRQN(nn.Module):
         super().__init__()
         self.config = config
         padding = (2, 1, 1) if config.conv == "padded" else (0, 0, 0)
-        # current cell, visited (or log1p visits), log1p(reading), wind cos, wind sin, walls; and the
-        # posterior as a density (H W P, 1 where uniform over the grid) when it is observed
-        in_channels = 7 if config.observation == "belief" else 6
+        # current cell, visited (or log1p visits), log1p(reading), wind cos, wind sin, walls; the
+        # posterior as a density (H W P, 1 where uniform over the grid) when it is observed; and
+        # the nearness 1 / (1 + expected walking distance) when that is
+        in_channels = 6 + {"paper": 0, "belief": 1, "belief_distance": 2}[config.observation]
         self.convs = nn.ModuleList(
             nn.Conv2d(c_in, config.channels, kernel, stride=1, padding=p)
             for c_in, kernel, p in zip((in_channels, config.channels, config.channels), (5, 3, 3), padding)
@@ -109,7 +111,7 @@ class DRQN(nn.Module):
         return torch.zeros(shape, device=device), torch.zeros(shape, device=device)
 
     def encode(self, obs: torch.Tensor) -> torch.Tensor:
-        """(N, C, H, W) raw observations -> (N, 6 or 7, H', W') network inputs. Channel slices keep
+        """(N, C, H, W) raw observations -> (N, 6, 7 or 8, H', W') network inputs. Channel slices keep
         their dimension, so the exported graph stays a handful of nodes."""
         trajectory, reading, wind, walls = obs[:, 0:1], obs[:, 1:2], obs[:, 2:3], obs[:, 3:4]
         current = self.current_cell(trajectory)
@@ -120,8 +122,10 @@ class DRQN(nn.Module):
         angle = wind * (2 * math.pi)
         seen = (trajectory != 0).float()
         planes = (current, visited, torch.log1p(reading), torch.cos(angle) * seen, torch.sin(angle) * seen)
-        if self.config.observation == "belief":
+        if self.config.observation != "paper":
             planes += (obs[:, 4:5] * float(self.config.height * self.config.width),)
+        if self.config.observation == "belief_distance":
+            planes += (1.0 / (1.0 + obs[:, 5:6]),)
         planes = torch.cat(planes, dim=1)
         ring = self.config.edge_ring
         if ring:

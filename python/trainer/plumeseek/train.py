@@ -72,7 +72,7 @@ class TrainConfig:
     edge_walls: bool = setting(False, "pad the wall channel with a ring of walls beyond the grid edge")
     mask_illegal: bool = setting(True, "Q = -inf for moves into known walls or off the grid")
     trajectory: str = setting("paper", "channel 0 encoding of the simulator: paper (1 current, 0.5 visited) or visits (visit counts)")
-    observation: str = setting("paper", "what the network sees: paper (the four raw channels) or belief (and the posterior over source cells from the robot's readings)")
+    observation: str = setting("paper", "what the network sees: paper (the four raw channels), belief (and the posterior over source cells from the robot's readings) or belief_distance (and that posterior's expected walking distance to the source from each cell)")
     randomize: dict = setting(dict, "domain randomization: {field: [low, high]} of world fields drawn uniformly per training and validation episode (--randomize FIELD=LOW:HIGH ...; docs/worlds.md); the teacher and the belief channel keep the world as given for their model; {}: none")
     # learning
     lr: float = setting(1e-3, "Adam's learning rate")

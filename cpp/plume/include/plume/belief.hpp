@@ -85,4 +85,21 @@ class PLUME_API SourceBelief {
   std::uint32_t epoch_ = 0;
 };
 
+// Moves between every pair of cells of the free region a search starts in, around the known walls,
+// and the posterior's expected walking distance to the source from each cell: the
+// expected_distance observation channel. Cells outside the region (walls, enclosed pockets) reach
+// no candidate source and read cells(), more than any walk.
+class PLUME_API WalkingDistances {
+ public:
+  // walls: the robot's map (copied); start: a free cell of it.
+  void reset(const WallMap& walls, Cell start);
+  // out[c] = sum_s P(s) moves(c, s), for the posterior p over source cells (row-major H x W,
+  // zero outside the start's region, as SourceBelief's always is).
+  void expected(const std::vector<double>& p, float* out) const;
+
+ private:
+  Eigen::MatrixXd moves_;  // moves_(c, s) for c, s in the region; 0 elsewhere
+  std::vector<bool> in_region_;
+};
+
 }  // namespace plume

@@ -22,21 +22,27 @@ enum class SourceMode { kRandom, kFixed };
 // Channel 0: the paper's (1 current cell, 0.5 visited), or visit counts (-n at the current cell
 // on its n-th visit, +n at other cells visited n times), which tells a policy it is looping.
 enum class TrajectoryEncoding { kPaper, kVisits };
-// What the robot is shown: the paper's four channels, or those and a fifth, the Bayesian posterior
-// over source cells from its own readings (plume/belief.hpp), which the belief learner reads.
-enum class Observation { kPaper, kBelief };
+// What the robot is shown: the paper's four channels; or those and a fifth, the Bayesian posterior
+// over source cells from its own readings (plume/belief.hpp), which the belief learner reads; or
+// those five and a sixth, the posterior's expected walking distance to the source from each cell.
+enum class Observation { kPaper, kBelief, kBeliefDistance };
 
 constexpr int kMinGridSize = 3;
 // The largest expected reading a config may give, a_s (1 + 1 / a_r) at the source: far above any
 // gas sensor's count, and low enough that a Poisson draw always fits an int and a float exactly.
 constexpr double kMaxExpectedReading = 1e6;
 constexpr int kMaxGridSize = 128;
+// The largest grid the expected_distance channel is computed for: its moves between every pair of
+// cells take cells^2 doubles (8 MiB here) per environment.
+constexpr int kMaxDistanceCells = 1024;
 constexpr int kNumActions = 4;    // 0 up (row-1), 1 down (row+1), 2 left (col-1), 3 right (col+1)
 constexpr int kPaperChannels = 4;  // trajectory, reading, wind (turns), walls
 constexpr int kBeliefChannels = 5; // ... and the posterior P(source at cell)
+constexpr int kBeliefDistanceChannels = 6;  // ... and E[moves from the cell to the source]
 // The names of the contract, in index order; the binding exports them to Python.
 constexpr std::array<const char*, kNumActions> kActionNames = {"up", "down", "left", "right"};
-constexpr std::array<const char*, kBeliefChannels> kChannelNames = {"trajectory", "reading", "wind_turns", "walls", "belief"};
+constexpr std::array<const char*, kBeliefDistanceChannels> kChannelNames = {"trajectory", "reading", "wind_turns", "walls",
+                                                                     "belief",     "expected_distance"};
 // Channel 0 codes of the paper's trajectory encoding.
 constexpr float kCurrentCell = 1.0f;
 constexpr float kVisitedCell = 0.5f;
@@ -100,7 +106,14 @@ struct PLUME_API EnvConfig {
   static const std::vector<std::string>& preset_names();
 
   int cells() const { return height * width; }
-  int channels() const { return observation == Observation::kBelief ? kBeliefChannels : kPaperChannels; }
+  int channels() const {
+    switch (observation) {
+      case Observation::kBelief: return kBeliefChannels;
+      case Observation::kBeliefDistance: return kBeliefDistanceChannels;
+      default: return kPaperChannels;
+    }
+  }
+  bool observes_belief() const { return observation != Observation::kPaper; }
   int obs_size() const { return channels() * height * width; }
 };
 

@@ -24,8 +24,9 @@ struct StepResult {
   bool success = false;
 };
 
-// Observation channels, each H x W, in this order; kBelief only with Observation::kBelief.
-enum Channel : int { kTrajectory = 0, kReading = 1, kWind = 2, kWalls = 3, kBelief = 4 };
+// Observation channels, each H x W, in this order; kBelief with a belief observation,
+// kExpectedDistance only with Observation::kBeliefDistance.
+enum Channel : int { kTrajectory = 0, kReading = 1, kWind = 2, kWalls = 3, kBelief = 4, kExpectedDistance = 5 };
 
 // Episode seeds fall into disjoint ranges by their top two bits, so training never meets a
 // validation or test episode: 00 training, 01 validation, 10 test.
@@ -110,7 +111,8 @@ class PLUME_API Env {
   double wind_angle_ = 0.0;
   float wind_turns_ = 0.0f;
   double measured_wind_angle_ = 0.0;
-  SourceBelief belief_;  // fed only with Observation::kBelief
+  SourceBelief belief_;  // fed only with a belief observation
+  WalkingDistances walking_;  // filled only with Observation::kBeliefDistance
   Rng perturb_rng_;  // draws only for EnvConfig's perturbations, so unperturbed episodes never touch it
   int steps_ = 0;
   int last_reading_ = 0;
