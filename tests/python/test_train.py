@@ -273,6 +273,25 @@ def test_resume_continues_the_counters_and_the_policy(smoke_run, tmp_path):
     assert torch.equal(later["replay"]["obs"][:kept], before["replay"]["obs"])
 
 
+def test_a_resumed_run_is_unfinished_until_it_ends_again(smoke_run, tmp_path, monkeypatch):
+    """A finished run gone on with a larger budget drops its summary.json, which marks a finished
+    run, until it writes a new one: one stopped on the way is never taken for finished."""
+    run = tmp_path / "resumed"
+    shutil.copytree(smoke_run, run)
+    done = json.loads((run / "summary.json").read_text())["counters"]["updates"]
+
+    def stopped(*args, **kwargs):
+        raise RuntimeError("stopped on the way")
+
+    monkeypatch.setattr(plumeseek.train, "q_loss", stopped)
+    with pytest.raises(RuntimeError, match="stopped on the way"):
+        train(small_settings(updates=done + 40), run, resume=True, progress=False)
+    assert not (run / "summary.json").exists()
+    monkeypatch.undo()
+    train(small_settings(updates=done + 40), run, resume=True, progress=False)
+    assert json.loads((run / "summary.json").read_text())["counters"]["updates"] >= done + 40
+
+
 def test_resume_of_a_checkpoint_without_a_replay_refills_it(smoke_run, tmp_path):
     """Checkpoints written before the replay was checkpointed still resume, from an empty replay."""
     run = tmp_path / "old"

@@ -397,6 +397,8 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         run.truncate_csv("metrics.csv", "episode", counters.episodes)
         run.truncate_csv("validation.csv", "updates", counters.updates)
         run.record_budget(cfg.updates, cfg.minutes)
+        # summary.json marks a finished run: a resumed one is unfinished until it writes a new one.
+        run.file("summary.json").unlink(missing_ok=True)
     else:
         run.create({"train": dataclasses.asdict(cfg), "env": env_config.to_dict(), "network": network.to_dict(),
                     "plumeseek_version": plumeseek.__version__}, over_unfinished_start=restart)
