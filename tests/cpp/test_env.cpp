@@ -976,8 +976,11 @@ TEST(BeliefObservation, ReasonsWithTheModelAndRefusesAModelOfAnotherGrid) {
 // The belief_distance observation: channels 0-4 are the belief observation's, bit for bit, and
 // channel 5 is sum_s P(s) BFS(cell, s) around the walls, or cells() where no walk reaches the
 // start's region (walls, enclosed pockets).
-TEST(BeliefDistanceObservation, IsTheMeanWalkToTheSourceUnderTheBelief) {
-  EnvConfig belief_config = EnvConfig::preset("all_random");
+// A new map every episode on all_random; one map kept across episodes on no_walls.
+class BeliefDistanceObservation : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(BeliefDistanceObservation, IsTheMeanWalkToTheSourceUnderTheBelief) {
+  EnvConfig belief_config = EnvConfig::preset(GetParam());
   belief_config.observation = plume::Observation::kBelief;
   EnvConfig config = belief_config;
   config.observation = plume::Observation::kBeliefDistance;
@@ -1012,7 +1015,10 @@ TEST(BeliefDistanceObservation, IsTheMeanWalkToTheSourceUnderTheBelief) {
   }
 }
 
-TEST(BeliefDistanceObservation, IsRefusedAboveItsGridSize) {
+INSTANTIATE_TEST_SUITE_P(Presets, BeliefDistanceObservation, ::testing::Values("all_random", "no_walls"),
+                         [](const ::testing::TestParamInfo<const char*>& info) { return std::string(info.param); });
+
+TEST(BeliefDistanceObservationGrid, IsRefusedAboveItsGridSize) {
   EnvConfig config;
   config.observation = plume::Observation::kBeliefDistance;
   config.height = config.width = 32;

@@ -179,13 +179,17 @@ void WalkingDistances::reset(const WallMap& walls, Cell start) {
   const std::vector<int> from_start = bfs_distances(walls, start);
   in_region_.assign(static_cast<std::size_t>(cells), false);
   for (int c = 0; c < cells; ++c) in_region_[static_cast<std::size_t>(c)] = from_start[static_cast<std::size_t>(c)] != kUnreachable;
+  // The moves depend on the map alone (0 between cells of different regions): a map met again,
+  // every episode of a configuration without random walls, keeps them.
+  if (walls_.rows() == walls.rows() && walls_.cols() == walls.cols() && (walls_ == walls).all()) return;
+  walls_ = walls;
   moves_.setZero(cells, cells);
   const int width = static_cast<int>(walls.cols());
   for (int s = 0; s < cells; ++s) {
-    if (!in_region_[static_cast<std::size_t>(s)]) continue;
+    if (walls.data()[s]) continue;
     const std::vector<int> from_s = bfs_distances(walls, Cell{s / width, s % width});
     for (int c = 0; c < cells; ++c)
-      if (in_region_[static_cast<std::size_t>(c)]) moves_(c, s) = from_s[static_cast<std::size_t>(c)];
+      if (from_s[static_cast<std::size_t>(c)] != kUnreachable) moves_(c, s) = from_s[static_cast<std::size_t>(c)];
   }
 }
 

@@ -91,14 +91,16 @@ class PLUME_API SourceBelief {
 // no candidate source and read cells(), more than any walk.
 class PLUME_API WalkingDistances {
  public:
-  // walls: the robot's map (copied); start: a free cell of it.
+  // walls: the robot's map (copied); start: a free cell of it. The moves are recomputed only for
+  // a map other than the last one.
   void reset(const WallMap& walls, Cell start);
   // out[c] = sum_s P(s) moves(c, s), for the posterior p over source cells (row-major H x W,
   // zero outside the start's region, as SourceBelief's always is).
   void expected(const std::vector<double>& p, float* out) const;
 
  private:
-  Eigen::MatrixXd moves_;  // moves_(c, s) for c, s in the region; 0 elsewhere
+  WallMap walls_;          // the map moves_ holds
+  Eigen::MatrixXd moves_;  // moves_(c, s) between free cells of one region; 0 elsewhere
   std::vector<bool> in_region_;
 };
 
