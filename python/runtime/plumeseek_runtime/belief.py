@@ -70,13 +70,12 @@ def bfs_distances(walls: np.ndarray, start: tuple[int, int]) -> np.ndarray:
     return distance
 
 
-def walking_distances(walls: np.ndarray, start: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """(cells, cells) moves between every pair of cells of the free region `start` lies in (0
-    outside it), and that region as a (cells,) mask: one breadth-first search from every cell of
-    the region, all of them advanced together a move at a time."""
+def walking_distances(walls: np.ndarray, region: np.ndarray) -> np.ndarray:
+    """(cells, cells) moves between every pair of cells of a free region ((cells,) mask; 0
+    outside it): one breadth-first search from every cell of the region, all of them advanced
+    together a move at a time."""
     height, width = walls.shape
     free = walls == 0
-    region = bfs_distances(walls, start).ravel() >= 0
     sources = np.flatnonzero(region)
     reached = np.zeros((sources.size, height, width), bool)
     reached[np.arange(sources.size), sources // width, sources % width] = True
@@ -94,7 +93,7 @@ def walking_distances(walls: np.ndarray, start: tuple[int, int]) -> tuple[np.nda
         moves_from[frontier] = moves
     table = np.zeros((walls.size, walls.size))
     table[:, sources] = moves_from.reshape(sources.size, walls.size).T
-    return table, region
+    return table
 
 
 class BeliefTracker:
@@ -123,15 +122,14 @@ class BeliefTracker:
         self.has_walls = bool(self.walls.any())
         cells = self.height * self.width
         self.rows, self.cols = np.divmod(np.arange(cells), self.width)
-        reachable = bfs_distances(self.walls, self.start).ravel() >= 0
+        self.region = bfs_distances(self.walls, self.start).ravel() >= 0  # the free cells reachable from the start
         far = np.abs(self.rows - self.start[0]) + np.abs(self.cols - self.start[1]) >= int(model["min_start_distance"])
-        prior = (reachable & far).astype(np.float64)
+        prior = (self.region & far).astype(np.float64)
         if prior.sum() == 0:
             raise ValueError(f"no candidate source: no free cell reachable from start {self.start} lies at distance "
                              f">= min_start_distance {int(model['min_start_distance'])}")
         self.belief = prior / prior.sum()
         self.moves: np.ndarray | None = None  # moves between every pair of cells, on first use
-        self.in_region: np.ndarray | None = None
         self.columns: dict[int, np.ndarray] = {}  # lambda at a cell for every candidate source
         self.blocked: dict[int, np.ndarray] = {}  # line of sight from every source to a cell
         if self.has_walls and cells <= PRECOMPUTE_CELLS:
@@ -150,9 +148,9 @@ class BeliefTracker:
         pockets). The expected_distance channel of a belief_distance policy, as the C++
         WalkingDistances computes it."""
         if self.moves is None:
-            self.moves, self.in_region = walking_distances(self.walls, self.start)
+            self.moves = walking_distances(self.walls, self.region)
         cells = self.height * self.width
-        return np.where(self.in_region, self.moves @ self.belief, float(cells)).reshape(self.height, self.width)
+        return np.where(self.region, self.moves @ self.belief, float(cells)).reshape(self.height, self.width)
 
     def entropy_bits(self) -> float:
         p = self.belief[self.belief > 0]

@@ -82,8 +82,9 @@ class DRQN(nn.Module):
         padding = (2, 1, 1) if config.conv == "padded" else (0, 0, 0)
         # current cell, visited (or log1p visits), log1p(reading), wind cos, wind sin, walls; the
         # posterior as a density (H W P, 1 where uniform over the grid) when it is observed; and
-        # the nearness 1 / (1 + expected walking distance) when that is
-        in_channels = 6 + {"paper": 0, "belief": 1, "belief_distance": 2}[config.observation]
+        # the nearness 1 / (1 + expected walking distance) when that is: one plane per raw channel,
+        # two for the trajectory and two for the wind
+        in_channels = config.obs_channels + 2
         self.convs = nn.ModuleList(
             nn.Conv2d(c_in, config.channels, kernel, stride=1, padding=p)
             for c_in, kernel, p in zip((in_channels, config.channels, config.channels), (5, 3, 3), padding)
