@@ -337,6 +337,8 @@ PYBIND11_MODULE(_core, m) {
       })
       .def(py::pickle([](const EnvConfig& c) { return to_dict(c); },
                       [](const py::dict& d) { return from_kwargs(d); }))
+      .def_property_readonly("perturbed", &EnvConfig::perturbed,
+                             "Whether the world differs from the plume model the searchers reason with (a wind or sensor perturbation).")
       .def_property_readonly("channels", &EnvConfig::channels, "Observation channels: 4, 5 with observation='belief', 6 with 'belief_distance'.")
       .def_property_readonly("obs_shape", [](const EnvConfig& c) {
         return py::make_tuple(c.channels(), c.height, c.width);
@@ -564,9 +566,9 @@ PYBIND11_MODULE(_core, m) {
   py::class_<SourceBelief>(m, "SourceBelief", "The infotaxis posterior over source cells.")
       .def(py::init<>())
       .def("reset", [](SourceBelief& b, Env& env, const std::optional<std::vector<std::tuple<double, double, double>>>& hypotheses) {
-             b.reset(env.config(), env.walls(), env.position(), env.wind_angle(), hypotheses_of(hypotheses));
+             b.reset(env.config(), env.walls(), env.start(), env.wind_angle(), hypotheses_of(hypotheses));
            }, py::arg("env"), py::arg("hypotheses") = py::none(), py::keep_alive<1, 2>(),
-           "The prior at the env's start, with its true wind; hypotheses: as make_policy's.")
+           "The prior at the env's start (at any step of its episode), with its true wind; hypotheses: as make_policy's.")
       .def_property_readonly("hypothesis_probabilities", &SourceBelief::hypothesis_probabilities)
       .def("observe", [](SourceBelief& b, int row, int col, int reading) { b.observe({row, col}, reading); },
            py::arg("row"), py::arg("col"), py::arg("reading"))

@@ -81,6 +81,11 @@ class EnvConfig:
     @property
     def obs_shape(self) -> tuple[int, int, int]:
         ...
+    @property
+    def perturbed(self) -> bool:
+        """
+        Whether the world differs from the plume model the searchers reason with (a wind or sensor perturbation).
+        """
 class Env:
     def __init__(self, config: EnvConfig, model: EnvConfig | None = None, randomize: dict[str, tuple[typing.SupportsFloat, typing.SupportsFloat]] | None = None) -> None:
         """
@@ -250,7 +255,7 @@ class SourceBelief:
         ...
     def reset(self, env: Env, hypotheses: list[tuple[typing.SupportsFloat, typing.SupportsFloat, typing.SupportsFloat]] | None = None) -> None:
         """
-        The prior at the env's start, with its true wind; hypotheses: as make_policy's.
+        The prior at the env's start (at any step of its episode), with its true wind; hypotheses: as make_policy's.
         """
     def score_move(self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex) -> dict:
         ...

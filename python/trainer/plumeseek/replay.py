@@ -7,14 +7,18 @@ import numpy as np
 import torch
 
 
+OUTLOOK_ARRAYS = ("lam", "expected_reward", "next_cell")
+
+
 class EpisodeReplay:
     """Whole episodes in one ring of observation slots. An episode of T moves takes T + 1
     consecutive slots (its observations s_0 .. s_T); slot k < T also holds the move made there.
     n-step returns are computed once, when the episode arrives."""
 
-    SLOT_ARRAYS = ("obs", "action", "teacher_action", "ret", "discount", "boot", "start", "end", "state")
+    SLOT_ARRAYS = ("obs", "action", "teacher_action", "ret", "discount", "boot", "start", "end", "state", *OUTLOOK_ARRAYS)
 
-    def __init__(self, capacity: int, obs_shape: tuple, gamma: float, n_step: int, state_shape: tuple | None, rng: np.random.Generator):
+    def __init__(self, capacity: int, obs_shape: tuple, gamma: float, n_step: int, state_shape: tuple | None, rng: np.random.Generator,
+                 outlook: bool = False):
         self.capacity = capacity
         self.gamma, self.n_step, self.rng = gamma, n_step, rng
         self.obs = np.zeros((capacity, *obs_shape), np.float32)
@@ -26,14 +30,20 @@ class EpisodeReplay:
         self.start = np.full(capacity, -1, np.int64)  # first slot of the episode; -1 empty
         self.end = np.zeros(capacity, np.int64)  # last slot (final observation) of the episode
         self.state = np.zeros((capacity, *state_shape), np.float32) if state_shape else None
+        # For the expected TD target (plumeseek.expected_target): per move, lambda at the new cell for
+        # every candidate source, the belief's expected immediate reward and the new cell.
+        cells = obs_shape[1] * obs_shape[2]
+        self.lam = np.zeros((capacity, cells), np.float32) if outlook else None
+        self.expected_reward = np.zeros(capacity, np.float32) if outlook else None
+        self.next_cell = np.zeros(capacity, np.int64) if outlook else None
         self.position = 0
         self.filled = 0  # slots [0, filled) have been written at least once
         self.transitions = 0
 
     def add(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminated: bool, states: np.ndarray | None = None,
-            teacher_actions: np.ndarray | None = None) -> None:
+            teacher_actions: np.ndarray | None = None, outlook: dict | None = None) -> None:
         """obs: (T + 1, ...) observations; actions, rewards, teacher_actions: (T,) (rewards
-        already shaped)."""
+        already shaped); outlook: OUTLOOK_ARRAYS, (T, ...) each, when the replay keeps them."""
         length = len(obs)
         if length > self.capacity:
             raise ValueError(f"an episode of {length} observations does not fit a replay of {self.capacity}")
@@ -53,6 +63,9 @@ class EpisodeReplay:
         self.end[lo:hi] = hi - 1
         if self.state is not None:
             self.state[lo:hi] = states
+        if self.lam is not None:
+            for name in OUTLOOK_ARRAYS:
+                getattr(self, name)[lo : hi - 1] = outlook[name]
         self.start[lo:hi] = lo  # last: a Ctrl-C checkpoint taken mid-add sees the slots as empty
         self.transitions += moves
         self.position = hi
@@ -110,6 +123,7 @@ class EpisodeReplay:
             "boot": np.minimum(steps + self.boot[idx], width - 1),
             "mask": loss_mask,
             "state": self.state[first] if self.state is not None else None,
+            **{name: getattr(self, name)[idx] for name in OUTLOOK_ARRAYS if getattr(self, name) is not None},
         }
 
     def _sample_move_slots(self, batch: int) -> np.ndarray:

@@ -26,9 +26,10 @@ from torch.nn import functional as F
 import plumeseek
 from plumeseek._core import Env, EnvConfig, VecEnv
 from plumeseek.evaluation import evaluate
+from plumeseek.expected_target import BeliefOutlook, expected_targets, unrolled
 from plumeseek.model import DRQN, NetworkConfig
 from plumeseek.policy_files import TorchPolicy, atomic_save, save_policy
-from plumeseek.replay import EpisodeReplay
+from plumeseek.replay import OUTLOOK_ARRAYS, EpisodeReplay
 from plumeseek.rollouts import EpisodesInProgress, Teacher
 from plumeseek.run_directory import EVAL_FIELDS, RunDirectory, plot_training_curves, write_json
 from plumeseek.tables import paper_tables
@@ -37,6 +38,7 @@ from plumeseek.worlds import World
 PRESETS = ("fast", "paper")
 LOSSES = ("mse", "huber")
 SEQUENCE_STATES = ("zeros", "stored")
+TD_TARGETS = ("sampled", "expected")
 # Searchers that act on what the robot observes (the oracle is told the source: no teacher).
 TEACHERS = ("none", "infotaxis", "space_aware_infotaxis")
 # EnvConfig fields that are training settings too (a world file may set them; they must agree).
@@ -77,7 +79,8 @@ class TrainConfig:
     # learning
     lr: float = setting(1e-3, "Adam's learning rate")
     gamma: float = setting(0.9, "discount factor")
-    n_step: int = setting(3, "steps of reward in each TD target")
+    n_step: int = setting(3, "steps of reward in each sampled TD target")
+    td_target: str = setting("sampled", "TD target: sampled (the n-step return of the readings the steps drew) or expected (one step, the expectation over every reading the belief's plume model predicts at the new cell, as Loisy and Eloy 2022; needs --observation belief, --n-step 1 and an unperturbed world)")
     loss: str = setting("huber", "TD loss: mse or huber")
     batch_size: int = setting(32, "sequences per gradient update")
     trace: int = setting(6, "steps per sampled sequence that the loss sees")
@@ -119,6 +122,20 @@ class TrainConfig:
             raise ValueError(f"preset must be one of {PRESETS}, got {self.preset!r}")
         if self.observation not in plumeseek.OBSERVATIONS:
             raise ValueError(f"observation must be one of {plumeseek.OBSERVATIONS}, got {self.observation!r}")
+        if self.td_target not in TD_TARGETS:
+            raise ValueError(f"td_target must be one of {TD_TARGETS}, got {self.td_target!r}")
+        if self.td_target == "expected":
+            # The expectation needs the posterior in the observation, and it is over one step.
+            if self.observation != "belief":
+                raise ValueError(f"td_target 'expected' needs observation 'belief' (the posterior it takes the expectation under), got {self.observation!r}")
+            if self.n_step != 1:
+                raise ValueError(f"td_target 'expected' is a one-step target: n_step must be 1, got {self.n_step!r}")
+            # The expectation is under the plume model the belief reasons with: the world must be that model.
+            if self.randomize:
+                raise ValueError(f"td_target 'expected' needs worlds the belief's plume model describes: no randomize, got {self.randomize!r}")
+            if self.env_config().perturbed:
+                raise ValueError(f"td_target 'expected' needs worlds the belief's plume model describes: world {self.world_name!r} "
+                                 "perturbs the wind or the sensor")
         if self.loss not in LOSSES:
             raise ValueError(f"loss must be one of {LOSSES}, got {self.loss!r}")
         if self.sequence_state not in SEQUENCE_STATES:
@@ -237,7 +254,9 @@ def teacher_weight_at(cfg: TrainConfig, updates: int) -> float:
 
 
 def q_loss(online: DRQN, target: DRQN, batch: dict, cfg: TrainConfig, device, teacher_weight: float) -> torch.Tensor:
-    """Double DQN on sequences: y = R^(n) + discount * Q_target(s', argmax_a Q_online(s', a));
+    """Double DQN on sequences: y = R^(n) + discount * Q_target(s', argmax_a Q_online(s', a)), or
+    with td_target "expected" that one-step target's expectation over the readings at s'
+    (plumeseek.expected_target);
     with a teacher, plus DQfD's large-margin loss max_a [Q(s, a) + margin * (a != a_T)] - Q(s, a_T)
     over the legal moves (Hester et al. 2018), its max softened at cfg.teacher_temperature, at
     weight `teacher_weight` (teacher_weight_at)."""
@@ -247,16 +266,25 @@ def q_loss(online: DRQN, target: DRQN, batch: dict, cfg: TrainConfig, device, te
         s = torch.as_tensor(batch["state"], device=device)  # (B, 2, layers, hidden)
         state = (s[:, 0].transpose(0, 1).contiguous(), s[:, 1].transpose(0, 1).contiguous())
     planes = online.encode(obs.flatten(0, 1))
-    q, _ = online.q_from_planes(planes, obs.shape[0], state)
+    mask = torch.as_tensor(batch["mask"], device=device)
+    if cfg.td_target == "expected":
+        q, h_on, c_on = unrolled(online, planes, obs.shape[0], state)
+        with torch.no_grad():
+            _, h_tg, c_tg = unrolled(target, planes, obs.shape[0], state)
+            y = expected_targets(online, target, obs, batch, mask, ((h_on.detach(), c_on.detach()), (h_tg, c_tg)), cfg.gamma,
+                                 cfg.env_config().success_distance, device)
+    else:
+        q, _ = online.q_from_planes(planes, obs.shape[0], state)
     legal = online.legal_actions(obs.flatten(0, 1)).view(q.shape) if cfg.mask_illegal else torch.ones_like(q, dtype=torch.bool)
-    with torch.no_grad():
-        q_target, _ = target.q_from_planes(planes, obs.shape[0], state)
-        choice = q.detach().masked_fill(~legal, -math.inf)
-        next_values = q_target.gather(-1, choice.argmax(-1, keepdim=True)).squeeze(-1)
-        boot = torch.as_tensor(batch["boot"], device=device)
-        y = torch.as_tensor(batch["ret"], device=device) + torch.as_tensor(batch["discount"], device=device) * next_values.gather(1, boot)
+    if cfg.td_target == "sampled":
+        with torch.no_grad():
+            q_target, _ = target.q_from_planes(planes, obs.shape[0], state)
+            choice = q.detach().masked_fill(~legal, -math.inf)
+            next_values = q_target.gather(-1, choice.argmax(-1, keepdim=True)).squeeze(-1)
+            boot = torch.as_tensor(batch["boot"], device=device)
+            y = torch.as_tensor(batch["ret"], device=device) + torch.as_tensor(batch["discount"], device=device) * next_values.gather(1, boot)
     taken = q.gather(-1, torch.as_tensor(batch["action"], device=device).unsqueeze(-1)).squeeze(-1)
-    mask = torch.as_tensor(batch["mask"], device=device, dtype=torch.float32)
+    mask = mask.float()
     error = F.huber_loss(taken, y, reduction="none") if cfg.loss == "huber" else (taken - y) ** 2
     loss = (error * mask).sum() / mask.sum().clamp(min=1.0)
     if teacher_weight > 0:
@@ -355,19 +383,23 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     optimizer = torch.optim.Adam(online.parameters(), lr=cfg.lr)
     stored = cfg.sequence_state == "stored"
     state_shape = (2, network.lstm_layers, network.lstm_hidden) if stored else None
-    replay = EpisodeReplay(cfg.replay_size, env_config.obs_shape, cfg.gamma, cfg.n_step, state_shape, np_rng)
+    expected = cfg.td_target == "expected"
+    replay = EpisodeReplay(cfg.replay_size, env_config.obs_shape, cfg.gamma, cfg.n_step, state_shape, np_rng, outlook=expected)
     n = cfg.num_envs
 
-    def start_envs(seed: int) -> tuple[VecEnv, Teacher | None]:
+    def start_envs(seed: int) -> tuple[VecEnv, Teacher | None, BeliefOutlook | None]:
         envs = VecEnv(env_config, n, seed=seed, stream="train", track_distances=cfg.shaping > 0, randomize=cfg.randomize or None)
         envs.reset()
         teacher = Teacher(cfg.teacher, envs) if cfg.teacher != "none" else None
         if teacher is not None:
             teacher.start(range(n))
-        return envs, teacher
+        outlook = BeliefOutlook(envs, env_config, cfg.gamma, cfg.shaping) if expected else None
+        if outlook is not None:
+            outlook.start(range(n))
+        return envs, teacher, outlook
 
-    envs, teacher = start_envs(plumeseek.train_episode_seed(cfg.seed, 0, 0))
-    playing = EpisodesInProgress(n, env_config.episode_length, env_config.obs_shape, state_shape)
+    envs, teacher, outlook = start_envs(plumeseek.train_episode_seed(cfg.seed, 0, 0))
+    playing = EpisodesInProgress(n, env_config.episode_length, env_config.obs_shape, state_shape, outlook=expected)
     h, c = online.initial_state(n, device)
     counters = Counters()
     update_debt, recent_loss, recent_success = 0.0, math.nan, []  # what the loop carries from step to step
@@ -390,10 +422,12 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
             replay.load_state_dict(checkpoint["replay"])
         if "playing" in checkpoint:
             playing.restore(checkpoint["playing"], envs, teacher)
+            if outlook is not None:
+                outlook.start(range(n))
             h, c = (t.to(device) for t in checkpoint["lstm"])
             update_debt, recent_loss, recent_success = checkpoint["loop"]["update_debt"], checkpoint["loop"]["recent_loss"], checkpoint["loop"]["recent_success"]
         else:  # a checkpoint without the episodes in progress: fresh training episodes
-            envs, teacher = start_envs(plumeseek.train_episode_seed(cfg.seed, 0, counters.resumes))
+            envs, teacher, outlook = start_envs(plumeseek.train_episode_seed(cfg.seed, 0, counters.resumes))
         run.truncate_csv("metrics.csv", "episode", counters.episodes)
         run.truncate_csv("validation.csv", "updates", counters.updates)
         run.record_budget(cfg.updates, cfg.minutes)
@@ -433,6 +467,9 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
                 actions = moves.copy()  # the warm-up is demonstrations, not random moves
         playing.obs[playing.rows, playing.length] = obs
         playing.actions[playing.rows, playing.length] = actions
+        if outlook is not None:
+            for name, values in outlook.record(obs, actions).items():
+                getattr(playing, name)[playing.rows, playing.length] = values
         return actions
 
     def step_envs(actions: np.ndarray) -> None:
@@ -459,7 +496,8 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
             length = playing.length[i]
             playing.obs[i, length] = envs.final_obs[i]
             replay.add(playing.obs[i, : length + 1], playing.actions[i, :length], playing.rewards[i, :length], bool(envs.terminated[i]),
-                       playing.states[i, : length + 1] if stored else None, playing.teacher_actions[i, :length] if teacher is not None else None)
+                       playing.states[i, : length + 1] if stored else None, playing.teacher_actions[i, :length] if teacher is not None else None,
+                       {name: getattr(playing, name)[i, :length] for name in OUTLOOK_ARRAYS} if outlook is not None else None)
             counters.episodes += 1
             success = bool(envs.success[i])
             recent_success = (recent_success + [float(success)])[-200:]
@@ -475,6 +513,8 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         if len(ended):
             if teacher is not None:
                 teacher.start(ended)
+            if outlook is not None:
+                outlook.start(ended)
             with torch.inference_mode():
                 h[:, ended] = 0.0
                 c[:, ended] = 0.0
