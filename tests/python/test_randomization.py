@@ -144,11 +144,11 @@ def started_env():
 
 def test_a_shipped_card_gives_the_ranges_as_the_option_that_trains_them():
     from plumeseek.cli import build_parser, reproduce_overrides
-    from plumeseek.reproduce import setting_option
+    from plumeseek.reproduce import settings_options
 
     args = build_parser().parse_args(["reproduce", "--observation", "belief", "--randomize", "a_s=0.25:4", "wind_offset_deg=-90:90"])
     overrides = reproduce_overrides(args)
     assert overrides == {"observation": "belief", "randomize": {"a_s": [0.25, 4.0], "wind_offset_deg": [-90.0, 90.0]}}
-    text = "".join(setting_option(k, v) for k, v in overrides.items())
+    text = settings_options(overrides)
     assert text == " --observation belief --randomize a_s=0.25:4 wind_offset_deg=-90:90"
     assert reproduce_overrides(build_parser().parse_args(["reproduce"])) is None

@@ -170,3 +170,20 @@ def test_a_belief_run_is_the_same_recipe_whether_its_world_or_its_settings_asked
     check_same_recipe(run, belief)
     with pytest.raises(ValueError, match=r"other settings \(observation='belief' there, 'paper' here, env.observation='belief' there, 'paper' here\)"):
         check_same_recipe(run, preset_config("fast", config="no_walls", updates=TINY_UPDATES, seed=0, **TINY))
+
+
+def test_any_training_setting_reaches_reproduce_and_its_card_gives_it_back():
+    from plumeseek.cli import build_parser, reproduce_overrides
+    from plumeseek.reproduce import settings_options
+
+    parser = build_parser()
+    argv = ["reproduce", "--observation", "belief", "--train-set", "td_target=expected", "n-step=1", "edge_walls=true"]
+    overrides = reproduce_overrides(parser.parse_args(argv))
+    assert overrides == {"observation": "belief", "td_target": "expected", "n_step": 1, "edge_walls": True}
+    text = settings_options(overrides)
+    assert text == " --observation belief --train-set edge_walls=true n_step=1 td_target=expected"
+    assert reproduce_overrides(parser.parse_args(["reproduce", *text.split()])) == overrides  # the card's command trains the same
+    for bad, named in (("n_step=two", "n_step takes an int"), ("seed=3", "--seeds"), ("observation=paper", "--observation"),
+                       ("learning_rate=1", "'learning_rate' is no training setting"), ("n_step", "FIELD=VALUE")):
+        with pytest.raises(ValueError, match=named):
+            reproduce_overrides(parser.parse_args(["reproduce", "--train-set", bad]))

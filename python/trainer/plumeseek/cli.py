@@ -165,8 +165,22 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def reproduce_overrides(args: argparse.Namespace) -> dict | None:
+    from plumeseek.sweep import check_overrides
+
     overrides = {"observation": args.observation, "randomize": ranges_of(args.randomize)}
-    return {k: v for k, v in overrides.items() if v is not None} or None
+    settings = dict(setting_pair(text) for text in args.train_set or ())
+    for name in settings.keys() & {"config", "world", "updates", "seed", *overrides}:
+        option = {"seed": "seeds", "world": "world"}.get(name, name)
+        raise ValueError(f"--train-set {name}: give it as --{option}")
+    return {**{k: v for k, v in overrides.items() if v is not None}, **check_overrides(settings)} or None
+
+
+def setting_pair(text: str) -> tuple[str, str]:
+    """FIELD=VALUE of --train-set; dashes in FIELD read as underscores, as in plumeseek train's options."""
+    name, _, value = text.partition("=")
+    if not name.strip() or not value:
+        raise ValueError(f"--train-set takes FIELD=VALUE, got {text!r}")
+    return name.strip().replace("-", "_"), value
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -248,6 +262,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_world_options(rp, "repeatable; default: all three presets", repeat=True)
     rp.add_argument("--observation", choices=OBSERVATIONS, default=None, help=setting_help("observation") + " (default: paper)")
     add_randomize_option(rp, setting_help("randomize") + "; the test episodes stay the world's own")
+    rp.add_argument("--train-set", nargs="+", metavar="FIELD=VALUE", default=None,
+                    help="any other training setting of plumeseek train --help, for every configuration and seed (e.g. td_target=expected n_step=1)")
     rp.add_argument("--models", default="models", help="where --skip-training finds the shipped policies")
     rp.add_argument("--ship", metavar="DIR", default=None, help="copy the trained policies and their cards into DIR (models/)")
     rp.set_defaults(run=cmd_reproduce)

@@ -244,15 +244,23 @@ def reproduce(out: str | os.PathLike = "runs/latest", updates: int = MAKE_RUN_UP
     if ship_to is not None:
         seeds_text = " ".join(str(s) for s in training_seeds)
         world_options = " ".join(f"--world {w.source}" if w.source else f"--config {w.name}" for w in worlds)
-        settings = "".join(setting_option(k, v) for k, v in (overrides or {}).items())
+        settings = settings_options(overrides or {})
         ship(out, Path(ship_to), f"plumeseek reproduce {world_options}{settings} --updates {updates} --seeds {seeds_text} "
                                  f"--episodes {episodes} --seed {seed} --ship {ship_to}", settings)
     log(f"done: {out / 'report.md'}")
     return out
 
 
+def settings_options(overrides: dict) -> str:
+    """Training settings as the reproduce options that give them: --observation, --randomize and
+    --train-set for the others."""
+    options = "".join(setting_option(k, v) for k, v in overrides.items() if k in ("observation", "randomize"))
+    others = [f"{k}={str(v).lower() if isinstance(v, bool) else v}" for k, v in overrides.items() if k not in ("observation", "randomize")]
+    return options + (" --train-set " + " ".join(others) if others else "")
+
+
 def setting_option(name: str, value) -> str:
-    """A training setting as the command-line option that gives it."""
+    """--observation or --randomize as the command-line option that gives it."""
     if name == "randomize":
         return " --randomize " + " ".join(f"{field}={low:g}:{high:g}" for field, (low, high) in value.items())
     return f" --{name.replace('_', '-')} {value}"
