@@ -136,6 +136,28 @@ def test_the_marginalising_searchers_in_the_robustness_grid(tmp_path):
         make_policy("infotaxis", hypotheses=[(1.0, 0.0, -1.0)]).begin_episode(*started_env())
 
 
+def test_evaluate_and_compare_take_the_marginalising_searchers_by_name(capsys):
+    world = EnvConfig.preset("no_walls").replace(wind_offset_deg=60.0)
+    named = evaluate("space_aware_infotaxis+marginal", world, episodes=10, model=EnvConfig.preset("no_walls"))
+    given = evaluate("space_aware_infotaxis", world, episodes=10, model=EnvConfig.preset("no_walls"),
+                     hypotheses=marginal_prior(EnvConfig.preset("no_walls"), {"a_s": (0.25, 4.0), "wind_offset_deg": (-90.0, 90.0)}))
+    assert named.policy == "space_aware_infotaxis+marginal"
+    assert (named.steps.tolist(), named.successes.tolist()) == (given.steps.tolist(), given.successes.tolist())
+    assert named.steps.tolist() != evaluate("space_aware_infotaxis", world, episodes=10, model=EnvConfig.preset("no_walls")).steps.tolist()
+
+    command = ["evaluate", "--config", "no_walls", "--episodes", "10", "--json", "--policy", "infotaxis+marginal"]
+    assert main([*command, "--prior", "a_s=0.5:2", "--prior-points", "3"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    exact = evaluate("infotaxis", "no_walls", episodes=10, hypotheses=marginal_prior(EnvConfig.preset("no_walls"), {"a_s": (0.5, 2.0)}, 3))
+    assert (printed["policy"], printed["steps_mean"]) == ("infotaxis+marginal", exact.steps_mean)
+    assert main(["evaluate", "--config", "no_walls", "--episodes", "5", "--policy", "greedy", "--prior-points", "3"]) == 2
+    assert "only a +marginal searcher (infotaxis+marginal, space_aware_infotaxis+marginal) takes a prior, not 'greedy'" in capsys.readouterr().err
+    assert main([*command, "--prior", "sensor_dropout=0:1"]) == 2
+    assert "sensor_dropout" in capsys.readouterr().err
+    assert main(["compare", "--config", "no_walls", "--episodes", "5", "--policies", "space_aware_infotaxis+marginal"]) == 0
+    assert "space_aware_infotaxis+marginal (ours)" in capsys.readouterr().out
+
+
 def started_env():
     env = Env(EnvConfig.preset("no_walls"))
     env.reset(0)

@@ -9,9 +9,9 @@ import sys
 import time
 
 from plumeseek._core import OBSERVATIONS, PRESETS
-from plumeseek.evaluation import BASELINES, evaluate, play_one
+from plumeseek.evaluation import BASELINES, DEFAULT_PRIOR, MARGINAL, MARGINALISING, PRIOR_POINTS, evaluate, marginal_prior, play_one
 from plumeseek.reproduce import MAKE_RUN_UPDATES
-from plumeseek.robustness import add_robustness_parser
+from plumeseek.robustness import add_prior_options, add_robustness_parser
 from plumeseek.sweep import add_sweep_parser
 from plumeseek.gym_env import GasSourceEnv
 from plumeseek.tables import format_tables
@@ -81,8 +81,15 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     [world] = worlds_of(args)
+    hypotheses = None
+    if args.policy in MARGINALISING:
+        prior = ranges_of(args.prior, "--prior")
+        points = PRIOR_POINTS if args.prior_points is None else args.prior_points
+        hypotheses = marginal_prior(world.env_config(), DEFAULT_PRIOR if prior is None else prior, points)
+    elif args.prior is not None or args.prior_points is not None:
+        raise ValueError(f"--prior and --prior-points: only a {MARGINAL} searcher ({', '.join(MARGINALISING)}) takes a prior, not {args.policy!r}")
     result = evaluate(args.policy, world, episodes=args.episodes, seed=args.seed, other_world=args.other_world,
-                      randomize=ranges_of(args.randomize))
+                      randomize=ranges_of(args.randomize), hypotheses=hypotheses)
     if args.json:
         print(json.dumps(result.summary()))
         return 0
@@ -213,12 +220,13 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(run=cmd_demo)
 
     ev = sub.add_parser("evaluate", help="evaluate a policy on seeded test episodes")
-    ev.add_argument("--policy", required=True, help=f"a baseline ({', '.join(BASELINES)}) or a policy file (.pt, .onnx)")
+    ev.add_argument("--policy", required=True, help=f"a baseline ({', '.join(BASELINES + MARGINALISING)}) or a policy file (.pt, .onnx)")
     add_world_options(ev, "an environment preset (default: all_random)")
     ev.add_argument("--other-world", action="store_true", help="evaluate a policy file on a wall map other than its own, on purpose")
     ev.add_argument("--episodes", type=positive_int, default=1000)
     ev.add_argument("--seed", type=seed_int, default=0)
     add_randomize_option(ev, "play test episodes whose world fields are drawn per episode (domain randomization, docs/worlds.md)")
+    add_prior_options(ev)
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(run=cmd_evaluate)
 
@@ -227,7 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--other-world", action="store_true", help="evaluate policy files on wall maps other than their own, on purpose")
     cmp_.add_argument("--episodes", type=positive_int, default=1000)
     cmp_.add_argument("--seed", type=seed_int, default=0)
-    cmp_.add_argument("--policies", nargs="+", default=list(BASELINES), help="baselines or policy files")
+    cmp_.add_argument("--policies", nargs="+", default=list(BASELINES), help=f"baselines ({', '.join(BASELINES + MARGINALISING)}) or policy files")
     cmp_.add_argument("--json", action="store_true")
     cmp_.set_defaults(run=cmd_compare)
 

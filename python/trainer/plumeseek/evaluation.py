@@ -23,6 +23,12 @@ from plumeseek.worlds import World, preset_world
 BASELINES = tuple(policy_names())
 # The baselines that keep a belief, which `hypotheses` can make marginalise.
 BELIEF_SEARCHERS = ("infotaxis", "space_aware_infotaxis")
+# A belief searcher named with MARGINAL marginalises over DEFAULT_PRIOR unless given `hypotheses`.
+MARGINAL = "+marginal"
+MARGINALISING = tuple(name + MARGINAL for name in BELIEF_SEARCHERS)
+# The robustness grid's release rates and wind offsets, as a uniform prior (a_s absolute).
+DEFAULT_PRIOR = {"a_s": (0.25, 4.0), "wind_offset_deg": (-90.0, 90.0)}
+PRIOR_POINTS = 5  # per field: 25 hypotheses for DEFAULT_PRIOR
 ACTION_RANGE = f"an action in 0..{NUM_ACTIONS - 1} ({', '.join(ACTIONS)})"
 STREAMS = ("validation", "test")
 
@@ -39,7 +45,7 @@ def episode_seeds(seed: int, episodes: int, stream: str = "test") -> np.ndarray:
 PRIOR_FIELDS = ("a_s", "wind_offset_deg", "sensor_background")
 
 
-def marginal_prior(model: EnvConfig, ranges: dict, points: int = 5) -> list[tuple[float, float, float]]:
+def marginal_prior(model: EnvConfig, ranges: dict, points: int = PRIOR_POINTS) -> list[tuple[float, float, float]]:
     """The hypotheses of a belief unsure of the model's release rate, wind offset or sensor
     background: for each field of `ranges` ({field: (low, high)}, a uniform prior, a_s absolute as
     in --randomize), the midpoints of `points` equal bins; every combination, equally likely."""
@@ -160,16 +166,24 @@ def evaluate(
     `config.observation` says. randomize: {field: (low, high)}, world fields drawn per episode
     from its seed (domain randomization; the model stays `config` as given, or `model`).
     hypotheses: for the infotaxis baselines, a prior their belief marginalises over
-    ([(release_scale, wind_offset_deg, background), ...], see marginal_prior).
+    ([(release_scale, wind_offset_deg, background), ...], see marginal_prior); a searcher named
+    with MARGINAL ("space_aware_infotaxis+marginal") takes marginal_prior(model, DEFAULT_PRIOR)
+    when none is given.
     """
     check_episodes(episodes)
     world = preset_world(config) if isinstance(config, str) else config if isinstance(config, World) else None
     env_config = world.env_config() if world is not None else resolve_config(config)
     seeds = episode_seeds(seed, episodes, stream)
     started = time.perf_counter()
-    if hypotheses is not None and policy not in BELIEF_SEARCHERS:
+    searcher = policy
+    if isinstance(policy, str) and policy in MARGINALISING:
+        searcher = policy.removesuffix(MARGINAL)
+        if hypotheses is None:
+            hypotheses = marginal_prior(model or env_config, DEFAULT_PRIOR)
+    elif hypotheses is not None and policy not in BELIEF_SEARCHERS:
         raise ValueError(f"hypotheses: only the infotaxis baselines keep a belief to marginalise, not {policy!r}")
-    name, outcome = _play(policy, env_config, seeds, seed, stream, greedy_random_ties, other_world, model, randomize, hypotheses)
+    name, outcome = _play(searcher, env_config, seeds, seed, stream, greedy_random_ties, other_world, model, randomize, hypotheses)
+    name = policy if searcher is not policy else name
     elapsed = time.perf_counter() - started
     return EvaluationResult(
         policy=name,
@@ -194,7 +208,7 @@ def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world, 
         path = os.fspath(policy)
         if not os.path.exists(path):
             raise ValueError(
-                f"policy {path!r} is neither a baseline ({', '.join(BASELINES)}) nor an existing policy file"
+                f"policy {path!r} is neither a baseline ({', '.join(BASELINES + MARGINALISING)}) nor an existing policy file"
             )
         from plumeseek.policy_files import load_policy, observed_by
 

@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 
 from plumeseek._core import PRESETS, EnvConfig
-from plumeseek.evaluation import BASELINES, BELIEF_SEARCHERS, check_episodes, evaluate, marginal_prior
+from plumeseek.evaluation import BASELINES, DEFAULT_PRIOR, MARGINAL, MARGINALISING, PRIOR_POINTS, check_episodes, evaluate, marginal_prior
 from plumeseek.run_directory import write_json
 from plumeseek.stats import bootstrap, interval_text
 from plumeseek.worlds import field_range, ranges_of
@@ -38,12 +38,6 @@ COMBINED = {
 }
 
 
-MARGINAL = "+marginal"
-MARGINALISING = tuple(name + MARGINAL for name in BELIEF_SEARCHERS)
-# The release rates and wind offsets of the grid, as a uniform prior.
-DEFAULT_PRIOR = {"a_s": (0.25, 4.0), "wind_offset_deg": (-90.0, 90.0)}
-
-
 def perturbed(model: EnvConfig, settings: dict) -> EnvConfig:
     """The world: the model with the given axis values."""
     fields = {}
@@ -54,7 +48,7 @@ def perturbed(model: EnvConfig, settings: dict) -> EnvConfig:
 
 
 def robustness(config: str, policies: list[str], episodes: int = 1000, seed: int = 0, out: str | os.PathLike = "runs/robustness",
-               prior: dict | None = None, prior_points: int = 5) -> dict:
+               prior: dict | None = None, prior_points: int = PRIOR_POINTS) -> dict:
     """prior, prior_points: the marginalising searchers' prior (marginal_prior; default DEFAULT_PRIOR)."""
     if config not in PRESETS:
         raise ValueError(f"config must be one of {', '.join(PRESETS)}, got {config!r}")
@@ -88,10 +82,7 @@ def robustness(config: str, policies: list[str], episodes: int = 1000, seed: int
     def play(world: EnvConfig) -> dict:
         results = {}
         for policy, name in zip(policies, names):
-            if policy in MARGINALISING:
-                r = evaluate(policy.removesuffix(MARGINAL), world, episodes=episodes, seed=seed, model=model, hypotheses=hypotheses)
-            else:
-                r = evaluate(policy, world, episodes=episodes, seed=seed, model=model)
+            r = evaluate(policy, world, episodes=episodes, seed=seed, model=model, hypotheses=hypotheses if policy in MARGINALISING else None)
             results[name] = {"success_rate": r.success_rate, "steps_mean": r.steps_mean}
         return results
 
@@ -192,6 +183,14 @@ def draw(report: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def add_prior_options(parser: argparse.ArgumentParser) -> None:
+    """--prior and --prior-points of the MARGINAL searchers (marginal_prior)."""
+    parser.add_argument("--prior", nargs="+", type=field_range, metavar="FIELD=LOW:HIGH", default=None,
+                        help=f"the {MARGINAL} searchers' uniform prior (a_s, wind_offset_deg, sensor_background; default: "
+                             + " ".join(f"{f}={lo:g}:{hi:g}" for f, (lo, hi) in DEFAULT_PRIOR.items()) + ")")
+    parser.add_argument("--prior-points", type=int, default=None, help=f"points per prior field (midpoints of equal bins; default: {PRIOR_POINTS})")
+
+
 def add_robustness_parser(subparsers) -> None:
     parser = subparsers.add_parser("robustness", help="every policy on worlds that differ from the model, axis by axis",
                                    description=__doc__.split("\n\n")[0])
@@ -199,10 +198,7 @@ def add_robustness_parser(subparsers) -> None:
     parser.add_argument("--policies", nargs="+", default=list(BASELINES),
                         help=f"baselines ({', '.join(BASELINES + MARGINALISING)}), policy files (.pt, .onnx) or folders of "
                              "training seeds (reproduce's OUT/CONFIG: every seed*/policy.pt, and their mean and 95 %% interval)")
-    parser.add_argument("--prior", nargs="+", type=field_range, metavar="FIELD=LOW:HIGH", default=None,
-                        help="the marginalising searchers' uniform prior (a_s, wind_offset_deg, sensor_background; default: "
-                             + " ".join(f"{f}={lo:g}:{hi:g}" for f, (lo, hi) in DEFAULT_PRIOR.items()) + ")")
-    parser.add_argument("--prior-points", type=int, default=5, help="points per prior field (midpoints of equal bins)")
+    add_prior_options(parser)
     parser.add_argument("--episodes", type=int, default=1000, help="test episodes per cell")
     parser.add_argument("--seed", type=int, default=0, help="seed of the test episodes")
     parser.add_argument("--out", default="runs/robustness")
@@ -211,7 +207,7 @@ def add_robustness_parser(subparsers) -> None:
 
 def cmd_robustness(args: argparse.Namespace) -> int:
     report = robustness(args.config, args.policies, episodes=args.episodes, seed=args.seed, out=args.out,
-                        prior=ranges_of(args.prior, "--prior"), prior_points=args.prior_points)
+                        prior=ranges_of(args.prior, "--prior"), prior_points=PRIOR_POINTS if args.prior_points is None else args.prior_points)
     print(render(report))
     print(f"wrote {Path(args.out) / 'robustness.json'}, robustness.md and robustness.png")
     return 0
