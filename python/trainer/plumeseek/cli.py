@@ -9,7 +9,7 @@ import sys
 import time
 
 from plumeseek._core import OBSERVATIONS, PRESETS
-from plumeseek.evaluation import BASELINES, DEFAULT_PRIOR, MARGINAL, MARGINALISING, PRIOR_POINTS, evaluate, marginal_prior, play_one
+from plumeseek.evaluation import BASELINES, MARGINAL, MARGINALISING, evaluate, marginal_prior, play_one
 from plumeseek.reproduce import MAKE_RUN_UPDATES
 from plumeseek.robustness import add_prior_options, add_robustness_parser
 from plumeseek.sweep import add_sweep_parser
@@ -83,9 +83,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     [world] = worlds_of(args)
     hypotheses = None
     if args.policy in MARGINALISING:
-        prior = ranges_of(args.prior, "--prior")
-        points = PRIOR_POINTS if args.prior_points is None else args.prior_points
-        hypotheses = marginal_prior(world.env_config(), DEFAULT_PRIOR if prior is None else prior, points)
+        hypotheses = marginal_prior(world.env_config(), ranges_of(args.prior, "--prior"), args.prior_points)
     elif args.prior is not None or args.prior_points is not None:
         raise ValueError(f"--prior and --prior-points: only a {MARGINAL} searcher ({', '.join(MARGINALISING)}) takes a prior, not {args.policy!r}")
     result = evaluate(args.policy, world, episodes=args.episodes, seed=args.seed, other_world=args.other_world,

@@ -45,10 +45,13 @@ def episode_seeds(seed: int, episodes: int, stream: str = "test") -> np.ndarray:
 PRIOR_FIELDS = ("a_s", "wind_offset_deg", "sensor_background")
 
 
-def marginal_prior(model: EnvConfig, ranges: dict, points: int = PRIOR_POINTS) -> list[tuple[float, float, float]]:
+def marginal_prior(model: EnvConfig, ranges: dict | None = None, points: int | None = None) -> list[tuple[float, float, float]]:
     """The hypotheses of a belief unsure of the model's release rate, wind offset or sensor
     background: for each field of `ranges` ({field: (low, high)}, a uniform prior, a_s absolute as
-    in --randomize), the midpoints of `points` equal bins; every combination, equally likely."""
+    in --randomize; default DEFAULT_PRIOR), the midpoints of `points` (default PRIOR_POINTS) equal
+    bins; every combination, equally likely."""
+    ranges = DEFAULT_PRIOR if ranges is None else ranges
+    points = PRIOR_POINTS if points is None else points
     if isinstance(points, bool) or not isinstance(points, int) or points < 1:
         raise ValueError(f"points must be an integer >= 1, got {points!r}")
     unknown = sorted(set(ranges) - set(PRIOR_FIELDS))
@@ -179,7 +182,7 @@ def evaluate(
     if isinstance(policy, str) and policy in MARGINALISING:
         searcher = policy.removesuffix(MARGINAL)
         if hypotheses is None:
-            hypotheses = marginal_prior(model or env_config, DEFAULT_PRIOR)
+            hypotheses = marginal_prior(model or env_config)
     elif hypotheses is not None and policy not in BELIEF_SEARCHERS:
         raise ValueError(f"hypotheses: only the infotaxis baselines keep a belief to marginalise, not {policy!r}")
     name, outcome = _play(searcher, env_config, seeds, seed, stream, greedy_random_ties, other_world, model, randomize, hypotheses)
