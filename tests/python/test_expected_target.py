@@ -199,8 +199,8 @@ def test_a_perturbed_world_is_refused_for_the_expected_target():
         preset_config("fast", config="no_walls", world=world, td_target="expected", observation="belief", n_step=1)
 
 
-EXPECTED = ["--observation", "belief", "--td-target", "expected", "--n-step", "1", "--updates", "300", "--eval-updates", "100",
-            "--checkpoint-updates", "100", "--teacher", "space_aware_infotaxis"]
+EXPECTED = ["--observation", "belief", "--td-target", "expected", "--n-step", "1", "--updates", "150", "--eval-updates", "50",
+            "--checkpoint-updates", "50", "--teacher", "space_aware_infotaxis"]
 
 
 def test_an_expected_target_run_is_reproducible_and_a_killed_one_resumes_to_the_same_weights(tmp_path):
@@ -214,7 +214,7 @@ def test_an_expected_target_run_is_reproducible_and_a_killed_one_resumes_to_the_
     killed = subprocess.run([sys.executable, "-c", SIGNAL_AT_WRITE, "checkpoint.pt", "1", "after", "SIGKILL", *cli_train(run, *EXPECTED)[3:]],
                             cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert killed.returncode == -9, killed.stderr[-2000:]
-    assert 0 < torch.load(run / CHECKPOINT, weights_only=False)["counters"]["updates"] < 300
+    assert 0 < torch.load(run / CHECKPOINT, weights_only=False)["counters"]["updates"] < 150
     resumed = subprocess.run([sys.executable, "-m", "plumeseek", "train", "--resume", str(run), "--quiet"], cwd=tmp_path,
                              capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr[-2000:]

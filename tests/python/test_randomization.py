@@ -75,7 +75,8 @@ def reading_callable(obs):
     return int(obs[1].sum()) % 4
 
 
-@pytest.mark.parametrize("policy", ["space_aware_infotaxis", "greedy", ReadingPolicy(), reading_callable], ids=str)
+@pytest.mark.parametrize("policy", ["space_aware_infotaxis", "greedy", ReadingPolicy(), reading_callable],
+                         ids=["space_aware_infotaxis", "greedy", "policy-object", "callable"])
 def test_a_range_of_one_value_evaluates_as_that_world_with_the_config_as_its_model(policy):
     base = EnvConfig.preset("no_walls")
     world = base.replace(a_s=3.0, sensor_background=0.5)

@@ -349,25 +349,27 @@ def test_an_existing_run_is_never_overwritten(smoke_run):
     assert {p.name: p.read_bytes() for p in smoke_run.iterdir() if p.is_file()} == before
 
 
-# Gradient updates a minute made here on 5 x 5 with small_settings (about 5,700), 30 % below; the
-# run is the same on every host, so the bound below holds with the margin measured at this budget.
-LEARNING_TEST_UPDATES = 4_000
+# Updates per learner on 5 x 5 with small_settings. The run is the same on every host, so the bound
+# below holds with the margin measured at these budgets (the teacher's learner: 95.7 % at 1,500
+# updates against the bound's 70.3 %; rewards alone take longer).
+LEARNING_TEST_UPDATES = {"space_aware_infotaxis": 1_500, "none": 4_000}
 
 
-@pytest.mark.parametrize("teacher", ["space_aware_infotaxis", "none"])
+@pytest.mark.parametrize("teacher", LEARNING_TEST_UPDATES)
 def test_short_training_beats_the_random_walk_by_a_wide_margin(tmp_path, teacher):
     """5 x 5 no_walls: a random walk finds the source in about a third of the test episodes; a
     short training, with the teacher or from rewards alone, must do far better on unseen (test)
     episodes. Budgeted in updates, so a slow host takes longer but learns the same."""
     config = plumeseek.EnvConfig.preset("no_walls").replace(height=5, width=5)
     random_rate = evaluate("random", config, episodes=300, seed=0).success_rate
-    cfg = small_settings(height=5, width=5, updates=LEARNING_TEST_UPDATES, eval_updates=LEARNING_TEST_UPDATES // 5, teacher=teacher)
+    updates = LEARNING_TEST_UPDATES[teacher]
+    cfg = small_settings(height=5, width=5, updates=updates, eval_updates=updates // 5, teacher=teacher)
     run = train(cfg, tmp_path / "learn", progress=False)
     learned = evaluate(run / "policy.pt", config, episodes=300, seed=0)
     assert learned.success_rate >= min(0.95, random_rate + 0.4), (learned.success_rate, random_rate)
     # policy.pt is the validation check with the highest mean return, the first of equals
     checks = read_rows(run / "validation.csv")
-    assert [int(c["updates"]) for c in checks] == [LEARNING_TEST_UPDATES // 5 * k for k in range(1, 6)]
+    assert [int(c["updates"]) for c in checks] == [updates // 5 * k for k in range(1, 6)]
     kept = max(checks, key=lambda c: float(c["reward_mean"]))
     _, payload = load_policy_file(run / "policy.pt")
     assert payload["validation"]["updates"] == int(kept["updates"])
@@ -405,7 +407,7 @@ def assert_same_run(a, b) -> None:
 
 # Small enough to run in seconds, with a teacher, checks between checkpoints and episodes in
 # progress at every checkpoint: every piece of state a resume must restore.
-REPRODUCIBLE = dict(updates=600, eval_updates=150, checkpoint_updates=100, teacher="space_aware_infotaxis")
+REPRODUCIBLE = dict(updates=300, eval_updates=75, checkpoint_updates=50, teacher="space_aware_infotaxis")
 
 
 @pytest.fixture(scope="module")
