@@ -97,8 +97,9 @@ cpp-package: system-deps
 	cmake --build build/robot_loop
 	build/robot_loop/robot_loop examples/robot_log.txt | tail -n 2
 
+# One worker per core; a file's tests stay on one worker, so its module fixtures run once.
 pytest: $(VENV)/.stamp-installed
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto --dist loadfile
 
 bench: setup
 	$(PY) benchmarks/bench_sim.py
