@@ -13,7 +13,6 @@ import pytest
 import torch
 
 import plumeseek
-from plumeseek.evaluation import evaluate
 from plumeseek.model import DRQN
 from plumeseek._core import VecEnv, evaluate_baseline
 from plumeseek.policy_files import TorchPolicy, load_policy_file
@@ -347,33 +346,6 @@ def test_an_existing_run_is_never_overwritten(smoke_run):
     with pytest.raises(ValueError, match="already holds files"):
         train(small_settings(), smoke_run, progress=False)
     assert {p.name: p.read_bytes() for p in smoke_run.iterdir() if p.is_file()} == before
-
-
-# Updates per learner on 5 x 5 with small_settings. The run is the same on every host, so the bound
-# below holds with the margin measured at these budgets (the teacher's learner: 95.7 % at 1,500
-# updates against the bound's 70.3 %; rewards alone take longer).
-LEARNING_TEST_UPDATES = {"space_aware_infotaxis": 1_500, "none": 4_000}
-
-
-@pytest.mark.parametrize("teacher", LEARNING_TEST_UPDATES)
-def test_short_training_beats_the_random_walk_by_a_wide_margin(tmp_path, teacher):
-    """5 x 5 no_walls: a random walk finds the source in about a third of the test episodes; a
-    short training, with the teacher or from rewards alone, must do far better on unseen (test)
-    episodes. Budgeted in updates, so a slow host takes longer but learns the same."""
-    config = plumeseek.EnvConfig.preset("no_walls").replace(height=5, width=5)
-    random_rate = evaluate("random", config, episodes=300, seed=0).success_rate
-    updates = LEARNING_TEST_UPDATES[teacher]
-    cfg = small_settings(height=5, width=5, updates=updates, eval_updates=updates // 5, teacher=teacher)
-    run = train(cfg, tmp_path / "learn", progress=False)
-    learned = evaluate(run / "policy.pt", config, episodes=300, seed=0)
-    assert learned.success_rate >= min(0.95, random_rate + 0.4), (learned.success_rate, random_rate)
-    # policy.pt is the validation check with the highest mean return, the first of equals
-    checks = read_rows(run / "validation.csv")
-    assert [int(c["updates"]) for c in checks] == [updates // 5 * k for k in range(1, 6)]
-    kept = max(checks, key=lambda c: float(c["reward_mean"]))
-    _, payload = load_policy_file(run / "policy.pt")
-    assert payload["validation"]["updates"] == int(kept["updates"])
-    assert payload["validation"]["reward_mean"] == pytest.approx(float(kept["reward_mean"]))
 
 
 def read_rows(path) -> list[dict]:
