@@ -6,7 +6,8 @@ next move, on the decisions of the same seeded test episodes of all_random.
 - space-aware infotaxis and infotaxis: plumeseek.ReadingSearcher (C++, through the binding; the
   same code a C++ robot links from the installed package);
 - the learned policies (--onnx, default models/all_random/policy.onnx): plumeseek_runtime.OnnxPolicy
-  (numpy + ONNX Runtime, one thread); for a belief policy, with BeliefTracker's update from the
+  (numpy + ONNX Runtime, one thread), with the file's revisit penalty (and greedy beside it when
+  it has one); for a belief policy, with BeliefTracker's update from the
   reading before it (its start, the map's lines of sight and, for belief_distance, its walking
   distances, counted in the first decision of each episode); and TorchPolicy (PyTorch, one thread) on a policy.pt (--policy-pt; skipped without one).
 Prints a markdown table of the median (p50) and mean decision (docs/deploy.md records it).
@@ -98,12 +99,15 @@ def main() -> None:
     rows = [("space-aware infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("space_aware_infotaxis", episodes)),
             ("infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("infotaxis", episodes))]
     for path in args.onnx:
-        policy = OnnxPolicy(path)
-        if policy.observation != "paper":
-            rows.append((f"DRQN, {policy.observation} observation", "BeliefTracker (numpy) + ONNX Runtime (1 thread)",
-                         time_belief_policy(policy, episodes)))
-        else:
-            rows.append(("DRQN", "ONNX Runtime, numpy (plumeseek_runtime, 1 thread)", time_recurrent(policy, episodes)))
+        # The file's own decision rule, and greedy beside it when the file has a revisit penalty.
+        penalty = OnnxPolicy(path).revisits.penalty
+        for policy in ([OnnxPolicy(path, revisit_penalty=0.0)] if penalty else []) + [OnnxPolicy(path)]:
+            rule = f"revisit penalty {policy.revisits.penalty:g}"
+            if policy.observation != "paper":
+                rows.append((f"DRQN, {policy.observation} observation, {rule}", "BeliefTracker (numpy) + ONNX Runtime (1 thread)",
+                             time_belief_policy(policy, episodes)))
+            else:
+                rows.append((f"DRQN, {rule}", "ONNX Runtime, numpy (plumeseek_runtime, 1 thread)", time_recurrent(policy, episodes)))
     if args.policy_pt:
         from plumeseek.policy_files import TorchPolicy, load_policy_file
 

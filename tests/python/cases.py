@@ -52,3 +52,27 @@ def field_configs():
     for name, walls in fixed_wall_maps().items():
         configs.append((f"fixed_{name}", EnvConfig(wall_mode="fixed", fixed_walls=walls, a_c=0.004)))
     return configs
+
+
+def export_random_policy(folder, seed: int, test_episodes: int, observation: str = "paper", head_scale: float = 1.0,
+                         validation: dict | None = None):
+    """A seeded random all_random network saved as folder/policy.pt and exported to
+    folder/policy.onnx (test results on `test_episodes`); head_scale spreads its Q-values.
+    Returns (folder, onnx path, the network)."""
+    import dataclasses
+
+    import torch
+
+    from plumeseek.export import export_onnx
+    from plumeseek.model import DRQN
+    from plumeseek.policy_files import save_policy
+    from plumeseek.train import preset_config
+
+    torch.manual_seed(seed)
+    cfg = preset_config("fast", config="all_random", observation=observation)
+    env = cfg.env_config()
+    model = DRQN(cfg.network(env))
+    with torch.no_grad():
+        model.head.weight.mul_(head_scale)
+    save_policy(folder / "policy.pt", model, env, dataclasses.asdict(cfg), validation or {"success_rate": 0.0})
+    return folder, export_onnx(folder, folder / "policy.onnx", test_episodes=test_episodes), model.eval()

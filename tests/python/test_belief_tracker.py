@@ -5,7 +5,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-import torch
 
 import plumeseek
 from plumeseek import EnvConfig, Env, ReadingSearcher, VecEnv
@@ -17,6 +16,8 @@ from plumeseek.policy_files import load_policy, save_policy
 from plumeseek.train import preset_config
 from plumeseek_runtime import BeliefTracker, OnnxPolicy
 from plumeseek_runtime.belief import bfs_distances, line_of_sight_blocked
+
+from cases import export_random_policy
 
 
 def recorded_steps(config: EnvConfig, episodes: int, policy: str = "space_aware_infotaxis"):
@@ -171,13 +172,8 @@ def test_a_bad_map_start_position_wind_or_model_is_refused_by_name():
 @pytest.fixture(scope="module", params=["belief", "belief_distance"])
 def belief_policy(request, tmp_path_factory):
     """A network of each belief observation (seeded random weights) saved as policy.pt and exported."""
-    torch.manual_seed(5)
-    cfg = preset_config("fast", config="all_random", observation=request.param)
-    env = cfg.env_config()
-    model = DRQN(cfg.network(env))
-    folder = tmp_path_factory.mktemp("belief")
-    save_policy(folder / "policy.pt", model, env, dataclasses.asdict(cfg), {"success_rate": 0.0})
-    return folder, export_onnx(folder, folder / "policy.onnx", test_episodes=50)
+    folder, path, _ = export_random_policy(tmp_path_factory.mktemp("belief"), seed=5, test_episodes=50, observation=request.param)
+    return folder, path
 
 
 def test_a_belief_policy_is_shown_the_belief_channel_on_any_config(belief_policy):

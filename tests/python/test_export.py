@@ -1,6 +1,5 @@
 """ONNX export and the torch-free runtime: contract, metadata, equivalence with PyTorch, bad input."""
 
-import dataclasses
 import json
 import subprocess
 import sys
@@ -13,24 +12,17 @@ import torch
 import plumeseek
 from plumeseek.evaluation import evaluate
 from plumeseek.export import export_onnx, float32_difference
-from plumeseek.model import DRQN, NetworkConfig
-from plumeseek.policy_files import TorchPolicy, save_policy
-from plumeseek.train import preset_config
+from plumeseek.policy_files import TorchPolicy
+
+from cases import export_random_policy
 
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
-    """A policy.pt with a slightly trained-looking (random, seeded) network, and its export."""
-    torch.manual_seed(3)
-    cfg = preset_config("fast", config="all_random")
-    env = cfg.env_config()
-    model = DRQN(cfg.network(env))
-    with torch.no_grad():  # spread the Q-values so argmax ties cannot hide disagreements
-        model.head.weight.mul_(20.0)
-    folder = tmp_path_factory.mktemp("export")
-    save_policy(folder / "policy.pt", model, env, dataclasses.asdict(cfg), {"success_rate": 0.5})
-    path = export_onnx(folder, folder / "policy.onnx", test_episodes=100)
-    return folder, path, model.eval()
+    """A policy.pt with a slightly trained-looking (random, seeded) network, and its export; its
+    Q-values spread so that argmax ties cannot hide disagreements."""
+    return export_random_policy(tmp_path_factory.mktemp("export"), seed=3, test_episodes=100, head_scale=20.0,
+                                validation={"success_rate": 0.5})
 
 
 def test_the_file_passes_the_full_checker_and_carries_its_contract(exported):

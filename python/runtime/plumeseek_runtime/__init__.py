@@ -28,9 +28,10 @@ import numpy as np
 import onnxruntime as ort
 
 from plumeseek_runtime.belief import BeliefTracker
+from plumeseek_runtime.revisits import RevisitPenalty, check_revisit_penalty
 
 __version__ = "0.1.0"
-__all__ = ["BeliefTracker", "OnnxPolicy"]
+__all__ = ["BeliefTracker", "OnnxPolicy", "RevisitPenalty"]
 
 INPUTS = {"obs": 4, "h": 3, "c": 3}  # name -> rank
 OUTPUTS = ("q", "h_out", "c_out")
@@ -38,9 +39,13 @@ OUTPUTS = ("q", "h_out", "c_out")
 
 class OnnxPolicy:
     """A recurrent policy from a plumeseek ``policy.onnx``: ``reset(batch)`` at the start of
-    an episode, then ``act(obs)`` once per sensor reading; (h, c) are kept between calls."""
+    an episode, then ``act(obs)`` once per sensor reading; (h, c) are kept between calls.
 
-    def __init__(self, path: str | os.PathLike, threads: int = 1):
+    revisit_penalty: act() lowers each move's Q-value by this much per earlier visit of the cell
+    it leads to (``RevisitPenalty``); None takes the file's metadata ``revisit_penalty`` (chosen
+    on validation episodes by ``plumeseek revisit-penalty``; 0, greedy, where it has none)."""
+
+    def __init__(self, path: str | os.PathLike, threads: int = 1, revisit_penalty: float | None = None):
         path = os.fspath(path)
         if not os.path.isfile(path):
             raise ValueError(f"ONNX policy file {path!r} does not exist")
@@ -59,6 +64,13 @@ class OnnxPolicy:
         self.height = int(self.metadata["grid_height"])
         self.width = int(self.metadata["grid_width"])
         self.layers, self.hidden = self._state_shape
+        if revisit_penalty is None:
+            try:
+                revisit_penalty = float(self.metadata.get("revisit_penalty", 0.0))
+            except ValueError:
+                raise ValueError(f"{path!r}: metadata revisit_penalty {self.metadata['revisit_penalty']!r} is not a number") from None
+        trajectory = json.loads(self.metadata.get("network_config", "{}")).get("trajectory", "paper")
+        self.revisits = RevisitPenalty(check_revisit_penalty(revisit_penalty), trajectory)
         self.reset(1)
 
     def _check_contract(self) -> None:
@@ -123,6 +135,7 @@ class OnnxPolicy:
         if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
             raise ValueError(f"batch must be an integer >= 1, got {batch!r}")
         batch = int(batch)
+        self.revisits.reset(batch, self.height, self.width)
         # A step allocates nothing: ORT reads and writes these arrays in place (IOBinding; they
         # live as long as the bindings). Two (h, c) pairs alternate: a step reads one, writes the other.
         self._obs = np.zeros((batch, self.channels, self.height, self.width), np.float32)
@@ -171,16 +184,22 @@ class OnnxPolicy:
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """Q-values (batch, actions), advancing the recurrent state by one step."""
         batched, single = self._batched(obs)
+        q = self._step(batched)
+        return q[0] if single else q
+
+    def _step(self, batched: np.ndarray) -> np.ndarray:
         np.copyto(self._obs, batched)
         self.session.run_with_iobinding(self._bindings[self._turn])
         self._turn ^= 1
-        q = self._q.copy()
-        return q[0] if single else q
+        return self._q.copy()
 
     def act(self, obs: np.ndarray):
-        """Greedy action(s): an int for one (C, H, W) observation, else an int64 array (batch,)."""
-        q = self.q_values(obs)
-        return int(np.argmax(q)) if q.ndim == 1 else q.argmax(axis=1)
+        """The best action(s) by the Q-values less the revisit penalty: an int for one (C, H, W)
+        observation, else an int64 array (batch,)."""
+        batched, single = self._batched(obs)
+        self.revisits.visit(batched)  # checks the trajectory channel before the LSTM state advances
+        q = self.revisits.penalised(self._step(batched))
+        return int(np.argmax(q[0])) if single else q.argmax(axis=1)
 
     def describe(self) -> dict:
         """The metadata the file carries, with its JSON fields decoded."""

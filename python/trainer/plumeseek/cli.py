@@ -9,7 +9,7 @@ import sys
 import time
 
 from plumeseek._core import OBSERVATIONS, PRESETS
-from plumeseek.evaluation import BASELINES, MARGINAL, MARGINALISING, evaluate, marginal_prior, play_one
+from plumeseek.evaluation import BASELINES, MARGINAL, MARGINALISING, REVISIT_PENALTIES, evaluate, marginal_prior, play_one
 from plumeseek.reproduce import MAKE_RUN_UPDATES
 from plumeseek.robustness import add_prior_options, add_robustness_parser
 from plumeseek.sweep import add_sweep_parser
@@ -87,7 +87,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     elif args.prior is not None or args.prior_points is not None:
         raise ValueError(f"--prior and --prior-points: only a {MARGINAL} searcher ({', '.join(MARGINALISING)}) takes a prior, not {args.policy!r}")
     result = evaluate(args.policy, world, episodes=args.episodes, seed=args.seed, other_world=args.other_world,
-                      randomize=ranges_of(args.randomize), hypotheses=hypotheses)
+                      randomize=ranges_of(args.randomize), hypotheses=hypotheses, revisit_penalty=args.revisit_penalty)
     if args.json:
         print(json.dumps(result.summary()))
         return 0
@@ -169,6 +169,23 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_revisit_penalty(args: argparse.Namespace) -> int:
+    from plumeseek.export import set_revisit_penalty
+
+    entries = set_revisit_penalty(args.policy, args.set, episodes=args.episodes, candidates=tuple(args.candidates))
+    if "revisit_penalty_validation" in entries:
+        print(f"{'penalty':>8} {'return':>8} {'gain (s.e.)':>16} {'success %':>10} {'steps':>7}   ({args.episodes} validation episodes)")
+        for row in json.loads(entries["revisit_penalty_validation"]):
+            gain = f"{row['gain']:+.3f} ({row['gain_standard_error']:.3f})"
+            print(f"{row['revisit_penalty']:>8g} {row['reward_mean']:>8.2f} {gain:>16} {100 * row['success_rate']:>10.1f} {row['steps_mean']:>7.2f}")
+    line = f"wrote revisit_penalty {entries['revisit_penalty']} into {args.policy}"
+    if "test_results" in entries:
+        test = json.loads(entries["test_results"])
+        line += f"; its test_results: {100 * test['success_rate']:.1f} % / {test['steps_mean']:.2f} steps on {test['episodes']} episodes"
+    print(line)
+    return 0
+
+
 def reproduce_overrides(args: argparse.Namespace) -> dict | None:
     from plumeseek.sweep import check_overrides
 
@@ -225,6 +242,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--seed", type=seed_int, default=0)
     add_randomize_option(ev, "play test episodes whose world fields are drawn per episode (domain randomization, docs/worlds.md)")
     add_prior_options(ev)
+    ev.add_argument("--revisit-penalty", type=float, default=None,
+                    help="a policy file's Q-value penalty per earlier visit of a move's cell (default: an .onnx file's own, "
+                         "none for a .pt file; docs/deploy.md)")
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(run=cmd_evaluate)
 
@@ -256,6 +276,13 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--test-episodes", type=int, default=1000, help="test episodes whose results go into the metadata (0: none)")
     ex.add_argument("--seed", type=seed_int, default=0, help="test seed")
     ex.set_defaults(run=cmd_export)
+
+    rv = sub.add_parser("revisit-penalty", help="choose a policy.onnx's revisit penalty on validation episodes and record it in the file")
+    rv.add_argument("policy", help="an exported .onnx file (rewritten in place: its metadata only)")
+    rv.add_argument("--set", type=float, default=None, metavar="PENALTY", help="record this penalty instead of choosing one")
+    rv.add_argument("--episodes", type=positive_int, default=1000, help="validation episodes per candidate")
+    rv.add_argument("--candidates", type=float, nargs="+", default=list(REVISIT_PENALTIES), help="the penalties tried")
+    rv.set_defaults(run=cmd_revisit_penalty)
 
     rp = sub.add_parser("reproduce", help="train, export and evaluate every configuration; write the paper's tables and figures")
     rp.add_argument("--out", default="runs/latest")

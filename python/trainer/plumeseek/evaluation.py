@@ -20,6 +20,11 @@ from plumeseek._core import ACTIONS, NUM_ACTIONS, EnvConfig, Env, VecEnv, evalua
 from plumeseek.gym_env import resolve_config
 from plumeseek.worlds import World, preset_world
 
+# The revisit penalties (OnnxPolicy's decision rule) tried on validation episodes: none, and
+# Q-value costs of a third, one and three times the teacher's margin per earlier visit.
+REVISIT_PENALTIES = (0.0, 1.0, 3.0, 10.0)
+SIGNIFICANT_GAIN = 2.0  # standard errors of the paired gain in validation return a penalty must beat
+
 BASELINES = tuple(policy_names())
 # The baselines that keep a belief, which `hypotheses` can make marginalise.
 BELIEF_SEARCHERS = ("infotaxis", "space_aware_infotaxis")
@@ -156,6 +161,7 @@ def evaluate(
     model: EnvConfig | None = None,
     randomize: dict | None = None,
     hypotheses: list | None = None,
+    revisit_penalty: float | None = None,
 ) -> EvaluationResult:
     """Plays `episodes` seeded episodes of `config` (a World, an EnvConfig or a preset name) with `policy`.
 
@@ -171,7 +177,8 @@ def evaluate(
     hypotheses: for the infotaxis baselines, a prior their belief marginalises over
     ([(release_scale, wind_offset_deg, background), ...], see marginal_prior); a searcher named
     with MARGINAL ("space_aware_infotaxis+marginal") takes marginal_prior(model, DEFAULT_PRIOR)
-    when none is given.
+    when none is given. revisit_penalty: a policy file's decision rule (OnnxPolicy; None: an
+    .onnx file's own, none for a .pt file).
     """
     check_episodes(episodes)
     world = preset_world(config) if isinstance(config, str) else config if isinstance(config, World) else None
@@ -185,7 +192,10 @@ def evaluate(
             hypotheses = marginal_prior(model or env_config)
     elif hypotheses is not None and policy not in BELIEF_SEARCHERS:
         raise ValueError(f"hypotheses: only the infotaxis baselines keep a belief to marginalise, not {policy!r}")
-    name, outcome = _play(searcher, env_config, seeds, seed, stream, greedy_random_ties, other_world, model, randomize, hypotheses)
+    if revisit_penalty is not None and not (isinstance(policy, (str, os.PathLike)) and os.fspath(policy).endswith((".pt", ".onnx"))):
+        raise ValueError(f"revisit_penalty: only a policy file (.pt, .onnx) takes a revisit penalty, not {policy!r}")
+    name, outcome = _play(searcher, env_config, seeds, seed, stream, greedy_random_ties, other_world, model, randomize, hypotheses,
+                          revisit_penalty)
     name = policy if searcher is not policy else name
     elapsed = time.perf_counter() - started
     return EvaluationResult(
@@ -204,7 +214,32 @@ def evaluate(
     )
 
 
-def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world, model, randomize, hypotheses):
+def revisit_penalty_on_validation(policy: str | os.PathLike, config: EnvConfig, episodes: int = 1000,
+                                  candidates: tuple = REVISIT_PENALTIES) -> tuple[float, list[dict]]:
+    """The revisit penalty (of `candidates`) a policy file decides with, chosen on `episodes`
+    validation episodes of `config`, and every candidate's validation result. Each candidate's
+    return is compared, episode by episode, with the smallest candidate's (0: greedy); the chosen
+    one is the candidate with the highest mean return among those whose mean gain exceeds
+    SIGNIFICANT_GAIN standard errors of that paired difference, else the smallest: a decision
+    rule changes the trained policy only where the validation episodes show that it pays."""
+    if not candidates:
+        raise ValueError("candidates: give at least one revisit penalty")
+    penalties = sorted(float(p) for p in candidates)
+    returns = {p: evaluate(policy, config, episodes=episodes, seed=0, stream="validation", revisit_penalty=p) for p in penalties}
+    base = returns[penalties[0]].rewards
+    table = []
+    for penalty, result in returns.items():
+        difference = result.rewards - base
+        error = float(difference.std(ddof=1) / math.sqrt(episodes)) if episodes > 1 else math.inf
+        table.append({"revisit_penalty": penalty, "episodes": episodes, "reward_mean": result.reward_mean,
+                      "success_rate": result.success_rate, "steps_mean": result.steps_mean,
+                      "gain": float(difference.mean()), "gain_standard_error": error})
+    paying = [row for row in table[1:] if row["gain"] > SIGNIFICANT_GAIN * row["gain_standard_error"]]
+    best = max(paying, key=lambda row: (row["reward_mean"], -row["revisit_penalty"])) if paying else table[0]
+    return best["revisit_penalty"], table
+
+
+def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world, model, randomize, hypotheses, revisit_penalty):
     if isinstance(policy, str) and policy in BASELINES:
         return policy, evaluate_baseline(policy, config, seeds, greedy_random_ties, model, randomize, hypotheses)
     if isinstance(policy, (str, os.PathLike)):
@@ -215,7 +250,7 @@ def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world, 
             )
         from plumeseek.policy_files import load_policy, observed_by
 
-        loaded = load_policy(path, config, other_world)
+        loaded = load_policy(path, config, other_world, revisit_penalty)
         return os.path.basename(path), _play_batched(loaded, observed_by(loaded, config), seed, stream, len(seeds), model, randomize)
     if hasattr(policy, "reset") and hasattr(policy, "act"):
         return type(policy).__name__, _play_batched(policy, config, seed, stream, len(seeds), model, randomize)

@@ -18,7 +18,7 @@ import onnx
 import torch
 
 import plumeseek
-from plumeseek.evaluation import play_first_episodes
+from plumeseek.evaluation import REVISIT_PENALTIES, play_first_episodes, revisit_penalty_on_validation
 from plumeseek.model import DRQN
 from plumeseek.policy_files import load_policy_file
 
@@ -118,11 +118,44 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
 
 
 def write_metadata(graph: onnx.ModelProto, entries: dict, path: Path) -> None:
-    for key, value in entries.items():
+    """Sets `entries` in the graph's metadata (replacing those keys) and saves it to `path`."""
+    kept = [(e.key, e.value) for e in graph.metadata_props if e.key not in entries]
+    del graph.metadata_props[:]
+    for key, value in kept + list(entries.items()):
         entry = graph.metadata_props.add()
         entry.key, entry.value = key, value
     onnx.checker.check_model(graph, full_check=True)
     onnx.save(graph, path)
+
+
+def set_revisit_penalty(path: str | os.PathLike, penalty: float | None = None, episodes: int = 1000,
+                        candidates: tuple = REVISIT_PENALTIES) -> dict:
+    """Writes a policy.onnx's revisit penalty into its metadata: `penalty`, or (None) the one
+    best on `episodes` validation episodes (revisit_penalty_on_validation, whose table goes into
+    `revisit_penalty_validation`). The `test_results` it carries are played again with it, on the
+    same test episodes. Returns the entries written."""
+    from plumeseek_runtime import OnnxPolicy
+    from plumeseek_runtime.revisits import check_revisit_penalty
+    from plumeseek.evaluation import evaluate
+
+    path = Path(path)
+    if path.suffix != ".onnx":
+        raise ValueError(f"policy {os.fspath(path)!r}: the revisit penalty is recorded in an exported .onnx file")
+    metadata = OnnxPolicy(path).metadata
+    config = plumeseek.EnvConfig.from_dict(json.loads(metadata["env_config"]))
+    entries = {}
+    if penalty is None:
+        penalty, table = revisit_penalty_on_validation(path, config, episodes, candidates)
+        entries["revisit_penalty_validation"] = json.dumps(table)
+    entries["revisit_penalty"] = repr(check_revisit_penalty(penalty))
+    if "test_results" in metadata:
+        recorded = json.loads(metadata["test_results"])
+        result = evaluate(path, config, episodes=recorded["episodes"], seed=recorded["seed"], revisit_penalty=penalty).summary()
+        entries["test_results"] = json.dumps({**result, "config": recorded.get("config"), "revisit_penalty": penalty})
+    tmp = path.with_suffix(".onnx.tmp")
+    write_metadata(onnx.load(path), entries, tmp)
+    os.replace(tmp, path)
+    return entries
 
 
 def verify_equivalence(model: DRQN, onnx_path: str | os.PathLike, payload: dict, episodes: int = 20) -> float:

@@ -14,23 +14,27 @@ import torch
 import plumeseek
 from plumeseek._core import EnvConfig
 from plumeseek.model import DRQN, NetworkConfig
+from plumeseek_runtime.revisits import RevisitPenalty
 
 POLICY_FORMAT = "plumeseek-policy-v1"
 
 
 class TorchPolicy:
-    """Greedy recurrent policy over a batch: reset(batch), then act(obs) once per step."""
+    """Recurrent policy over a batch: reset(batch), then act(obs) once per step; greedy on the
+    Q-values less the revisit penalty (plumeseek_runtime.RevisitPenalty; 0: greedy)."""
 
-    def __init__(self, model: DRQN, device="cpu", threads: int | None = 1):
+    def __init__(self, model: DRQN, device="cpu", threads: int | None = 1, revisit_penalty: float = 0.0):
         # One thread: on a 2-core machine a second one mostly waits for the busy core.
         if threads is not None:
             torch.set_num_threads(threads)
         self.model, self.device = model.eval(), torch.device(device)
         self.observation, self.channels = model.config.observation, model.config.obs_channels
+        self.revisits = RevisitPenalty(revisit_penalty, model.config.trajectory)
         self.reset(1)
 
     def reset(self, batch: int = 1) -> None:
         self.h, self.c = self.model.initial_state(batch, self.device)
+        self.revisits.reset(batch, self.model.config.height, self.model.config.width)
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         if obs.ndim != 4 or obs.shape[1] != self.channels:
@@ -40,7 +44,8 @@ class TorchPolicy:
         return q.cpu().numpy()
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        return self.q_values(obs).argmax(axis=1)
+        self.revisits.visit(obs)
+        return self.revisits.penalised(self.q_values(obs)).argmax(axis=1)
 
 
 def save_policy(path: Path, model: DRQN, env: EnvConfig, train_config: dict, validation: dict) -> None:
@@ -107,14 +112,15 @@ def observed_by(policy, config: EnvConfig) -> EnvConfig:
     return config if observation in (None, config.observation) else config.replace(observation=observation)
 
 
-def load_policy(path: str | os.PathLike, config: EnvConfig, other_world: bool = False):
+def load_policy(path: str | os.PathLike, config: EnvConfig, other_world: bool = False, revisit_penalty: float | None = None):
     """A batch policy (reset(batch), act(obs)) for `config`, from a .pt or .onnx file; its
-    `observation` says which observation it takes (observed_by)."""
+    `observation` says which observation it takes (observed_by). revisit_penalty: None takes an
+    .onnx file's own (its metadata) and none (0) for a .pt file."""
     path = os.fspath(path)
     if path.endswith(".onnx"):
         from plumeseek_runtime import OnnxPolicy
 
-        policy = OnnxPolicy(path)
+        policy = OnnxPolicy(path, revisit_penalty=revisit_penalty)
         if "env_config" not in policy.metadata:
             raise ValueError(f"{path!r}: metadata lacks env_config, the world the policy was trained on (not a plumeseek export?)")
         trained = json.loads(policy.metadata["env_config"])
@@ -123,5 +129,5 @@ def load_policy(path: str | os.PathLike, config: EnvConfig, other_world: bool = 
     if path.endswith(".pt"):
         model, payload = load_policy_file(path)
         check_world(path, payload["env_config"], config, other_world)
-        return TorchPolicy(model)
+        return TorchPolicy(model, revisit_penalty=revisit_penalty or 0.0)
     raise ValueError(f"policy file {path!r} must end in .pt (PyTorch) or .onnx (ONNX Runtime)")

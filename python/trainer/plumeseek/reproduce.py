@@ -21,7 +21,7 @@ import numpy as np
 
 import plumeseek
 from plumeseek._core import PRESETS, stream_episode_seed
-from plumeseek.evaluation import evaluate
+from plumeseek.evaluation import evaluate, revisit_penalty_on_validation
 from plumeseek.run_directory import read_json
 from plumeseek.stats import bootstrap, interval_text
 from plumeseek.tables import CONFIG_TITLES, TABLES, our_cell, paper_cell
@@ -123,12 +123,14 @@ def export_stage(world: World, folder: Path, chosen: int | None, episodes: int, 
         log(f"{world.name}: using the shipped {shipped}")
         return target
     source = folder / f"seed{chosen}"
-    if up_to_date(target, source / "policy.pt") and OnnxPolicy(target).describe()["train_config"]["seed"] == chosen:
-        return target
-    from plumeseek.export import export_onnx
+    from plumeseek.export import export_onnx, set_revisit_penalty
 
-    log(f"{world.name}: exporting seed {chosen} (best on validation) and verifying policy.onnx against PyTorch")
-    export_onnx(source, target, test_episodes=episodes, test_seed=seed)
+    if not (up_to_date(target, source / "policy.pt") and OnnxPolicy(target).describe()["train_config"]["seed"] == chosen):
+        log(f"{world.name}: exporting seed {chosen} (best on validation) and verifying policy.onnx against PyTorch")
+        export_onnx(source, target, test_episodes=episodes, test_seed=seed)
+    if "revisit_penalty_validation" not in OnnxPolicy(target).metadata:
+        log(f"{world.name}: choosing the revisit penalty on {episodes} validation episodes")
+        set_revisit_penalty(target, episodes=episodes)
     return target
 
 
@@ -147,8 +149,10 @@ def evaluate_stage(world: World, folder: Path, policy_path: Path, episodes: int,
         results[LEARNER] = {**recorded, "world": world.to_dict()}  # the export evaluated these very episodes through ONNX Runtime
     else:
         results[LEARNER] = evaluate(policy_path, world, episodes=episodes, seed=seed).summary()
+    penalty = OnnxPolicy(policy_path).revisits.penalty
+    results[LEARNER]["revisit_penalty"] = penalty
     if torch_policy is not None:
-        via_torch = evaluate(torch_policy, world, episodes=episodes, seed=seed).summary()
+        via_torch = evaluate(torch_policy, world, episodes=episodes, seed=seed, revisit_penalty=penalty).summary()
         same = round(via_torch["success_rate"] * episodes) == round(results[LEARNER]["success_rate"] * episodes)
         results[LEARNER]["pytorch_success_rate"] = via_torch["success_rate"]
         results[LEARNER]["pytorch_onnx_same_successes"] = same
@@ -169,16 +173,24 @@ def seeds_stage(world: World, folder: Path, trainings: dict[int, dict], chosen: 
     policies = [folder / f"seed{s}" / "policy.pt" for s in trainings]
     if path.exists() and all(up_to_date(path, p) for p in policies):
         recorded = read_json(path)
-        if [entry["seed"] for entry in recorded["per_seed"]] == list(trainings) and recorded["test_episodes"] == episodes:
+        if ([entry["seed"] for entry in recorded["per_seed"]] == list(trainings) and recorded["test_episodes"] == episodes
+                and "with_revisit_penalty" in recorded):
             return recorded
     per_seed = []
     for s, training in trainings.items():
-        test = evaluate(folder / f"seed{s}" / "policy.pt", world, episodes=episodes, seed=seed)
+        policy = folder / f"seed{s}" / "policy.pt"
+        test = evaluate(policy, world, episodes=episodes, seed=seed)
+        penalty, _ = revisit_penalty_on_validation(policy, world.env_config(), episodes)
+        penalised = evaluate(policy, world, episodes=episodes, seed=seed, revisit_penalty=penalty)
         per_seed.append({"seed": s, "threads": training["config"]["threads"], "updates": training["counters"]["updates"],
-                         "validation": training["counters"]["best"], "success_rate": test.success_rate, "steps_mean": test.steps_mean})
+                         "validation": training["counters"]["best"], "success_rate": test.success_rate, "steps_mean": test.steps_mean,
+                         "revisit_penalty": penalty, "with_revisit_penalty": {"success_rate": penalised.success_rate,
+                                                                             "steps_mean": penalised.steps_mean}})
     entry = {"per_seed": per_seed, "chosen": chosen, "test_episodes": episodes, "test_seed": seed,
              "success_rate": bootstrap([e["success_rate"] for e in per_seed]),
-             "steps_mean": bootstrap([e["steps_mean"] for e in per_seed])}
+             "steps_mean": bootstrap([e["steps_mean"] for e in per_seed]),
+             "with_revisit_penalty": {key: bootstrap([e["with_revisit_penalty"][key] for e in per_seed])
+                                      for key in ("success_rate", "steps_mean")}}
     path.write_text(json.dumps(entry, indent=2) + "\n")
     return entry
 
@@ -361,6 +373,9 @@ def render_report(report: dict) -> str:
         lines += [f"The DRQN rows are the policy of the training seed that scored best on the validation episodes "
                   f"(of seeds {', '.join(map(str, report['training_seeds']))}; chosen before the test episodes are played); "
                   "every seed's test numbers follow the tables.", ""]
+    penalties = ", ".join(f"{title(c)} {report['configs'][c]['results'][LEARNER].get('revisit_penalty', 0.0):g}" for c in configs)
+    lines += [f"The DRQN rows decide with the policy file's revisit penalty, chosen on validation episodes ({penalties}; "
+              "0 is greedy on the Q-values).", ""]
     for number, table_title, metric in TABLES:
         lines += [f"## Table {number}: {table_title}", "", f"| policy | {columns} |", "|---|" + "---|" * len(configs)]
         for key, name in (("random", "Random (paper)"), ("greedy", "Greedy (paper)"), ("drqn", "Ours (paper's DRQN)")):
@@ -371,15 +386,22 @@ def render_report(report: dict) -> str:
         lines.append("")
     if not report["skip_training"]:
         lines += ["## The learner across training seeds", "",
-                  "Each seed's kept `policy.pt` on the same test episodes; mean with a 95 % bootstrap interval across the seeds.", "",
-                  "| configuration | seeds | success % | steps | per seed: success % / steps (threads) | shipped: seed (validation return) |",
-                  "|---|---|---|---|---|---|"]
+                  "Each seed's kept `policy.pt` on the same test episodes; mean with a 95 % bootstrap interval across the seeds. "
+                  "Greedy on its Q-values, then with the revisit penalty that seed scored best with on as many "
+                  "validation episodes (docs/deploy.md), as the shipped `policy.onnx` decides.", "",
+                  "| configuration | seeds | success % | steps | per seed: success % / steps (threads) | with the revisit penalty: success % | steps | per seed: penalty: success % / steps | shipped: seed (validation return) |",
+                  "|---|---|---|---|---|---|---|---|---|"]
         for c in configs:
             seeds = report["configs"][c]["seeds"]
             per_seed = ", ".join(f"{e['seed']}: {100 * e['success_rate']:.1f} / {e['steps_mean']:.1f} ({e['threads']})" for e in seeds["per_seed"])
             shipped = next(e for e in seeds["per_seed"] if e["seed"] == seeds["chosen"])
+            penalised = seeds["with_revisit_penalty"]
+            per_seed_penalised = ", ".join(f"{e['revisit_penalty']:g}: {100 * e['with_revisit_penalty']['success_rate']:.1f} / "
+                                           f"{e['with_revisit_penalty']['steps_mean']:.1f}" for e in seeds["per_seed"])
             lines.append(f"| {title(c)} | {len(seeds['per_seed'])} | {interval_text(seeds['success_rate'], 100)} | "
-                         f"{interval_text(seeds['steps_mean'])} | {per_seed} | {seeds['chosen']} ({shipped['validation']['reward_mean']:.2f}) |")
+                         f"{interval_text(seeds['steps_mean'])} | {per_seed} | {interval_text(penalised['success_rate'], 100)} | "
+                         f"{interval_text(penalised['steps_mean'])} | {per_seed_penalised} | "
+                         f"{seeds['chosen']} ({shipped['validation']['reward_mean']:.2f}) |")
         lines.append("")
     lines += ["## Mean steps as a ratio to the oracle's (shortest path)", "", f"| policy | {columns} |", "|---|" + "---|" * len(configs)]
     for row in rows:

@@ -1,0 +1,216 @@
+"""The revisit penalty: the decision rule OnnxPolicy and TorchPolicy apply to their Q-values,
+its choice on validation episodes, and its record in a policy.onnx."""
+
+import json
+import math
+
+import numpy as np
+import onnx
+import pytest
+import plumeseek
+from plumeseek.cli import main
+from plumeseek.evaluation import REVISIT_PENALTIES, SIGNIFICANT_GAIN, evaluate, revisit_penalty_on_validation
+from plumeseek.export import set_revisit_penalty, write_metadata
+from plumeseek_runtime import OnnxPolicy, RevisitPenalty
+
+from cases import export_random_policy
+
+H = W = 5
+UP, DOWN, LEFT, RIGHT = range(4)
+
+
+def observation(row: int, col: int, visited=()) -> np.ndarray:
+    """One robot's (1, 4, H, W) observation at (row, col), the paper's trajectory encoding."""
+    obs = np.zeros((1, 4, H, W), np.float32)
+    for r, c in visited:
+        obs[0, 0, r, c] = plumeseek.TRAJECTORY_VISITED
+    obs[0, 0, row, col] = plumeseek.TRAJECTORY_CURRENT
+    return obs
+
+
+def test_a_move_costs_the_penalty_times_the_earlier_visits_of_its_cell():
+    rule = RevisitPenalty(2.0)
+    rule.reset(1, H, W)
+    q = np.array([[0.0, 0.0, 0.0, 0.0]])
+    for cell in [(2, 3), (2, 2), (2, 3), (2, 2)]:  # (2, 3) twice, (2, 2) twice with this decision
+        rule.visit(observation(*cell))
+        penalised = rule.penalised(q)
+    # From (2, 2): up (1, 2) and down (3, 2) never visited, left (2, 1) never, right (2, 3) twice.
+    np.testing.assert_array_equal(penalised, [[0.0, 0.0, 0.0, -4.0]])
+
+
+def test_masked_moves_stay_masked_and_off_grid_moves_cost_nothing_extra():
+    rule = RevisitPenalty(5.0)
+    rule.reset(1, H, W)
+    q = np.array([[-np.inf, 1.0, -np.inf, 2.0]])  # at the top-left corner: up and left are off the grid
+    rule.visit(observation(0, 0))
+    penalised = rule.penalised(q)
+    assert np.isneginf(penalised[0, UP]) and np.isneginf(penalised[0, LEFT])
+    np.testing.assert_array_equal(penalised[0, [DOWN, RIGHT]], [1.0, 2.0])
+
+
+def test_the_penalty_ends_a_back_and_forth_loop_that_greedy_decisions_keep():
+    """Q-values that send the robot from A right to B and from B left to A: greedy, it loops; a
+    penalty above the Q-values' margin sends it from B elsewhere than back to A."""
+    a, b = (2, 1), (2, 2)
+    q_at = {a: np.array([[0.0, 0.0, 0.0, 1.0]]), b: np.array([[0.0, 0.0, 1.0, 0.0]])}
+    moves = {UP: (-1, 0), DOWN: (1, 0), LEFT: (0, -1), RIGHT: (0, 1)}
+
+    def walk(penalty: float, steps: int = 6) -> list:
+        rule = RevisitPenalty(penalty)
+        rule.reset(1, H, W)
+        cell, path = a, [a]
+        for _ in range(steps):
+            if cell not in q_at:
+                break
+            rule.visit(observation(*cell))
+            action = int(rule.penalised(q_at[cell]).argmax())
+            cell = (cell[0] + moves[action][0], cell[1] + moves[action][1])
+            path.append(cell)
+        return path
+
+    assert walk(0.0) == [a, b, a, b, a, b, a]
+    escaped = walk(3.0)
+    assert escaped[:2] == [a, b] and escaped[2] not in (a, b)
+    slow = walk(0.5)  # below the margin: it goes back until the visits times the penalty reach it
+    assert slow[:4] == [a, b, a, b] and slow[4] not in (a, b)
+
+
+def test_each_robot_of_a_batch_counts_its_own_visits():
+    rule = RevisitPenalty(1.0)
+    rule.reset(2, H, W)
+    q = np.zeros((2, 4))
+    rule.visit(np.concatenate([observation(1, 1), observation(3, 3)]))
+    rule.visit(np.concatenate([observation(1, 2), observation(3, 2)]))
+    np.testing.assert_array_equal(rule.penalised(q), [[0, 0, -1, 0], [0, 0, 0, -1]])  # each back to its own cell
+
+
+def test_the_visit_count_encoding_marks_the_robot_with_a_negative_count():
+    rule = RevisitPenalty(1.0, trajectory="visits")
+    rule.reset(1, H, W)
+    obs = np.zeros((1, 4, H, W), np.float32)
+    obs[0, 0, 2, 2] = -1.0
+    rule.visit(obs)
+    obs[0, 0, 2, 2], obs[0, 0, 2, 3] = 1.0, -1.0
+    rule.visit(obs)
+    np.testing.assert_array_equal(rule.penalised(np.zeros((1, 4))), [[0, 0, -1, 0]])
+
+
+@pytest.mark.parametrize("value", [-1.0, math.nan, math.inf, True, "3", None])
+def test_a_penalty_that_is_not_a_finite_number_at_least_zero_is_refused(value):
+    with pytest.raises(ValueError, match="revisit_penalty must be a finite number >= 0"):
+        RevisitPenalty(value)
+
+
+def test_an_observation_without_exactly_one_robot_cell_is_refused():
+    rule = RevisitPenalty(1.0)
+    rule.reset(1, H, W)
+    with pytest.raises(ValueError, match=r"channel 0 \(trajectory\) of robot 0 marks 0 cells"):
+        rule.visit(np.zeros((1, 4, H, W), np.float32))
+    with pytest.raises(ValueError, match="call visit"):
+        rule.penalised(np.zeros((1, 4)))
+    with pytest.raises(ValueError, match="call reset"):
+        rule.visit(np.concatenate([observation(1, 1)] * 2))
+    with pytest.raises(ValueError, match="trajectory must be one of"):
+        RevisitPenalty(1.0, trajectory="breadcrumbs")
+
+
+def test_no_penalty_leaves_the_q_values_as_they_are_and_checks_nothing():
+    rule = RevisitPenalty(0.0)
+    q = np.array([[1.0, 2.0, 3.0, 4.0]])
+    rule.visit(np.zeros((1, 4, H, W), np.float32))
+    assert rule.penalised(q) is q
+
+
+@pytest.mark.parametrize("gains, chosen", [
+    ({1.0: 0.001, 3.0: 0.002}, 0.0),  # gains within the noise of 200 episodes: stay greedy
+    ({1.0: 0.5, 3.0: 1.0}, 3.0),     # the larger significant gain
+    ({1.0: 0.5, 3.0: -1.0}, 1.0),
+])
+def test_a_penalty_is_chosen_only_for_a_significant_gain_in_validation_return(monkeypatch, gains, chosen):
+    import plumeseek.evaluation as evaluation
+
+    noise = np.random.default_rng(0).normal(0.0, 1.0, size=(4, 200))
+    class Played:
+        def __init__(self, penalty):
+            # each episode's own difficulty (shared), and each penalty's own noise (about 0.01 on the mean gain)
+            self.rewards = 10.0 + gains.get(penalty, 0.0) + noise[3] * 3.0 + noise[{0.0: 0, 1.0: 1, 3.0: 2}[penalty]] * 0.1
+            self.reward_mean, self.success_rate, self.steps_mean = float(self.rewards.mean()), 1.0, 10.0
+
+    monkeypatch.setattr(evaluation, "evaluate", lambda policy, config, revisit_penalty, **_: Played(revisit_penalty))
+    penalty, table = revisit_penalty_on_validation("p.onnx", None, episodes=200, candidates=(3.0, 0.0, 1.0))
+    assert penalty == chosen and [row["revisit_penalty"] for row in table] == [0.0, 1.0, 3.0]
+
+
+# --------------------------------------------------------------------------- in a policy file
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    """A seeded random network's policy.pt and its export, with test results on 100 episodes."""
+    folder, path, _ = export_random_policy(tmp_path_factory.mktemp("revisits"), seed=5, test_episodes=100)
+    return folder, path
+
+
+def test_a_policy_file_decides_the_same_with_a_penalty_through_pytorch_and_onnx_runtime(exported):
+    folder, path = exported
+    greedy = evaluate(path, "all_random", episodes=200)
+    via_torch = evaluate(folder / "policy.pt", "all_random", episodes=200, revisit_penalty=3.0)
+    via_onnx = evaluate(path, "all_random", episodes=200, revisit_penalty=3.0)
+    np.testing.assert_array_equal(via_torch.steps, via_onnx.steps)
+    assert not np.array_equal(greedy.steps, via_onnx.steps)  # the rule changes this network's decisions
+    with pytest.raises(ValueError, match="only a policy file"):
+        evaluate("greedy", "all_random", episodes=10, revisit_penalty=1.0)
+
+
+def test_the_penalty_is_chosen_on_validation_and_recorded_with_the_test_results(exported, tmp_path):
+    _, source = exported
+    path = tmp_path / "policy.onnx"
+    path.write_bytes(source.read_bytes())
+    assert OnnxPolicy(path).revisits.penalty == 0.0  # an export decides greedily until a penalty is recorded
+    chosen, table = revisit_penalty_on_validation(path, plumeseek.EnvConfig.preset("all_random"), episodes=50)
+    entries = set_revisit_penalty(path, episodes=50)
+    recorded = json.loads(entries["revisit_penalty_validation"])
+    assert recorded == table and [row["revisit_penalty"] for row in table] == list(REVISIT_PENALTIES)
+    paying = [row for row in table[1:] if row["gain"] > SIGNIFICANT_GAIN * row["gain_standard_error"]]
+    assert chosen == (max(paying, key=lambda row: row["reward_mean"])["revisit_penalty"] if paying else 0.0)
+    policy = OnnxPolicy(path)
+    assert policy.revisits.penalty == chosen == float(policy.metadata["revisit_penalty"])
+    test = json.loads(policy.metadata["test_results"])
+    again = evaluate(path, "all_random", episodes=100)
+    assert (test["episodes"], test["revisit_penalty"], test["steps_mean"]) == (100, chosen, again.steps_mean)
+    assert OnnxPolicy(path, revisit_penalty=0.0).revisits.penalty == 0.0  # the caller may still override it
+
+
+def test_the_command_line_sets_a_penalty_and_refuses_a_bad_one(exported, tmp_path, capsys):
+    _, source = exported
+    path = tmp_path / "policy.onnx"
+    path.write_bytes(source.read_bytes())
+    assert main(["revisit-penalty", str(path), "--set", "2.5"]) == 0
+    assert "wrote revisit_penalty 2.5" in capsys.readouterr().out
+    assert OnnxPolicy(path).revisits.penalty == 2.5 and "revisit_penalty_validation" not in OnnxPolicy(path).metadata
+    before = path.read_bytes()
+    assert main(["revisit-penalty", str(path), "--set", "-1"]) == 2
+    assert "revisit_penalty must be a finite number >= 0, got -1.0" in capsys.readouterr().err
+    assert path.read_bytes() == before  # nothing written
+    assert main(["evaluate", "--policy", str(path), "--config", "all_random", "--episodes", "5", "--revisit-penalty", "nan"]) == 2
+    assert "revisit_penalty must be a finite number >= 0, got nan" in capsys.readouterr().err
+    damaged = tmp_path / "damaged.onnx"
+    write_metadata(onnx.load(path), {"revisit_penalty": "three"}, damaged)
+    with pytest.raises(ValueError, match="metadata revisit_penalty 'three' is not a number"):
+        OnnxPolicy(damaged)
+
+
+def test_a_refused_trajectory_leaves_the_recurrent_state_as_it_was(exported):
+    _, path = exported
+    env = plumeseek.Env(plumeseek.EnvConfig.preset("all_random"))
+    env.reset(plumeseek.stream_episode_seed("test", 0, 3))
+    obs = np.array(env.obs)
+    policy = OnnxPolicy(path, revisit_penalty=1.0)
+    policy.reset(1)
+    no_robot = obs.copy()
+    no_robot[0] = 0.0
+    with pytest.raises(ValueError, match=r"channel 0 \(trajectory\) of robot 0 marks 0 cells"):
+        policy.act(no_robot)
+    fresh = OnnxPolicy(path)
+    fresh.reset(1)
+    np.testing.assert_array_equal(policy.q_values(obs), fresh.q_values(obs))
+    assert policy.revisits.visits.sum() == 0
