@@ -100,8 +100,8 @@ def main() -> None:
             ("infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("infotaxis", episodes))]
     for path in args.onnx:
         # The file's own decision rule, and greedy beside it when the file has a revisit penalty.
-        penalty = OnnxPolicy(path).revisits.penalty
-        for policy in ([OnnxPolicy(path, revisit_penalty=0.0)] if penalty else []) + [OnnxPolicy(path)]:
+        own = OnnxPolicy(path)
+        for policy in ([OnnxPolicy(path, revisit_penalty=0.0)] if own.revisits.penalty else []) + [own]:
             rule = f"revisit penalty {policy.revisits.penalty:g}"
             if policy.observation != "paper":
                 rows.append((f"DRQN, {policy.observation} observation, {rule}", "BeliefTracker (numpy) + ONNX Runtime (1 thread)",

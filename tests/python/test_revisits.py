@@ -96,6 +96,29 @@ def test_the_visit_count_encoding_marks_the_robot_with_a_negative_count():
     np.testing.assert_array_equal(rule.penalised(np.zeros((1, 4))), [[0, 0, -1, 0]])
 
 
+@pytest.mark.parametrize("trajectory", ["paper", "visits"])
+def test_the_runtime_finds_the_robot_where_the_network_does(trajectory):
+    """The runtime's mark of the robot's cell (it cannot import the trainer's network) agrees
+    with DRQN.current_cell on every step of simulated episodes, in both trajectory encodings."""
+    import torch
+
+    from plumeseek.model import DRQN
+    from plumeseek.train import preset_config
+    from plumeseek_runtime.revisits import CURRENT_CELL
+
+    cfg = preset_config("fast", config="all_random", trajectory=trajectory)
+    env_config = cfg.env_config()
+    network = DRQN(cfg.network(env_config))
+    env, rng = plumeseek.Env(env_config), np.random.default_rng(0)
+    for episode in range(3):
+        env.reset(plumeseek.stream_episode_seed("test", 0, episode))
+        while not env.done:
+            trajectory_plane = np.array(env.obs)[0]
+            expected = network.current_cell(torch.from_numpy(trajectory_plane)).numpy() == 1.0
+            np.testing.assert_array_equal(CURRENT_CELL[trajectory](trajectory_plane), expected)
+            env.step(int(rng.integers(4)))
+
+
 @pytest.mark.parametrize("value", [-1.0, math.nan, math.inf, True, "3", None])
 def test_a_penalty_that_is_not_a_finite_number_at_least_zero_is_refused(value):
     with pytest.raises(ValueError, match="revisit_penalty must be a finite number >= 0"):

@@ -18,7 +18,7 @@ import onnx
 import torch
 
 import plumeseek
-from plumeseek.evaluation import REVISIT_PENALTIES, play_first_episodes, revisit_penalty_on_validation
+from plumeseek.evaluation import REVISIT_PENALTIES, evaluate, play_first_episodes, revisit_penalty_on_validation
 from plumeseek.model import DRQN
 from plumeseek.policy_files import load_policy_file
 
@@ -136,7 +136,6 @@ def set_revisit_penalty(path: str | os.PathLike, penalty: float | None = None, e
     same test episodes. Returns the entries written."""
     from plumeseek_runtime import OnnxPolicy
     from plumeseek_runtime.revisits import check_revisit_penalty
-    from plumeseek.evaluation import evaluate
 
     path = Path(path)
     if path.suffix != ".onnx":
@@ -147,11 +146,14 @@ def set_revisit_penalty(path: str | os.PathLike, penalty: float | None = None, e
     if penalty is None:
         penalty, table = revisit_penalty_on_validation(path, config, episodes, candidates)
         entries["revisit_penalty_validation"] = json.dumps(table)
-    entries["revisit_penalty"] = repr(check_revisit_penalty(penalty))
+    penalty = check_revisit_penalty(penalty)
+    entries["revisit_penalty"] = repr(penalty)
     if "test_results" in metadata:
         recorded = json.loads(metadata["test_results"])
-        result = evaluate(path, config, episodes=recorded["episodes"], seed=recorded["seed"], revisit_penalty=penalty).summary()
-        entries["test_results"] = json.dumps({**result, "config": recorded.get("config"), "revisit_penalty": penalty})
+        if recorded.get("revisit_penalty", 0.0) != penalty:  # an export's results are greedy's
+            recorded = {**evaluate(path, config, episodes=recorded["episodes"], seed=recorded["seed"], revisit_penalty=penalty).summary(),
+                        "config": recorded.get("config")}
+        entries["test_results"] = json.dumps({**recorded, "revisit_penalty": penalty})
     tmp = path.with_suffix(".onnx.tmp")
     write_metadata(onnx.load(path), entries, tmp)
     os.replace(tmp, path)

@@ -125,10 +125,12 @@ def export_stage(world: World, folder: Path, chosen: int | None, episodes: int, 
     source = folder / f"seed{chosen}"
     from plumeseek.export import export_onnx, set_revisit_penalty
 
-    if not (up_to_date(target, source / "policy.pt") and OnnxPolicy(target).describe()["train_config"]["seed"] == chosen):
+    exported = OnnxPolicy(target).describe() if target.exists() else {}
+    if not (up_to_date(target, source / "policy.pt") and exported["train_config"]["seed"] == chosen):
         log(f"{world.name}: exporting seed {chosen} (best on validation) and verifying policy.onnx against PyTorch")
         export_onnx(source, target, test_episodes=episodes, test_seed=seed)
-    if "revisit_penalty_validation" not in OnnxPolicy(target).metadata:
+        exported = {}
+    if "revisit_penalty_validation" not in exported:
         log(f"{world.name}: choosing the revisit penalty on {episodes} validation episodes")
         set_revisit_penalty(target, episodes=episodes)
     return target
@@ -144,12 +146,13 @@ def evaluate_stage(world: World, folder: Path, policy_path: Path, episodes: int,
 
     log(f"{world.name}: evaluating {', '.join(BASELINE_ROWS)} and the learner on {episodes} test episodes")
     results = {name: evaluate(name, world, episodes=episodes, seed=seed).summary() for name in BASELINE_ROWS}
-    recorded = OnnxPolicy(policy_path).describe().get("test_results") or {}
+    learner = OnnxPolicy(policy_path)
+    recorded = learner.describe().get("test_results") or {}
     if recorded.get("episodes") == episodes and recorded.get("seed") == seed:
         results[LEARNER] = {**recorded, "world": world.to_dict()}  # the export evaluated these very episodes through ONNX Runtime
     else:
         results[LEARNER] = evaluate(policy_path, world, episodes=episodes, seed=seed).summary()
-    penalty = OnnxPolicy(policy_path).revisits.penalty
+    penalty = learner.revisits.penalty
     results[LEARNER]["revisit_penalty"] = penalty
     if torch_policy is not None:
         via_torch = evaluate(torch_policy, world, episodes=episodes, seed=seed, revisit_penalty=penalty).summary()
@@ -181,7 +184,7 @@ def seeds_stage(world: World, folder: Path, trainings: dict[int, dict], chosen: 
         policy = folder / f"seed{s}" / "policy.pt"
         test = evaluate(policy, world, episodes=episodes, seed=seed)
         penalty, _ = revisit_penalty_on_validation(policy, world.env_config(), episodes)
-        penalised = evaluate(policy, world, episodes=episodes, seed=seed, revisit_penalty=penalty)
+        penalised = test if penalty == 0.0 else evaluate(policy, world, episodes=episodes, seed=seed, revisit_penalty=penalty)
         per_seed.append({"seed": s, "threads": training["config"]["threads"], "updates": training["counters"]["updates"],
                          "validation": training["counters"]["best"], "success_rate": test.success_rate, "steps_mean": test.steps_mean,
                          "revisit_penalty": penalty, "with_revisit_penalty": {"success_rate": penalised.success_rate,
