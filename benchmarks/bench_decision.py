@@ -24,7 +24,7 @@ import numpy as np
 
 import plumeseek
 from plumeseek._core import make_policy, policy_seed
-from plumeseek_runtime import BeliefTracker, OnnxPolicy
+from plumeseek_runtime import OnnxPolicy
 
 ROOT = Path(__file__).resolve().parents[1]
 

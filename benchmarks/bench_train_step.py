@@ -141,7 +141,7 @@ def compare_targets(seconds: float, rounds: int = 4) -> None:
                 update()
                 counts[name] += 1
             spent[name] += time.perf_counter() - start
-    print(f"\nall_random, belief channel, padded, 32 x (3+6), cpu, 1 thread: TD target  updates/s")
+    print("\nall_random, belief channel, padded, 32 x (3+6), cpu, 1 thread: TD target  updates/s")
     rates = {name: counts[name] / spent[name] for name in recipes}
     for name, rate in rates.items():
         print(f"{name:18} {rate:>10.1f}")

@@ -62,7 +62,6 @@ def reading_outcomes(tracker: BeliefTracker, belief: np.ndarray, cell: tuple[int
 
 def play(model, env: Env, seeds, search: bool, reward: dict, shaping: float, gamma: float) -> dict:
     config = env.config
-    height, width = config.height, config.width
     steps, successes, decision_seconds, readings_per_move = [], [], [], []
     for episode_seed in seeds:
         env.reset(int(episode_seed))

@@ -14,10 +14,10 @@ import pytest
 import torch
 
 from plumeseek._core import EnvConfig, SourceBelief, VecEnv, bfs_distances
-from plumeseek.expected_target import BELIEF, CRASHED, READING, TAIL_MASS, BeliefOutlook, expected_targets, next_observations, unrolled
+from plumeseek.expected_target import BELIEF, CRASHED, READING, BeliefOutlook, expected_targets, next_observations, unrolled
 from plumeseek.model import DRQN, NetworkConfig
 from plumeseek.replay import EpisodeReplay
-from plumeseek.train import CHECKPOINT, preset_config, train
+from plumeseek.train import CHECKPOINT, preset_config
 from plumeseek_runtime.belief import MOVES
 
 GAMMA, SHAPING = 0.9, 1.0

@@ -63,14 +63,14 @@ def marginal_prior(model: EnvConfig, ranges: dict | None = None, points: int | N
     if unknown:
         raise ValueError(f"prior: fields {unknown} cannot be marginalised; expected some of {', '.join(PRIOR_FIELDS)}")
     axes = {}
-    for field in PRIOR_FIELDS:
-        low, high = ranges.get(field, (None, None))
+    for name in PRIOR_FIELDS:
+        low, high = ranges.get(name, (None, None))
         if low is None:
-            axes[field] = [model.a_s if field == "a_s" else 0.0]
+            axes[name] = [model.a_s if name == "a_s" else 0.0]
             continue
         if not (math.isfinite(low) and math.isfinite(high) and low <= high):
-            raise ValueError(f"prior {field}={low:g}:{high:g}: need finite LOW <= HIGH")
-        axes[field] = [low + (high - low) * (i + 0.5) / points for i in range(points)]
+            raise ValueError(f"prior {name}={low:g}:{high:g}: need finite LOW <= HIGH")
+        axes[name] = [low + (high - low) * (i + 0.5) / points for i in range(points)]
     if model.a_s <= 0:
         raise ValueError(f"prior: the model's a_s must be > 0 to scale, got {model.a_s!r}")
     return [(a_s / model.a_s, offset, background) for a_s in axes["a_s"] for offset in axes["wind_offset_deg"]

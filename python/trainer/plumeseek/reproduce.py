@@ -19,7 +19,6 @@ from pathlib import Path
 
 import numpy as np
 
-import plumeseek
 from plumeseek._core import PRESETS, stream_episode_seed
 from plumeseek.evaluation import evaluate, revisit_penalty_on_validation
 from plumeseek.run_directory import read_json
