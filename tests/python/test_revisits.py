@@ -237,3 +237,47 @@ def test_a_refused_trajectory_leaves_the_recurrent_state_as_it_was(exported):
     fresh.reset(1)
     np.testing.assert_array_equal(policy.q_values(obs), fresh.q_values(obs))
     assert policy.revisits.visits.sum() == 0
+
+
+def moves_to_a_least_visited_cell(run) -> list[bool]:
+    """For every move of the training episodes in a run's replay: whether it led to a cell the
+    robot had stood on no more often than on any other cell a legal move reached."""
+    import torch
+    from plumeseek.train import CHECKPOINT
+    from plumeseek_runtime.belief import MOVES
+
+    replay = torch.load(run / CHECKPOINT, weights_only=False)["replay"]
+    obs, actions, ends = replay["obs"].numpy(), replay["action"].numpy(), replay["end"].numpy()
+    least, start = [], 0
+    while start < replay["filled"]:
+        visits = np.zeros(obs.shape[2:], np.int64)
+        for t in range(start, ends[start]):
+            (row, col), = np.argwhere(obs[t, 0] == plumeseek.TRAJECTORY_CURRENT)
+            visits[row, col] += 1
+            reach = {}
+            for action, (dr, dc) in enumerate(MOVES):
+                r, c = row + dr, col + dc
+                if 0 <= r < visits.shape[0] and 0 <= c < visits.shape[1] and obs[t, 3, r, c] == 0:
+                    reach[action] = visits[r, c]
+            least.append(reach[actions[t]] == min(reach.values()))
+        start = ends[start] + 1
+    return least
+
+
+def test_a_learner_trained_with_the_penalty_acts_with_it(tmp_path):
+    """Greedy training moves (no exploration) with a penalty that outweighs every Q-value always
+    go to the least visited cell in reach; without it, the untrained network's do not."""
+    from plumeseek.train import train
+    from test_train import small_settings
+
+    greedy = dict(updates=20, teacher="none", warmup_episodes=0, epsilon_start=0.0, epsilon_end=0.0)
+    penalised = train(small_settings(**greedy, revisit_penalty=1e6), tmp_path / "penalised", progress=False)
+    assert all(moves_to_a_least_visited_cell(penalised))
+    plain = train(small_settings(**greedy), tmp_path / "plain", progress=False)
+    assert not all(moves_to_a_least_visited_cell(plain))
+    assert json.loads((penalised / "config.json").read_text())["train"]["revisit_penalty"] == 1e6
+    # Its export decides with the penalty it was trained and kept with, and says so.
+    from plumeseek.export import export_onnx
+
+    exported = OnnxPolicy(export_onnx(penalised, tmp_path / "policy.onnx", test_episodes=20))
+    assert exported.revisits.penalty == 1e6 and exported.describe()["test_results"]["revisit_penalty"] == 1e6

@@ -313,7 +313,7 @@ def test_resume_of_a_checkpoint_without_a_replay_refills_it(smoke_run, tmp_path)
     ("minutes", -5.0), ("minutes", float("nan")), ("updates", 0), ("eval_updates", 0), ("checkpoint_updates", -1), ("num_envs", 0), ("loss", "l1"), ("sequence_state", "random"),
     ("teacher", "oracle"), ("teacher", "greedy"), ("teacher_weight", -1.0), ("teacher_margin", float("nan")),
     ("teacher_weight_end", -0.5), ("teacher_anneal_start", -1), ("teacher_anneal_updates", -10),
-    ("teacher_temperature", -0.1),
+    ("teacher_temperature", -0.1), ("revisit_penalty", -1.0), ("revisit_penalty", float("nan")),
 ])
 def test_bad_settings_are_refused_by_name(field, value):
     with pytest.raises(ValueError, match=field):
@@ -377,9 +377,10 @@ def assert_same_run(a, b) -> None:
         assert summary_a[key] == summary_b[key], key
 
 
-# Small enough to run in seconds, with a teacher, checks between checkpoints and episodes in
-# progress at every checkpoint: every piece of state a resume must restore.
-REPRODUCIBLE = dict(updates=300, eval_updates=75, checkpoint_updates=50, teacher="space_aware_infotaxis")
+# Small enough to run in seconds, with a teacher, checks between checkpoints, episodes in
+# progress and the revisit penalty's visit counts at every checkpoint: every piece of state a
+# resume must restore.
+REPRODUCIBLE = dict(updates=300, eval_updates=75, checkpoint_updates=50, teacher="space_aware_infotaxis", revisit_penalty=1.0)
 
 
 @pytest.fixture(scope="module")

@@ -45,6 +45,10 @@ class RevisitPenalty:
         self._robots = np.arange(batch)
         self._cells = None
 
+    def restart(self, robots) -> None:
+        """New searches for these robots (indices of the batch): their visits start again at 0."""
+        self.visits[robots] = 0
+
     def visit(self, obs: np.ndarray) -> None:
         """obs (batch, C, H, W): counts each robot's cell (its trajectory channel's mark) as
         visited once more. Checks the observation before anything is counted or acted on."""

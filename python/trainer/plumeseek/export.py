@@ -67,9 +67,11 @@ def resolve_policy_path(source: str | os.PathLike) -> Path:
 def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episodes: int = 1000, test_seed: int = 0) -> Path:
     """Writes `output` from a run directory or policy.pt, checks it with the ONNX checker,
     verifies ONNX Runtime against PyTorch on seeded validation episodes, and records the
-    policy's results on `test_episodes` test episodes (through ONNX Runtime) in its metadata."""
+    policy's results on `test_episodes` test episodes (through ONNX Runtime) in its metadata. The
+    file decides with the revisit penalty the run was trained and kept with (0 unless set)."""
     model, payload = load_policy_file(resolve_policy_path(source))
     net = model.config
+    revisit_penalty = float(payload["train_config"].get("revisit_penalty", 0.0))
     batch = 2
     obs = torch.zeros(batch, net.obs_channels, net.height, net.width)
     h, c = model.initial_state(batch)
@@ -100,6 +102,7 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
         "env_config": json.dumps(payload["env_config"]),
         "train_config": json.dumps(payload["train_config"]),
         "validation": json.dumps(payload["validation"]),
+        "revisit_penalty": repr(revisit_penalty),
     }
     graph.producer_name = "plumeseek"
     graph.doc_string = "plumeseek CNN-LSTM DRQN policy: one call per sensor reading; feed h_out, c_out back as h, c."
@@ -112,6 +115,7 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
         config = plumeseek.EnvConfig.from_dict(payload["env_config"])
         result = evaluate(OnnxPolicy(tmp), config, episodes=test_episodes, seed=test_seed).summary()
         result["config"] = payload["train_config"]["config"]
+        result["revisit_penalty"] = revisit_penalty
         write_metadata(graph, {"test_results": json.dumps(result)}, tmp)
     os.replace(tmp, output)
     return output
@@ -150,7 +154,7 @@ def set_revisit_penalty(path: str | os.PathLike, penalty: float | None = None, e
     entries["revisit_penalty"] = repr(penalty)
     if "test_results" in metadata:
         recorded = json.loads(metadata["test_results"])
-        if recorded.get("revisit_penalty", 0.0) != penalty:  # an export's results are greedy's
+        if recorded.get("revisit_penalty", 0.0) != penalty:
             recorded = {**evaluate(path, config, episodes=recorded["episodes"], seed=recorded["seed"], revisit_penalty=penalty).summary(),
                         "config": recorded.get("config")}
         entries["test_results"] = json.dumps({**recorded, "revisit_penalty": penalty})

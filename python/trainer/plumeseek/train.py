@@ -34,6 +34,7 @@ from plumeseek.rollouts import EpisodesInProgress, Teacher
 from plumeseek.run_directory import EVAL_FIELDS, RunDirectory, plot_training_curves, write_json
 from plumeseek.tables import paper_tables
 from plumeseek.worlds import World
+from plumeseek_runtime.revisits import RevisitPenalty, check_revisit_penalty
 
 PRESETS = ("fast", "paper")
 LOSSES = ("mse", "huber")
@@ -108,6 +109,7 @@ class TrainConfig:
     epsilon_start: float = setting(1.0, "exploration rate after the warm-up")
     epsilon_end: float = setting(0.02, "exploration rate at the end of its linear decay")
     epsilon_decay: float = setting(0.002, "exploration rate decrease per episode after the warm-up")
+    revisit_penalty: float = setting(0.0, "the revisit penalty (docs/deploy.md) of the moves the learner takes in training and in its validation checks: each move's Q-value less this times the earlier visits of its cell; 0: greedy")
     # bookkeeping, on the same clock as the budget
     eval_updates: int = setting(1_500, "a validation check every this many updates; policy.pt keeps the best check")
     eval_episodes: int = setting(2000, "validation episodes per check, never the test stream (on 300 the checks' noise hid their spread, docs/results.md)")
@@ -162,6 +164,7 @@ class TrainConfig:
             raise ValueError(f"gamma must be in (0, 1], got {self.gamma!r}")
         if not 0 <= self.epsilon_end <= self.epsilon_start <= 1:
             raise ValueError(f"need 0 <= epsilon_end <= epsilon_start <= 1, got {self.epsilon_end!r}, {self.epsilon_start!r}")
+        check_revisit_penalty(self.revisit_penalty)
         if self.shaping < 0:
             raise ValueError(f"shaping must be >= 0, got {self.shaping!r}")
         if self.teacher not in TEACHERS:
@@ -401,6 +404,8 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     envs, teacher, outlook = start_envs(plumeseek.train_episode_seed(cfg.seed, 0, 0))
     playing = EpisodesInProgress(n, env_config.episode_length, env_config.obs_shape, state_shape, outlook=expected)
     h, c = online.initial_state(n, device)
+    revisits = RevisitPenalty(cfg.revisit_penalty, env_config.trajectory)
+    revisits.reset(n, env_config.height, env_config.width)
     counters = Counters()
     update_debt, recent_loss, recent_success = 0.0, math.nan, []  # what the loop carries from step to step
 
@@ -426,6 +431,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
                 outlook.start(range(n))
             h, c = (t.to(device) for t in checkpoint["lstm"])
             update_debt, recent_loss, recent_success = checkpoint["loop"]["update_debt"], checkpoint["loop"]["recent_loss"], checkpoint["loop"]["recent_success"]
+            revisits.visits[:] = checkpoint["loop"].get("visits", 0)  # checkpoints older than the setting: greedy, no counts
         else:  # a checkpoint without the episodes in progress: fresh training episodes
             envs, teacher, outlook = start_envs(plumeseek.train_episode_seed(cfg.seed, 0, counters.resumes))
         run.truncate_csv("metrics.csv", "episode", counters.episodes)
@@ -446,16 +452,20 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     bar = make_progress(cfg, counters, progress)
 
     def act(obs: np.ndarray, epsilon: float) -> np.ndarray:
-        """Epsilon-greedy over the legal moves, the teacher's moves in the warm-up; labels every
-        step with the teacher's move and keeps the LSTM state the step started from."""
+        """Epsilon-greedy (on the Q-values less the revisit penalty) over the legal moves, the
+        teacher's moves in the warm-up; labels every step with the teacher's move and keeps the
+        LSTM state the step started from."""
         nonlocal h, c
         obs_t = torch.tensor(obs, device=device)
         if stored:
             playing.states[playing.rows, playing.length, 0] = h.transpose(0, 1).cpu().numpy()
             playing.states[playing.rows, playing.length, 1] = c.transpose(0, 1).cpu().numpy()
+        revisits.visit(obs)
         with torch.inference_mode():
             q, (h, c) = online(obs_t.unsqueeze(1), (h, c))
             greedy = q.squeeze(1).argmax(1)
+            if revisits.penalty > 0:
+                greedy = torch.as_tensor(revisits.penalised(q.squeeze(1).cpu().numpy()).argmax(1), device=device)
             legal = online.legal_actions(obs_t) if cfg.mask_illegal else torch.ones((n, 4), dtype=torch.bool, device=device)
             explore = torch.multinomial(legal.float(), 1).squeeze(1)
         pick_random = torch.as_tensor(np_rng.random(n) < epsilon, device=device)
@@ -515,6 +525,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
                 teacher.start(ended)
             if outlook is not None:
                 outlook.start(ended)
+            revisits.restart(ended)
             with torch.inference_mode():
                 h[:, ended] = 0.0
                 c[:, ended] = 0.0
@@ -547,7 +558,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     def validate() -> None:
         """A check on the validation episodes; policy.pt keeps the best by mean return."""
         counters.checked_at = counters.updates
-        result = evaluate(TorchPolicy(online, device, threads=None), env_config, episodes=cfg.eval_episodes, seed=cfg.seed, stream="validation",
+        result = evaluate(TorchPolicy(online, device, threads=None, revisit_penalty=cfg.revisit_penalty), env_config, episodes=cfg.eval_episodes, seed=cfg.seed, stream="validation",
                           randomize=cfg.randomize or None)
         online.train()
         summary = {"success_rate": result.success_rate, "steps_mean": result.steps_mean, "reward_mean": result.reward_mean,
@@ -581,7 +592,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
             "optimizer": optimizer.state_dict(), "replay": replay.state_dict(), "counters": dataclasses.asdict(counters),
             "numpy_rng": np_rng.bit_generator.state, "torch_rng": torch.get_rng_state(), "python_rng": random.getstate(),
             "playing": playing.state_dict(envs), "lstm": (h.cpu(), c.cpu()),
-            "loop": {"update_debt": update_debt, "recent_loss": recent_loss, "recent_success": recent_success},
+            "loop": {"update_debt": update_debt, "recent_loss": recent_loss, "recent_success": recent_success, "visits": revisits.visits.copy()},
         }
         if device.type == "cuda":
             state["cuda_rng"] = torch.cuda.get_rng_state_all()
