@@ -391,11 +391,12 @@ def uninterrupted(tmp_path_factory):
 
 
 @pytest.mark.parametrize("threads", [1, 2])
-def test_the_same_seed_gives_the_same_run(tmp_path, threads):
-    first, second = tmp_path / "first", tmp_path / "second"
-    for out in (first, second):
-        train(small_settings(**REPRODUCIBLE, threads=threads), out, progress=False)
-    assert_same_run(first, second)
+def test_the_same_seed_gives_the_same_run(uninterrupted, tmp_path, threads):
+    # The module's uninterrupted run has these settings at one thread: it is the first of two there.
+    runs = [uninterrupted] if threads == 1 else []
+    while len(runs) < 2:
+        runs.append(train(small_settings(**REPRODUCIBLE, threads=threads), tmp_path / f"run{len(runs)}", progress=False))
+    assert_same_run(*runs)
 
 
 def test_another_seed_gives_another_run(uninterrupted, tmp_path):
