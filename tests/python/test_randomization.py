@@ -104,7 +104,7 @@ def test_a_randomized_run_is_reproducible_and_its_checks_play_randomized_validat
     best = json.loads((first / "summary.json").read_text())["counters"]["best"]
     cfg = small_settings(**RANDOMIZED)
     check = evaluate(first / "policy.pt", cfg.env_config(), episodes=cfg.eval_episodes, seed=cfg.seed, stream="validation",
-                     randomize=cfg.randomize)
+                     randomize=cfg.randomize)  # with the revisit penalty the run trained with, the file's own
     assert (check.success_rate, check.steps_mean, check.reward_mean) == (best["success_rate"], best["steps_mean"], best["reward_mean"])
 
 

@@ -276,8 +276,11 @@ def test_a_learner_trained_with_the_penalty_acts_with_it(tmp_path):
     plain = train(small_settings(**greedy), tmp_path / "plain", progress=False)
     assert not all(moves_to_a_least_visited_cell(plain))
     assert json.loads((penalised / "config.json").read_text())["train"]["revisit_penalty"] == 1e6
-    # Its export decides with the penalty it was trained and kept with, and says so.
+    # Its policy.pt and its export decide with the penalty it was trained and kept with.
     from plumeseek.export import export_onnx
+    from plumeseek.policy_files import load_policy
 
+    assert load_policy(penalised / "policy.pt", small_settings().env_config()).revisits.penalty == 1e6
+    assert load_policy(penalised / "policy.pt", small_settings().env_config(), revisit_penalty=0.0).revisits.penalty == 0.0
     exported = OnnxPolicy(export_onnx(penalised, tmp_path / "policy.onnx", test_episodes=20))
     assert exported.revisits.penalty == 1e6 and exported.describe()["test_results"]["revisit_penalty"] == 1e6

@@ -243,8 +243,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_randomize_option(ev, "play test episodes whose world fields are drawn per episode (domain randomization, docs/worlds.md)")
     add_prior_options(ev)
     ev.add_argument("--revisit-penalty", type=float, default=None,
-                    help="a policy file's Q-value penalty per earlier visit of a move's cell (default: an .onnx file's own, "
-                         "none for a .pt file; docs/deploy.md)")
+                    help="a policy file's Q-value penalty per earlier visit of a move's cell (default: the file's own, an .onnx "
+                         "file's metadata or a .pt file's training setting; docs/deploy.md)")
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(run=cmd_evaluate)
 

@@ -177,8 +177,8 @@ def evaluate(
     hypotheses: for the infotaxis baselines, a prior their belief marginalises over
     ([(release_scale, wind_offset_deg, background), ...], see marginal_prior); a searcher named
     with MARGINAL ("space_aware_infotaxis+marginal") takes marginal_prior(model, DEFAULT_PRIOR)
-    when none is given. revisit_penalty: a policy file's decision rule (OnnxPolicy; None: an
-    .onnx file's own, none for a .pt file).
+    when none is given. revisit_penalty: a policy file's decision rule (None: the file's own, an
+    .onnx file's metadata or a .pt file's training setting; see load_policy).
     """
     check_episodes(episodes)
     world = preset_world(config) if isinstance(config, str) else config if isinstance(config, World) else None

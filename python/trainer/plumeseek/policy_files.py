@@ -114,8 +114,8 @@ def observed_by(policy, config: EnvConfig) -> EnvConfig:
 
 def load_policy(path: str | os.PathLike, config: EnvConfig, other_world: bool = False, revisit_penalty: float | None = None):
     """A batch policy (reset(batch), act(obs)) for `config`, from a .pt or .onnx file; its
-    `observation` says which observation it takes (observed_by). revisit_penalty: None takes an
-    .onnx file's own (its metadata) and none (0) for a .pt file."""
+    `observation` says which observation it takes (observed_by). revisit_penalty: None takes the
+    file's own: an .onnx file's metadata, a .pt file's training setting (0 unless it trained with one)."""
     path = os.fspath(path)
     if path.endswith(".onnx"):
         from plumeseek_runtime import OnnxPolicy
@@ -129,5 +129,7 @@ def load_policy(path: str | os.PathLike, config: EnvConfig, other_world: bool = 
     if path.endswith(".pt"):
         model, payload = load_policy_file(path)
         check_world(path, payload["env_config"], config, other_world)
-        return TorchPolicy(model, revisit_penalty=revisit_penalty or 0.0)
+        if revisit_penalty is None:
+            revisit_penalty = payload["train_config"].get("revisit_penalty", 0.0)
+        return TorchPolicy(model, revisit_penalty=revisit_penalty)
     raise ValueError(f"policy file {path!r} must end in .pt (PyTorch) or .onnx (ONNX Runtime)")

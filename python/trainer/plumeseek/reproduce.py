@@ -181,7 +181,7 @@ def seeds_stage(world: World, folder: Path, trainings: dict[int, dict], chosen: 
     per_seed = []
     for s, training in trainings.items():
         policy = folder / f"seed{s}" / "policy.pt"
-        test = evaluate(policy, world, episodes=episodes, seed=seed)
+        test = evaluate(policy, world, episodes=episodes, seed=seed, revisit_penalty=0.0)
         penalty, _ = revisit_penalty_on_validation(policy, world.env_config(), episodes)
         penalised = test if penalty == 0.0 else evaluate(policy, world, episodes=episodes, seed=seed, revisit_penalty=penalty)
         per_seed.append({"seed": s, "threads": training["config"]["threads"], "updates": training["counters"]["updates"],
