@@ -20,7 +20,7 @@ import torch
 import plumeseek
 from plumeseek.evaluation import REVISIT_PENALTIES, evaluate, play_first_episodes, revisit_penalty_on_validation
 from plumeseek.model import DRQN
-from plumeseek.policy_files import load_policy_file
+from plumeseek.policy_files import load_policy_file, trained_revisit_penalty
 
 OPSET = 17
 EQUIVALENCE_TOLERANCE = 1e-4
@@ -71,7 +71,7 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
     file decides with the revisit penalty the run was trained and kept with (0 unless set)."""
     model, payload = load_policy_file(resolve_policy_path(source))
     net = model.config
-    revisit_penalty = float(payload["train_config"].get("revisit_penalty", 0.0))
+    revisit_penalty = trained_revisit_penalty(payload)
     batch = 2
     obs = torch.zeros(batch, net.obs_channels, net.height, net.width)
     h, c = model.initial_state(batch)

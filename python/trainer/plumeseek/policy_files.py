@@ -76,6 +76,12 @@ def load_policy_file(path: str | os.PathLike) -> tuple[DRQN, dict]:
     return model.eval(), payload
 
 
+def trained_revisit_penalty(payload: dict) -> float:
+    """The revisit penalty a policy.pt's run trained and kept its check with (0: greedy, as every
+    run before the setting)."""
+    return float(payload["train_config"].get("revisit_penalty", 0.0))
+
+
 def atomic_save(obj, path: Path) -> None:
     """torch.save through a temporary file: a crash mid-write never leaves a truncated file."""
     tmp = Path(f"{path}.tmp")
@@ -129,7 +135,5 @@ def load_policy(path: str | os.PathLike, config: EnvConfig, other_world: bool = 
     if path.endswith(".pt"):
         model, payload = load_policy_file(path)
         check_world(path, payload["env_config"], config, other_world)
-        if revisit_penalty is None:
-            revisit_penalty = payload["train_config"].get("revisit_penalty", 0.0)
-        return TorchPolicy(model, revisit_penalty=revisit_penalty)
+        return TorchPolicy(model, revisit_penalty=trained_revisit_penalty(payload) if revisit_penalty is None else revisit_penalty)
     raise ValueError(f"policy file {path!r} must end in .pt (PyTorch) or .onnx (ONNX Runtime)")

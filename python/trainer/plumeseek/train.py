@@ -463,9 +463,9 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         revisits.visit(obs)
         with torch.inference_mode():
             q, (h, c) = online(obs_t.unsqueeze(1), (h, c))
-            greedy = q.squeeze(1).argmax(1)
-            if revisits.penalty > 0:
-                greedy = torch.as_tensor(revisits.penalised(q.squeeze(1).cpu().numpy()).argmax(1), device=device)
+            q = q.squeeze(1)
+            # With no penalty the argmax stays on the device: no copy of the Q-values to the host.
+            greedy = torch.as_tensor(revisits.penalised(q.cpu().numpy()).argmax(1), device=device) if revisits.penalty > 0 else q.argmax(1)
             legal = online.legal_actions(obs_t) if cfg.mask_illegal else torch.ones((n, 4), dtype=torch.bool, device=device)
             explore = torch.multinomial(legal.float(), 1).squeeze(1)
         pick_random = torch.as_tensor(np_rng.random(n) < epsilon, device=device)
