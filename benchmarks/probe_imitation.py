@@ -14,6 +14,10 @@ Variants NAME:LOSS, LOSS one of ce (cross-entropy) or margin (DQfD's large margi
     projection to 100 features, then the same MLP
   drqn, drqn_padded: the DRQN itself (valid or padded, LSTMs included), one step from the zero
     state
+  centred16, drqn_centred: padded16 and drqn_padded on planes centred on the robot
+    (NetworkConfig.centred)
+
+The budget is --seconds of training per variant, or with --updates a number of updates.
 """
 
 from __future__ import annotations
@@ -26,24 +30,28 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from plumeseek._core import EnvConfig, VecEnv
+from plumeseek._core import OBSERVATIONS, EnvConfig, VecEnv
 from plumeseek.model import DRQN, NetworkConfig
 from plumeseek.rollouts import Teacher
 from plumeseek.train import large_margin
 
 TEACHER = "space_aware_infotaxis"
-NETWORKS = {"valid16": ("valid", 16), "valid64": ("valid", 64), "padded16": ("padded", 16), "padded32": ("padded", 32), "padded64": ("padded", 64), "drqn": ("valid", 16), "drqn_padded": ("padded", 16)}
+NETWORKS = {  # name: (conv, channels, centred)
+    "valid16": ("valid", 16, False), "valid64": ("valid", 64, False), "padded16": ("padded", 16, False),
+    "padded32": ("padded", 32, False), "padded64": ("padded", 64, False), "centred16": ("padded", 16, True),
+    "drqn": ("valid", 16, False), "drqn_padded": ("padded", 16, False), "drqn_centred": ("padded", 16, True),
+}
 ILLEGAL = -1e9  # score of a move into a wall or off the grid (finite, so cross-entropy stays finite)
 
 
 def collect(config: EnvConfig, frames: int, seed: int, teacher_share: float, rng: np.random.Generator):
-    """(frames, 4, H, W) observations and the teacher's move at each."""
+    """(frames, C, H, W) observations and the teacher's move at each."""
     n = 64
     envs = VecEnv(config, n, seed=seed, stream="train")
     envs.reset()
     teacher = Teacher(TEACHER, envs)
     teacher.start(range(n))
-    mask_of = DRQN(NetworkConfig(height=config.height, width=config.width, edge_walls=False))
+    mask_of = DRQN(NetworkConfig(height=config.height, width=config.width, edge_walls=False, observation=config.observation))
     observations, labels = [], []
     while len(observations) * n < frames:
         obs = envs.obs.copy()
@@ -60,9 +68,10 @@ def collect(config: EnvConfig, frames: int, seed: int, teacher_share: float, rng
 class Classifier(nn.Module):
     def __init__(self, name: str, config: EnvConfig):
         super().__init__()
-        conv, channels = NETWORKS[name]
+        conv, channels, centred = NETWORKS[name]
         self.recurrent = name.startswith("drqn")
-        self.net = DRQN(NetworkConfig(height=config.height, width=config.width, conv=conv, channels=channels, edge_walls=False))
+        self.net = DRQN(NetworkConfig(height=config.height, width=config.width, conv=conv, channels=channels, edge_walls=False,
+                                      centred=centred, observation=config.observation))
         width = self.net.lstm.input_size
         self.mlp = None if self.recurrent else nn.Sequential(nn.Linear(width, 128), nn.ReLU(), nn.Linear(128, 128), nn.ReLU(), nn.Linear(128, 4))
 
@@ -101,36 +110,40 @@ def closed_loop(model: Classifier, config: EnvConfig, episodes: int) -> tuple[fl
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--config", default="no_walls", choices=EnvConfig.preset_names())
+    parser.add_argument("--observation", default="paper", choices=OBSERVATIONS, help="what the network sees (EnvConfig.observation)")
     parser.add_argument("--seconds", type=float, default=120.0, help="training budget per variant")
+    parser.add_argument("--updates", type=int, default=0, help="training budget per variant in updates, instead of --seconds")
     parser.add_argument("--variants", default="valid16:ce,valid16:margin,valid64:ce,padded16:ce,drqn:ce,drqn:margin")
     parser.add_argument("--frames", type=int, default=150_000)
     parser.add_argument("--episodes", type=int, default=200, help="validation episodes of the closed-loop test")
     args = parser.parse_args()
     torch.set_num_threads(1)
     torch.manual_seed(0)
-    config = EnvConfig.preset(args.config)
+    config = EnvConfig.preset(args.config).replace(observation=args.observation)
     rng = np.random.default_rng(0)
     x_train, y_train = collect(config, args.frames, seed=1, teacher_share=0.7, rng=rng)
     x_test, y_test = collect(config, 20_000, seed=2, teacher_share=0.7, rng=rng)
-    print(f"{args.config}: {len(x_train):,} labelled training observations, {len(x_test):,} held out; "
-          f"{args.seconds:g} s of Adam (lr 1e-3, batch 256) per variant, one thread")
-    print(f"{'variant':<16} {'updates':>8} {'held-out accuracy':>18} {'success %':>10} {'steps':>6}")
+    budget = f"{args.updates:,} updates" if args.updates else f"{args.seconds:g} s"
+    print(f"{args.config} ({args.observation} observation): {len(x_train):,} labelled training observations, {len(x_test):,} held out; "
+          f"{budget} of Adam (lr 1e-3, batch 256) per variant, one thread")
+    print(f"{'variant':<16} {'updates':>8} {'seconds':>8} {'held-out accuracy':>18} {'success %':>10} {'steps':>6}")
     for variant in args.variants.split(","):
         name, loss = variant.split(":")
         model = Classifier(name, config)
         optimizer = torch.optim.Adam(model.parameters(), lr=1e-3)
         updates, start = 0, time.perf_counter()
-        while time.perf_counter() - start < args.seconds:
+        while (updates < args.updates) if args.updates else (time.perf_counter() - start < args.seconds):
             batch = torch.randint(0, len(x_train), (256,))
             value = loss_of(model(x_train[batch]), y_train[batch], loss)
             optimizer.zero_grad()
             value.backward()
             optimizer.step()
             updates += 1
+        seconds = time.perf_counter() - start
         with torch.no_grad():
             accuracy = (model(x_test).argmax(1) == y_test).float().mean().item()
         success, steps = closed_loop(model, config, args.episodes)
-        print(f"{variant:<16} {updates:>8,} {100 * accuracy:>17.1f}% {100 * success:>10.1f} {steps:>6.1f}", flush=True)
+        print(f"{variant:<16} {updates:>8,} {seconds:>8.0f} {100 * accuracy:>17.1f}% {100 * success:>10.1f} {steps:>6.1f}", flush=True)
 
 
 if __name__ == "__main__":

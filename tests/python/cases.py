@@ -55,7 +55,7 @@ def field_configs():
 
 
 def export_random_policy(folder, seed: int, test_episodes: int, observation: str = "paper", head_scale: float = 1.0,
-                         validation: dict | None = None):
+                         validation: dict | None = None, centred: bool = False):
     """A seeded random all_random network saved as folder/policy.pt and exported to
     folder/policy.onnx (test results on `test_episodes`); head_scale spreads its Q-values.
     Returns (folder, onnx path, the network)."""
@@ -69,7 +69,7 @@ def export_random_policy(folder, seed: int, test_episodes: int, observation: str
     from plumeseek.train import preset_config
 
     torch.manual_seed(seed)
-    cfg = preset_config("fast", config="all_random", observation=observation)
+    cfg = preset_config("fast", config="all_random", observation=observation, centred=centred)
     env = cfg.env_config()
     model = DRQN(cfg.network(env))
     with torch.no_grad():

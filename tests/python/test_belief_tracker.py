@@ -169,10 +169,15 @@ def test_a_bad_map_start_position_wind_or_model_is_refused_by_name():
         tracker.observe((-1, 0), 1)
 
 
-@pytest.fixture(scope="module", params=["belief", "belief_distance"])
+@pytest.fixture(scope="module", params=[("belief", False), ("belief_distance", False), ("belief", True)],
+                ids=["belief", "belief_distance", "belief-centred"])
 def belief_policy(request, tmp_path_factory):
-    """A network of each belief observation (seeded random weights) saved as policy.pt and exported."""
-    folder, path, _ = export_random_policy(tmp_path_factory.mktemp("belief"), seed=5, test_episodes=50, observation=request.param)
+    """A network of each belief observation (seeded random weights), and one that sees the planes
+    centred on the robot, saved as policy.pt and exported (the export checks ONNX Runtime against
+    PyTorch)."""
+    observation, centred = request.param
+    folder, path, _ = export_random_policy(tmp_path_factory.mktemp("belief"), seed=5, test_episodes=50,
+                                           observation=observation, centred=centred)
     return folder, path
 
 

@@ -24,9 +24,10 @@ def rollout_obs(config: plumeseek.EnvConfig, batch: int, steps: int, seed: int =
 
 @pytest.mark.parametrize("conv", ["valid", "padded"])
 @pytest.mark.parametrize("edge_walls", [True, False])
-def test_sequence_and_step_give_the_same_q_values(conv, edge_walls):
+@pytest.mark.parametrize("centred", [False, True])
+def test_sequence_and_step_give_the_same_q_values(conv, edge_walls, centred):
     torch.manual_seed(0)
-    net = NetworkConfig(conv=conv, edge_walls=edge_walls)
+    net = NetworkConfig(conv=conv, edge_walls=edge_walls, centred=centred)
     model = DRQN(net).eval()
     obs = torch.tensor(rollout_obs(plumeseek.EnvConfig.preset("all_random"), batch=3, steps=9))
     h0, c0 = model.initial_state(3)
@@ -113,3 +114,26 @@ def test_visit_count_encoding_finds_the_current_cell_and_masks_like_the_paper_en
     legal_paper = DRQN(NetworkConfig(trajectory="paper")).legal_actions(obs_paper)
     legal_visits = DRQN(NetworkConfig(trajectory="visits")).legal_actions(obs_visits)
     assert torch.equal(legal_paper, legal_visits)
+
+
+@pytest.mark.parametrize("edge_walls", [False, True])
+def test_centred_planes_put_the_robot_at_the_centre_and_walls_beyond_the_grid(edge_walls):
+    config = plumeseek.EnvConfig.preset("all_random").replace(observation="belief")
+    obs = torch.tensor(rollout_obs(config, batch=8, steps=6, seed=3)).flatten(0, 1)
+    obs[-1] = 0.0  # padding past an episode's end: no current cell, so walls everywhere
+    net = NetworkConfig(observation="belief", edge_walls=edge_walls)
+    grid = DRQN(net).encode(obs).numpy()
+    centred = DRQN(NetworkConfig(observation="belief", edge_walls=edge_walls, centred=True)).encode(obs).numpy()
+    h, w = grid.shape[2:]
+    assert centred.shape[2:] == (2 * h - 1, 2 * w - 1) == NetworkConfig(centred=True, edge_walls=edge_walls).input_size
+    ring = int(edge_walls)
+    for n in range(len(obs) - 1):
+        # a map three grids wide, walls beyond the grid, read around the robot
+        wide = np.zeros((grid.shape[1], 3 * h, 3 * w), np.float32)
+        wide[-1] = 1.0
+        wide[:, h:2 * h, w:2 * w] = grid[n]
+        row, col = np.argwhere(obs[n, 0].numpy() == 1.0)[0] + ring
+        want = wide[:, row + 1:row + 2 * h, col + 1:col + 2 * w]
+        np.testing.assert_array_equal(centred[n], want)
+        assert centred[n, 0, h - 1, w - 1] == 1.0  # the current-cell plane
+    assert (centred[-1, -1] == 1.0).all() and (centred[-1, :-1] == 0.0).all()

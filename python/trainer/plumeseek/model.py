@@ -36,6 +36,7 @@ class NetworkConfig:
     lstm_layers: int = 2
     padded_features: int = 100  # the paper's "1 x trace x 100" LSTM input, for conv="padded"
     edge_walls: bool = True  # pad the wall channel with one ring of walls beyond the grid edge
+    centred: bool = False  # shift the planes so the robot's cell is the centre of a (2H-1) x (2W-1) map, walls beyond the grid
     mask_illegal: bool = True  # Q = -inf for moves into known walls or off the grid
     trajectory: str = "paper"  # how channel 0 encodes the path: must match the simulator's
     observation: str = "paper"  # the simulator's EnvConfig.observation: "belief" adds the posterior channel, "belief_distance" also its expected distance
@@ -52,7 +53,7 @@ class NetworkConfig:
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"NetworkConfig.{name} must be an integer >= 1, got {value!r}")
         if self.conv == "valid":
-            side = min(self.height, self.width) + 2 * self.edge_ring
+            side = min(self.input_size)
             if side < 9:
                 raise ValueError(
                     f"conv='valid' needs a grid of at least 9 x 9 (with the edge ring: {9 - 2 * self.edge_ring}), "
@@ -68,8 +69,21 @@ class NetworkConfig:
     def edge_ring(self) -> int:
         return 1 if self.edge_walls else 0
 
+    @property
+    def input_size(self) -> tuple[int, int]:
+        """Height and width of the planes the convolutions take."""
+        h, w = self.height + 2 * self.edge_ring, self.width + 2 * self.edge_ring
+        return (2 * h - 1, 2 * w - 1) if self.centred else (h, w)
+
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+def centring_shifts(size: int) -> torch.Tensor:
+    """(size, 2 size - 1, size): entry [k, i, y] is 1 where a robot at index k sees index y at
+    index i of the centred map (the robot at index size - 1)."""
+    k, i, y = torch.meshgrid(torch.arange(size), torch.arange(2 * size - 1), torch.arange(size), indexing="ij")
+    return (y == k + i - (size - 1)).float()
 
 
 class DRQN(nn.Module):
@@ -89,8 +103,7 @@ class DRQN(nn.Module):
             nn.Conv2d(c_in, config.channels, kernel, stride=1, padding=p)
             for c_in, kernel, p in zip((in_channels, config.channels, config.channels), (5, 3, 3), padding)
         )
-        h = config.height + 2 * config.edge_ring
-        w = config.width + 2 * config.edge_ring
+        h, w = config.input_size
         if config.conv == "valid":
             h, w = h - 8, w - 8
         flat = config.channels * h * w
@@ -106,14 +119,19 @@ class DRQN(nn.Module):
         for action, (row, col) in enumerate(((0, 1), (2, 1), (1, 0), (1, 2))):  # up, down, left, right
             kernel[action, 0, row, col] = 1.0
         self.register_buffer("neighbour_kernel", kernel, persistent=False)
+        if config.centred:
+            h, w = config.height + 2 * config.edge_ring, config.width + 2 * config.edge_ring
+            self.register_buffer("row_shifts", centring_shifts(h), persistent=False)
+            self.register_buffer("col_shifts", centring_shifts(w), persistent=False)
 
     def initial_state(self, batch: int, device=None) -> tuple[torch.Tensor, torch.Tensor]:
         shape = (self.config.lstm_layers, batch, self.config.lstm_hidden)
         return torch.zeros(shape, device=device), torch.zeros(shape, device=device)
 
     def encode(self, obs: torch.Tensor) -> torch.Tensor:
-        """(N, C, H, W) raw observations -> (N, 6, 7 or 8, H', W') network inputs. Channel slices keep
-        their dimension, so the exported graph stays a handful of nodes."""
+        """(N, C, H, W) raw observations -> (N, 6, 7 or 8, H', W') network inputs, (H', W') the
+        config's input_size. Channel slices keep their dimension, so the exported graph stays a
+        handful of nodes."""
         trajectory, reading, wind, walls = obs[:, 0:1], obs[:, 1:2], obs[:, 2:3], obs[:, 3:4]
         current = self.current_cell(trajectory)
         if self.config.trajectory == "paper":
@@ -132,6 +150,14 @@ class DRQN(nn.Module):
         if ring:
             planes = F.pad(planes, (ring, ring, ring, ring), value=0.0)
             walls = F.pad(walls, (ring, ring, ring, ring), value=1.0)
+            current = F.pad(current, (ring, ring, ring, ring), value=0.0)
+        if self.config.centred:
+            # Shift matrices from the robot's row and column: matrix products, so the exported
+            # graph needs no gather; cells beyond the grid read 0, and walls there read 1.
+            rows = (current.sum(dim=3).flatten(1) @ self.row_shifts.flatten(1)).view(-1, 1, *self.row_shifts.shape[1:])
+            cols = (current.sum(dim=2).flatten(1) @ self.col_shifts.flatten(1)).view(-1, 1, *self.col_shifts.shape[1:])
+            planes = rows @ planes @ cols.transpose(2, 3)
+            walls = 1.0 - rows @ (1.0 - walls) @ cols.transpose(2, 3)
         return torch.cat((planes, walls), dim=1)
 
     def current_cell(self, trajectory: torch.Tensor) -> torch.Tensor:

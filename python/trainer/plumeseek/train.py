@@ -73,6 +73,7 @@ class TrainConfig:
     # network
     conv: str = setting("padded", "convolutions: valid (the paper's 10 -> 6 -> 4 -> 2) or padded (H x W kept, then a projection)")
     edge_walls: bool = setting(False, "pad the wall channel with a ring of walls beyond the grid edge")
+    centred: bool = setting(False, "the convolutions see the planes centred on the robot: a (2H-1) x (2W-1) map, walls beyond the grid")
     mask_illegal: bool = setting(True, "Q = -inf for moves into known walls or off the grid")
     trajectory: str = setting("paper", "channel 0 encoding of the simulator: paper (1 current, 0.5 visited) or visits (visit counts)")
     observation: str = setting("paper", "what the network sees: paper (the four raw channels), belief (and the posterior over source cells from the robot's readings) or belief_distance (and that posterior's expected walking distance to the source from each cell)")
@@ -198,7 +199,7 @@ class TrainConfig:
 
     def network(self, env: EnvConfig) -> NetworkConfig:
         return NetworkConfig(
-            height=env.height, width=env.width, conv=self.conv, edge_walls=self.edge_walls, mask_illegal=self.mask_illegal,
+            height=env.height, width=env.width, conv=self.conv, edge_walls=self.edge_walls, centred=self.centred, mask_illegal=self.mask_illegal,
             trajectory=env.trajectory, observation=env.observation,
         )
 
