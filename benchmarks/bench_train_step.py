@@ -3,8 +3,9 @@ two torch threads) and on CUDA when present: the paper's minibatch shape (32 seq
 steps, zero initial state) and the fast preset's (32 x 6 steps after a 3-step burn-in from the
 stored state); both with 3-step returns. Then, on all_random with the belief channel, the fast
 preset's sampled 3-step target against the expected one-step target (--td-target expected: the
-expectation over the readings the belief predicts, plumeseek.expected_target), measured in turns
-in the same run so their ratio holds on a busy machine."""
+expectation over the readings the belief predicts, plumeseek.expected_target) and against the
+network that sees the planes centred on the robot (--centred), measured in turns in the same run
+so their ratios hold on a busy machine."""
 
 from __future__ import annotations
 
@@ -122,12 +123,13 @@ def main() -> None:
 
 
 def compare_targets(seconds: float, rounds: int = 4) -> None:
-    """Updates per second of the sampled and the expected target on all_random's belief
-    observation, one thread, in alternating rounds of seconds / rounds each."""
+    """Updates per second of the sampled and the expected target, and of the centred network, on
+    all_random's belief observation, one thread, in alternating rounds of seconds / rounds each."""
     torch.set_num_threads(1)
     env_config = plumeseek.EnvConfig.preset("all_random").replace(observation="belief")
     recipes = {"sampled, 3-step": preset_config("fast", observation="belief", device="cpu"),
-               "expected, 1-step": preset_config("fast", observation="belief", td_target="expected", n_step=1, device="cpu")}
+               "expected, 1-step": preset_config("fast", observation="belief", td_target="expected", n_step=1, device="cpu"),
+               "sampled, centred": preset_config("fast", observation="belief", centred=True, device="cpu")}
     updates = {name: update_function(cfg, env_config, outlook_replay(cfg, env_config, np.random.default_rng(0)), "cpu")
                for name, cfg in recipes.items()}
     counts, spent = dict.fromkeys(recipes, 0), dict.fromkeys(recipes, 0.0)
@@ -146,6 +148,7 @@ def compare_targets(seconds: float, rounds: int = 4) -> None:
     for name, rate in rates.items():
         print(f"{name:18} {rate:>10.1f}")
     print(f"the expected target costs {rates['sampled, 3-step'] / rates['expected, 1-step']:.2f} x the sampled one per update")
+    print(f"the centred network costs {rates['sampled, 3-step'] / rates['sampled, centred']:.2f} x the grid's per update")
 
 
 if __name__ == "__main__":
