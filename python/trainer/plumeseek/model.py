@@ -70,9 +70,14 @@ class NetworkConfig:
         return 1 if self.edge_walls else 0
 
     @property
+    def ringed_size(self) -> tuple[int, int]:
+        """Height and width of the grid with its edge ring."""
+        return self.height + 2 * self.edge_ring, self.width + 2 * self.edge_ring
+
+    @property
     def input_size(self) -> tuple[int, int]:
         """Height and width of the planes the convolutions take."""
-        h, w = self.height + 2 * self.edge_ring, self.width + 2 * self.edge_ring
+        h, w = self.ringed_size
         return (2 * h - 1, 2 * w - 1) if self.centred else (h, w)
 
     def to_dict(self) -> dict:
@@ -120,7 +125,7 @@ class DRQN(nn.Module):
             kernel[action, 0, row, col] = 1.0
         self.register_buffer("neighbour_kernel", kernel, persistent=False)
         if config.centred:
-            h, w = config.height + 2 * config.edge_ring, config.width + 2 * config.edge_ring
+            h, w = config.ringed_size
             self.register_buffer("row_shifts", centring_shifts(h), persistent=False)
             self.register_buffer("col_shifts", centring_shifts(w), persistent=False)
 
@@ -150,10 +155,11 @@ class DRQN(nn.Module):
         if ring:
             planes = F.pad(planes, (ring, ring, ring, ring), value=0.0)
             walls = F.pad(walls, (ring, ring, ring, ring), value=1.0)
-            current = F.pad(current, (ring, ring, ring, ring), value=0.0)
         if self.config.centred:
-            # Shift matrices from the robot's row and column: matrix products, so the exported
-            # graph needs no gather; cells beyond the grid read 0, and walls there read 1.
+            # Shift matrices from the robot's row and column (plane 0, the current cell, ring
+            # included): matrix products, so the exported graph needs no gather; cells beyond the
+            # grid read 0, and walls there read 1.
+            current = planes[:, 0:1]
             rows = (current.sum(dim=3).flatten(1) @ self.row_shifts.flatten(1)).view(-1, 1, *self.row_shifts.shape[1:])
             cols = (current.sum(dim=2).flatten(1) @ self.col_shifts.flatten(1)).view(-1, 1, *self.col_shifts.shape[1:])
             planes = rows @ planes @ cols.transpose(2, 3)
