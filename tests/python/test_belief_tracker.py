@@ -52,6 +52,18 @@ def test_the_tracker_is_the_cpp_belief_to_1e_9_on_recorded_episodes(preset):
     assert steps > 200
 
 
+def test_a_map_too_large_to_precompute_computes_each_cell_on_first_use(monkeypatch):
+    """Above PRECOMPUTE_CELLS the tracker computes a cell's lines of sight and expected readings
+    when the robot first reads there: the same posterior, the walls' shadows included."""
+    import plumeseek_runtime.belief as belief
+
+    monkeypatch.setattr(belief, "PRECOMPUTE_CELLS", 0)
+    config = EnvConfig.preset("all_random").replace(observation="belief")
+    for env, searcher, tracker in recorded_steps(config, 10):
+        assert tracker.sight is None and len(tracker.columns) < env.walls.size
+        assert np.abs(tracker.probabilities - searcher.posterior).max() <= 1e-9
+
+
 def test_random_moves_and_a_perturbed_world_agree_too():
     """Off the searcher's path (random moves, revisits) and with a measured wind that is off and
     noisy: the channel uses the wind measured at the start, as the robot would."""

@@ -20,8 +20,9 @@ import numpy as np
 PLUME_FIELDS = ("a_w", "a_d", "a_c", "a_r", "a_s")
 RULE_FIELDS = ("min_start_distance", "success_distance")
 MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))  # up, down, left, right
-# Up to this many cells, every line of sight is computed when the tracker starts (cells^2
-# pairs, vectorised): a step is then lookups. Larger maps compute each target cell on first use.
+# Up to this many cells, every line of sight and every expected reading is computed when the
+# tracker starts (cells^2 pairs, vectorised): a step is then a lookup and the Poisson update.
+# Larger maps compute each target cell on first use.
 PRECOMPUTE_CELLS = 1024
 MAX_READING = 1e7  # a count above any gas sensor's, as the C++ ReadingSearcher allows
 
@@ -130,13 +131,13 @@ class BeliefTracker:
                              f">= min_start_distance {int(model['min_start_distance'])}")
         self.belief = prior / prior.sum()
         self.moves: np.ndarray | None = None  # moves between every pair of cells, on first use
+        self.sight: np.ndarray | None = None  # [target, source]: the segment between them crosses a wall
         self.columns: dict[int, np.ndarray] = {}  # lambda at a cell for every candidate source
-        self.blocked: dict[int, np.ndarray] = {}  # line of sight from every source to a cell
-        if self.has_walls and cells <= PRECOMPUTE_CELLS:
-            targets = np.repeat(np.arange(cells), cells)
-            sources = np.tile(np.arange(cells), cells)
-            sight = line_of_sight_blocked(self.walls, self.rows[sources], self.cols[sources], self.rows[targets], self.cols[targets])
-            self.blocked = dict(enumerate(sight.reshape(cells, cells)))
+        if cells <= PRECOMPUTE_CELLS:
+            every = np.arange(cells)
+            if self.has_walls:
+                self.sight = self.sight_blocked(every)
+            self.columns = dict(enumerate(self.lambdas(every)))
 
     @property
     def probabilities(self) -> np.ndarray:
@@ -188,22 +189,29 @@ class BeliefTracker:
     def lambda_at(self, row: int, col: int) -> np.ndarray:
         """The expected reading at (row, col) for a source at every cell (Eq. 4-7)."""
         target = row * self.width + col
-        if target in self.columns:
-            return self.columns[target]
-        east = col - self.cols
-        north = self.rows - row
+        if target not in self.columns:
+            self.columns[target] = self.lambdas(np.array([target]))[0]
+        return self.columns[target]
+
+    def lambdas(self, targets: np.ndarray) -> np.ndarray:
+        """(len(targets), cells): lambda_at for each target cell index, vectorised over them."""
+        t_rows, t_cols = np.divmod(targets, self.width)
+        east = t_cols[:, None] - self.cols
+        north = self.rows - t_rows[:, None]
         x = east * self.cos + north * self.sin
         y = north * self.cos - east * self.sin
         possible = (x >= 0.0) & (x * x * self.a_c <= 1.0)
         flow, edge = possible.copy(), np.zeros_like(possible)
         if self.has_walls:
-            flow &= ~self.sight_blocked(target)
+            flow &= ~self.sight_blocked(targets)
             shadowed = possible & ~flow
-            if shadowed.any():  # A_o: no direct airflow, but a free neighbour has it
-                for dr, dc in MOVES:
-                    n = (row + dr, col + dc)
-                    if 0 <= n[0] < self.height and 0 <= n[1] < self.width and not self.walls[n]:
-                        edge |= shadowed & ~self.sight_blocked(n[0] * self.width + n[1])
+            # A_o: no direct airflow, but a free neighbour of the target has it
+            for dr, dc in MOVES:
+                n_rows, n_cols = t_rows + dr, t_cols + dc
+                inside = (n_rows >= 0) & (n_rows < self.height) & (n_cols >= 0) & (n_cols < self.width)
+                neighbour = np.where(inside, n_rows * self.width + n_cols, 0)
+                free = inside & (self.walls.ravel()[neighbour] == 0)
+                edge |= shadowed & free[:, None] & ~self.sight_blocked(neighbour)
         r_x = np.where(possible, 1.0 - self.a_c * x * x, 0.0)
         width = self.a_w + self.a_d * x
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -211,16 +219,16 @@ class BeliefTracker:
             r_y = np.where(width > 0.0, np.exp(-2.0 * ratio * ratio), (y == 0.0).astype(np.float64))
         plume = np.where(r_x > 0.0, np.where(flow, r_x * r_y, np.where(edge, 0.5 * r_x, 0.0)), 0.0)
         r_m = 1.0 / (self.a_r * (x * x + y * y + 1.0))
-        column = self.a_s * (plume + r_m)
-        self.columns[target] = column
-        return column
+        return self.a_s * (plume + r_m)
 
-    def sight_blocked(self, target: int) -> np.ndarray:
-        if target not in self.blocked:
-            cells = self.height * self.width
-            row, col = divmod(target, self.width)
-            self.blocked[target] = line_of_sight_blocked(self.walls, self.rows, self.cols, np.full(cells, row), np.full(cells, col))
-        return self.blocked[target]
+    def sight_blocked(self, targets: np.ndarray) -> np.ndarray:
+        """(len(targets), cells): whether the segment from every cell to each target crosses a wall."""
+        if self.sight is not None:
+            return self.sight[targets]
+        cells = self.height * self.width
+        to, source = np.repeat(targets, cells), np.tile(np.arange(cells), len(targets))
+        blocked = line_of_sight_blocked(self.walls, self.rows[source], self.cols[source], self.rows[to], self.cols[to])
+        return blocked.reshape(len(targets), cells)
 
 
 def checked_walls(walls) -> np.ndarray:
