@@ -104,10 +104,10 @@ def main() -> None:
         for policy in ([OnnxPolicy(path, revisit_penalty=0.0)] if own.revisits.penalty else []) + [own]:
             rule = f"revisit penalty {policy.revisits.penalty:g}"
             if policy.observation != "paper":
-                rows.append((f"DRQN, {policy.observation} observation, {rule}", "BeliefTracker (numpy) + ONNX Runtime (1 thread)",
+                rows.append((f"DRQN `{path}`, {policy.observation} observation, {rule}", "BeliefTracker (numpy) + ONNX Runtime (1 thread)",
                              time_belief_policy(policy, episodes)))
             else:
-                rows.append((f"DRQN, {rule}", "ONNX Runtime, numpy (plumeseek_runtime, 1 thread)", time_recurrent(policy, episodes)))
+                rows.append((f"DRQN `{path}`, {rule}", "ONNX Runtime, numpy (plumeseek_runtime, 1 thread)", time_recurrent(policy, episodes)))
     if args.policy_pt:
         from plumeseek.policy_files import TorchPolicy, load_policy_file
 
