@@ -15,7 +15,7 @@ Variants NAME:LOSS, LOSS one of ce (cross-entropy) or margin (DQfD's large margi
   drqn, drqn_padded: the DRQN itself (valid or padded, LSTMs included), one step from the zero
     state
   centred16, drqn_centred: padded16 and drqn_padded on planes centred on the robot
-    (NetworkConfig.centred)
+    (NetworkConfig.centred); drqn_centred8: drqn_centred with 8 channels
 
 The budget is --seconds of training per variant, or with --updates a number of updates.
 """
@@ -40,6 +40,7 @@ NETWORKS = {  # name: (conv, channels, centred)
     "valid16": ("valid", 16, False), "valid64": ("valid", 64, False), "padded16": ("padded", 16, False),
     "padded32": ("padded", 32, False), "padded64": ("padded", 64, False), "centred16": ("padded", 16, True),
     "drqn": ("valid", 16, False), "drqn_padded": ("padded", 16, False), "drqn_centred": ("padded", 16, True),
+    "drqn_centred8": ("padded", 8, True),
 }
 ILLEGAL = -1e9  # score of a move into a wall or off the grid (finite, so cross-entropy stays finite)
 
