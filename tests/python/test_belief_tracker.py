@@ -60,7 +60,7 @@ def test_a_map_too_large_to_precompute_computes_each_cell_on_first_use(monkeypat
     monkeypatch.setattr(belief, "PRECOMPUTE_CELLS", 0)
     config = EnvConfig.preset("all_random").replace(observation="belief")
     for env, searcher, tracker in recorded_steps(config, 10):
-        assert tracker.sight is None and len(tracker.columns) < env.walls.size
+        assert len(tracker.blocked) < env.walls.size and len(tracker.columns) < env.walls.size
         assert np.abs(tracker.probabilities - searcher.posterior).max() <= 1e-9
 
 

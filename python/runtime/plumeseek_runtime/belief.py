@@ -131,13 +131,10 @@ class BeliefTracker:
                              f">= min_start_distance {int(model['min_start_distance'])}")
         self.belief = prior / prior.sum()
         self.moves: np.ndarray | None = None  # moves between every pair of cells, on first use
-        self.sight: np.ndarray | None = None  # [target, source]: the segment between them crosses a wall
+        self.blocked: dict[int, np.ndarray] = {}  # line of sight from every source to a cell
         self.columns: dict[int, np.ndarray] = {}  # lambda at a cell for every candidate source
         if cells <= PRECOMPUTE_CELLS:
-            every = np.arange(cells)
-            if self.has_walls:
-                self.sight = self.sight_blocked(every)
-            self.columns = dict(enumerate(self.lambdas(every)))
+            self.columns = dict(enumerate(self.lambdas(np.arange(cells))))
 
     @property
     def probabilities(self) -> np.ndarray:
@@ -205,13 +202,13 @@ class BeliefTracker:
         if self.has_walls:
             flow &= ~self.sight_blocked(targets)
             shadowed = possible & ~flow
-            # A_o: no direct airflow, but a free neighbour of the target has it
-            for dr, dc in MOVES:
-                n_rows, n_cols = t_rows + dr, t_cols + dc
-                inside = (n_rows >= 0) & (n_rows < self.height) & (n_cols >= 0) & (n_cols < self.width)
-                neighbour = np.where(inside, n_rows * self.width + n_cols, 0)
-                free = inside & (self.walls.ravel()[neighbour] == 0)
-                edge |= shadowed & free[:, None] & ~self.sight_blocked(neighbour)
+            if shadowed.any():  # A_o: no direct airflow, but a free neighbour of the target has it
+                for dr, dc in MOVES:
+                    n_rows, n_cols = t_rows + dr, t_cols + dc
+                    inside = (n_rows >= 0) & (n_rows < self.height) & (n_cols >= 0) & (n_cols < self.width)
+                    neighbour = np.where(inside, n_rows * self.width + n_cols, 0)
+                    free = inside & (self.walls.ravel()[neighbour] == 0)
+                    edge |= shadowed & free[:, None] & ~self.sight_blocked(neighbour)
         r_x = np.where(possible, 1.0 - self.a_c * x * x, 0.0)
         width = self.a_w + self.a_d * x
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -222,13 +219,15 @@ class BeliefTracker:
         return self.a_s * (plume + r_m)
 
     def sight_blocked(self, targets: np.ndarray) -> np.ndarray:
-        """(len(targets), cells): whether the segment from every cell to each target crosses a wall."""
-        if self.sight is not None:
-            return self.sight[targets]
-        cells = self.height * self.width
-        to, source = np.repeat(targets, cells), np.tile(np.arange(cells), len(targets))
-        blocked = line_of_sight_blocked(self.walls, self.rows[source], self.cols[source], self.rows[to], self.cols[to])
-        return blocked.reshape(len(targets), cells)
+        """(len(targets), cells): whether the segment from every cell to each target crosses a
+        wall; the targets not met before computed together, then kept."""
+        missing = [t for t in dict.fromkeys(targets.tolist()) if t not in self.blocked]
+        if missing:
+            cells = self.height * self.width
+            to, source = np.repeat(missing, cells), np.tile(np.arange(cells), len(missing))
+            blocked = line_of_sight_blocked(self.walls, self.rows[source], self.cols[source], self.rows[to], self.cols[to])
+            self.blocked.update(zip(missing, blocked.reshape(len(missing), cells)))
+        return np.stack([self.blocked[t] for t in targets.tolist()])
 
 
 def checked_walls(walls) -> np.ndarray:
