@@ -15,7 +15,8 @@ Variants NAME:LOSS, LOSS one of ce (cross-entropy) or margin (DQfD's large margi
   drqn, drqn_padded: the DRQN itself (valid or padded, LSTMs included), one step from the zero
     state
   centred16, drqn_centred: padded16 and drqn_padded on planes centred on the robot
-    (NetworkConfig.centred); drqn_centred8: drqn_centred with 8 channels
+    (NetworkConfig.centred); drqn_centred8: drqn_centred with 8 channels; drqn_centred_pooled,
+    drqn_centred8_pooled: those with the first convolution's map max-pooled by 2 (NetworkConfig.pool)
 
 The budget is --seconds of training per variant, or with --updates a number of updates.
 """
@@ -36,11 +37,12 @@ from plumeseek.rollouts import Teacher
 from plumeseek.train import large_margin
 
 TEACHER = "space_aware_infotaxis"
-NETWORKS = {  # name: (conv, channels, centred)
-    "valid16": ("valid", 16, False), "valid64": ("valid", 64, False), "padded16": ("padded", 16, False),
-    "padded32": ("padded", 32, False), "padded64": ("padded", 64, False), "centred16": ("padded", 16, True),
-    "drqn": ("valid", 16, False), "drqn_padded": ("padded", 16, False), "drqn_centred": ("padded", 16, True),
-    "drqn_centred8": ("padded", 8, True),
+NETWORKS = {  # name: (conv, channels, centred, pool)
+    "valid16": ("valid", 16, False, 1), "valid64": ("valid", 64, False, 1), "padded16": ("padded", 16, False, 1),
+    "padded32": ("padded", 32, False, 1), "padded64": ("padded", 64, False, 1), "centred16": ("padded", 16, True, 1),
+    "drqn": ("valid", 16, False, 1), "drqn_padded": ("padded", 16, False, 1), "drqn_centred": ("padded", 16, True, 1),
+    "drqn_centred8": ("padded", 8, True, 1), "drqn_centred_pooled": ("padded", 16, True, 2),
+    "drqn_centred8_pooled": ("padded", 8, True, 2),
 }
 ILLEGAL = -1e9  # score of a move into a wall or off the grid (finite, so cross-entropy stays finite)
 
@@ -69,10 +71,10 @@ def collect(config: EnvConfig, frames: int, seed: int, teacher_share: float, rng
 class Classifier(nn.Module):
     def __init__(self, name: str, config: EnvConfig):
         super().__init__()
-        conv, channels, centred = NETWORKS[name]
+        conv, channels, centred, pool = NETWORKS[name]
         self.recurrent = name.startswith("drqn")
-        self.net = DRQN(NetworkConfig(height=config.height, width=config.width, conv=conv, channels=channels, edge_walls=False,
-                                      centred=centred, observation=config.observation))
+        self.net = DRQN(NetworkConfig(height=config.height, width=config.width, conv=conv, channels=channels, pool=pool,
+                                      edge_walls=False, centred=centred, observation=config.observation))
         width = self.net.lstm.input_size
         self.mlp = None if self.recurrent else nn.Sequential(nn.Linear(width, 128), nn.ReLU(), nn.Linear(128, 128), nn.ReLU(), nn.Linear(128, 4))
 

@@ -55,10 +55,11 @@ def field_configs():
 
 
 def export_random_policy(folder, seed: int, test_episodes: int, observation: str = "paper", head_scale: float = 1.0,
-                         validation: dict | None = None, centred: bool = False):
+                         validation: dict | None = None, **network):
     """A seeded random all_random network saved as folder/policy.pt and exported to
-    folder/policy.onnx (test results on `test_episodes`); head_scale spreads its Q-values.
-    Returns (folder, onnx path, the network)."""
+    folder/policy.onnx (test results on `test_episodes`); head_scale spreads its Q-values;
+    `network`: training settings of its shape (centred, channels, pool). Returns (folder, onnx
+    path, the network)."""
     import dataclasses
 
     import torch
@@ -69,7 +70,7 @@ def export_random_policy(folder, seed: int, test_episodes: int, observation: str
     from plumeseek.train import preset_config
 
     torch.manual_seed(seed)
-    cfg = preset_config("fast", config="all_random", observation=observation, centred=centred)
+    cfg = preset_config("fast", config="all_random", observation=observation, **network)
     env = cfg.env_config()
     model = DRQN(cfg.network(env))
     with torch.no_grad():

@@ -181,15 +181,16 @@ def test_a_bad_map_start_position_wind_or_model_is_refused_by_name():
         tracker.observe((-1, 0), 1)
 
 
-@pytest.fixture(scope="module", params=[("belief", False), ("belief_distance", False), ("belief", True)],
-                ids=["belief", "belief_distance", "belief-centred"])
+@pytest.fixture(scope="module", params=[("belief", {}), ("belief_distance", {}), ("belief", {"centred": True}),
+                                        ("belief", {"centred": True, "channels": 8, "pool": 2})],
+                ids=["belief", "belief_distance", "belief-centred", "belief-centred-pooled"])
 def belief_policy(request, tmp_path_factory):
-    """A network of each belief observation (seeded random weights), and one that sees the planes
-    centred on the robot, saved as policy.pt and exported (the export checks ONNX Runtime against
-    PyTorch)."""
-    observation, centred = request.param
+    """A network of each belief observation (seeded random weights), and those that see the planes
+    centred on the robot (one with a pooled first convolution), saved as policy.pt and exported
+    (the export checks ONNX Runtime against PyTorch)."""
+    observation, network = request.param
     folder, path, _ = export_random_policy(tmp_path_factory.mktemp("belief"), seed=5, test_episodes=50,
-                                           observation=observation, centred=centred)
+                                           observation=observation, **network)
     return folder, path
 
 

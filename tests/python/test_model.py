@@ -22,12 +22,12 @@ def rollout_obs(config: plumeseek.EnvConfig, batch: int, steps: int, seed: int =
     return out
 
 
-@pytest.mark.parametrize("conv", ["valid", "padded"])
+@pytest.mark.parametrize("conv, pool", [("valid", 1), ("padded", 1), ("padded", 2)])
 @pytest.mark.parametrize("edge_walls", [True, False])
 @pytest.mark.parametrize("centred", [False, True])
-def test_sequence_and_step_give_the_same_q_values(conv, edge_walls, centred):
+def test_sequence_and_step_give_the_same_q_values(conv, pool, edge_walls, centred):
     torch.manual_seed(0)
-    net = NetworkConfig(conv=conv, edge_walls=edge_walls, centred=centred)
+    net = NetworkConfig(conv=conv, pool=pool, edge_walls=edge_walls, centred=centred)
     model = DRQN(net).eval()
     obs = torch.tensor(rollout_obs(plumeseek.EnvConfig.preset("all_random"), batch=3, steps=9))
     h0, c0 = model.initial_state(3)

@@ -32,6 +32,7 @@ class NetworkConfig:
     width: int = 10
     conv: str = "valid"  # "valid": 10 -> 6 -> 4 -> 2; "padded": H x W kept, then a projection
     channels: int = 16
+    pool: int = 1  # conv="padded": max-pool the first convolution's output by this factor, so the later layers see ceil(H'/pool) x ceil(W'/pool)
     lstm_hidden: int = 128
     lstm_layers: int = 2
     padded_features: int = 100  # the paper's "1 x trace x 100" LSTM input, for conv="padded"
@@ -48,10 +49,12 @@ class NetworkConfig:
             raise ValueError(f"trajectory must be one of {TRAJECTORIES}, got {self.trajectory!r}")
         if self.observation not in OBSERVATIONS:
             raise ValueError(f"observation must be one of {OBSERVATIONS}, got {self.observation!r}")
-        for name in ("height", "width", "channels", "lstm_hidden", "lstm_layers", "padded_features"):
+        for name in ("height", "width", "channels", "pool", "lstm_hidden", "lstm_layers", "padded_features"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"NetworkConfig.{name} must be an integer >= 1, got {value!r}")
+        if self.conv == "valid" and self.pool != 1:
+            raise ValueError(f"NetworkConfig.pool needs conv='padded' (valid convolutions shrink the map themselves), got pool={self.pool}")
         if self.conv == "valid":
             side = min(self.input_size)
             if side < 9:
@@ -92,8 +95,8 @@ def centring_shifts(size: int) -> torch.Tensor:
 
 
 class DRQN(nn.Module):
-    """Three convolutions (16 channels; kernels 5, 3, 3; stride 1; ReLU), two stacked LSTMs of
-    128 units, a linear head to 4 Q-values."""
+    """Three convolutions (16 channels; kernels 5, 3, 3; stride 1; ReLU; with pool > 1 the first
+    one's map max-pooled), two stacked LSTMs of 128 units, a linear head to 4 Q-values."""
 
     def __init__(self, config: NetworkConfig):
         super().__init__()
@@ -111,6 +114,8 @@ class DRQN(nn.Module):
         h, w = config.input_size
         if config.conv == "valid":
             h, w = h - 8, w - 8
+        self.pool = nn.MaxPool2d(config.pool, ceil_mode=True) if config.pool > 1 else None
+        h, w = -(-h // config.pool), -(-w // config.pool)
         flat = config.channels * h * w
         if config.conv == "padded":
             self.project = nn.Linear(flat, config.padded_features)
@@ -198,8 +203,10 @@ class DRQN(nn.Module):
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """encode()d inputs (N, 6 or 7, H', W') -> LSTM inputs (N, features)."""
-        for conv in self.convs:
+        for k, conv in enumerate(self.convs):
             x = F.relu(conv(x))
+            if k == 0 and self.pool is not None:
+                x = self.pool(x)
         x = x.flatten(1)
         return self.project(x) if self.project is not None else x
 

@@ -75,6 +75,7 @@ class TrainConfig:
     edge_walls: bool = setting(False, "pad the wall channel with a ring of walls beyond the grid edge")
     centred: bool = setting(False, "the convolutions see the planes centred on the robot: a (2H-1) x (2W-1) map, walls beyond the grid")
     channels: int = setting(16, "channels of each of the three convolutions")
+    pool: int = setting(1, "max-pool the first convolution's output by this factor (conv padded): the later layers see a map 1/pool the size")
     mask_illegal: bool = setting(True, "Q = -inf for moves into known walls or off the grid")
     trajectory: str = setting("paper", "channel 0 encoding of the simulator: paper (1 current, 0.5 visited) or visits (visit counts)")
     observation: str = setting("paper", "what the network sees: paper (the four raw channels), belief (and the posterior over source cells from the robot's readings) or belief_distance (and that posterior's expected walking distance to the source from each cell)")
@@ -148,7 +149,7 @@ class TrainConfig:
             value = getattr(self, name)
             if not plumeseek.MIN_GRID_SIZE <= value <= plumeseek.MAX_GRID_SIZE:
                 raise ValueError(f"{name} must be in {plumeseek.MIN_GRID_SIZE}..{plumeseek.MAX_GRID_SIZE}, got {value!r}")
-        positive = ("channels", "lr", "batch_size", "trace", "num_envs", "replay_size", "n_step", "threads", "replay_ratio", "eval_episodes",
+        positive = ("channels", "pool", "lr", "batch_size", "trace", "num_envs", "replay_size", "n_step", "threads", "replay_ratio", "eval_episodes",
                     "updates", "eval_updates", "checkpoint_updates")
         for name in positive:
             value = getattr(self, name)
@@ -200,7 +201,7 @@ class TrainConfig:
 
     def network(self, env: EnvConfig) -> NetworkConfig:
         return NetworkConfig(
-            height=env.height, width=env.width, conv=self.conv, channels=self.channels, edge_walls=self.edge_walls, centred=self.centred,
+            height=env.height, width=env.width, conv=self.conv, channels=self.channels, pool=self.pool, edge_walls=self.edge_walls, centred=self.centred,
             mask_illegal=self.mask_illegal,
             trajectory=env.trajectory, observation=env.observation,
         )
