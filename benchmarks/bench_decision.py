@@ -9,7 +9,7 @@ next move, on the decisions of the same seeded test episodes of all_random.
   (numpy + ONNX Runtime, one thread), with the file's revisit penalty (and greedy beside it when
   it has one); for a belief policy, with BeliefTracker's update from the
   reading before it (its start, the map's lines of sight and, for belief_distance, its walking
-  distances, counted in the first decision of each episode); and TorchPolicy (PyTorch, one thread) on a policy.pt (--policy-pt; skipped without one).
+  distances, counted in the first decision of each episode), and that update alone; and TorchPolicy (PyTorch, one thread) on a policy.pt (--policy-pt; skipped without one).
 Prints a markdown table of the median (p50) and mean decision (docs/deploy.md records it).
 """
 
@@ -89,6 +89,18 @@ def time_belief_policy(policy: OnnxPolicy, episodes: list[dict]) -> np.ndarray:
     return np.array(times)
 
 
+def time_tracker(policy: OnnxPolicy, episodes: list[dict]) -> np.ndarray:
+    """Seconds per BeliefTracker update alone (its start not counted)."""
+    times = []
+    for episode in episodes:
+        tracker = policy.belief_tracker(episode["walls"], episode["start"], episode["wind"])
+        for _, cell, reading in episode["steps"]:
+            started = time.perf_counter()
+            tracker.observe(cell, reading)
+            times.append(time.perf_counter() - started)
+    return np.array(times)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=100)
@@ -101,6 +113,8 @@ def main() -> None:
     for path in args.onnx:
         # The file's own decision rule, and greedy beside it when the file has a revisit penalty.
         own = OnnxPolicy(path)
+        if own.observation != "paper":
+            rows.append((f"its belief update alone (`{path}`)", "BeliefTracker (numpy)", time_tracker(own, episodes)))
         for policy in ([OnnxPolicy(path, revisit_penalty=0.0)] if own.revisits.penalty else []) + [own]:
             rule = f"revisit penalty {policy.revisits.penalty:g}"
             if policy.observation != "paper":

@@ -132,9 +132,11 @@ class BeliefTracker:
         self.belief = prior / prior.sum()
         self.moves: np.ndarray | None = None  # moves between every pair of cells, on first use
         self.blocked: dict[int, np.ndarray] = {}  # line of sight from every source to a cell
-        self.columns: dict[int, np.ndarray] = {}  # lambda at a cell for every candidate source
+        # Per cell the robot reads at, for every candidate source: lambda, its log, and 0 where the
+        # source lies within success distance (the search would have ended there), else 1.
+        self.columns: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         if cells <= PRECOMPUTE_CELLS:
-            self.columns = dict(enumerate(self.lambdas(np.arange(cells))))
+            self.columns = dict(enumerate(zip(*self.reading_terms(np.arange(cells)))))
 
     @property
     def probabilities(self) -> np.ndarray:
@@ -173,25 +175,35 @@ class BeliefTracker:
                 or not math.isfinite(reading) or reading < 0 or reading != math.floor(reading) or reading > MAX_READING):
             raise ValueError(f"reading must be a whole count in 0..{MAX_READING:g}, got {reading!r}")
         k = int(reading)
-        lam = self.lambda_at(row, col)
+        lam, log_lam, outside = self.terms_at(row, col)
         with np.errstate(under="ignore"):
-            pmf = np.exp(k * np.log(lam) - lam - math.lgamma(k + 1.0))
-        near = np.abs(self.rows - row) + np.abs(self.cols - col) <= self.success_distance
-        updated = np.where((self.belief > 0) & ~near, self.belief * pmf, 0.0)
+            updated = np.exp(k * log_lam - lam - math.lgamma(k + 1.0))  # the reading's Poisson likelihood
+        updated *= self.belief
+        updated *= outside
         total = float(updated.sum())
         if total > 0 and math.isfinite(total):
-            self.belief = updated / total
+            updated /= total
+            self.belief = updated
         return self.probabilities
 
-    def lambda_at(self, row: int, col: int) -> np.ndarray:
-        """The expected reading at (row, col) for a source at every cell (Eq. 4-7)."""
+    def terms_at(self, row: int, col: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What a reading at (row, col) needs, for a source at every cell: the expected reading
+        lambda (Eq. 4-7), its log, and 1.0 where the source is beyond success distance (0.0 within)."""
         target = row * self.width + col
         if target not in self.columns:
-            self.columns[target] = self.lambdas(np.array([target]))[0]
+            self.columns[target] = tuple(terms[0] for terms in self.reading_terms(np.array([target])))
         return self.columns[target]
 
+    def reading_terms(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """terms_at for each target cell index, each (len(targets), cells)."""
+        lam = self.lambdas(targets)
+        t_rows, t_cols = np.divmod(targets, self.width)
+        distance = np.abs(t_rows[:, None] - self.rows) + np.abs(t_cols[:, None] - self.cols)
+        return lam, np.log(lam), (distance > self.success_distance).astype(np.float64)
+
     def lambdas(self, targets: np.ndarray) -> np.ndarray:
-        """(len(targets), cells): lambda_at for each target cell index, vectorised over them."""
+        """(len(targets), cells): the expected reading at each target cell index for a source at
+        every cell, vectorised over the targets."""
         t_rows, t_cols = np.divmod(targets, self.width)
         east = t_cols[:, None] - self.cols
         north = self.rows - t_rows[:, None]
