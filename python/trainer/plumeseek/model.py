@@ -95,8 +95,9 @@ def centring_shifts(size: int) -> torch.Tensor:
 
 
 class DRQN(nn.Module):
-    """Three convolutions (16 channels; kernels 5, 3, 3; stride 1; ReLU; with pool > 1 the first
-    one's map max-pooled), two stacked LSTMs of 128 units, a linear head to 4 Q-values."""
+    """Three convolutions (config.channels, 16 by default; kernels 5, 3, 3; stride 1; ReLU; with
+    pool > 1 the first one's map max-pooled), two stacked LSTMs of 128 units, a linear head to 4
+    Q-values."""
 
     def __init__(self, config: NetworkConfig):
         super().__init__()
@@ -203,10 +204,12 @@ class DRQN(nn.Module):
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """encode()d inputs (N, 6 or 7, H', W') -> LSTM inputs (N, features)."""
-        for k, conv in enumerate(self.convs):
+        first, *later = self.convs
+        x = F.relu(first(x))
+        if self.pool is not None:
+            x = self.pool(x)
+        for conv in later:
             x = F.relu(conv(x))
-            if k == 0 and self.pool is not None:
-                x = self.pool(x)
         x = x.flatten(1)
         return self.project(x) if self.project is not None else x
 
