@@ -6,7 +6,7 @@ next move, on the decisions of the same seeded test episodes of all_random.
 - space-aware infotaxis and infotaxis: plumeseek.ReadingSearcher (C++, through the binding; the
   same code a C++ robot links from the installed package);
 - the learned policies (--onnx, default models/all_random/policy.onnx): plumeseek_runtime.OnnxPolicy
-  (numpy + ONNX Runtime, one thread), with the file's revisit penalty (and greedy beside it when
+  (numpy + ONNX Runtime, one thread), with the file's revisit rule (and greedy beside it when
   it has one); for a belief policy, with BeliefTracker's update from the
   reading before it (its start, the map's lines of sight and, for belief_distance, its walking
   distances, counted in the first decision of each episode), and that update alone; and TorchPolicy (PyTorch, one thread) on a policy.pt (--policy-pt; skipped without one).
@@ -115,8 +115,9 @@ def main() -> None:
         own = OnnxPolicy(path)
         if own.observation != "paper":
             rows.append((f"its belief update alone (`{path}`)", "BeliefTracker (numpy)", time_tracker(own, episodes)))
-        for policy in ([OnnxPolicy(path, revisit_penalty=0.0)] if own.revisits.penalty else []) + [own]:
-            rule = f"revisit penalty {policy.revisits.penalty:g}"
+        greedy = [OnnxPolicy(path, revisit_penalty=0.0, escape_visits=0)] if own.revisits.penalty or own.revisits.escape_visits else []
+        for policy in greedy + [own]:
+            rule = f"revisit penalty {policy.revisits.penalty:g}" + (f", escape {policy.revisits.escape_visits}" if policy.revisits.escape_visits else "")
             if policy.observation != "paper":
                 rows.append((f"DRQN `{path}`, {policy.observation} observation, {rule}", "BeliefTracker (numpy) + ONNX Runtime (1 thread)",
                              time_belief_policy(policy, episodes)))

@@ -1,7 +1,8 @@
 """Does handing a revisit to space-aware infotaxis beat the revisit penalty on all_random?
 
 A diagnostic behind docs/results.md ("a revisit penalty at decision time"). The learner decides
-as its file says (its recorded revisit penalty, or --penalty); whenever the move it picks would
+with its file's revisit penalty (or --penalty) and without the file's escape, which the teacher
+replaces here; whenever the move it picks would
 take the robot to a cell it has already stood on `limit` times or more, the move of space-aware
 infotaxis (plumeseek.ReadingSearcher, fed every reading of the search, so that its posterior is
 the robot's) is played instead. It needs the compiled core, so it is a probe, not a robot policy.
@@ -30,7 +31,7 @@ class TeacherAtRevisits:
     """A batch policy: the learner's moves, the searcher's where the learner would revisit."""
 
     def __init__(self, path: str, config: plumeseek.EnvConfig, limit: int, penalty: float | None):
-        self.learner, self.config, self.limit = OnnxPolicy(path, revisit_penalty=penalty), config, limit
+        self.learner, self.config, self.limit = OnnxPolicy(path, revisit_penalty=penalty, escape_visits=0), config, limit
         self.handed = self.moves = 0
 
     def reset(self, batch: int) -> None:

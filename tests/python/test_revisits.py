@@ -1,5 +1,5 @@
-"""The revisit penalty: the decision rule OnnxPolicy and TorchPolicy apply to their Q-values,
-its choice on validation episodes, and its record in a policy.onnx."""
+"""The revisit rule: the penalty and the escape OnnxPolicy and TorchPolicy apply to their
+Q-values, their choice on validation episodes, and their record in a policy.onnx."""
 
 import json
 import math
@@ -9,7 +9,7 @@ import onnx
 import pytest
 import plumeseek
 from plumeseek.cli import main
-from plumeseek.evaluation import REVISIT_PENALTIES, SIGNIFICANT_GAIN, evaluate, revisit_penalty_on_validation
+from plumeseek.evaluation import ESCAPE_VISITS, REVISIT_PENALTIES, SIGNIFICANT_GAIN, evaluate, revisit_penalty_on_validation
 from plumeseek.export import set_revisit_penalty, write_metadata
 from plumeseek_runtime import OnnxPolicy, RevisitPenalty
 
@@ -19,12 +19,17 @@ H = W = 5
 UP, DOWN, LEFT, RIGHT = range(4)
 
 
-def observation(row: int, col: int, visited=()) -> np.ndarray:
-    """One robot's (1, 4, H, W) observation at (row, col), the paper's trajectory encoding."""
-    obs = np.zeros((1, 4, H, W), np.float32)
+def observation(row: int, col: int, visited=(), walls=(), belief=None) -> np.ndarray:
+    """One robot's (1, 4, H, W) observation at (row, col), the paper's trajectory encoding; with
+    a belief ({cell: probability}), (1, 5, H, W) with the posterior as channel 4."""
+    obs = np.zeros((1, 4 if belief is None else 5, H, W), np.float32)
     for r, c in visited:
         obs[0, 0, r, c] = plumeseek.TRAJECTORY_VISITED
     obs[0, 0, row, col] = plumeseek.TRAJECTORY_CURRENT
+    for r, c in walls:
+        obs[0, 3, r, c] = 1.0
+    for (r, c), probability in (belief or {}).items():
+        obs[0, 4, r, c] = probability
     return obs
 
 
@@ -161,8 +166,8 @@ def test_a_penalty_is_chosen_only_for_a_significant_gain_in_validation_return(mo
             self.reward_mean, self.success_rate, self.steps_mean = float(self.rewards.mean()), 1.0, 10.0
 
     monkeypatch.setattr(evaluation, "evaluate", lambda policy, config, revisit_penalty, **_: Played(revisit_penalty))
-    penalty, table = revisit_penalty_on_validation("p.onnx", None, episodes=200, candidates=(3.0, 0.0, 1.0))
-    assert penalty == chosen and [row["revisit_penalty"] for row in table] == [0.0, 1.0, 3.0]
+    rule, table = revisit_penalty_on_validation("p.onnx", None, episodes=200, candidates=(3.0, 0.0, 1.0), escapes=(0,))
+    assert rule == {"revisit_penalty": chosen, "escape_visits": 0} and [row["revisit_penalty"] for row in table] == [0.0, 1.0, 3.0]
 
 
 # --------------------------------------------------------------------------- in a policy file
@@ -189,12 +194,15 @@ def test_the_penalty_is_chosen_on_validation_and_recorded_with_the_test_results(
     path = tmp_path / "policy.onnx"
     path.write_bytes(source.read_bytes())
     assert OnnxPolicy(path).revisits.penalty == 0.0  # an export decides greedily until a penalty is recorded
-    chosen, table = revisit_penalty_on_validation(path, plumeseek.EnvConfig.preset("all_random"), episodes=50)
+    rule, table = revisit_penalty_on_validation(path, plumeseek.EnvConfig.preset("all_random"), episodes=50)
+    chosen = rule["revisit_penalty"]
     entries = set_revisit_penalty(path, episodes=50)
     recorded = json.loads(entries["revisit_penalty_validation"])
-    assert recorded == table and [row["revisit_penalty"] for row in table] == list(REVISIT_PENALTIES)
+    # A model-free policy has no posterior to escape by: only the penalties are tried.
+    assert recorded == table and [(row["revisit_penalty"], row["escape_visits"]) for row in table] == [(p, 0) for p in REVISIT_PENALTIES]
     paying = [row for row in table[1:] if row["gain"] > SIGNIFICANT_GAIN * row["gain_standard_error"]]
     assert chosen == (max(paying, key=lambda row: row["reward_mean"])["revisit_penalty"] if paying else 0.0)
+    assert rule["escape_visits"] == 0 and entries["escape_visits"] == "0"
     policy = OnnxPolicy(path)
     assert policy.revisits.penalty == chosen == float(policy.metadata["revisit_penalty"])
     test = json.loads(policy.metadata["test_results"])
@@ -284,3 +292,111 @@ def test_a_learner_trained_with_the_penalty_acts_with_it(tmp_path):
     assert load_policy(penalised / "policy.pt", small_settings().env_config(), revisit_penalty=0.0).revisits.penalty == 0.0
     exported = OnnxPolicy(export_onnx(penalised, tmp_path / "policy.onnx", test_episodes=20))
     assert exported.revisits.penalty == 1e6 and exported.describe()["test_results"]["revisit_penalty"] == 1e6
+
+
+# --------------------------------------------------------------------------- the escape
+def test_an_escape_walks_towards_the_posterior_around_the_walls():
+    """The source's posterior all at (2, 4) behind a wall at (2, 3): from (2, 2) the walk goes up
+    or down around it (3 moves either way; the tie goes to the higher Q-value), never left, where
+    the Q-values point, and only from the cell's escape_visits-th visit."""
+    rule = RevisitPenalty(0.0, escape_visits=3)
+    rule.reset(1, H, W)
+    belief = {(2, 4): 1.0}
+    q_at = {(2, 2): np.array([[0.0, 0.5, 1.0, -np.inf]]),  # right, into the wall, is masked
+            (2, 1): np.array([[0.0, 0.1, 1.0, 0.2]])}
+    chosen = []
+    for cell in [(2, 2), (2, 1), (2, 2), (2, 1), (2, 2), (2, 1)]:
+        rule.visit(observation(*cell, walls=[(2, 3)], belief=belief))
+        chosen.append(int(rule.actions(q_at[cell])[0]))
+    # (2, 2)'s third visit escapes down; at (2, 1)'s, up, down and right lead 4 moves from the
+    # source and left 6: right, by its Q-value.
+    assert chosen == [LEFT, LEFT, LEFT, LEFT, DOWN, RIGHT]
+
+
+def test_the_escape_leaves_the_penalised_q_values_elsewhere_and_each_robot_its_own_map():
+    rule = RevisitPenalty(1.0, escape_visits=2)
+    rule.reset(2, H, W)
+    q = np.array([[0.0, 0.0, 0.3, 0.2], [0.0, 0.0, 0.3, 0.2]])
+    belief = {(0, 0): 1.0}
+    for cells in [((4, 4), (4, 4)), ((4, 3), (4, 3)), ((4, 4), (3, 3))]:
+        rule.visit(np.concatenate([observation(*cells[0], belief=belief), observation(*cells[1], belief=belief)]))
+        moves = rule.actions(q)
+    # Robot 0 is back at (4, 4): it escapes up or left towards (0, 0) (7 moves either way), up by
+    # the penalised Q-values (left's cell, visited once, 0.3 - 1). Robot 1 is at (3, 3) for the
+    # first time: the penalised Q-values, left best.
+    assert list(moves) == [UP, LEFT]
+    rule.restart([0])
+    assert rule.visits[0].sum() == 0 and rule.visits[1].sum() == 3
+    # A new search for robot 0 on another map, a wall across row 3 but for column 0: towards
+    # (4, 4) it now goes left, 7 moves, against right 9 (on the map before, right was 3 moves).
+    walls, source = [(3, 1), (3, 2), (3, 3), (3, 4)], {(4, 4): 1.0}
+    q = np.array([[0.0, -np.inf, 0.0, 0.5], [0.0, 0.0, 0.3, 0.2]])
+    for cell in [(2, 2), (2, 1), (2, 2)]:
+        rule.visit(np.concatenate([observation(*cell, walls=walls, belief=source), observation(1, 1, belief=belief)]))
+    assert int(rule.actions(q)[0]) == LEFT
+
+
+@pytest.mark.parametrize("value", [-1, True, 2.5, "3", None])
+def test_an_escape_that_is_not_a_whole_number_at_least_zero_is_refused(value):
+    with pytest.raises(ValueError, match="escape_visits must be a whole number >= 0"):
+        RevisitPenalty(0.0, escape_visits=value)
+
+
+def test_an_escape_needs_the_posterior(exported, capsys):
+    rule = RevisitPenalty(0.0, escape_visits=3)
+    rule.reset(1, H, W)
+    with pytest.raises(ValueError, match="no belief channel 4: escape_visits needs the posterior"):
+        rule.visit(observation(2, 2))
+    folder, path = exported  # a model-free policy
+    with pytest.raises(ValueError, match="escape_visits 3 needs a belief policy"):
+        OnnxPolicy(path, escape_visits=3)
+    with pytest.raises(ValueError, match="escape_visits 3 needs a belief policy"):
+        evaluate(folder / "policy.pt", "all_random", episodes=5, escape_visits=3)
+    with pytest.raises(ValueError, match="only a policy file"):
+        evaluate("greedy", "all_random", episodes=5, escape_visits=3)
+    assert main(["evaluate", "--policy", str(path), "--config", "all_random", "--episodes", "5", "--escape-visits", "-1"]) == 2
+    assert "escape_visits must be a whole number >= 0 (0: never escape), got -1" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def exported_belief(tmp_path_factory):
+    """A seeded random belief network's policy.pt and its export, with test results on 50 episodes."""
+    folder, path, _ = export_random_policy(tmp_path_factory.mktemp("escape"), seed=6, test_episodes=50, observation="belief")
+    return folder, path
+
+
+def test_a_belief_policy_escapes_the_same_through_pytorch_and_onnx_runtime(exported_belief):
+    folder, path = exported_belief
+    assert OnnxPolicy(path).revisits.escape_visits == 0  # an export never escapes until an escape is recorded
+    plain = evaluate(path, "all_random", episodes=100)
+    via_torch = evaluate(folder / "policy.pt", "all_random", episodes=100, escape_visits=3)
+    via_onnx = evaluate(path, "all_random", episodes=100, escape_visits=3)
+    np.testing.assert_array_equal(via_torch.steps, via_onnx.steps)
+    assert not np.array_equal(plain.steps, via_onnx.steps)  # the escape changes this network's decisions
+
+
+def test_a_belief_policys_escape_is_chosen_with_the_penalty_and_recorded(exported_belief, tmp_path, capsys):
+    _, source = exported_belief
+    path = tmp_path / "policy.onnx"
+    path.write_bytes(source.read_bytes())
+    entries = set_revisit_penalty(path, episodes=30, candidates=(0.0, 3.0))
+    table = json.loads(entries["revisit_penalty_validation"])
+    assert [(row["revisit_penalty"], row["escape_visits"]) for row in table] == [(p, e) for e in ESCAPE_VISITS for p in (0.0, 3.0)]
+    policy = OnnxPolicy(path)
+    test = policy.describe()["test_results"]
+    assert (test["revisit_penalty"], test["escape_visits"]) == (policy.revisits.penalty, policy.revisits.escape_visits)
+    assert test["steps_mean"] == evaluate(path, "all_random", episodes=50).steps_mean
+    assert main(["revisit-penalty", str(path), "--set", "1", "--escape-visits", "4"]) == 0
+    assert "wrote revisit_penalty 1.0 and escape_visits 4" in capsys.readouterr().out
+    policy = OnnxPolicy(path)
+    assert (policy.revisits.penalty, policy.revisits.escape_visits) == (1.0, 4)
+    assert policy.describe()["test_results"]["escape_visits"] == 4
+    assert OnnxPolicy(path, escape_visits=0).revisits.escape_visits == 0  # the caller may still override it
+    before = path.read_bytes()
+    assert main(["revisit-penalty", str(path), "--escape-visits", "3"]) == 2
+    assert "--escape-visits 3 is recorded with --set PENALTY" in capsys.readouterr().err
+    damaged = tmp_path / "damaged.onnx"
+    write_metadata(onnx.load(path), {"escape_visits": "3.5"}, damaged)
+    with pytest.raises(ValueError, match="metadata escape_visits '3.5' is not a whole number"):
+        OnnxPolicy(damaged)
+    assert path.read_bytes() == before

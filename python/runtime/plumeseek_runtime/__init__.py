@@ -28,7 +28,7 @@ import numpy as np
 import onnxruntime as ort
 
 from plumeseek_runtime.belief import BeliefTracker
-from plumeseek_runtime.revisits import RevisitPenalty, check_revisit_penalty
+from plumeseek_runtime.revisits import RevisitPenalty, check_escape_visits, check_revisit_penalty
 
 __version__ = "0.1.0"
 __all__ = ["BeliefTracker", "OnnxPolicy", "RevisitPenalty"]
@@ -42,10 +42,13 @@ class OnnxPolicy:
     an episode, then ``act(obs)`` once per sensor reading; (h, c) are kept between calls.
 
     revisit_penalty: act() lowers each move's Q-value by this much per earlier visit of the cell
-    it leads to (``RevisitPenalty``); None takes the file's metadata ``revisit_penalty`` (chosen
-    on validation episodes by ``plumeseek revisit-penalty``; 0, greedy, where it has none)."""
+    it leads to (``RevisitPenalty``); escape_visits: at a cell the robot stands on for this many
+    times, a belief policy walks towards its posterior instead (0: never). None takes the
+    file's metadata ``revisit_penalty`` and ``escape_visits`` (chosen on validation episodes by
+    ``plumeseek revisit-penalty``; 0, greedy, where it has none)."""
 
-    def __init__(self, path: str | os.PathLike, threads: int = 1, revisit_penalty: float | None = None):
+    def __init__(self, path: str | os.PathLike, threads: int = 1, revisit_penalty: float | None = None,
+                 escape_visits: int | None = None):
         path = os.fspath(path)
         if not os.path.isfile(path):
             raise ValueError(f"ONNX policy file {path!r} does not exist")
@@ -65,13 +68,20 @@ class OnnxPolicy:
         self.width = int(self.metadata["grid_width"])
         self.layers, self.hidden = self._state_shape
         if revisit_penalty is None:
-            try:
-                revisit_penalty = float(self.metadata.get("revisit_penalty", 0.0))
-            except ValueError:
-                raise ValueError(f"{path!r}: metadata revisit_penalty {self.metadata['revisit_penalty']!r} is not a number") from None
+            revisit_penalty = self._recorded("revisit_penalty", float)
+        if escape_visits is None:
+            escape_visits = self._recorded("escape_visits", int)
         trajectory = json.loads(self.metadata.get("network_config", "{}")).get("trajectory", "paper")
-        self.revisits = RevisitPenalty(check_revisit_penalty(revisit_penalty), trajectory)
+        self.revisits = RevisitPenalty(check_revisit_penalty(revisit_penalty), trajectory,
+                                       check_escape_visits(escape_visits, self.observation))
         self.reset(1)
+
+    def _recorded(self, key: str, kind: type):
+        """A decision rule's setting from the metadata (0 where the file has none)."""
+        try:
+            return kind(self.metadata.get(key, 0))
+        except ValueError:
+            raise ValueError(f"{self.path!r}: metadata {key} {self.metadata[key]!r} is not a {'number' if kind is float else 'whole number'}") from None
 
     def _check_contract(self) -> None:
         inputs = {i.name: i for i in self.session.get_inputs()}
@@ -194,12 +204,12 @@ class OnnxPolicy:
         return self._q.copy()
 
     def act(self, obs: np.ndarray):
-        """The best action(s) by the Q-values less the revisit penalty: an int for one (C, H, W)
+        """The move(s) of the file's decision rule (``RevisitPenalty``): an int for one (C, H, W)
         observation, else an int64 array (batch,)."""
         batched, single = self._batched(obs)
         self.revisits.visit(batched)  # checks the trajectory channel before the LSTM state advances
-        q = self.revisits.penalised(self._step(batched))
-        return int(np.argmax(q[0])) if single else q.argmax(axis=1)
+        moves = self.revisits.actions(self._step(batched))
+        return int(moves[0]) if single else moves
 
     def describe(self) -> dict:
         """The metadata the file carries, with its JSON fields decoded."""

@@ -1,8 +1,10 @@
-"""The revisit penalty: a decision rule on a recurrent policy's Q-values that ends the loops a
+"""The revisit rule: a decision rule on a recurrent policy's Q-values that ends the loops a
 greedy policy can fall into (back and forth between two or three cells beside a wall, until the
 episode times out). At each decision a move's Q-value is lowered by `penalty` times the number
 of times the robot has already stood on the cell the move leads to; 0 leaves the policy greedy.
-The visits are counted from the observation's trajectory channel, one decision at a time."""
+A belief policy can also escape: at a cell it stands on for the `escape_visits`-th time, the
+robot walks towards the posterior instead. The visits are counted from the observation's
+trajectory channel, one decision at a time."""
 
 from __future__ import annotations
 
@@ -10,10 +12,11 @@ import math
 
 import numpy as np
 
-from plumeseek_runtime.belief import MOVES
+from plumeseek_runtime.belief import MOVES, bfs_distances, walking_distances
 # The trajectory channel's mark of the robot's cell (docs/deploy.md): 1.0 in the paper's
 # encoding; -n on the n-th visit with visit counts.
 CURRENT_CELL = {"paper": lambda trajectory: trajectory > 0.75, "visits": lambda trajectory: trajectory < -0.5}
+WALLS_CHANNEL, BELIEF_CHANNEL = 3, 4  # of the observation (docs/deploy.md)
 
 
 def check_revisit_penalty(value) -> float:
@@ -23,12 +26,29 @@ def check_revisit_penalty(value) -> float:
     return float(value)
 
 
+def check_escape_visits(value, observation: str = "belief") -> int:
+    """A whole number >= 0 (0: never escape), > 0 only for a policy that observes the posterior;
+    else a ValueError naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise ValueError(f"escape_visits must be a whole number >= 0 (0: never escape), got {value!r}")
+    if value > 0 and observation == "paper":
+        raise ValueError(f"escape_visits {int(value)} needs a belief policy: a model-free policy observes no posterior to walk towards")
+    return int(value)
+
+
 class RevisitPenalty:
     """Per-robot visit counts over one search, reset(batch, height, width) at its start; at each
-    decision visit(obs) counts the robots' cells, then penalised(q) gives the Q-values to act on."""
+    decision visit(obs) counts the robots' cells, then actions(q) gives the moves (penalised(q)
+    the Q-values they are chosen on).
 
-    def __init__(self, penalty: float, trajectory: str = "paper"):
+    escape_visits > 0: at a cell the robot stands on for the escape_visits-th time or more, it
+    takes the legal move to the cell of least expected walking distance to the source, under the
+    posterior of the observation's belief channel and around its walls (ties go to the higher
+    penalised Q-value)."""
+
+    def __init__(self, penalty: float, trajectory: str = "paper", escape_visits: int = 0):
         self.penalty = check_revisit_penalty(penalty)
+        self.escape_visits = check_escape_visits(escape_visits)
         if trajectory not in CURRENT_CELL:
             raise ValueError(f"trajectory must be one of {sorted(CURRENT_CELL)}, got {trajectory!r}")
         self._current_cell = CURRENT_CELL[trajectory]
@@ -44,20 +64,28 @@ class RevisitPenalty:
         self._neighbours = np.where(inside, target_rows * width + target_cols, height * width)  # (cells, actions)
         self._robots = np.arange(batch)
         self._cells = None
+        self._obs = None
+        # Per robot, the walking distances of its map (computed at its first escape) and the free
+        # cells it can reach.
+        self._walks: list[tuple[np.ndarray, np.ndarray] | None] = [None] * batch
 
     def restart(self, robots) -> None:
         """New searches for these robots (indices of the batch): their visits start again at 0."""
         self.visits[robots] = 0
+        for robot in self._robots[robots].ravel():
+            self._walks[robot] = None
 
     def visit(self, obs: np.ndarray) -> None:
         """obs (batch, C, H, W): counts each robot's cell (its trajectory channel's mark) as
         visited once more. Checks the observation before anything is counted or acted on."""
-        if self.penalty == 0.0:
+        if self.penalty == 0.0 and self.escape_visits == 0:
             return  # greedy: nothing to count
-        batch, _, height, width = obs.shape
+        batch, channels, height, width = obs.shape
         if self.shape != (batch, height, width):
             raise ValueError(f"obs of shape {obs.shape} does not fit the revisit counts of {self.shape[0]} robots on a "
                              f"{self.shape[1]} x {self.shape[2]} grid: call reset(batch) first")
+        if self.escape_visits and channels <= BELIEF_CHANNEL:
+            raise ValueError(f"obs of shape {obs.shape} has no belief channel {BELIEF_CHANNEL}: escape_visits needs the posterior")
         marks = self._current_cell(obs[:, 0].reshape(batch, -1))
         counts = marks.sum(axis=1)
         if (counts != 1).any():
@@ -66,6 +94,7 @@ class RevisitPenalty:
                              "the revisit penalty needs exactly one")
         self._cells = marks.argmax(axis=1)
         self.visits[self._robots, self._cells] += 1
+        self._obs = obs
 
     def penalised(self, q: np.ndarray) -> np.ndarray:
         """q (batch, actions) less penalty x the earlier visits of each move's cell, from the
@@ -76,3 +105,30 @@ class RevisitPenalty:
             raise ValueError("penalised() needs the robots' cells: call visit(obs) first")
         earlier = self.visits[self._robots[:, None], self._neighbours[self._cells]]
         return q - self.penalty * earlier
+
+    def actions(self, q: np.ndarray) -> np.ndarray:
+        """The robots' moves (batch,) int64 from their Q-values (batch, actions) and the last
+        visit(): the best penalised Q-value, or where a robot escapes, its walk towards the posterior."""
+        q = self.penalised(q)
+        moves = q.argmax(axis=1)
+        if self.escape_visits == 0:
+            return moves
+        if self._cells is None:
+            raise ValueError("actions() needs the robots' cells: call visit(obs) first")
+        for robot in np.flatnonzero(self.visits[self._robots, self._cells] >= self.escape_visits):
+            reach = self._expected_distances(robot)[self._neighbours[self._cells[robot]]]
+            reach[~np.isfinite(q[robot])] = math.inf  # masked moves stay out
+            moves[robot] = np.where(reach == reach.min(), q[robot], -math.inf).argmax()
+        return moves
+
+    def _expected_distances(self, robot: int) -> np.ndarray:
+        """(cells + 1,): the posterior's mean walking distance to the source from each cell of
+        the robot's map; inf at walls, at cells it cannot reach and off the grid."""
+        _, height, width = self.shape
+        if self._walks[robot] is None:
+            walls = self._obs[robot, WALLS_CHANNEL] != 0
+            region = bfs_distances(walls, divmod(int(self._cells[robot]), width)).ravel() >= 0
+            self._walks[robot] = walking_distances(walls, region), region
+        table, region = self._walks[robot]
+        belief = self._obs[robot, BELIEF_CHANNEL].ravel().astype(np.float64)
+        return np.append(np.where(region, table @ belief, math.inf), math.inf)

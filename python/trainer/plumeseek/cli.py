@@ -9,7 +9,7 @@ import sys
 import time
 
 from plumeseek._core import OBSERVATIONS, PRESETS
-from plumeseek.evaluation import BASELINES, MARGINAL, MARGINALISING, REVISIT_PENALTIES, evaluate, marginal_prior, play_one
+from plumeseek.evaluation import BASELINES, ESCAPE_VISITS, MARGINAL, MARGINALISING, REVISIT_PENALTIES, evaluate, marginal_prior, play_one
 from plumeseek.reproduce import MAKE_RUN_UPDATES
 from plumeseek.robustness import add_prior_options, add_robustness_parser
 from plumeseek.sweep import add_sweep_parser
@@ -87,7 +87,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     elif args.prior is not None or args.prior_points is not None:
         raise ValueError(f"--prior and --prior-points: only a {MARGINAL} searcher ({', '.join(MARGINALISING)}) takes a prior, not {args.policy!r}")
     result = evaluate(args.policy, world, episodes=args.episodes, seed=args.seed, other_world=args.other_world,
-                      randomize=ranges_of(args.randomize), hypotheses=hypotheses, revisit_penalty=args.revisit_penalty)
+                      randomize=ranges_of(args.randomize), hypotheses=hypotheses, revisit_penalty=args.revisit_penalty,
+                      escape_visits=args.escape_visits)
     if args.json:
         print(json.dumps(result.summary()))
         return 0
@@ -172,13 +173,18 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_revisit_penalty(args: argparse.Namespace) -> int:
     from plumeseek.export import set_revisit_penalty
 
-    entries = set_revisit_penalty(args.policy, args.set, episodes=args.episodes, candidates=tuple(args.candidates))
+    if args.set is None and args.escape_visits is not None:
+        raise ValueError(f"--escape-visits {args.escape_visits} is recorded with --set PENALTY; to choose one, give --escape-candidates")
+    entries = set_revisit_penalty(args.policy, args.set, episodes=args.episodes, candidates=tuple(args.candidates),
+                                  escape_visits=args.escape_visits or 0,
+                                  escapes=None if args.escape_candidates is None else tuple(args.escape_candidates))
     if "revisit_penalty_validation" in entries:
-        print(f"{'penalty':>8} {'return':>8} {'gain (s.e.)':>16} {'success %':>10} {'steps':>7}   ({args.episodes} validation episodes)")
+        print(f"{'penalty':>8} {'escape':>7} {'return':>8} {'gain (s.e.)':>16} {'success %':>10} {'steps':>7}   ({args.episodes} validation episodes)")
         for row in json.loads(entries["revisit_penalty_validation"]):
             gain = f"{row['gain']:+.3f} ({row['gain_standard_error']:.3f})"
-            print(f"{row['revisit_penalty']:>8g} {row['reward_mean']:>8.2f} {gain:>16} {100 * row['success_rate']:>10.1f} {row['steps_mean']:>7.2f}")
-    line = f"wrote revisit_penalty {entries['revisit_penalty']} into {args.policy}"
+            print(f"{row['revisit_penalty']:>8g} {row['escape_visits']:>7} {row['reward_mean']:>8.2f} {gain:>16} "
+                  f"{100 * row['success_rate']:>10.1f} {row['steps_mean']:>7.2f}")
+    line = f"wrote revisit_penalty {entries['revisit_penalty']} and escape_visits {entries['escape_visits']} into {args.policy}"
     if "test_results" in entries:
         test = json.loads(entries["test_results"])
         line += f"; its test_results: {100 * test['success_rate']:.1f} % / {test['steps_mean']:.2f} steps on {test['episodes']} episodes"
@@ -245,6 +251,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--revisit-penalty", type=float, default=None,
                     help="a policy file's Q-value penalty per earlier visit of a move's cell (default: the file's own, an .onnx "
                          "file's metadata or a .pt file's training setting; docs/deploy.md)")
+    ev.add_argument("--escape-visits", type=int, default=None,
+                    help="a belief policy walks towards its posterior at a cell it stands on for this many times (0: never; "
+                         "default: the file's own, an .onnx file's metadata, else 0; docs/deploy.md)")
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(run=cmd_evaluate)
 
@@ -277,11 +286,15 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--seed", type=seed_int, default=0, help="test seed")
     ex.set_defaults(run=cmd_export)
 
-    rv = sub.add_parser("revisit-penalty", help="choose a policy.onnx's revisit penalty on validation episodes and record it in the file")
+    rv = sub.add_parser("revisit-penalty", help="choose a policy.onnx's revisit rule (penalty and escape) on validation episodes and record it in the file")
     rv.add_argument("policy", help="an exported .onnx file (rewritten in place: its metadata only)")
     rv.add_argument("--set", type=float, default=None, metavar="PENALTY", help="record this penalty instead of choosing one")
     rv.add_argument("--episodes", type=positive_int, default=1000, help="validation episodes per candidate")
     rv.add_argument("--candidates", type=float, nargs="+", default=list(REVISIT_PENALTIES), help="the penalties tried")
+    rv.add_argument("--escape-visits", type=int, default=None, metavar="VISITS", help="with --set: record this escape too (default: 0, never)")
+    rv.add_argument("--escape-candidates", type=int, nargs="+", default=None,
+                    help=f"the escape_visits tried beside each penalty (default: {' '.join(map(str, ESCAPE_VISITS))} for a belief policy, "
+                         "0 for a model-free one)")
     rv.set_defaults(run=cmd_revisit_penalty)
 
     rp = sub.add_parser("reproduce", help="train, export and evaluate every configuration; write the paper's tables and figures")

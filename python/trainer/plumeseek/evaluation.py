@@ -23,7 +23,10 @@ from plumeseek.worlds import World, preset_world
 # The revisit penalties (OnnxPolicy's decision rule) tried on validation episodes: none, and
 # Q-value costs of a third, one and three times the teacher's margin per earlier visit.
 REVISIT_PENALTIES = (0.0, 1.0, 3.0, 10.0)
-SIGNIFICANT_GAIN = 2.0  # standard errors of the paired gain in validation return a penalty must beat
+# The escapes tried beside them for a belief policy: never, and at a cell's third visit (the first
+# that a two-cell loop makes).
+ESCAPE_VISITS = (0, 3)
+SIGNIFICANT_GAIN = 2.0  # standard errors of the paired gain in validation return a decision rule must beat
 
 BASELINES = tuple(policy_names())
 # The baselines that keep a belief, which `hypotheses` can make marginalise.
@@ -162,6 +165,7 @@ def evaluate(
     randomize: dict | None = None,
     hypotheses: list | None = None,
     revisit_penalty: float | None = None,
+    escape_visits: int | None = None,
 ) -> EvaluationResult:
     """Plays `episodes` seeded episodes of `config` (a World, an EnvConfig or a preset name) with `policy`.
 
@@ -177,8 +181,8 @@ def evaluate(
     hypotheses: for the infotaxis baselines, a prior their belief marginalises over
     ([(release_scale, wind_offset_deg, background), ...], see marginal_prior); a searcher named
     with MARGINAL ("space_aware_infotaxis+marginal") takes marginal_prior(model, DEFAULT_PRIOR)
-    when none is given. revisit_penalty: a policy file's decision rule (None: the file's own, an
-    .onnx file's metadata or a .pt file's training setting; see load_policy).
+    when none is given. revisit_penalty, escape_visits: a policy file's decision rule (None: the
+    file's own, an .onnx file's metadata or a .pt file's training setting; see load_policy).
     """
     check_episodes(episodes)
     world = preset_world(config) if isinstance(config, str) else config if isinstance(config, World) else None
@@ -192,10 +196,12 @@ def evaluate(
             hypotheses = marginal_prior(model or env_config)
     elif hypotheses is not None and policy not in BELIEF_SEARCHERS:
         raise ValueError(f"hypotheses: only the infotaxis baselines keep a belief to marginalise, not {policy!r}")
-    if revisit_penalty is not None and not (isinstance(policy, (str, os.PathLike)) and os.fspath(policy).endswith((".pt", ".onnx"))):
-        raise ValueError(f"revisit_penalty: only a policy file (.pt, .onnx) takes a revisit penalty, not {policy!r}")
+    is_file = isinstance(policy, (str, os.PathLike)) and os.fspath(policy).endswith((".pt", ".onnx"))
+    for name, value in (("revisit_penalty", revisit_penalty), ("escape_visits", escape_visits)):
+        if value is not None and not is_file:
+            raise ValueError(f"{name}: only a policy file (.pt, .onnx) takes a revisit rule, not {policy!r}")
     name, outcome = _play(searcher, env_config, seeds, seed, stream, greedy_random_ties, other_world, model, randomize, hypotheses,
-                          revisit_penalty)
+                          (revisit_penalty, escape_visits))
     name = policy if searcher is not policy else name
     elapsed = time.perf_counter() - started
     return EvaluationResult(
@@ -215,31 +221,40 @@ def evaluate(
 
 
 def revisit_penalty_on_validation(policy: str | os.PathLike, config: EnvConfig, episodes: int = 1000,
-                                  candidates: tuple = REVISIT_PENALTIES) -> tuple[float, list[dict]]:
-    """The revisit penalty (of `candidates`) a policy file decides with, chosen on `episodes`
-    validation episodes of `config`, and every candidate's validation result. Each candidate's
-    return is compared, episode by episode, with the smallest candidate's (0: greedy); the chosen
-    one is the candidate with the highest mean return among those whose mean gain exceeds
+                                  candidates: tuple = REVISIT_PENALTIES, escapes: tuple | None = None) -> tuple[dict, list[dict]]:
+    """The revisit rule a policy file decides with: its revisit_penalty (of `candidates`) and
+    escape_visits (of `escapes`; None: ESCAPE_VISITS for a belief policy, else 0), chosen on
+    `episodes` validation episodes of `config`, and every pair's validation result. Each pair's
+    return is compared, episode by episode, with the smallest pair's (0 and 0: greedy); the
+    chosen one is the pair with the highest mean return among those whose mean gain exceeds
     SIGNIFICANT_GAIN standard errors of that paired difference, else the smallest: a decision
-    rule changes the trained policy only where the validation episodes show that it pays."""
+    rule changes the trained policy only where the validation episodes show that it pays.
+    Returns ({"revisit_penalty": ..., "escape_visits": ...}, the table)."""
     if not candidates:
         raise ValueError("candidates: give at least one revisit penalty")
-    penalties = sorted(float(p) for p in candidates)
-    returns = {p: evaluate(policy, config, episodes=episodes, seed=0, stream="validation", revisit_penalty=p) for p in penalties}
-    base = returns[penalties[0]].rewards
+    if escapes is None:
+        from plumeseek.policy_files import load_policy
+
+        escapes = ESCAPE_VISITS if load_policy(policy, config, other_world=True).observation != "paper" else (0,)
+    if not escapes:
+        raise ValueError("escapes: give at least one escape_visits")
+    rules = [{"revisit_penalty": p, "escape_visits": e} for e in sorted(escapes) for p in sorted(float(p) for p in candidates)]
+    results = [evaluate(policy, config, episodes=episodes, seed=0, stream="validation", **rule) for rule in rules]
+    base = results[0].rewards
     table = []
-    for penalty, result in returns.items():
+    for rule, result in zip(rules, results):
         difference = result.rewards - base
         error = float(difference.std(ddof=1) / math.sqrt(episodes)) if episodes > 1 else math.inf
-        table.append({"revisit_penalty": penalty, "episodes": episodes, "reward_mean": result.reward_mean,
+        table.append({**rule, "episodes": episodes, "reward_mean": result.reward_mean,
                       "success_rate": result.success_rate, "steps_mean": result.steps_mean,
                       "gain": float(difference.mean()), "gain_standard_error": error})
     paying = [row for row in table[1:] if row["gain"] > SIGNIFICANT_GAIN * row["gain_standard_error"]]
-    best = max(paying, key=lambda row: (row["reward_mean"], -row["revisit_penalty"])) if paying else table[0]
-    return best["revisit_penalty"], table
+    best = (max(paying, key=lambda row: (row["reward_mean"], -row["revisit_penalty"], -row["escape_visits"]))
+            if paying else table[0])
+    return {key: best[key] for key in ("revisit_penalty", "escape_visits")}, table
 
 
-def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world, model, randomize, hypotheses, revisit_penalty):
+def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world, model, randomize, hypotheses, rule):
     if isinstance(policy, str) and policy in BASELINES:
         return policy, evaluate_baseline(policy, config, seeds, greedy_random_ties, model, randomize, hypotheses)
     if isinstance(policy, (str, os.PathLike)):
@@ -250,7 +265,7 @@ def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world, 
             )
         from plumeseek.policy_files import load_policy, observed_by
 
-        loaded = load_policy(path, config, other_world, revisit_penalty)
+        loaded = load_policy(path, config, other_world, *rule)
         return os.path.basename(path), _play_batched(loaded, observed_by(loaded, config), seed, stream, len(seeds), model, randomize)
     if hasattr(policy, "reset") and hasattr(policy, "act"):
         return type(policy).__name__, _play_batched(policy, config, seed, stream, len(seeds), model, randomize)

@@ -68,7 +68,8 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
     """Writes `output` from a run directory or policy.pt, checks it with the ONNX checker,
     verifies ONNX Runtime against PyTorch on seeded validation episodes, and records the
     policy's results on `test_episodes` test episodes (through ONNX Runtime) in its metadata. The
-    file decides with the revisit penalty the run was trained and kept with (0 unless set)."""
+    file decides with the revisit penalty the run was trained and kept with (0 unless set), and
+    never escapes."""
     model, payload = load_policy_file(resolve_policy_path(source))
     net = model.config
     revisit_penalty = trained_revisit_penalty(payload)
@@ -103,6 +104,7 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
         "train_config": json.dumps(payload["train_config"]),
         "validation": json.dumps(payload["validation"]),
         "revisit_penalty": repr(revisit_penalty),
+        "escape_visits": "0",  # set_revisit_penalty may choose an escape on validation episodes
     }
     graph.producer_name = "plumeseek"
     graph.doc_string = "plumeseek CNN-LSTM DRQN policy: one call per sensor reading; feed h_out, c_out back as h, c."
@@ -115,7 +117,7 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
         config = plumeseek.EnvConfig.from_dict(payload["env_config"])
         result = evaluate(OnnxPolicy(tmp), config, episodes=test_episodes, seed=test_seed).summary()
         result["config"] = payload["train_config"]["config"]
-        result["revisit_penalty"] = revisit_penalty
+        result.update(revisit_penalty=revisit_penalty, escape_visits=0)
         write_metadata(graph, {"test_results": json.dumps(result)}, tmp)
     os.replace(tmp, output)
     return output
@@ -133,31 +135,34 @@ def write_metadata(graph: onnx.ModelProto, entries: dict, path: Path) -> None:
 
 
 def set_revisit_penalty(path: str | os.PathLike, penalty: float | None = None, episodes: int = 1000,
-                        candidates: tuple = REVISIT_PENALTIES) -> dict:
-    """Writes a policy.onnx's revisit penalty into its metadata: `penalty`, or (None) the one
-    best on `episodes` validation episodes (revisit_penalty_on_validation, whose table goes into
-    `revisit_penalty_validation`). The `test_results` it carries are played again with it, on the
-    same test episodes. Returns the entries written."""
+                        candidates: tuple = REVISIT_PENALTIES, escape_visits: int = 0, escapes: tuple | None = None) -> dict:
+    """Writes a policy.onnx's revisit rule into its metadata: `penalty` and `escape_visits`, or
+    (penalty None) the pair best on `episodes` validation episodes of `candidates` and `escapes`
+    (revisit_penalty_on_validation, whose table goes into `revisit_penalty_validation`). The
+    `test_results` it carries are played again with it, on the same test episodes. Returns the
+    entries written."""
     from plumeseek_runtime import OnnxPolicy
-    from plumeseek_runtime.revisits import check_revisit_penalty
+    from plumeseek_runtime.revisits import check_escape_visits, check_revisit_penalty
 
     path = Path(path)
     if path.suffix != ".onnx":
         raise ValueError(f"policy {os.fspath(path)!r}: the revisit penalty is recorded in an exported .onnx file")
-    metadata = OnnxPolicy(path).metadata
+    policy = OnnxPolicy(path)
+    metadata = policy.metadata
     config = plumeseek.EnvConfig.from_dict(json.loads(metadata["env_config"]))
     entries = {}
     if penalty is None:
-        penalty, table = revisit_penalty_on_validation(path, config, episodes, candidates)
+        rule, table = revisit_penalty_on_validation(path, config, episodes, candidates, escapes)
         entries["revisit_penalty_validation"] = json.dumps(table)
-    penalty = check_revisit_penalty(penalty)
-    entries["revisit_penalty"] = repr(penalty)
+    else:
+        rule = {"revisit_penalty": check_revisit_penalty(penalty), "escape_visits": check_escape_visits(escape_visits, policy.observation)}
+    entries.update({key: repr(value) for key, value in rule.items()})
     if "test_results" in metadata:
         recorded = json.loads(metadata["test_results"])
-        if recorded.get("revisit_penalty", 0.0) != penalty:
-            recorded = {**evaluate(path, config, episodes=recorded["episodes"], seed=recorded["seed"], revisit_penalty=penalty).summary(),
+        if any(recorded.get(key, 0) != value for key, value in rule.items()):
+            recorded = {**evaluate(path, config, episodes=recorded["episodes"], seed=recorded["seed"], **rule).summary(),
                         "config": recorded.get("config")}
-        entries["test_results"] = json.dumps({**recorded, "revisit_penalty": penalty})
+        entries["test_results"] = json.dumps({**recorded, **rule})
     tmp = path.with_suffix(".onnx.tmp")
     write_metadata(onnx.load(path), entries, tmp)
     os.replace(tmp, path)

@@ -14,22 +14,23 @@ import torch
 import plumeseek
 from plumeseek._core import EnvConfig
 from plumeseek.model import DRQN, NetworkConfig
-from plumeseek_runtime.revisits import RevisitPenalty
+from plumeseek_runtime.revisits import RevisitPenalty, check_escape_visits
 
 POLICY_FORMAT = "plumeseek-policy-v1"
 
 
 class TorchPolicy:
     """Recurrent policy over a batch: reset(batch), then act(obs) once per step; greedy on the
-    Q-values less the revisit penalty (plumeseek_runtime.RevisitPenalty; 0: greedy)."""
+    Q-values less the revisit penalty, escaping after escape_visits (plumeseek_runtime.RevisitPenalty;
+    0 and 0: greedy)."""
 
-    def __init__(self, model: DRQN, device="cpu", threads: int | None = 1, revisit_penalty: float = 0.0):
+    def __init__(self, model: DRQN, device="cpu", threads: int | None = 1, revisit_penalty: float = 0.0, escape_visits: int = 0):
         # One thread: on a 2-core machine a second one mostly waits for the busy core.
         if threads is not None:
             torch.set_num_threads(threads)
         self.model, self.device = model.eval(), torch.device(device)
         self.observation, self.channels = model.config.observation, model.config.obs_channels
-        self.revisits = RevisitPenalty(revisit_penalty, model.config.trajectory)
+        self.revisits = RevisitPenalty(revisit_penalty, model.config.trajectory, check_escape_visits(escape_visits, self.observation))
         self.reset(1)
 
     def reset(self, batch: int = 1) -> None:
@@ -45,7 +46,7 @@ class TorchPolicy:
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         self.revisits.visit(obs)
-        return self.revisits.penalised(self.q_values(obs)).argmax(axis=1)
+        return self.revisits.actions(self.q_values(obs))
 
 
 def save_policy(path: Path, model: DRQN, env: EnvConfig, train_config: dict, validation: dict) -> None:
@@ -118,15 +119,17 @@ def observed_by(policy, config: EnvConfig) -> EnvConfig:
     return config if observation in (None, config.observation) else config.replace(observation=observation)
 
 
-def load_policy(path: str | os.PathLike, config: EnvConfig, other_world: bool = False, revisit_penalty: float | None = None):
+def load_policy(path: str | os.PathLike, config: EnvConfig, other_world: bool = False, revisit_penalty: float | None = None,
+                escape_visits: int | None = None):
     """A batch policy (reset(batch), act(obs)) for `config`, from a .pt or .onnx file; its
-    `observation` says which observation it takes (observed_by). revisit_penalty: None takes the
-    file's own: an .onnx file's metadata, a .pt file's training setting (0 unless it trained with one)."""
+    `observation` says which observation it takes (observed_by). revisit_penalty, escape_visits:
+    None takes the file's own: an .onnx file's metadata; a .pt file's training setting (0 unless
+    it trained with one) and 0."""
     path = os.fspath(path)
     if path.endswith(".onnx"):
         from plumeseek_runtime import OnnxPolicy
 
-        policy = OnnxPolicy(path, revisit_penalty=revisit_penalty)
+        policy = OnnxPolicy(path, revisit_penalty=revisit_penalty, escape_visits=escape_visits)
         if "env_config" not in policy.metadata:
             raise ValueError(f"{path!r}: metadata lacks env_config, the world the policy was trained on (not a plumeseek export?)")
         trained = json.loads(policy.metadata["env_config"])
@@ -135,5 +138,6 @@ def load_policy(path: str | os.PathLike, config: EnvConfig, other_world: bool = 
     if path.endswith(".pt"):
         model, payload = load_policy_file(path)
         check_world(path, payload["env_config"], config, other_world)
-        return TorchPolicy(model, revisit_penalty=trained_revisit_penalty(payload) if revisit_penalty is None else revisit_penalty)
+        return TorchPolicy(model, revisit_penalty=trained_revisit_penalty(payload) if revisit_penalty is None else revisit_penalty,
+                           escape_visits=0 if escape_visits is None else escape_visits)
     raise ValueError(f"policy file {path!r} must end in .pt (PyTorch) or .onnx (ONNX Runtime)")

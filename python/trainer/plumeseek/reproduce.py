@@ -129,8 +129,8 @@ def export_stage(world: World, folder: Path, chosen: int | None, episodes: int, 
         log(f"{world.name}: exporting seed {chosen} (best on validation) and verifying policy.onnx against PyTorch")
         export_onnx(source, target, test_episodes=episodes, test_seed=seed)
         exported = {}
-    if "revisit_penalty_validation" not in exported:
-        log(f"{world.name}: choosing the revisit penalty on {episodes} validation episodes")
+    if "escape_visits" not in exported.get("revisit_penalty_validation", [{}])[0]:
+        log(f"{world.name}: choosing the revisit rule on {episodes} validation episodes")
         set_revisit_penalty(target, episodes=episodes)
     return target
 
@@ -151,10 +151,10 @@ def evaluate_stage(world: World, folder: Path, policy_path: Path, episodes: int,
         results[LEARNER] = {**recorded, "world": world.to_dict()}  # the export evaluated these very episodes through ONNX Runtime
     else:
         results[LEARNER] = evaluate(policy_path, world, episodes=episodes, seed=seed).summary()
-    penalty = learner.revisits.penalty
-    results[LEARNER]["revisit_penalty"] = penalty
+    rule = {"revisit_penalty": learner.revisits.penalty, "escape_visits": learner.revisits.escape_visits}
+    results[LEARNER].update(rule)
     if torch_policy is not None:
-        via_torch = evaluate(torch_policy, world, episodes=episodes, seed=seed, revisit_penalty=penalty).summary()
+        via_torch = evaluate(torch_policy, world, episodes=episodes, seed=seed, **rule).summary()
         same = round(via_torch["success_rate"] * episodes) == round(results[LEARNER]["success_rate"] * episodes)
         results[LEARNER]["pytorch_success_rate"] = via_torch["success_rate"]
         results[LEARNER]["pytorch_onnx_same_successes"] = same
@@ -176,17 +176,17 @@ def seeds_stage(world: World, folder: Path, trainings: dict[int, dict], chosen: 
     if path.exists() and all(up_to_date(path, p) for p in policies):
         recorded = read_json(path)
         if ([entry["seed"] for entry in recorded["per_seed"]] == list(trainings) and recorded["test_episodes"] == episodes
-                and "with_revisit_penalty" in recorded):
+                and all("escape_visits" in entry for entry in recorded["per_seed"])):
             return recorded
     per_seed = []
     for s, training in trainings.items():
         policy = folder / f"seed{s}" / "policy.pt"
         test = evaluate(policy, world, episodes=episodes, seed=seed, revisit_penalty=0.0)
-        penalty, _ = revisit_penalty_on_validation(policy, world.env_config(), episodes)
-        penalised = test if penalty == 0.0 else evaluate(policy, world, episodes=episodes, seed=seed, revisit_penalty=penalty)
+        rule, _ = revisit_penalty_on_validation(policy, world.env_config(), episodes)
+        penalised = test if not any(rule.values()) else evaluate(policy, world, episodes=episodes, seed=seed, **rule)
         per_seed.append({"seed": s, "threads": training["config"]["threads"], "updates": training["counters"]["updates"],
                          "validation": training["counters"]["best"], "success_rate": test.success_rate, "steps_mean": test.steps_mean,
-                         "revisit_penalty": penalty, "with_revisit_penalty": {"success_rate": penalised.success_rate,
+                         **rule, "with_revisit_penalty": {"success_rate": penalised.success_rate,
                                                                              "steps_mean": penalised.steps_mean}})
     entry = {"per_seed": per_seed, "chosen": chosen, "test_episodes": episodes, "test_seed": seed,
              "success_rate": bootstrap([e["success_rate"] for e in per_seed]),
@@ -360,6 +360,12 @@ def title(config: str) -> str:
     return CONFIG_TITLES.get(config, config)
 
 
+def rule_text(entry: dict) -> str:
+    """A revisit rule as the report names it: "penalty 3", "penalty 3, escape 3"."""
+    escape = entry.get("escape_visits", 0)
+    return f"penalty {entry.get('revisit_penalty', 0.0):g}" + (f", escape {escape}" if escape else "")
+
+
 def render_report(report: dict) -> str:
     configs = list(report["configs"])
     rows = ("random", "greedy", LEARNER, "infotaxis", "space_aware_infotaxis", "oracle")
@@ -375,9 +381,9 @@ def render_report(report: dict) -> str:
         lines += [f"The DRQN rows are the policy of the training seed that scored best on the validation episodes "
                   f"(of seeds {', '.join(map(str, report['training_seeds']))}; chosen before the test episodes are played); "
                   "every seed's test numbers follow the tables.", ""]
-    penalties = ", ".join(f"{title(c)} {report['configs'][c]['results'][LEARNER].get('revisit_penalty', 0.0):g}" for c in configs)
-    lines += [f"The DRQN rows decide with the policy file's revisit penalty, chosen on validation episodes ({penalties}; "
-              "0 is greedy on the Q-values).", ""]
+    penalties = ", ".join(f"{title(c)} {rule_text(report['configs'][c]['results'][LEARNER])}" for c in configs)
+    lines += [f"The DRQN rows decide with the policy file's revisit rule, chosen on validation episodes ({penalties}; "
+              "penalty 0 without an escape is greedy on the Q-values).", ""]
     for number, table_title, metric in TABLES:
         lines += [f"## Table {number}: {table_title}", "", f"| policy | {columns} |", "|---|" + "---|" * len(configs)]
         for key, name in (("random", "Random (paper)"), ("greedy", "Greedy (paper)"), ("drqn", "Ours (paper's DRQN)")):
@@ -389,16 +395,16 @@ def render_report(report: dict) -> str:
     if not report["skip_training"]:
         lines += ["## The learner across training seeds", "",
                   "Each seed's kept `policy.pt` on the same test episodes; mean with a 95 % bootstrap interval across the seeds. "
-                  "Greedy on its Q-values, then with the revisit penalty that seed scored best with on as many "
+                  "Greedy on its Q-values, then with the revisit rule that seed scored best with on as many "
                   "validation episodes (docs/deploy.md), as the shipped `policy.onnx` decides.", "",
-                  "| configuration | seeds | success % | steps | per seed: success % / steps (threads) | with the revisit penalty: success % | steps | per seed: penalty: success % / steps | shipped: seed (validation return) |",
+                  "| configuration | seeds | success % | steps | per seed: success % / steps (threads) | with the revisit rule: success % | steps | per seed: rule: success % / steps | shipped: seed (validation return) |",
                   "|---|---|---|---|---|---|---|---|---|"]
         for c in configs:
             seeds = report["configs"][c]["seeds"]
             per_seed = ", ".join(f"{e['seed']}: {100 * e['success_rate']:.1f} / {e['steps_mean']:.1f} ({e['threads']})" for e in seeds["per_seed"])
             shipped = next(e for e in seeds["per_seed"] if e["seed"] == seeds["chosen"])
             penalised = seeds["with_revisit_penalty"]
-            per_seed_penalised = ", ".join(f"{e['revisit_penalty']:g}: {100 * e['with_revisit_penalty']['success_rate']:.1f} / "
+            per_seed_penalised = ", ".join(f"{rule_text(e)}: {100 * e['with_revisit_penalty']['success_rate']:.1f} / "
                                            f"{e['with_revisit_penalty']['steps_mean']:.1f}" for e in seeds["per_seed"])
             lines.append(f"| {title(c)} | {len(seeds['per_seed'])} | {interval_text(seeds['success_rate'], 100)} | "
                          f"{interval_text(seeds['steps_mean'])} | {per_seed} | {interval_text(penalised['success_rate'], 100)} | "
