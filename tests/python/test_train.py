@@ -459,9 +459,21 @@ def test_ctrl_c_or_a_kill_then_resume_ends_with_the_uninterrupted_weights(uninte
     assert (run / "training_curves.png").is_file()
 
 
-def test_the_minutes_cap_stops_a_run_and_says_so(tmp_path):
-    """A cap already spent when the loop starts: no host is fast enough to finish first."""
-    out = train(small_settings(updates=10**6, minutes=1e-9), tmp_path / "capped", progress=False)
+def test_the_minutes_cap_stops_a_run_and_says_so(tmp_path, monkeypatch):
+    """The trainer's clock, replaced by one on which an hour passes between any two readings:
+    a 30-minute cap is spent before the first update, whatever the host's speed."""
+    import plumeseek.train
+
+    class SlowHours:
+        def __init__(self):
+            self.seconds = 0.0
+
+        def perf_counter(self) -> float:
+            self.seconds += 3600.0
+            return self.seconds
+
+    monkeypatch.setattr(plumeseek.train, "time", SlowHours())
+    out = train(small_settings(updates=10**6, minutes=30), tmp_path / "capped", progress=False)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["stopped_by"] == "minutes" and summary["counters"]["updates"] < 10**6
 

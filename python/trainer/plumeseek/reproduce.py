@@ -74,7 +74,7 @@ def train_stage(world: World, run: Path, updates: int, seed: int, overrides: dic
     else:
         if run.exists():
             shutil.rmtree(run)  # started but never checkpointed: nothing to keep
-        log(f"{label}: training for {updates:,} updates (fast preset)")
+        log(f"{label}: no finished or checkpointed run in {run}: training from scratch for {updates:,} updates (fast preset)")
         train(cfg, run)
     return read_json(run / "summary.json")
 
