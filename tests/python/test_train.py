@@ -354,6 +354,29 @@ def test_resume_refuses_missing_truncated_and_mismatched_runs(smoke_run, tmp_pat
         train(small_settings(conv="valid", height=10, width=10), run, resume=True, progress=False)
 
 
+def test_a_checkpoint_older_than_a_network_setting_resumes_with_its_default(smoke_run, tmp_path):
+    """A checkpoint written before NetworkConfig.pool existed was trained unpooled: it resumes,
+    and one whose other settings differ is still refused."""
+    import dataclasses
+
+    import torch
+
+    from plumeseek.train import load_run_config
+
+    run = tmp_path / "older"
+    shutil.copytree(smoke_run, run)
+    checkpoint = torch.load(run / CHECKPOINT, weights_only=False)
+    del checkpoint["network_config"]["pool"]
+    torch.save(checkpoint, run / CHECKPOINT)
+    cfg = load_run_config(run)
+    resumed = train(dataclasses.replace(cfg, updates=cfg.updates + 2), run, resume=True, progress=False)
+    assert json.loads((resumed / "summary.json").read_text())["counters"]["updates"] == cfg.updates + 2
+    checkpoint["network_config"]["channels"] = 4
+    torch.save(checkpoint, run / CHECKPOINT)
+    with pytest.raises(ValueError, match="another shape"):
+        train(dataclasses.replace(cfg, updates=cfg.updates + 4), run, resume=True, progress=False)
+
+
 def test_an_existing_run_is_never_overwritten(smoke_run):
     before = {p.name: p.read_bytes() for p in smoke_run.iterdir() if p.is_file()}
     with pytest.raises(ValueError, match="already holds files"):

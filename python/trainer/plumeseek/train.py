@@ -670,8 +670,10 @@ def load_checkpoint(run: RunDirectory, network: NetworkConfig) -> dict:
         checkpoint = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as error:
         raise ValueError(f"--resume: {str(path)!r} is truncated or unreadable ({error})") from None
-    if checkpoint.get("network_config") != network.to_dict():
-        raise ValueError(f"--resume: {str(path)!r} holds a network of another shape ({checkpoint.get('network_config')}), not {network.to_dict()}")
+    saved = checkpoint.get("network_config")
+    # A field newer than the checkpoint was trained at its default.
+    if not isinstance(saved, dict) or {**NetworkConfig().to_dict(), **saved} != network.to_dict():
+        raise ValueError(f"--resume: {str(path)!r} holds a network of another shape ({saved}), not {network.to_dict()}")
     return checkpoint
 
 
