@@ -91,7 +91,7 @@ class RevisitPenalty:
         if (counts != 1).any():
             robot = int(np.flatnonzero(counts != 1)[0])
             raise ValueError(f"obs channel 0 (trajectory) of robot {robot} marks {int(counts[robot])} cells as the robot's; "
-                             "the revisit penalty needs exactly one")
+                             "the revisit rule needs exactly one")
         self._cells = marks.argmax(axis=1)
         self.visits[self._robots, self._cells] += 1
         self._obs = obs
