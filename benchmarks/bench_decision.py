@@ -7,9 +7,11 @@ next move, on the decisions of the same seeded test episodes of all_random.
   same code a C++ robot links from the installed package);
 - the learned policies (--onnx, default models/all_random/policy.onnx): plumeseek_runtime.OnnxPolicy
   (numpy + ONNX Runtime, one thread), with the file's revisit rule (and greedy beside it when
-  it has one); for a belief policy, with BeliefTracker's update from the
-  reading before it (its start, the map's lines of sight and, for belief_distance, its walking
-  distances, counted in the first decision of each episode), and that update alone; and TorchPolicy (PyTorch, one thread) on a policy.pt (--policy-pt; skipped without one).
+  it has one); for a belief policy, with BeliefTracker's update from the reading before it (its
+  start, the map's lines of sight and, for belief_distance, its walking distances, counted in
+  the first decision of each episode), and that update alone. The belief policies' rows take
+  turns decision by decision on the same readings, so they compare within a run;
+- TorchPolicy (PyTorch, one thread) on a policy.pt (--policy-pt; skipped without one).
 Prints a markdown table of the median (p50) and mean decision (docs/deploy.md records it).
 """
 
@@ -69,24 +71,30 @@ def time_recurrent(policy, episodes: list[dict]) -> np.ndarray:
     return np.array(times)
 
 
-def time_belief_policy(policy: OnnxPolicy, episodes: list[dict]) -> np.ndarray:
-    """The robot's whole decision: the tracker (started at the episode's first reading), the
-    observation with its belief channels, the network."""
-    times = []
+def time_belief_policies(policies: list[OnnxPolicy], episodes: list[dict]) -> list[np.ndarray]:
+    """Each policy's whole decision on the robot: the tracker (started at the episode's first
+    reading), the observation with its belief channels, the network and the decision rule. The
+    policies take turns decision by decision on the same readings, so that the machine's drift
+    reaches every row alike and the rows compare within a run."""
+    times = [[] for _ in policies]
     for episode in episodes:
-        policy.reset(1)
-        obs = np.zeros((policy.channels, policy.height, policy.width), np.float32)
+        robots = []
+        for policy in policies:
+            policy.reset(1)
+            robots.append({"obs": np.zeros((policy.channels, policy.height, policy.width), np.float32)})
         for k, (paper_obs, cell, reading) in enumerate(episode["steps"]):
-            started = time.perf_counter()
-            if k == 0:
-                tracker = policy.belief_tracker(episode["walls"], episode["start"], episode["wind"])
-            obs[:4] = paper_obs
-            obs[4] = tracker.observe(cell, reading)
-            if policy.observation == "belief_distance":
-                obs[5] = tracker.expected_distances()
-            policy.act(obs)
-            times.append(time.perf_counter() - started)
-    return np.array(times)
+            for policy, robot, out in zip(policies, robots, times):
+                started = time.perf_counter()
+                if k == 0:
+                    robot["tracker"] = policy.belief_tracker(episode["walls"], episode["start"], episode["wind"])
+                obs = robot["obs"]
+                obs[:4] = paper_obs
+                obs[4] = robot["tracker"].observe(cell, reading)
+                if policy.observation == "belief_distance":
+                    obs[5] = robot["tracker"].expected_distances()
+                policy.act(obs)
+                out.append(time.perf_counter() - started)
+    return [np.array(t) for t in times]
 
 
 def time_tracker(policy: OnnxPolicy, episodes: list[dict]) -> np.ndarray:
@@ -110,8 +118,9 @@ def main() -> None:
     episodes = recorded_episodes(args.episodes)
     rows = [("space-aware infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("space_aware_infotaxis", episodes)),
             ("infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("infotaxis", episodes))]
+    believers = []  # (row index, policy): timed together, taking turns
     for path in args.onnx:
-        # The file's own decision rule, and greedy beside it when the file has a revisit penalty.
+        # The file's own decision rule, and greedy beside it when the file has a revisit rule.
         own = OnnxPolicy(path)
         if own.observation != "paper":
             rows.append((f"its belief update alone (`{path}`)", "BeliefTracker (numpy)", time_tracker(own, episodes)))
@@ -119,10 +128,13 @@ def main() -> None:
         for policy in greedy + [own]:
             rule = f"revisit penalty {policy.revisits.penalty:g}" + (f", escape {policy.revisits.escape_visits}" if policy.revisits.escape_visits else "")
             if policy.observation != "paper":
-                rows.append((f"DRQN `{path}`, {policy.observation} observation, {rule}", "BeliefTracker (numpy) + ONNX Runtime (1 thread)",
-                             time_belief_policy(policy, episodes)))
+                believers.append((len(rows), policy))
+                rows.append((f"DRQN `{path}`, {policy.observation} observation, {rule}", "BeliefTracker (numpy) + ONNX Runtime (1 thread)", None))
             else:
                 rows.append((f"DRQN `{path}`, {rule}", "ONNX Runtime, numpy (plumeseek_runtime, 1 thread)", time_recurrent(policy, episodes)))
+    if believers:
+        for (row, _), times in zip(believers, time_belief_policies([policy for _, policy in believers], episodes)):
+            rows[row] = rows[row][:2] + (times,)
     if args.policy_pt:
         from plumeseek.policy_files import TorchPolicy, load_policy_file
 

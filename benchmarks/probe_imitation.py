@@ -16,7 +16,9 @@ Variants NAME:LOSS, LOSS one of ce (cross-entropy) or margin (DQfD's large margi
     state
   centred16, drqn_centred: padded16 and drqn_padded on planes centred on the robot
     (NetworkConfig.centred); drqn_centred8: drqn_centred with 8 channels; drqn_centred_pooled,
-    drqn_centred8_pooled: those with the first convolution's map max-pooled by 2 (NetworkConfig.pool)
+    drqn_centred8_pooled: those with the first convolution's map max-pooled by 2 (NetworkConfig.pool);
+    drqn_centred_crop5, drqn_centred_crop6, drqn_centred8_crop6: drqn_centred (8 channels) on the
+    11 x 11 or 13 x 13 cells around the robot (NetworkConfig.crop)
 
 The budget is --seconds of training per variant, or with --updates a number of updates.
 """
@@ -37,12 +39,13 @@ from plumeseek.rollouts import Teacher
 from plumeseek.train import large_margin
 
 TEACHER = "space_aware_infotaxis"
-NETWORKS = {  # name: (conv, channels, centred, pool)
-    "valid16": ("valid", 16, False, 1), "valid64": ("valid", 64, False, 1), "padded16": ("padded", 16, False, 1),
-    "padded32": ("padded", 32, False, 1), "padded64": ("padded", 64, False, 1), "centred16": ("padded", 16, True, 1),
-    "drqn": ("valid", 16, False, 1), "drqn_padded": ("padded", 16, False, 1), "drqn_centred": ("padded", 16, True, 1),
-    "drqn_centred8": ("padded", 8, True, 1), "drqn_centred_pooled": ("padded", 16, True, 2),
-    "drqn_centred8_pooled": ("padded", 8, True, 2),
+NETWORKS = {  # name: (conv, channels, centred, pool, crop)
+    "valid16": ("valid", 16, False, 1, 0), "valid64": ("valid", 64, False, 1, 0), "padded16": ("padded", 16, False, 1, 0),
+    "padded32": ("padded", 32, False, 1, 0), "padded64": ("padded", 64, False, 1, 0), "centred16": ("padded", 16, True, 1, 0),
+    "drqn": ("valid", 16, False, 1, 0), "drqn_padded": ("padded", 16, False, 1, 0), "drqn_centred": ("padded", 16, True, 1, 0),
+    "drqn_centred8": ("padded", 8, True, 1, 0), "drqn_centred_pooled": ("padded", 16, True, 2, 0),
+    "drqn_centred8_pooled": ("padded", 8, True, 2, 0), "drqn_centred_crop5": ("padded", 16, True, 1, 5),
+    "drqn_centred_crop6": ("padded", 16, True, 1, 6), "drqn_centred8_crop6": ("padded", 8, True, 1, 6),
 }
 ILLEGAL = -1e9  # score of a move into a wall or off the grid (finite, so cross-entropy stays finite)
 
@@ -71,10 +74,10 @@ def collect(config: EnvConfig, frames: int, seed: int, teacher_share: float, rng
 class Classifier(nn.Module):
     def __init__(self, name: str, config: EnvConfig):
         super().__init__()
-        conv, channels, centred, pool = NETWORKS[name]
+        conv, channels, centred, pool, crop = NETWORKS[name]
         self.recurrent = name.startswith("drqn")
         self.net = DRQN(NetworkConfig(height=config.height, width=config.width, conv=conv, channels=channels, pool=pool,
-                                      edge_walls=False, centred=centred, observation=config.observation))
+                                      edge_walls=False, centred=centred, crop=crop, observation=config.observation))
         width = self.net.lstm.input_size
         self.mlp = None if self.recurrent else nn.Sequential(nn.Linear(width, 128), nn.ReLU(), nn.Linear(128, 128), nn.ReLU(), nn.Linear(128, 4))
 

@@ -182,11 +182,12 @@ def test_a_bad_map_start_position_wind_or_model_is_refused_by_name():
 
 
 @pytest.fixture(scope="module", params=[("belief", {}), ("belief_distance", {}), ("belief", {"centred": True}),
-                                        ("belief", {"centred": True, "channels": 8, "pool": 2})],
-                ids=["belief", "belief_distance", "belief-centred", "belief-centred-pooled"])
+                                        ("belief", {"centred": True, "channels": 8, "pool": 2}),
+                                        ("belief", {"centred": True, "channels": 8, "crop": 5})],
+                ids=["belief", "belief_distance", "belief-centred", "belief-centred-pooled", "belief-centred-cropped"])
 def belief_policy(request, tmp_path_factory):
     """A network of each belief observation (seeded random weights), and those that see the planes
-    centred on the robot (one with a pooled first convolution), saved as policy.pt and exported
+    centred on the robot (one with a pooled first convolution, one cropped), saved as policy.pt and exported
     (the export checks ONNX Runtime against PyTorch)."""
     observation, network = request.param
     folder, path, _ = export_random_policy(tmp_path_factory.mktemp("belief"), seed=5, test_episodes=50,

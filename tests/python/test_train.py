@@ -308,7 +308,7 @@ def test_resume_of_a_checkpoint_without_a_replay_refills_it(smoke_run, tmp_path)
     assert not torch.equal(later["replay"]["obs"][:10], old_obs[:10])  # with new episodes from slot 0
 
 
-def test_channels_and_pool_set_the_shape_of_the_convolutions():
+def test_channels_pool_and_crop_set_the_shape_of_the_convolutions():
     from plumeseek.model import DRQN
 
     cfg = preset_config("fast", observation="belief", centred=True, channels=8)
@@ -319,11 +319,13 @@ def test_channels_and_pool_set_the_shape_of_the_convolutions():
     assert pooled.project.in_features == 8 * 10 * 10  # ceil(19 / 2) = 10
     with pytest.raises(ValueError, match=r"pool needs conv='padded'.*pool=2"):
         preset_config("fast", conv="valid", pool=2)
+    cropped = DRQN(preset_config("fast", observation="belief", centred=True, channels=8, crop=5).network(cfg.env_config()))
+    assert cropped.project.in_features == 8 * 11 * 11
 
 
 @pytest.mark.parametrize("field,value", [
     ("config", "maze"), ("preset", "slow"), ("lr", 0.0), ("lr", -1e-3), ("batch_size", 0), ("trace", 0),
-    ("minutes", -5.0), ("minutes", float("nan")), ("updates", 0), ("eval_updates", 0), ("checkpoint_updates", -1), ("num_envs", 0), ("channels", 0), ("pool", 0), ("loss", "l1"), ("sequence_state", "random"),
+    ("minutes", -5.0), ("minutes", float("nan")), ("updates", 0), ("eval_updates", 0), ("checkpoint_updates", -1), ("num_envs", 0), ("channels", 0), ("pool", 0), ("crop", -1), ("loss", "l1"), ("sequence_state", "random"),
     ("teacher", "oracle"), ("teacher", "greedy"), ("teacher_weight", -1.0), ("teacher_margin", float("nan")),
     ("teacher_weight_end", -0.5), ("teacher_anneal_start", -1), ("teacher_anneal_updates", -10),
     ("teacher_temperature", -0.1), ("revisit_penalty", -1.0), ("revisit_penalty", float("nan")),

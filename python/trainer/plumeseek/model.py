@@ -38,6 +38,7 @@ class NetworkConfig:
     padded_features: int = 100  # the paper's "1 x trace x 100" LSTM input, for conv="padded"
     edge_walls: bool = True  # pad the wall channel with one ring of walls beyond the grid edge
     centred: bool = False  # shift the planes so the robot's cell is the centre of a (2H-1) x (2W-1) map, walls beyond the grid
+    crop: int = 0  # centred: keep only the (2 crop + 1) x (2 crop + 1) cells around the robot (0: the whole centred map)
     mask_illegal: bool = True  # Q = -inf for moves into known walls or off the grid
     trajectory: str = "paper"  # how channel 0 encodes the path: must match the simulator's
     observation: str = "paper"  # the simulator's EnvConfig.observation: "belief" adds the posterior channel, "belief_distance" also its expected distance
@@ -53,6 +54,15 @@ class NetworkConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"NetworkConfig.{name} must be an integer >= 1, got {value!r}")
+        if isinstance(self.crop, bool) or not isinstance(self.crop, int) or self.crop < 0:
+            raise ValueError(f"NetworkConfig.crop must be an integer >= 0 (0: no crop), got {self.crop!r}")
+        if self.crop and not self.centred:
+            raise ValueError(f"NetworkConfig.crop needs centred=True (it keeps the cells around the robot), got crop={self.crop}")
+        if self.crop:
+            h, w = self.ringed_size
+            if 2 * self.crop + 1 > min(2 * h - 1, 2 * w - 1):
+                raise ValueError(f"NetworkConfig.crop {self.crop} keeps {2 * self.crop + 1} x {2 * self.crop + 1} cells, more than the "
+                                 f"{2 * h - 1} x {2 * w - 1} centred map; give crop <= {min(h, w) - 1}")
         if self.conv == "valid" and self.pool != 1:
             raise ValueError(f"NetworkConfig.pool needs conv='padded' (valid convolutions shrink the map themselves), got pool={self.pool}")
         if self.conv == "valid":
@@ -81,17 +91,21 @@ class NetworkConfig:
     def input_size(self) -> tuple[int, int]:
         """Height and width of the planes the convolutions take."""
         h, w = self.ringed_size
+        if self.crop:
+            return 2 * self.crop + 1, 2 * self.crop + 1
         return (2 * h - 1, 2 * w - 1) if self.centred else (h, w)
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
-def centring_shifts(size: int) -> torch.Tensor:
+def centring_shifts(size: int, crop: int = 0) -> torch.Tensor:
     """(size, 2 size - 1, size): entry [k, i, y] is 1 where a robot at index k sees index y at
-    index i of the centred map (the robot at index size - 1)."""
-    k, i, y = torch.meshgrid(torch.arange(size), torch.arange(2 * size - 1), torch.arange(size), indexing="ij")
-    return (y == k + i - (size - 1)).float()
+    index i of the centred map (the robot at index size - 1); with crop, only the 2 crop + 1
+    indices i around the robot: (size, 2 crop + 1, size), the robot at index crop."""
+    half = crop if crop else size - 1
+    k, i, y = torch.meshgrid(torch.arange(size), torch.arange(2 * half + 1), torch.arange(size), indexing="ij")
+    return (y == k + i - half).float()
 
 
 class DRQN(nn.Module):
@@ -132,8 +146,8 @@ class DRQN(nn.Module):
         self.register_buffer("neighbour_kernel", kernel, persistent=False)
         if config.centred:
             h, w = config.ringed_size
-            self.register_buffer("row_shifts", centring_shifts(h), persistent=False)
-            self.register_buffer("col_shifts", centring_shifts(w), persistent=False)
+            self.register_buffer("row_shifts", centring_shifts(h, config.crop), persistent=False)
+            self.register_buffer("col_shifts", centring_shifts(w, config.crop), persistent=False)
 
     def initial_state(self, batch: int, device=None) -> tuple[torch.Tensor, torch.Tensor]:
         shape = (self.config.lstm_layers, batch, self.config.lstm_hidden)

@@ -74,6 +74,7 @@ class TrainConfig:
     conv: str = setting("padded", "convolutions: valid (the paper's 10 -> 6 -> 4 -> 2) or padded (H x W kept, then a projection)")
     edge_walls: bool = setting(False, "pad the wall channel with a ring of walls beyond the grid edge")
     centred: bool = setting(False, "the convolutions see the planes centred on the robot: a (2H-1) x (2W-1) map, walls beyond the grid")
+    crop: int = setting(0, "with centred: the convolutions see only the (2 crop + 1) x (2 crop + 1) cells around the robot (0: the whole centred map)")
     channels: int = setting(16, "channels of each of the three convolutions")
     pool: int = setting(1, "max-pool the first convolution's output by this factor (conv padded): the later layers see a map 1/pool the size")
     mask_illegal: bool = setting(True, "Q = -inf for moves into known walls or off the grid")
@@ -157,7 +158,7 @@ class TrainConfig:
                 raise ValueError(f"{name} must be > 0, got {value!r}")
         if not (math.isfinite(self.minutes) and self.minutes >= 0):
             raise ValueError(f"minutes must be >= 0 (0: no cap), got {self.minutes!r}")
-        for name in ("max_episodes", "burn_in", "warmup_episodes", "learning_starts", "target_update_updates", "target_update_episodes",
+        for name in ("crop", "max_episodes", "burn_in", "warmup_episodes", "learning_starts", "target_update_updates", "target_update_episodes",
                      "teacher_anneal_start", "teacher_anneal_updates"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
@@ -201,7 +202,7 @@ class TrainConfig:
 
     def network(self, env: EnvConfig) -> NetworkConfig:
         return NetworkConfig(
-            height=env.height, width=env.width, conv=self.conv, channels=self.channels, pool=self.pool, edge_walls=self.edge_walls, centred=self.centred,
+            height=env.height, width=env.width, conv=self.conv, channels=self.channels, pool=self.pool, edge_walls=self.edge_walls, centred=self.centred, crop=self.crop,
             mask_illegal=self.mask_illegal,
             trajectory=env.trajectory, observation=env.observation,
         )
