@@ -181,9 +181,9 @@ class OnnxPolicy:
             hint = hint if batched.ndim == 4 and batched.shape[1] < self.channels else ""
             raise ValueError(f"obs must have shape {expected} (or {expected[1:]} with batch 1), got {obs.shape}{hint}")
         # A sensor fault must never become a move: refuse it, naming where it is.
-        broken = ~np.isfinite(batched)
-        broken[:, self._reading_channel] |= batched[:, self._reading_channel] < 0
-        if broken.any():
+        if not (np.isfinite(batched).all() and (batched[:, self._reading_channel] >= 0).all()):
+            broken = ~np.isfinite(batched)
+            broken[:, self._reading_channel] |= batched[:, self._reading_channel] < 0
             robot, channel, row, col = (int(i) for i in np.argwhere(broken)[0])
             value = float(batched[robot, channel, row, col])
             where = f"cell (row {row}, col {col})" + (f" of robot {robot}" if not single else "")

@@ -56,14 +56,22 @@ class RevisitPenalty:
 
     def reset(self, batch: int, height: int, width: int) -> None:
         # Cells by flat index, with one more slot that stays 0: where a move leaves the grid.
-        self.visits = np.zeros((batch, height * width + 1), np.int64)
+        cells = height * width
+        self.visits = np.zeros((batch, cells + 1), np.int64)
         self.shape = (batch, height, width)
-        rows, cols = np.divmod(np.arange(height * width), width)
+        rows, cols = np.divmod(np.arange(cells), width)
         target_rows, target_cols = rows[:, None] + np.array([dr for dr, _ in MOVES]), cols[:, None] + np.array([dc for _, dc in MOVES])
         inside = (target_rows >= 0) & (target_rows < height) & (target_cols >= 0) & (target_cols < width)
-        self._neighbours = np.where(inside, target_rows * width + target_cols, height * width)  # (cells, actions)
+        self._neighbours = np.where(inside, target_rows * width + target_cols, cells)  # (cells, actions)
         self._robots = np.arange(batch)
+        # A decision indexes the visits through one flat view, robot by robot: the fewest numpy
+        # calls per decision, which is most of the rule's cost on a robot.
+        self._flat_visits = self.visits.reshape(-1)
+        self._robot_offsets = self._robots * (cells + 1)
+        self._robot_rows = self._robots * cells
+        self._flat_neighbours = (self._robot_offsets[:, None, None] + self._neighbours).reshape(batch * cells, -1)
         self._cells = None
+        self._visits_here = None
         self._obs = None
         # Per robot, the walking distances of its map (computed at its first escape) and the free
         # cells it can reach.
@@ -87,13 +95,16 @@ class RevisitPenalty:
         if self.escape_visits and channels <= BELIEF_CHANNEL:
             raise ValueError(f"obs of shape {obs.shape} has no belief channel {BELIEF_CHANNEL}: escape_visits needs the posterior")
         marks = self._current_cell(obs[:, 0].reshape(batch, -1))
-        counts = marks.sum(axis=1)
-        if (counts != 1).any():
+        robots, cells = np.nonzero(marks)
+        if robots.size != batch or (batch > 1 and (robots != self._robots).any()):
+            counts = marks.sum(axis=1)
             robot = int(np.flatnonzero(counts != 1)[0])
             raise ValueError(f"obs channel 0 (trajectory) of robot {robot} marks {int(counts[robot])} cells as the robot's; "
                              "the revisit rule needs exactly one")
-        self._cells = marks.argmax(axis=1)
-        self.visits[self._robots, self._cells] += 1
+        here = self._robot_offsets + cells
+        self._flat_visits[here] += 1
+        self._visits_here = self._flat_visits[here]
+        self._cells = cells
         self._obs = obs
 
     def penalised(self, q: np.ndarray) -> np.ndarray:
@@ -103,7 +114,7 @@ class RevisitPenalty:
             return q
         if self._cells is None:
             raise ValueError("penalised() needs the robots' cells: call visit(obs) first")
-        earlier = self.visits[self._robots[:, None], self._neighbours[self._cells]]
+        earlier = self._flat_visits[self._flat_neighbours[self._robot_rows + self._cells]]
         return q - self.penalty * earlier
 
     def actions(self, q: np.ndarray) -> np.ndarray:
@@ -115,7 +126,7 @@ class RevisitPenalty:
             return moves
         if self._cells is None:
             raise ValueError("actions() needs the robots' cells: call visit(obs) first")
-        for robot in np.flatnonzero(self.visits[self._robots, self._cells] >= self.escape_visits):
+        for robot in np.flatnonzero(self._visits_here >= self.escape_visits):
             reach = self._expected_distances(robot)[self._neighbours[self._cells[robot]]]
             reach[~np.isfinite(q[robot])] = math.inf  # masked moves stay out
             moves[robot] = np.where(reach == reach.min(), q[robot], -math.inf).argmax()
