@@ -13,6 +13,7 @@ import plumeseek
 from plumeseek import Env, EnvConfig, bfs_distances, stream_episode_seed
 from plumeseek._core import evaluate_baseline, make_policy, policy_seed
 from plumeseek.evaluation import BASELINES, EvaluationResult, episode_seeds, evaluate
+from plumeseek.stats import paired_difference
 from plumeseek.tables import paper_tables
 
 MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))
@@ -357,6 +358,34 @@ def test_cli_evaluate_json():
     expected = evaluate("greedy", "no_walls", episodes=50, seed=0)
     for key in ["success_rate", "steps_mean", "steps_std", "reward_mean", "reward_std"]:
         assert data[key] == pytest.approx(getattr(expected, key), rel=1e-12, abs=1e-12), key
+
+
+def test_paired_difference_of_known_samples():
+    difference = paired_difference([3, 5, 7, 9], [3, 4, 5, 6])  # differences 0, 1, 2, 3
+    assert difference == {"mean": 1.5, "standard_error": pytest.approx(np.std([0, 1, 2, 3], ddof=1) / 2), "differ": 3, "pairs": 4}
+    assert paired_difference([4, 4], [4, 4]) == {"mean": 0.0, "standard_error": 0.0, "differ": 0, "pairs": 2}
+    for values, reference in [([1, 2], [1, 2, 3]), ([1], [1]), ([[1, 2]], [[1, 2]])]:
+        with pytest.raises(ValueError, match="shapes"):
+            paired_difference(values, reference)
+
+
+def test_cli_compare_pairs_every_policy_with_the_reference_episode_by_episode():
+    out = cli("compare", "--config", "no_walls", "--episodes", "30", "--policies", "greedy", "space_aware_infotaxis",
+              "--paired-with", "space_aware_infotaxis")
+    assert out.returncode == 0, out.stderr
+    paired = out.stdout[out.stdout.index("PAIRED WITH space_aware_infotaxis"):].splitlines()
+    greedy, searcher = (evaluate(p, "no_walls", episodes=30, seed=0).steps for p in ["greedy", "space_aware_infotaxis"])
+    expected = paired_difference(greedy, searcher)
+    assert expected["differ"] > 0
+    assert next(line for line in paired if line.startswith("greedy (ours)")).split("  ")[-1].strip() == \
+        f"{expected['mean']:+.2f} (s.e. {expected['standard_error']:.2f}; {expected['differ']} differ)"
+    assert next(line for line in paired if line.startswith("space_aware_infotaxis (ours)")).endswith("+0.00 (s.e. 0.00; 0 differ)")
+
+
+def test_cli_compare_refuses_a_reference_it_does_not_play():
+    out = cli("compare", "--config", "no_walls", "--episodes", "5", "--policies", "greedy", "--paired-with", "oracle")
+    assert out.returncode == 2 and out.stdout == ""
+    assert "--paired-with" in out.stderr and "'oracle'" in out.stderr and "Traceback" not in out.stderr
 
 
 def test_cli_compare_prints_tables_with_the_paper_rows():

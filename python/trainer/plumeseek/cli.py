@@ -14,7 +14,7 @@ from plumeseek.reproduce import MAKE_RUN_UPDATES
 from plumeseek.robustness import add_prior_options, add_robustness_parser
 from plumeseek.sweep import add_sweep_parser
 from plumeseek.gym_env import GasSourceEnv
-from plumeseek.tables import format_tables
+from plumeseek.tables import format_paired, format_tables
 from plumeseek.worlds import World, field_range, path_name, ranges_of, world_from_args
 
 
@@ -98,6 +98,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
+    if args.paired_with is not None and args.paired_with not in args.policies:
+        raise ValueError(f"--paired-with: {args.paired_with!r} is not one of --policies ({', '.join(args.policies)})")
     worlds = worlds_of(args, default=PRESETS)
     results = {}
     for world in worlds:
@@ -109,6 +111,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
         return 0
     print(f"{args.episodes} test episodes per world, seed {args.seed}; paper rows from Kulbaka et al., Tables II-IV\n")
     print(format_tables(results, [w.name for w in worlds], args.policies))
+    if args.paired_with is not None:
+        print(format_paired(results, [w.name for w in worlds], args.policies, args.paired_with))
     return 0
 
 
@@ -263,6 +267,9 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--episodes", type=positive_int, default=1000)
     cmp_.add_argument("--seed", type=seed_int, default=0)
     cmp_.add_argument("--policies", nargs="+", default=list(BASELINES), help=f"baselines ({', '.join(BASELINES + MARGINALISING)}) or policy files")
+    cmp_.add_argument("--paired-with", metavar="POLICY", default=None,
+                      help="one of --policies: also print every policy's steps minus its steps, paired episode by episode, "
+                           "with the standard error of the mean difference")
     cmp_.add_argument("--json", action="store_true")
     cmp_.set_defaults(run=cmd_compare)
 

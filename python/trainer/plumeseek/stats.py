@@ -1,5 +1,6 @@
-"""Across-seed statistics: a mean and its 95 % percentile-bootstrap interval, with a fixed
-resampling seed so every interval recomputes exactly from the numbers it was drawn from."""
+"""Statistics of the reports: across seeds, a mean and its 95 % percentile-bootstrap interval,
+with a fixed resampling seed so every interval recomputes exactly from the numbers it was drawn
+from; across the same seeded episodes, a paired difference and its standard error."""
 
 from __future__ import annotations
 
@@ -26,3 +27,16 @@ def interval_text(stat: dict, scale: float = 1.0, digits: int = 1) -> str:
         return "-"
     low, high = stat["ci95"]
     return f"{scale * stat['mean']:.{digits}f} [{scale * low:.{digits}f}, {scale * high:.{digits}f}]"
+
+
+def paired_difference(values: np.ndarray, reference: np.ndarray) -> dict:
+    """The mean of values - reference over pairs measured on the same episodes, its standard error
+    (the differences' sample deviation over the root of their count) and how many pairs differ.
+    Pairing removes what the episodes share, so it resolves far smaller differences than two means."""
+    values = np.asarray(values, dtype=np.float64)
+    reference = np.asarray(reference, dtype=np.float64)
+    if values.ndim != 1 or values.shape != reference.shape or len(values) < 2:
+        raise ValueError(f"need two equal 1-D samples of at least 2 pairs, got shapes {values.shape} and {reference.shape}")
+    differences = values - reference
+    return {"mean": float(differences.mean()), "standard_error": float(differences.std(ddof=1) / np.sqrt(len(differences))),
+            "differ": int(np.count_nonzero(differences)), "pairs": len(differences)}

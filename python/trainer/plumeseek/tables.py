@@ -7,6 +7,7 @@ from functools import lru_cache
 from importlib import resources
 
 from plumeseek.evaluation import EvaluationResult
+from plumeseek.stats import paired_difference
 
 CONFIG_TITLES = {"all_random": "All Random", "no_walls": "No Walls", "fixed_start": "Set Robot Position"}
 PAPER_ROWS = {"random": "Random", "greedy": "Greedy", "drqn": "Ours (DRQN)"}
@@ -64,3 +65,22 @@ def format_tables(results: dict[tuple[str, str], EvaluationResult], configs: lis
         lines.extend("  ".join(cell.ljust(w) for cell, w in zip(row, widths)) for row in rows)
         lines.append("")
     return "\n".join(lines)
+
+
+def format_paired(results: dict[tuple[str, str], EvaluationResult], configs: list[str], policies: list[str], reference: str) -> str:
+    """Each policy's steps minus the reference policy's, episode by episode on the same seeded
+    episodes: the mean difference, its standard error and the episodes that differ, per configuration."""
+    header = ["Policy"] + [CONFIG_TITLES.get(c, c) for c in configs]
+    rows = []
+    for policy in policies:
+        cells = []
+        for c in configs:
+            d = paired_difference(results[(policy, c)].steps, results[(reference, c)].steps)
+            cells.append(f"{d['mean']:+.2f} (s.e. {d['standard_error']:.2f}; {d['differ']} differ)")
+        rows.append([f"{policy} (ours)"] + cells)
+    widths = [max(len(r[i]) for r in [header] + rows) for i in range(len(header))]
+    lines = [f"PAIRED WITH {reference}: each policy's steps minus {reference}'s on the same episodes, mean (standard error; episodes that differ)",
+             "  ".join(h.ljust(w) for h, w in zip(header, widths)).rstrip(), "  ".join("-" * w for w in widths)]
+    lines.extend("  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in rows)
+    return "\n".join(lines) + "\n"
+
