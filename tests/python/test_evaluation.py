@@ -382,10 +382,13 @@ def test_cli_compare_pairs_every_policy_with_the_reference_episode_by_episode():
     assert next(line for line in paired if line.startswith("space_aware_infotaxis (ours)")).endswith("+0.00 (s.e. 0.00; 0 differ)")
 
 
-def test_cli_compare_refuses_a_reference_it_does_not_play():
+def test_cli_compare_refuses_a_paired_comparison_it_cannot_make():
     out = cli("compare", "--config", "no_walls", "--episodes", "5", "--policies", "greedy", "--paired-with", "oracle")
     assert out.returncode == 2 and out.stdout == ""
     assert "--paired-with" in out.stderr and "'oracle'" in out.stderr and "Traceback" not in out.stderr
+    out = cli("compare", "--config", "no_walls", "--episodes", "1", "--policies", "greedy", "--paired-with", "greedy")
+    assert out.returncode == 2 and out.stdout == ""
+    assert "--episodes" in out.stderr and "got 1" in out.stderr and "Traceback" not in out.stderr
 
 
 def test_cli_compare_prints_tables_with_the_paper_rows():

@@ -100,6 +100,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 def cmd_compare(args: argparse.Namespace) -> int:
     if args.paired_with is not None and args.paired_with not in args.policies:
         raise ValueError(f"--paired-with: {args.paired_with!r} is not one of --policies ({', '.join(args.policies)})")
+    if args.paired_with is not None and args.episodes < 2:
+        raise ValueError(f"--paired-with needs --episodes of at least 2 for a standard error, got {args.episodes}")
     worlds = worlds_of(args, default=PRESETS)
     results = {}
     for world in worlds:
