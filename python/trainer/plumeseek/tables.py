@@ -45,6 +45,12 @@ def our_cell(summary: dict, metric: str) -> str:
     return f"{100 * summary['success_rate']:.1f}"
 
 
+def aligned(header: list[str], rows: list[list[str]]) -> list[str]:
+    """A text table's lines: the header, a rule, the rows, each column as wide as its widest cell."""
+    widths = [max(len(r[i]) for r in [header] + rows) for i in range(len(header))]
+    return ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in [header, ["-" * w for w in widths]] + rows]
+
+
 def format_tables(results: dict[tuple[str, str], EvaluationResult], configs: list[str], policies: list[str], with_paper: bool = True) -> str:
     """Tables II, III and IV as aligned text: one column per configuration, paper rows first."""
     lines = []
@@ -58,11 +64,8 @@ def format_tables(results: dict[tuple[str, str], EvaluationResult], configs: lis
                     rows.append([f"{label} (paper)"] + cells)
         for policy in policies:
             rows.append([f"{policy} (ours)"] + [our_cell(results[(policy, c)].summary(), metric) if (policy, c) in results else "" for c in configs])
-        widths = [max(len(r[i]) for r in [header] + rows) for i in range(len(header))]
         lines.append(f"TABLE {number}: {title}")
-        lines.append("  ".join(h.ljust(w) for h, w in zip(header, widths)))
-        lines.append("  ".join("-" * w for w in widths))
-        lines.extend("  ".join(cell.ljust(w) for cell, w in zip(row, widths)) for row in rows)
+        lines.extend(aligned(header, rows))
         lines.append("")
     return "\n".join(lines)
 
@@ -78,9 +81,5 @@ def format_paired(results: dict[tuple[str, str], EvaluationResult], configs: lis
             d = paired_difference(results[(policy, c)].steps, results[(reference, c)].steps)
             cells.append(f"{d['mean']:+.2f} (s.e. {d['standard_error']:.2f}; {d['differ']} differ)")
         rows.append([f"{policy} (ours)"] + cells)
-    widths = [max(len(r[i]) for r in [header] + rows) for i in range(len(header))]
-    lines = [f"PAIRED WITH {reference}: each policy's steps minus {reference}'s on the same episodes, mean (standard error; episodes that differ)",
-             "  ".join(h.ljust(w) for h, w in zip(header, widths)).rstrip(), "  ".join("-" * w for w in widths)]
-    lines.extend("  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in rows)
-    return "\n".join(lines) + "\n"
-
+    title = f"PAIRED WITH {reference}: each policy's steps minus {reference}'s on the same episodes, mean (standard error; episodes that differ)"
+    return "\n".join([title] + aligned(header, rows)) + "\n"
