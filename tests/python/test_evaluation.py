@@ -382,6 +382,18 @@ def test_cli_compare_pairs_every_policy_with_the_reference_episode_by_episode():
     assert next(line for line in paired if line.startswith("space_aware_infotaxis (ours)")).endswith("+0.00 (s.e. 0.00; 0 differ)")
 
 
+def test_cli_compare_json_carries_each_policys_paired_difference():
+    out = cli("compare", "--config", "no_walls", "--episodes", "30", "--policies", "greedy", "space_aware_infotaxis",
+              "--paired-with", "space_aware_infotaxis", "--json")
+    assert out.returncode == 0, out.stderr
+    rows = {row["policy"]: row for row in json.loads(out.stdout)}
+    greedy, searcher = (evaluate(p, "no_walls", episodes=30, seed=0).steps for p in ["greedy", "space_aware_infotaxis"])
+    assert rows["greedy"]["paired_with"] == {"policy": "space_aware_infotaxis", **paired_difference(greedy, searcher)}
+    assert rows["space_aware_infotaxis"]["paired_with"]["differ"] == 0
+    plain = json.loads(cli("compare", "--config", "no_walls", "--episodes", "5", "--policies", "greedy", "--json").stdout)
+    assert "paired_with" not in plain[0]
+
+
 def test_cli_compare_refuses_a_paired_comparison_it_cannot_make():
     out = cli("compare", "--config", "no_walls", "--episodes", "5", "--policies", "greedy", "--paired-with", "oracle")
     assert out.returncode == 2 and out.stdout == ""

@@ -12,6 +12,7 @@ from plumeseek._core import OBSERVATIONS, PRESETS
 from plumeseek.evaluation import BASELINES, ESCAPE_VISITS, MARGINAL, MARGINALISING, REVISIT_PENALTIES, evaluate, marginal_prior, play_one
 from plumeseek.reproduce import MAKE_RUN_UPDATES
 from plumeseek.robustness import add_prior_options, add_robustness_parser
+from plumeseek.stats import paired_difference
 from plumeseek.sweep import add_sweep_parser
 from plumeseek.gym_env import GasSourceEnv
 from plumeseek.tables import format_paired, format_tables
@@ -109,7 +110,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
             results[(policy, world.name)] = evaluate(policy, world, episodes=args.episodes, seed=args.seed,
                                                      other_world=args.other_world)
     if args.json:
-        print(json.dumps([r.summary() for r in results.values()]))
+        summaries = []
+        for (policy, world), result in results.items():
+            summary = result.summary()
+            if args.paired_with is not None:
+                summary["paired_with"] = {"policy": args.paired_with,
+                                          **paired_difference(result.steps, results[(args.paired_with, world)].steps)}
+            summaries.append(summary)
+        print(json.dumps(summaries))
         return 0
     print(f"{args.episodes} test episodes per world, seed {args.seed}; paper rows from Kulbaka et al., Tables II-IV\n")
     print(format_tables(results, [w.name for w in worlds], args.policies))
@@ -272,7 +280,8 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--paired-with", metavar="POLICY", default=None,
                       help="one of --policies: also print every policy's steps minus its steps, paired episode by episode, "
                            "with the standard error of the mean difference")
-    cmp_.add_argument("--json", action="store_true")
+    cmp_.add_argument("--json", action="store_true",
+                      help="print a JSON list, one object per policy and world (with --paired-with, each holds paired_with)")
     cmp_.set_defaults(run=cmd_compare)
 
     tr = sub.add_parser("train", help="train the CNN-LSTM deep recurrent Q-network")
