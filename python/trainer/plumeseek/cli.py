@@ -109,20 +109,23 @@ def cmd_compare(args: argparse.Namespace) -> int:
         for policy in args.policies:
             results[(policy, world.name)] = evaluate(policy, world, episodes=args.episodes, seed=args.seed,
                                                      other_world=args.other_world)
+    # Each policy's steps against the reference's on the same episodes of its world.
+    paired = {} if args.paired_with is None else {
+        (policy, world): paired_difference(result.steps, results[(args.paired_with, world)].steps)
+        for (policy, world), result in results.items()}
     if args.json:
-        summaries = []
-        for (policy, world), result in results.items():
-            summary = result.summary()
-            if args.paired_with is not None:
-                summary["paired_with"] = {"policy": args.paired_with,
-                                          **paired_difference(result.steps, results[(args.paired_with, world)].steps)}
-            summaries.append(summary)
-        print(json.dumps(summaries))
+        rows = []
+        for key, result in results.items():
+            row = result.summary()
+            if paired:
+                row["paired_with"] = {"policy": args.paired_with, **paired[key]}
+            rows.append(row)
+        print(json.dumps(rows))
         return 0
     print(f"{args.episodes} test episodes per world, seed {args.seed}; paper rows from Kulbaka et al., Tables II-IV\n")
     print(format_tables(results, [w.name for w in worlds], args.policies))
-    if args.paired_with is not None:
-        print(format_paired(results, [w.name for w in worlds], args.policies, args.paired_with))
+    if paired:
+        print(format_paired(paired, [w.name for w in worlds], args.policies, args.paired_with))
     return 0
 
 

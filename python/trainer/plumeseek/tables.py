@@ -7,7 +7,6 @@ from functools import lru_cache
 from importlib import resources
 
 from plumeseek.evaluation import EvaluationResult
-from plumeseek.stats import paired_difference
 
 CONFIG_TITLES = {"all_random": "All Random", "no_walls": "No Walls", "fixed_start": "Set Robot Position"}
 PAPER_ROWS = {"random": "Random", "greedy": "Greedy", "drqn": "Ours (DRQN)"}
@@ -70,15 +69,16 @@ def format_tables(results: dict[tuple[str, str], EvaluationResult], configs: lis
     return "\n".join(lines)
 
 
-def format_paired(results: dict[tuple[str, str], EvaluationResult], configs: list[str], policies: list[str], reference: str) -> str:
+def format_paired(differences: dict[tuple[str, str], dict], configs: list[str], policies: list[str], reference: str) -> str:
     """Each policy's steps minus the reference policy's, episode by episode on the same seeded
-    episodes: the mean difference, its standard error and the episodes that differ, per configuration."""
+    episodes (stats.paired_difference per (policy, configuration)): the mean difference, its
+    standard error and the episodes that differ, per configuration."""
     header = ["Policy"] + [CONFIG_TITLES.get(c, c) for c in configs]
     rows = []
     for policy in policies:
         cells = []
         for c in configs:
-            d = paired_difference(results[(policy, c)].steps, results[(reference, c)].steps)
+            d = differences[(policy, c)]
             cells.append(f"{d['mean']:+.2f} (s.e. {d['standard_error']:.2f}; {d['differ']} differ)")
         rows.append([f"{policy} (ours)"] + cells)
     title = f"PAIRED WITH {reference}: each policy's steps minus {reference}'s on the same episodes, mean (standard error; episodes that differ)"
