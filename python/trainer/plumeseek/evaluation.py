@@ -239,8 +239,14 @@ def revisit_penalty_on_validation(policy: str | os.PathLike, config: EnvConfig, 
     if not escapes:
         raise ValueError("escapes: give at least one escape_visits")
     rules = [{"revisit_penalty": p, "escape_visits": e} for e in sorted(escapes) for p in sorted(float(p) for p in candidates)]
-    results = [evaluate(policy, config, episodes=episodes, seed=0, stream="validation", **rule) for rule in rules]
+    return choose_revisit_rule(rules, [evaluate(policy, config, episodes=episodes, seed=0, stream="validation", **rule) for rule in rules])
+
+
+def choose_revisit_rule(rules: list[dict], results: list[EvaluationResult]) -> tuple[dict, list[dict]]:
+    """revisit_penalty_on_validation's choice among `rules` from their validation `results`, the
+    first rule the baseline the others' paired gains are measured against."""
     base = results[0].rewards
+    episodes = len(base)
     table = []
     for rule, result in zip(rules, results):
         difference = result.rewards - base
