@@ -2,7 +2,7 @@
 
 A diagnostic behind docs/results.md ("an ensemble of the recipe's seeds"). The ensemble steps
 every member's network on the same observation (each with its own LSTM state) and decides on the
-mean of their Q-values, through the revisit rule (plumeseek_runtime.RevisitPenalty). The rule of
+mean of their Q-values, through the revisit rule (policy_files.TorchPolicy, as a policy.pt plays). The rule of
 the ensemble and of each member is chosen on the validation episodes, as `plumeseek
 revisit-penalty` chooses a file's (plumeseek.evaluation.choose_revisit_rule); then all of them and
 the reference baseline play the same seeded test episodes, and each is paired with the baseline
@@ -27,28 +27,29 @@ import torch
 
 from plumeseek.evaluation import ESCAPE_VISITS, REVISIT_PENALTIES, choose_revisit_rule, evaluate
 from plumeseek.export import OPSET
-from plumeseek.policy_files import load_policy_file
+from plumeseek.policy_files import TorchPolicy, load_policy_file
 from plumeseek.stats import paired_difference
 from plumeseek.worlds import preset_world
-from plumeseek_runtime.revisits import RevisitPenalty
 
 RULES = [{"revisit_penalty": p, "escape_visits": e} for e in ESCAPE_VISITS for p in REVISIT_PENALTIES]
 
 
 class EnsembleStep(torch.nn.Module):
     """One time step of the members side by side: h and c are (layers, batch, members * hidden),
-    member i's state in the i-th block of the last axis; q is the mean of the members' Q-values."""
+    member i's state in the i-th block of the last axis; q is the mean of the members' Q-values.
+    It steps as a DRQN does (config, initial_state, step), so policy_files.TorchPolicy plays it."""
 
     def __init__(self, members: list):
         super().__init__()
         self.members = torch.nn.ModuleList(members)
-        self.hidden = members[0].config.lstm_hidden
+        self.config = members[0].config
+        self.hidden = self.config.lstm_hidden
 
-    def initial_state(self, batch: int):
-        layers = self.members[0].config.lstm_layers
-        return (torch.zeros(layers, batch, len(self.members) * self.hidden),) * 2
+    def initial_state(self, batch: int, device=None):
+        shape = (self.config.lstm_layers, batch, len(self.members) * self.hidden)
+        return torch.zeros(shape, device=device), torch.zeros(shape, device=device)
 
-    def forward(self, obs, h, c):
+    def step(self, obs, h, c):
         planes = self.members[0].encode(obs)  # the members share their config, so their encoding
         qs, hs, cs = [], [], []
         for i, member in enumerate(self.members):
@@ -59,33 +60,15 @@ class EnsembleStep(torch.nn.Module):
             cs.append(c_i)
         return self.members[0].mask(torch.stack(qs).mean(0), obs), torch.cat(hs, 2), torch.cat(cs, 2)
 
-
-class EnsemblePolicy:
-    """A batch policy (reset, act) for plumeseek.evaluate: the ensemble's mean Q through a revisit rule."""
-
-    def __init__(self, step: EnsembleStep, rule: dict):
-        self.step = step.eval()
-        config = step.members[0].config
-        self.shape = (config.height, config.width)
-        self.revisits = RevisitPenalty(rule["revisit_penalty"], config.trajectory, rule["escape_visits"])
-
-    def reset(self, batch: int = 1) -> None:
-        self.h, self.c = self.step.initial_state(batch)
-        self.revisits.reset(batch, *self.shape)
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        self.revisits.visit(obs)
-        with torch.inference_mode():
-            q, self.h, self.c = self.step(torch.tensor(obs), self.h, self.c)
-        return self.revisits.actions(q.numpy())
+    forward = step  # what torch.onnx.export traces
 
 
-def load_members(paths: list[str]):
+def load_members(paths: list[str]) -> list:
     models, payloads = zip(*(load_policy_file(p) for p in paths))
     for path, model, payload in zip(paths, models, payloads):
         if model.config != models[0].config or payload["env_config"] != payloads[0]["env_config"]:
             raise ValueError(f"{path}: an ensemble's members need one network config and one world; it differs from {paths[0]}")
-    return list(models), payloads[0]
+    return list(models)
 
 
 def chosen_rule(play, config, episodes: int) -> tuple[dict, dict]:
@@ -138,7 +121,7 @@ def main() -> None:
     if len(args.policies) < 2:
         parser.error("give two or more policy.pt files")
     torch.set_num_threads(1)
-    members, _ = load_members(args.policies)
+    members = load_members(args.policies)
     step = EnsembleStep(members)
     if args.cost:
         cost = decision_cost(step, members[0], args.calls)
@@ -150,7 +133,7 @@ def main() -> None:
     reference = evaluate(args.paired_with, args.config, episodes=args.test_episodes)
     print(f"{args.paired_with}: test {100 * reference.success_rate:.1f} % / {reference.steps_mean:.3f} steps")
     for name, graph in {"ensemble": step, **alone}.items():
-        play = lambda rule, graph=graph: EnsemblePolicy(graph, rule)  # noqa: E731
+        play = lambda rule, graph=graph: TorchPolicy(graph, **rule)  # noqa: E731
         rule, row = chosen_rule(play, config, args.episodes)
         test = evaluate(play(rule), config, episodes=args.test_episodes)
         paired = paired_difference(test.steps, reference.steps)

@@ -56,9 +56,10 @@ class TeacherAtRevisits:
         rule.visit(obs)
         q = self.learner.q_values(obs)
         actions = rule.actions(q)
-        penalised = np.sort(np.where(np.isfinite(q), rule.penalised(q), -np.inf), axis=1)
-        sure = (penalised[:, -1] - penalised[:, -2] >= self.gap) if self.gap is not None else None
-        escaping = actions != rule.penalised(q).argmax(axis=1)
+        penalised = rule.penalised(q)  # masked moves stay -inf
+        escaping = actions != penalised.argmax(axis=1)
+        ranked = np.sort(penalised, axis=1)
+        sure = (ranked[:, -1] - ranked[:, -2] >= self.gap) if self.gap is not None else None
         for i, robot in enumerate(obs):
             row, col = (int(v) for v in np.argwhere(robot[0] == plumeseek.TRAJECTORY_CURRENT)[0])
             if np.count_nonzero(robot[0]) == 1:  # a search starts: the map, the start, the wind there
