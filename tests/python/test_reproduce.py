@@ -6,6 +6,7 @@ import re
 
 import numpy as np
 import pytest
+import torch
 from PIL import Image
 
 from plumeseek.reproduce import CONFIGS, reproduce
@@ -61,7 +62,7 @@ def test_report_and_results_agree(pipeline):
         assert training["env_steps"] > 0 and training["seed"] == 0 and training["eval_episodes"] == TINY["eval_episodes"]
     training_rows = [line for line in report.split("## Training")[1].splitlines() if line.startswith("| ") and "(update " in line]
     assert len(training_rows) == len(CONFIGS) and all(line.split("|")[2].strip() == "0" and line.split("|")[3].strip() == str(training["threads"]) and f"; {TINY['eval_episodes']})" in line for line in training_rows)
-    assert results["machine"] in report
+    assert results["machine"] in report and f"torch {torch.__version__}, numpy {np.__version__}" in results["machine"]
 
 
 def modified_times(pipeline, name):

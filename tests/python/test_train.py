@@ -237,6 +237,8 @@ def test_smoke_run_writes_every_output(smoke_run):
     assert summary["counters"]["updates"] >= 150
     model, payload = load_policy_file(smoke_run / "policy.pt")
     assert payload["env_config"]["height"] == 6 and model.config.conv == "padded"
+    libraries = json.loads((smoke_run / "config.json").read_text())["libraries"]
+    assert libraries == {"torch": torch.__version__, "numpy": np.__version__}  # what a seed's weights depend on
 
 
 def test_resume_continues_the_counters_and_the_policy(smoke_run, tmp_path):

@@ -47,7 +47,10 @@ def machine_description() -> str:
                 break
     except OSError:
         pass
-    return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+    from plumeseek.train import library_versions
+
+    libraries = ", ".join(f"{name} {version}" for name, version in library_versions().items())
+    return f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, Python {platform.python_version()}, {libraries}"
 
 
 def train_stage(world: World, run: Path, updates: int, seed: int, overrides: dict) -> dict:

@@ -371,6 +371,12 @@ class StopRequest:
             signal.signal(signal.SIGINT, self.previous)
 
 
+def library_versions() -> dict:
+    """The versions of the libraries that compute a run's numbers: a seed gives the same weights
+    only with the same ones (and the same thread count)."""
+    return {"torch": torch.__version__, "numpy": np.__version__}
+
+
 def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progress: bool = True) -> Path:
     """Trains for cfg.updates gradient updates (or until max_episodes, the minutes cap or Ctrl-C);
     returns the run directory. The same settings, seed and thread count give the same weights and
@@ -446,7 +452,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         run.file("summary.json").unlink(missing_ok=True)
     else:
         run.create({"train": dataclasses.asdict(cfg), "env": env_config.to_dict(), "network": network.to_dict(),
-                    "plumeseek_version": plumeseek.__version__}, over_unfinished_start=restart)
+                    "plumeseek_version": plumeseek.__version__, "libraries": library_versions()}, over_unfinished_start=restart)
 
     from torch.utils.tensorboard import SummaryWriter
 
