@@ -15,7 +15,7 @@ import numpy as np
 import torch
 
 import plumeseek
-from plumeseek.policy_files import atomic_save
+from plumeseek import torch_files
 from plumeseek.replay import EpisodeReplay
 from plumeseek.train import preset_config
 
@@ -40,11 +40,11 @@ def main() -> None:
         path = Path(folder) / "checkpoint.pt"
         for _ in range(args.repeats):
             start = time.perf_counter()
-            atomic_save({"replay": replay.state_dict()}, path)
+            torch_files.save({"replay": replay.state_dict()}, path)
             writes.append(time.perf_counter() - start)
             start = time.perf_counter()
             restored = EpisodeReplay(cfg.replay_size, env_config.obs_shape, cfg.gamma, cfg.n_step, replay.state.shape[1:], replay.rng)
-            restored.load_state_dict(torch.load(path, weights_only=True)["replay"])
+            restored.load_state_dict(torch_files.load(path, "replay")["replay"])
             reads.append(time.perf_counter() - start)
         size = path.stat().st_size
     write = statistics.median(writes)

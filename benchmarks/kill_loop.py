@@ -24,6 +24,7 @@ from pathlib import Path
 
 import torch
 
+from plumeseek import torch_files
 from plumeseek.policy_files import load_policy_file
 
 SETTINGS = ["--config", "no_walls", "--height", "6", "--width", "6", "--num-envs", "8", "--batch-size", "8",
@@ -41,7 +42,7 @@ def check_whole(run: Path) -> None:
     if (run / "policy.pt").exists():
         load_policy_file(run / "policy.pt")
     if (run / "checkpoint.pt").exists():
-        torch.load(run / "checkpoint.pt", weights_only=False)["online"]
+        torch_files.load(run / "checkpoint.pt", "checkpoint")["online"]
     for name in ("metrics.csv", "validation.csv"):
         with open(run / name, newline="") as f:
             for row in csv.DictReader(f):
@@ -51,8 +52,8 @@ def check_whole(run: Path) -> None:
 
 
 def same_weights(a: Path, b: Path) -> bool:
-    pa, pb = (torch.load(r / "policy.pt", weights_only=False)["state_dict"] for r in (a, b))
-    ca, cb = (torch.load(r / "checkpoint.pt", weights_only=False)["online"] for r in (a, b))
+    pa, pb = (torch_files.load(r / "policy.pt", "checkpoint")["state_dict"] for r in (a, b))
+    ca, cb = (torch_files.load(r / "checkpoint.pt", "checkpoint")["online"] for r in (a, b))
     return all(torch.equal(pa[k], pb[k]) for k in pa) and all(torch.equal(ca[k], cb[k]) for k in ca)
 
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import torch
 
+from plumeseek import torch_files
 from plumeseek._core import EnvConfig, SourceBelief, VecEnv, bfs_distances
 from plumeseek.expected_target import BELIEF, CRASHED, READING, BeliefOutlook, expected_targets, next_observations, unrolled
 from plumeseek.model import DRQN, NetworkConfig
@@ -214,7 +215,7 @@ def test_an_expected_target_run_is_reproducible_and_a_killed_one_resumes_to_the_
     killed = subprocess.run([sys.executable, "-c", SIGNAL_AT_WRITE, "checkpoint.pt", "1", "after", "SIGKILL", *cli_train(run, *EXPECTED)[3:]],
                             cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert killed.returncode == -9, killed.stderr[-2000:]
-    assert 0 < torch.load(run / CHECKPOINT, weights_only=False)["counters"]["updates"] < 150
+    assert 0 < torch_files.load(run / CHECKPOINT, "run file")["counters"]["updates"] < 150
     resumed = subprocess.run([sys.executable, "-m", "plumeseek", "train", "--resume", str(run), "--quiet"], cwd=tmp_path,
                              capture_output=True, text=True, timeout=600)
     assert resumed.returncode == 0, resumed.stderr[-2000:]

@@ -173,7 +173,7 @@ def test_export_refuses_what_is_not_a_policy(tmp_path):
     with pytest.raises(ValueError, match="neither a run directory"):
         export_onnx(tmp_path, tmp_path / "p.onnx")
     (tmp_path / "policy.pt").write_bytes(b"garbage")
-    with pytest.raises(ValueError, match="not a readable plumeseek policy"):
+    with pytest.raises(ValueError, match="unreadable as a plumeseek policy file"):
         export_onnx(tmp_path, tmp_path / "p.onnx")
 
 

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import onnx
 import pytest
+from plumeseek import torch_files
 import plumeseek
 from plumeseek.cli import main
 from plumeseek.evaluation import ESCAPE_VISITS, REVISIT_PENALTIES, SIGNIFICANT_GAIN, evaluate, revisit_penalty_on_validation
@@ -254,7 +255,7 @@ def moves_to_a_least_visited_cell(run) -> list[bool]:
     from plumeseek.train import CHECKPOINT
     from plumeseek_runtime.belief import MOVES
 
-    replay = torch.load(run / CHECKPOINT, weights_only=False)["replay"]
+    replay = torch_files.load(run / CHECKPOINT, "run file")["replay"]
     obs, actions, ends = replay["obs"].numpy(), replay["action"].numpy(), replay["end"].numpy()
     least, start = [], 0
     while start < replay["filled"]:

@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 import torch
 
+from plumeseek import torch_files
+from plumeseek.torch_files import Fields
 import plumeseek
 from plumeseek.model import DRQN
 from plumeseek._core import VecEnv, evaluate_baseline
@@ -111,6 +113,7 @@ def test_replay_state_dict_restores_the_episodes_and_the_samples():
     assert original.position < original.filled  # it wrapped
     saved = torch.load(save_to_buffer(original.state_dict()), weights_only=True)
     restored = empty_replay(40, 4)
+    restored.check_state(Fields(saved, "the test's replay"), 4)
     restored.load_state_dict(saved)
     for name in EpisodeReplay.SLOT_ARRAYS:
         np.testing.assert_array_equal(getattr(restored, name), getattr(original, name), err_msg=name)
@@ -119,8 +122,8 @@ def test_replay_state_dict_restores_the_episodes_and_the_samples():
     expected, got = original.sample(16, trace=3, burn_in=2), restored.sample(16, trace=3, burn_in=2)
     for key in expected:
         np.testing.assert_array_equal(got[key], expected[key], err_msg=key)
-    with pytest.raises(ValueError, match="capacity 40"):
-        empty_replay(50, 0).load_state_dict(saved)
+    with pytest.raises(ValueError, match="field 'capacity' must be this run's replay_size 50, got 40"):
+        empty_replay(50, 0).check_state(Fields(saved, "the test's replay"), 4)
 
 
 def test_teacher_plays_the_episodes_its_baseline_plays():
@@ -244,7 +247,7 @@ def test_smoke_run_writes_every_output(smoke_run):
 def test_resume_continues_the_counters_and_the_policy(smoke_run, tmp_path):
     run = tmp_path / "resumed"
     shutil.copytree(smoke_run, run)
-    before = torch.load(run / CHECKPOINT, weights_only=False)
+    before = torch_files.load(run / CHECKPOINT, "run file")
     model = DRQN(load_policy_file(run / "policy.pt")[0].config)
     model.load_state_dict(before["online"])
     obs = np.zeros((1, 4, 6, 6), np.float32)
@@ -254,7 +257,7 @@ def test_resume_continues_the_counters_and_the_policy(smoke_run, tmp_path):
     # A budget already spent: resume loads, takes no update, and checkpoints the same state.
     cfg = small_settings(updates=before["counters"]["updates"])
     train(cfg, run, resume=True, progress=False)
-    after = torch.load(run / CHECKPOINT, weights_only=False)
+    after = torch_files.load(run / CHECKPOINT, "run file")
     assert after["counters"]["updates"] == before["counters"]["updates"]
     assert after["counters"]["resumes"] == before["counters"]["resumes"] + 1
     assert before["replay"]["transitions"] > 0
@@ -264,7 +267,7 @@ def test_resume_continues_the_counters_and_the_policy(smoke_run, tmp_path):
     assert TorchPolicy(model).act(obs) == action_before
     # A larger budget continues from there.
     train(small_settings(updates=before["counters"]["updates"] + 40), run, resume=True, progress=False)
-    later = torch.load(run / CHECKPOINT, weights_only=False)
+    later = torch_files.load(run / CHECKPOINT, "run file")
     assert later["counters"]["updates"] >= before["counters"]["updates"] + 40
     assert later["counters"]["episodes"] > before["counters"]["episodes"]
     assert json.loads((run / "config.json").read_text())["train"]["updates"] == before["counters"]["updates"] + 40  # the budget it now trains to
@@ -297,14 +300,14 @@ def test_resume_of_a_checkpoint_without_a_replay_refills_it(smoke_run, tmp_path)
     """Checkpoints written before the replay was checkpointed still resume, from an empty replay."""
     run = tmp_path / "old"
     shutil.copytree(smoke_run, run)
-    checkpoint = torch.load(run / CHECKPOINT, weights_only=False)
+    checkpoint = torch_files.load(run / CHECKPOINT, "run file")
     old_obs = checkpoint.pop("replay")["obs"]
     for key in ("playing", "lstm", "loop"):  # nor the episodes in progress
         checkpoint.pop(key)
     torch.save(checkpoint, run / CHECKPOINT)
     done = checkpoint["counters"]["updates"]
     train(small_settings(updates=done + 20), run, resume=True, progress=False)
-    later = torch.load(run / CHECKPOINT, weights_only=False)
+    later = torch_files.load(run / CHECKPOINT, "run file")
     assert later["counters"]["updates"] >= done + 20
     assert later["replay"]["transitions"] >= small_settings().learning_starts  # refilled before updating
     assert not torch.equal(later["replay"]["obs"][:10], old_obs[:10])  # with new episodes from slot 0
@@ -369,7 +372,7 @@ def test_a_checkpoint_older_than_a_network_setting_resumes_with_its_default(smok
 
     run = tmp_path / "older"
     shutil.copytree(smoke_run, run)
-    checkpoint = torch.load(run / CHECKPOINT, weights_only=False)
+    checkpoint = torch_files.load(run / CHECKPOINT, "run file")
     del checkpoint["network_config"]["pool"]
     torch.save(checkpoint, run / CHECKPOINT)
     cfg = load_run_config(run)
@@ -400,10 +403,10 @@ def without_wall_clock(rows: list[dict]) -> list[dict]:
 def assert_same_run(a, b) -> None:
     """Bit-identical weights (policy.pt and the final checkpoint's networks and optimizer) and
     identical metrics and checks, apart from the wall-clock columns."""
-    policy_a, policy_b = (torch.load(r / "policy.pt", weights_only=False) for r in (a, b))
+    policy_a, policy_b = (torch_files.load(r / "policy.pt", "run file") for r in (a, b))
     for key, value in policy_a["state_dict"].items():
         assert torch.equal(value, policy_b["state_dict"][key]), f"policy.pt: {key}"
-    check_a, check_b = (torch.load(r / CHECKPOINT, weights_only=False) for r in (a, b))
+    check_a, check_b = (torch_files.load(r / CHECKPOINT, "run file") for r in (a, b))
     for net in ("online", "target"):
         for key, value in check_a[net].items():
             assert torch.equal(value, check_b[net][key]), f"{net}: {key}"
@@ -476,7 +479,7 @@ def test_ctrl_c_or_a_kill_then_resume_ends_with_the_uninterrupted_weights(uninte
         assert "plumeseek train --resume" in out
     else:
         assert stopped_run.returncode == -signal.SIGKILL, err[-2000:]
-    stopped = torch.load(run / CHECKPOINT, weights_only=False)["counters"]
+    stopped = torch_files.load(run / CHECKPOINT, "run file")["counters"]
     assert 0 < stopped["updates"] < REPRODUCIBLE["updates"]
     resumed = subprocess.run([sys.executable, "-m", "plumeseek", "train", "--resume", str(run), "--quiet"],
                              cwd=tmp_path, capture_output=True, text=True, timeout=300)
@@ -583,7 +586,7 @@ def assert_whole_run_files(run) -> None:
     if (run / "policy.pt").exists():
         load_policy_file(run / "policy.pt")
     if (run / CHECKPOINT).exists():
-        assert "online" in torch.load(run / CHECKPOINT, weights_only=False)
+        assert "online" in torch_files.load(run / CHECKPOINT, "run file")
     for name in ("metrics.csv", "validation.csv"):
         for row in read_rows(run / name):  # a cut row would miss cells (None) or hold a cut number
             assert None not in row.values() and None not in row, name

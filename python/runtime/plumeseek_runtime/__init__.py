@@ -27,13 +27,15 @@ import os
 import numpy as np
 import onnxruntime as ort
 
-from plumeseek_runtime.belief import BeliefTracker
+from plumeseek_runtime.belief import BeliefTracker, check_model
 from plumeseek_runtime.revisits import RevisitPenalty, check_escape_visits, check_revisit_penalty
 
 __version__ = "0.1.0"
 __all__ = ["BeliefTracker", "OnnxPolicy", "RevisitPenalty"]
 
 INPUTS = {"obs": 4, "h": 3, "c": 3}  # name -> rank
+TRAJECTORIES = ("paper", "visits")  # the simulator's channel 0 encodings
+KINDS = {int: "whole number", list: "list", dict: "object"}
 OUTPUTS = ("q", "h_out", "c_out")
 
 
@@ -64,16 +66,19 @@ class OnnxPolicy:
         self.path = path
         self.metadata = dict(self.session.get_modelmeta().custom_metadata_map)
         self._check_contract()
-        self.height = int(self.metadata["grid_height"])
-        self.width = int(self.metadata["grid_width"])
         self.layers, self.hidden = self._state_shape
         if revisit_penalty is None:
             revisit_penalty = self._recorded("revisit_penalty", float)
         if escape_visits is None:
             escape_visits = self._recorded("escape_visits", int)
-        trajectory = json.loads(self.metadata.get("network_config", "{}")).get("trajectory", "paper")
-        self.revisits = RevisitPenalty(check_revisit_penalty(revisit_penalty), trajectory,
-                                       check_escape_visits(escape_visits, self.observation))
+        trajectory = self._json("network_config", dict, default={}).get("trajectory", "paper")
+        if trajectory not in TRAJECTORIES:
+            raise ValueError(f"{self.path!r}: metadata network_config's trajectory must be one of {TRAJECTORIES}, got {trajectory!r}")
+        try:
+            self.revisits = RevisitPenalty(check_revisit_penalty(revisit_penalty), trajectory,
+                                           check_escape_visits(escape_visits, self.observation))
+        except ValueError as error:
+            raise ValueError(f"{self.path!r}: {error}") from None
         self.reset(1)
 
     def _recorded(self, key: str, kind: type):
@@ -82,6 +87,21 @@ class OnnxPolicy:
             return kind(self.metadata.get(key, 0))
         except ValueError:
             raise ValueError(f"{self.path!r}: metadata {key} {self.metadata[key]!r} is not a {'number' if kind is float else 'whole number'}") from None
+
+    def _json(self, key: str, kind: type, default=None):
+        """A metadata entry holding JSON of this type (default: where the file has none; None: required)."""
+        if key not in self.metadata:
+            if default is None:
+                raise ValueError(f"{self.path!r}: metadata lacks {key} (not a plumeseek export?)")
+            return default
+        text = self.metadata[key]
+        try:
+            value = json.loads(text)
+        except ValueError:
+            value = None
+        if not isinstance(value, kind) or isinstance(value, bool):
+            raise ValueError(f"{self.path!r}: metadata {key} must be a JSON {KINDS[kind]}, got {text[:80]!r}")
+        return value
 
     def _check_contract(self) -> None:
         inputs = {i.name: i for i in self.session.get_inputs()}
@@ -93,17 +113,18 @@ class OnnxPolicy:
             raise ValueError(f"{self.path!r}: inputs must be float32 tensors")
         if tuple(outputs) != OUTPUTS:
             raise ValueError(f"{self.path!r}: outputs must be {OUTPUTS}, got {tuple(outputs)}")
-        missing = {"grid_height", "grid_width", "channels", "actions"} - set(self.metadata)
-        if missing:
-            raise ValueError(f"{self.path!r}: metadata lacks {sorted(missing)} (not a plumeseek export?)")
         # Channels and actions come from the file: its metadata names them, its shapes count them.
         obs_shape, q_shape = inputs["obs"].shape, self.session.get_outputs()[0].shape
-        self._channel_names = [text.split(":")[0] for text in json.loads(self.metadata["channels"])]
+        self.height, self.width = (self._json(key, int) for key in ("grid_height", "grid_width"))
+        channel_texts, action_names = self._json("channels", list), self._json("actions", list)
+        if not all(isinstance(text, str) for text in channel_texts + action_names):
+            raise ValueError(f"{self.path!r}: metadata channels and actions must be lists of strings")
+        self._channel_names = [text.split(":")[0] for text in channel_texts]
         channels = len(self._channel_names)
-        if obs_shape[1] != channels or obs_shape[2:] != [int(self.metadata["grid_height"]), int(self.metadata["grid_width"])]:
+        if obs_shape[1] != channels or obs_shape[2:] != [self.height, self.width]:
             raise ValueError(f"{self.path!r}: obs shape {obs_shape} disagrees with the metadata's {channels} channels and grid "
-                             f"{self.metadata['grid_height']} x {self.metadata['grid_width']}")
-        actions = len(json.loads(self.metadata["actions"]))
+                             f"{self.height} x {self.width}")
+        actions = len(action_names)
         if len(q_shape) != 2 or q_shape[1] != actions:
             raise ValueError(f"{self.path!r}: q shape {q_shape} disagrees with the metadata's {actions} actions")
         self.channels, self.num_actions = channels, actions
@@ -114,8 +135,13 @@ class OnnxPolicy:
         # expected walking distances, which the robot computes with belief_tracker().
         self.observation = ("belief_distance" if "expected_distance" in self._channel_names
                             else "belief" if "belief" in self._channel_names else "paper")
-        if self.observation != "paper" and "env_config" not in self.metadata:
-            raise ValueError(f"{self.path!r}: a belief policy's metadata must hold env_config, the plume model of its belief")
+        if self.observation != "paper":
+            if "env_config" not in self.metadata:
+                raise ValueError(f"{self.path!r}: a belief policy's metadata must hold env_config, the plume model of its belief")
+            try:
+                check_model(self._json("env_config", dict))
+            except ValueError as error:
+                raise ValueError(f"{self.path!r}: metadata env_config: {error}") from None
         h_shape = inputs["h"].shape
         if not all(isinstance(d, int) for d in (h_shape[0], h_shape[2])):
             raise ValueError(f"{self.path!r}: h must have static layers and hidden sizes, got {h_shape}")
@@ -127,14 +153,24 @@ class OnnxPolicy:
         another size, and (unless other_world) for a map other than a fixed-map policy's own."""
         if self.observation == "paper":
             raise ValueError(f"{self.path!r} is a model-free policy (channels {self._channel_names}): it takes no belief channel")
-        model = json.loads(self.metadata["env_config"])
+        model = self._json("env_config", dict)
         shape = np.shape(walls)
         if shape != (self.height, self.width):
             raise ValueError(f"walls of shape {shape} do not fit policy {self.path!r}, trained on a {self.height} x {self.width} grid")
-        if model.get("wall_mode") == "fixed" and not other_world and not np.array_equal(np.asarray(walls) != 0, np.asarray(model["fixed_walls"]) != 0):
+        if model.get("wall_mode") == "fixed" and not other_world and not np.array_equal(np.asarray(walls) != 0, self._fixed_walls(model) != 0):
             raise ValueError(f"policy {self.path!r} was trained on a fixed wall map that these walls are not; "
                              "pass other_world=True to run it on another map on purpose")
         return BeliefTracker(model, walls, start, wind_angle)
+
+    def _fixed_walls(self, model: dict) -> np.ndarray:
+        try:
+            trained = np.asarray(model.get("fixed_walls"), dtype=float)
+        except (TypeError, ValueError):
+            trained = np.zeros(0)
+        if trained.shape != (self.height, self.width):
+            raise ValueError(f"{self.path!r}: metadata env_config's fixed_walls must be the {self.height} x {self.width} wall map "
+                             f"of a fixed-map policy, got {str(model.get('fixed_walls'))[:80]}")
+        return trained
 
     @property
     def batch(self) -> int:

@@ -109,9 +109,7 @@ class BeliefTracker:
     """
 
     def __init__(self, model: dict, walls, start, wind_angle: float):
-        missing = [k for k in PLUME_FIELDS + RULE_FIELDS if k not in model]
-        if missing:
-            raise ValueError(f"model lacks {missing}: give the plume parameters and rules of the policy's env_config")
+        check_model(model)
         self.walls = checked_walls(walls)
         self.height, self.width = self.walls.shape
         self.start = self.free_cell("start", start)
@@ -240,6 +238,27 @@ class BeliefTracker:
             blocked = line_of_sight_blocked(self.walls, self.rows[source], self.cols[source], self.rows[to], self.cols[to])
             self.blocked.update(zip(missing, blocked.reshape(len(missing), cells)))
         return np.stack([self.blocked[t] for t in targets.tolist()])
+
+
+def check_model(model) -> dict:
+    """The plume parameters (finite, a_c and a_r > 0, the others >= 0) and the rules (whole
+    numbers >= 0) a tracker reasons with, or a ValueError naming the field."""
+    if not isinstance(model, dict):
+        raise ValueError(f"model must be a dict of the plume parameters and rules (a policy's env_config), got {type(model).__name__}")
+    missing = [k for k in PLUME_FIELDS + RULE_FIELDS if k not in model]
+    if missing:
+        raise ValueError(f"model lacks {missing}: give the plume parameters and rules of the policy's env_config")
+    for key in PLUME_FIELDS:
+        value = model[key]
+        positive = key in ("a_c", "a_r")
+        if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+                or (value <= 0 if positive else value < 0)):
+            raise ValueError(f"model field {key} must be a finite number {'> 0' if positive else '>= 0'}, got {value!r}")
+    for key in RULE_FIELDS:
+        value = model[key]
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise ValueError(f"model field {key} must be a whole number >= 0, got {value!r}")
+    return model
 
 
 def checked_walls(walls) -> np.ndarray:

@@ -20,7 +20,7 @@ import torch
 import plumeseek
 from plumeseek.evaluation import REVISIT_PENALTIES, evaluate, play_first_episodes, revisit_penalty_on_validation
 from plumeseek.model import DRQN
-from plumeseek.policy_files import load_policy_file, trained_revisit_penalty
+from plumeseek.policy_files import load_policy_file, onnx_env_config, trained_revisit_penalty
 
 OPSET = 17
 EQUIVALENCE_TOLERANCE = 1e-4
@@ -149,7 +149,7 @@ def set_revisit_penalty(path: str | os.PathLike, penalty: float | None = None, e
         raise ValueError(f"policy {os.fspath(path)!r}: the revisit penalty is recorded in an exported .onnx file")
     policy = OnnxPolicy(path)
     metadata = policy.metadata
-    config = plumeseek.EnvConfig.from_dict(json.loads(metadata["env_config"]))
+    config = onnx_env_config(policy)
     entries = {}
     if penalty is None:
         rule, table = revisit_penalty_on_validation(path, config, episodes, candidates, escapes)
@@ -158,7 +158,7 @@ def set_revisit_penalty(path: str | os.PathLike, penalty: float | None = None, e
         rule = {"revisit_penalty": check_revisit_penalty(penalty), "escape_visits": check_escape_visits(escape_visits, policy.observation)}
     entries.update({key: repr(value) for key, value in rule.items()})
     if "test_results" in metadata:
-        recorded = json.loads(metadata["test_results"])
+        recorded = recorded_test_results(policy)
         if any(recorded.get(key, 0) != value for key, value in rule.items()):
             recorded = {**evaluate(path, config, episodes=recorded["episodes"], seed=recorded["seed"], **rule).summary(),
                         "config": recorded.get("config")}
@@ -167,6 +167,19 @@ def set_revisit_penalty(path: str | os.PathLike, penalty: float | None = None, e
     write_metadata(onnx.load(path), entries, tmp)
     os.replace(tmp, path)
     return entries
+
+
+def recorded_test_results(policy) -> dict:
+    """The metadata test_results: the test episodes (a count >= 1) and seed they were played on."""
+    try:
+        recorded = json.loads(policy.metadata["test_results"])
+    except ValueError:
+        recorded = None
+    if not (isinstance(recorded, dict) and all(type(recorded.get(key)) is int for key in ("episodes", "seed"))
+            and recorded["episodes"] >= 1 and 0 <= recorded["seed"] <= plumeseek.MAX_STREAM_SEED):
+        raise ValueError(f"{policy.path!r}: metadata test_results must say the episodes (>= 1) and seed of the test, "
+                         f"got {policy.metadata['test_results'][:80]!r}")
+    return recorded
 
 
 def verify_equivalence(model: DRQN, onnx_path: str | os.PathLike, payload: dict, episodes: int = 20) -> float:

@@ -54,6 +54,9 @@ class NetworkConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"NetworkConfig.{name} must be an integer >= 1, got {value!r}")
+        for name in ("edge_walls", "centred", "mask_illegal"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"NetworkConfig.{name} must be true or false, got {getattr(self, name)!r}")
         if isinstance(self.crop, bool) or not isinstance(self.crop, int) or self.crop < 0:
             raise ValueError(f"NetworkConfig.crop must be an integer >= 0 (0: no crop), got {self.crop!r}")
         if self.crop and not self.centred:
@@ -97,6 +100,15 @@ class NetworkConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, fields: dict) -> NetworkConfig:
+        """The config a file recorded; a field it lacks (newer than the file) takes its default,
+        which the file's network was built with."""
+        unknown = sorted(map(repr, set(fields) - set(cls.__dataclass_fields__)))
+        if unknown:
+            raise ValueError(f"NetworkConfig has no field {unknown[0]} (unknown: {', '.join(unknown)})")
+        return cls(**fields)
 
 
 def centring_shifts(size: int, crop: int = 0) -> torch.Tensor:

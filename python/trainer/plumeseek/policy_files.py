@@ -13,10 +13,13 @@ import torch
 
 import plumeseek
 from plumeseek._core import EnvConfig
+from plumeseek import torch_files
 from plumeseek.model import DRQN, NetworkConfig
+from plumeseek.torch_files import Fields
 from plumeseek_runtime.revisits import RevisitPenalty, check_escape_visits
 
 POLICY_FORMAT = "plumeseek-policy-v1"
+POLICY_FIELDS = {"format", "plumeseek_version", "network_config", "state_dict", "env_config", "train_config", "validation"}
 
 
 class TorchPolicy:
@@ -61,20 +64,74 @@ def save_policy(path: Path, model: DRQN, env: EnvConfig, train_config: dict, val
         "train_config": train_config,
         "validation": validation,
     }
-    atomic_save(payload, path)
+    torch_files.save(payload, path)
 
 
 def load_policy_file(path: str | os.PathLike) -> tuple[DRQN, dict]:
-    """A policy.pt written by training: the model (eval mode) and its metadata."""
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as error:  # truncated or not a torch file
-        raise ValueError(f"{os.fspath(path)!r} is not a readable plumeseek policy file: {error}") from None
+    """A policy.pt written by training: the model (eval mode) and its metadata, every field
+    checked before the model is built (a wrong one is a ValueError naming the file and field)."""
+    where = repr(os.fspath(path))
+    payload = torch_files.load(path, "plumeseek policy file")
     if not isinstance(payload, dict) or payload.get("format") != POLICY_FORMAT:
-        raise ValueError(f"{os.fspath(path)!r} is not a plumeseek policy file (no {POLICY_FORMAT!r} format tag)")
-    model = DRQN(NetworkConfig(**payload["network_config"]))
-    model.load_state_dict(payload["state_dict"])
+        raise ValueError(f"{where} is not a plumeseek policy file (no {POLICY_FORMAT!r} format tag)")
+    fields = Fields(payload, where, known=POLICY_FIELDS)
+    fields.text("plumeseek_version", default="")
+    network = checked_network(fields, "network_config")
+    payload["env_config"] = checked_env(fields, "env_config", network).to_dict()
+    train = fields.sub("train_config")
+    plain_json(train, "")
+    train.text("config", choices=EnvConfig.preset_names())
+    train.number("revisit_penalty", low=0.0, default=0.0)
+    validation = fields.sub("validation")
+    plain_json(validation, "")
+    for key in ("success_rate", "steps_mean", "reward_mean"):
+        validation.number(key, low=0.0 if key != "reward_mean" else None, default=0.0)
+    with torch.device("meta"):  # the shapes the weights must have, allocating nothing
+        expected = DRQN(network).state_dict()
+    model = DRQN(network)
+    model.load_state_dict(fields.state_dict("state_dict", expected))
     return model.eval(), payload
+
+
+def checked_network(fields: Fields, key: str) -> NetworkConfig:
+    """A file's network_config, within the grids the simulator plays."""
+    network = fields.sub(key)
+    for side in ("height", "width"):
+        network.integer(side, plumeseek.MIN_GRID_SIZE, plumeseek.MAX_GRID_SIZE, default=10)
+    try:
+        return NetworkConfig.from_dict(network.data)
+    except ValueError as error:
+        raise ValueError(f"{fields.where}: {fields.name(key)}: {error}") from None
+
+
+def checked_env(fields: Fields, key: str, network: NetworkConfig) -> EnvConfig:
+    """A file's env_config, which must be a valid world of the network's grid and observation."""
+    try:
+        env = EnvConfig.from_dict(fields.sub(key).data)
+    except ValueError as error:
+        raise ValueError(f"{fields.where}: {fields.name(key)}: {error}") from None
+    for name in ("height", "width", "observation", "trajectory"):
+        if getattr(env, name) != getattr(network, name):
+            raise ValueError(f"{fields.where}: {fields.name(key + '.' + name)} is {getattr(env, name)!r}, but the network's "
+                             f"network_config.{name} is {getattr(network, name)!r}")
+    return env
+
+
+def plain_json(fields: Fields, key: str) -> None:
+    """Only what JSON holds (the export writes it into the ONNX metadata): dicts with string
+    keys, lists, strings, numbers, booleans and None."""
+    value = fields.data if not key else fields.raw(key)
+    stack = [value]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, dict):
+            if not all(isinstance(k, str) for k in item):
+                raise fields.error(key, value, "must be JSON data (dicts with string keys)")
+            stack.extend(item.values())
+        elif isinstance(item, (list, tuple)):
+            stack.extend(item)
+        elif not (item is None or isinstance(item, (str, int, float, bool))):
+            raise fields.error(key, value, f"must be JSON data, not hold a {type(item).__name__}")
 
 
 def trained_revisit_penalty(payload: dict) -> float:
@@ -83,11 +140,18 @@ def trained_revisit_penalty(payload: dict) -> float:
     return float(payload["train_config"].get("revisit_penalty", 0.0))
 
 
-def atomic_save(obj, path: Path) -> None:
-    """torch.save through a temporary file: a crash mid-write never leaves a truncated file."""
-    tmp = Path(f"{path}.tmp")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
+def onnx_env_config(policy) -> EnvConfig:
+    """The world an OnnxPolicy's metadata says it was trained on, a valid one of its grid."""
+    if "env_config" not in policy.metadata:
+        raise ValueError(f"{policy.path!r}: metadata lacks env_config, the world the policy was trained on (not a plumeseek export?)")
+    try:
+        env = EnvConfig.from_dict(json.loads(policy.metadata["env_config"]))
+    except (ValueError, TypeError) as error:
+        raise ValueError(f"{policy.path!r}: metadata env_config is not a valid world: {error}") from None
+    if (env.height, env.width) != (policy.height, policy.width):
+        raise ValueError(f"{policy.path!r}: metadata env_config's grid {env.height} x {env.width} is not the graph's "
+                         f"{policy.height} x {policy.width}")
+    return env
 
 
 def describe_walls(env: dict) -> str:
@@ -130,10 +194,7 @@ def load_policy(path: str | os.PathLike, config: EnvConfig, other_world: bool = 
         from plumeseek_runtime import OnnxPolicy
 
         policy = OnnxPolicy(path, revisit_penalty=revisit_penalty, escape_visits=escape_visits)
-        if "env_config" not in policy.metadata:
-            raise ValueError(f"{path!r}: metadata lacks env_config, the world the policy was trained on (not a plumeseek export?)")
-        trained = json.loads(policy.metadata["env_config"])
-        check_world(path, trained, config, other_world)
+        check_world(path, onnx_env_config(policy).to_dict(), config, other_world)
         return policy
     if path.endswith(".pt"):
         model, payload = load_policy_file(path)

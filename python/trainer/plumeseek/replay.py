@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from plumeseek.torch_files import Fields
+
 
 OUTLOOK_ARRAYS = ("lam", "expected_reward", "next_cell")
 
@@ -79,16 +81,46 @@ class EpisodeReplay:
         return {**counts, **arrays}
 
     def load_state_dict(self, saved: dict) -> None:
-        shapes = {name: tuple(saved[name].shape[1:]) if name in saved else None for name in self.SLOT_ARRAYS}
-        expected = {name: getattr(self, name).shape[1:] if getattr(self, name) is not None else None for name in self.SLOT_ARRAYS}
-        if saved["capacity"] != self.capacity or shapes != expected:
-            raise ValueError(f"the checkpoint's replay (capacity {saved['capacity']}, slots {shapes}) does not fit this run's "
-                             f"(capacity {self.capacity}, slots {expected})")
+        """A state_dict that check_state accepted."""
         filled = saved["filled"]
         for name in self.SLOT_ARRAYS:
-            if expected[name] is not None:
+            if getattr(self, name) is not None:
                 getattr(self, name)[:filled] = saved[name].numpy()
         self.position, self.filled, self.transitions = saved["position"], filled, saved["transitions"]
+
+    def check_state(self, saved: Fields, actions: int) -> None:
+        """Refuses a checkpoint's replay that this run's could not have written: another capacity
+        or slot shape, or slots whose episode bounds, moves or counts disagree (sampling reads them
+        as indices)."""
+        capacity = saved.integer("capacity")
+        if capacity != self.capacity:
+            raise saved.error("capacity", capacity, f"must be this run's replay_size {self.capacity}")
+        filled = saved.integer("filled", 0, self.capacity)
+        saved.integer("position", 0, self.capacity)
+        transitions = saved.integer("transitions", 0, self.capacity)
+        arrays = {}
+        for name in self.SLOT_ARRAYS:
+            mine = getattr(self, name)
+            if mine is None:
+                if name in saved.data:
+                    raise saved.invalid(name, "is not kept by this run's replay")
+                continue
+            arrays[name] = saved.tensor(name, (filled, *mine.shape[1:]), torch.from_numpy(mine[:0]).dtype).numpy()
+        slots = np.arange(filled)
+        start, end = arrays["start"], arrays["end"]
+        used = start >= 0
+        if not ((start[used] <= slots[used]) & (slots[used] <= end[used]) & (end[used] < filled)).all():
+            raise saved.invalid("start", "and field 'replay.end' must bound every stored slot's episode within the filled slots")
+        moves = used & (slots < end)
+        if int(moves.sum()) != transitions:
+            raise saved.error("transitions", transitions, f"must count the {int(moves.sum())} stored moves")
+        bounds = {"action": (0, actions - 1), "teacher_action": (-1, actions - 1), "boot": (0, self.n_step)}
+        if "next_cell" in arrays:
+            bounds["next_cell"] = (0, self.lam.shape[1] - 1)
+        for name, (low, high) in bounds.items():
+            values = arrays[name][moves]
+            if values.size and (values.min() < low or values.max() > high):
+                raise saved.invalid(name, f"must hold values in {low}..{high} at every stored move")
 
     def _evict(self, lo: int, hi: int) -> None:
         """Drops every episode overlapping slots [lo, hi)."""

@@ -9,6 +9,7 @@ import torch
 
 from plumeseek._core import VecEnv, make_policy, policy_seed
 from plumeseek.replay import OUTLOOK_ARRAYS
+from plumeseek.torch_files import Fields
 
 
 class Teacher:
@@ -58,6 +59,30 @@ class EpisodesInProgress:
         arrays = {name: torch.from_numpy(getattr(self, name)) for name in self.ARRAYS if getattr(self, name) is not None}
         return {**arrays, "episodes_started": torch.from_numpy(envs.episodes_started.astype(np.int64)),
                 "current_obs": torch.from_numpy(np.array(envs.obs))}
+
+    def check_state(self, saved: Fields, actions: int) -> None:
+        """Refuses a checkpoint's episodes in progress that do not fit these buffers, or whose
+        lengths or moves could not have been played."""
+        n, horizon = self.actions.shape
+        arrays = {}
+        for name in self.ARRAYS:
+            mine = getattr(self, name)
+            if mine is None:
+                if name in saved.data:
+                    raise saved.invalid(name, "is not kept by this run's episodes in progress")
+                continue
+            arrays[name] = saved.tensor(name, mine.shape, torch.from_numpy(mine[:0]).dtype).numpy()
+        saved.tensor("current_obs", (n, *self.obs.shape[2:]), torch.float32)
+        if (saved.tensor("episodes_started", (n,), torch.int64) < 1).any():
+            raise saved.invalid("episodes_started", "must count at least the episode each env is playing (>= 1)")
+        lengths = arrays["length"]
+        if lengths.min() < 0 or lengths.max() >= horizon:
+            raise saved.invalid("length", f"must hold lengths in 0..{horizon - 1}, got {lengths.tolist()}")
+        played = np.arange(horizon)[None, :] < lengths[:, None]
+        for name, low in (("actions", 0), ("teacher_actions", -1)):
+            values = arrays[name][played]
+            if values.size and (values.min() < low or values.max() >= actions):
+                raise saved.invalid(name, f"must hold moves in {low}..{actions - 1} for the steps played")
 
     def restore(self, saved: dict, envs: VecEnv, teacher: Teacher | None) -> None:
         """Puts every env (and its teacher) back into the episode it was playing at the

@@ -24,15 +24,17 @@ import torch
 from torch.nn import functional as F
 
 import plumeseek
-from plumeseek._core import Env, EnvConfig, VecEnv
+from plumeseek import torch_files
+from plumeseek._core import NUM_ACTIONS, Env, EnvConfig, VecEnv
 from plumeseek.evaluation import evaluate
 from plumeseek.expected_target import BeliefOutlook, expected_targets, unrolled
 from plumeseek.model import DRQN, NetworkConfig
-from plumeseek.policy_files import TorchPolicy, atomic_save, save_policy
+from plumeseek.policy_files import TorchPolicy, save_policy
 from plumeseek.replay import OUTLOOK_ARRAYS, EpisodeReplay
 from plumeseek.rollouts import EpisodesInProgress, Teacher
 from plumeseek.run_directory import EVAL_FIELDS, RunDirectory, plot_training_curves, write_json
 from plumeseek.tables import paper_tables
+from plumeseek.torch_files import Fields
 from plumeseek.worlds import World
 from plumeseek_runtime.revisits import RevisitPenalty, check_revisit_penalty
 
@@ -320,6 +322,8 @@ def large_margin(q: torch.Tensor, labels: torch.Tensor, margin: float, legal: to
 
 # --------------------------------------------------------------------------- training
 CHECKPOINT = "checkpoint.pt"
+CHECKPOINT_FIELDS = {"network_config", "online", "target", "optimizer", "replay", "counters", "numpy_rng", "torch_rng", "python_rng",
+                     "cuda_rng", "playing", "lstm", "loop"}
 
 
 @dataclass
@@ -423,7 +427,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     # A run killed before its first checkpoint has nothing to go on from: it starts over.
     restart = resume and run.path.is_dir() and not run.file(CHECKPOINT).exists()
     if resume and not restart:
-        checkpoint = load_checkpoint(run, network)
+        checkpoint = load_checkpoint(run, network, online, replay, playing)
         online.load_state_dict(checkpoint["online"])
         target.load_state_dict(checkpoint["target"])
         optimizer.load_state_dict(checkpoint["optimizer"])
@@ -442,7 +446,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
                 outlook.start(range(n))
             h, c = (t.to(device) for t in checkpoint["lstm"])
             update_debt, recent_loss, recent_success = checkpoint["loop"]["update_debt"], checkpoint["loop"]["recent_loss"], checkpoint["loop"]["recent_success"]
-            revisits.visits[:] = checkpoint["loop"].get("visits", 0)  # checkpoints older than the setting: greedy, no counts
+            revisits.visits[:] = checkpoint["loop"]["visits"].numpy() if "visits" in checkpoint["loop"] else 0  # older checkpoints: greedy, no counts
         else:  # a checkpoint without the episodes in progress: fresh training episodes
             envs, teacher, outlook = start_envs(plumeseek.train_episode_seed(cfg.seed, 0, counters.resumes))
         run.truncate_csv("metrics.csv", "episode", counters.episodes)
@@ -607,7 +611,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         }
         if device.type == "cuda":
             state["cuda_rng"] = torch.cuda.get_rng_state_all()
-        atomic_save(state, run.file(CHECKPOINT))
+        torch_files.save(state, run.file(CHECKPOINT))
 
     def stop_reason(stop: StopRequest) -> str:
         if counters.updates >= cfg.updates:
@@ -669,19 +673,94 @@ def load_run_config(path: str | os.PathLike) -> TrainConfig:
     return preset_config(settings.pop("preset"), **settings)
 
 
-def load_checkpoint(run: RunDirectory, network: NetworkConfig) -> dict:
+def load_checkpoint(run: RunDirectory, network: NetworkConfig, online: DRQN, replay: EpisodeReplay, playing: EpisodesInProgress) -> dict:
+    """The run's checkpoint.pt, loaded without running code, every field checked against this
+    run's networks and buffers before any of it is restored."""
     path = run.file(CHECKPOINT)
     if not run.path.is_dir():
         raise ValueError(f"--resume {str(run.path)!r}: no such run directory")
-    try:
-        checkpoint = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as error:
-        raise ValueError(f"--resume: {str(path)!r} is truncated or unreadable ({error})") from None
-    saved = checkpoint.get("network_config")
+    checkpoint = torch_files.load(path, "plumeseek checkpoint")
+    fields = Fields(checkpoint, f"--resume: {str(path)!r}", known=CHECKPOINT_FIELDS)
+    saved = fields.raw("network_config")
     # A field newer than the checkpoint was trained at its default.
     if not isinstance(saved, dict) or {**NetworkConfig().to_dict(), **saved} != network.to_dict():
         raise ValueError(f"--resume: {str(path)!r} holds a network of another shape ({saved}), not {network.to_dict()}")
+    weights = online.state_dict()
+    fields.state_dict("online", weights)
+    fields.state_dict("target", weights)
+    check_adam_state(fields.sub("optimizer"), [p.shape for p in online.parameters()])
+    if "replay" in checkpoint:  # older checkpoints resume from an empty replay
+        replay.check_state(fields.sub("replay"), NUM_ACTIONS)
+    counters = fields.sub("counters", known={f.name for f in dataclasses.fields(Counters)})
+    for name in ("episodes", "env_steps", "updates", "resumes", "checked_at"):
+        counters.integer(name, low=0, default=0)
+    counters.number("wall_seconds", low=0.0, default=0.0)
+    if counters.sub("best", default={}).data:
+        counters.sub("best").number("reward_mean")
+    counters.sub("first_target_met", default={})
+    for key, scratch in (("numpy_rng", lambda value: setattr(np.random.PCG64(), "state", value)),
+                         ("python_rng", lambda value: random.Random().setstate(value))):
+        try:
+            scratch(fields.raw(key))
+        except (TypeError, ValueError, KeyError, OverflowError, IndexError) as error:
+            raise fields.invalid(key, f"is not a random generator's state ({error})") from None
+    fields.tensor("torch_rng", tuple(torch.get_rng_state().shape), torch.uint8)
+    if "cuda_rng" in checkpoint and not (isinstance(checkpoint["cuda_rng"], (list, tuple))
+                                         and all(isinstance(t, torch.Tensor) and t.dtype == torch.uint8 for t in checkpoint["cuda_rng"])):
+        raise fields.invalid("cuda_rng", "must be a list of uint8 tensors, one per CUDA device")
+    if "playing" in checkpoint:
+        playing.check_state(fields.sub("playing"), NUM_ACTIONS)
+        state_shape = (network.lstm_layers, playing.length.size, network.lstm_hidden)
+        lstm = fields.raw("lstm")
+        if not (isinstance(lstm, (list, tuple)) and len(lstm) == 2):
+            raise fields.error("lstm", lstm, "must be the pair (h, c)")
+        for name, value in zip("hc", lstm):
+            Fields({name: value}, fields.where, "lstm.").tensor(name, state_shape, torch.float32)
+        loop = fields.sub("loop", known={"update_debt", "recent_loss", "recent_success", "visits"})
+        loop.number("update_debt", low=0.0)
+        loop.number("recent_loss", low=0.0, allow_nan=True)
+        recent = loop.raw("recent_success")
+        if not (isinstance(recent, list) and all(isinstance(value, float) and value in (0.0, 1.0) for value in recent)):
+            raise loop.error("recent_success", recent, "must be a list of 0.0 and 1.0 (the last episodes' outcomes)")
+        if "visits" in loop.data:
+            visits = loop.data["visits"]
+            # Checkpoints of plumeseek 0.1.0 hold the counts as a numpy array.
+            loop.data["visits"] = torch.from_numpy(visits) if isinstance(visits, np.ndarray) else visits
+            cells = network.height * network.width
+            if (loop.tensor("visits", (playing.length.size, cells + 1), torch.int64) < 0).any():
+                raise loop.invalid("visits", "must count visits (>= 0)")
     return checkpoint
+
+
+def check_adam_state(saved: Fields, shapes: list) -> None:
+    """An Adam state_dict for parameters of these shapes: one group over all of them, and per
+    parameter its step and moment estimates, finite and of its shape."""
+    groups = saved.raw("param_groups")
+    if not (isinstance(groups, list) and len(groups) == 1):
+        raise saved.error("param_groups", groups, "must be a list of one parameter group")
+    group = Fields(groups[0], saved.where, saved.prefix + "param_groups[0].")
+    params = group.raw("params")
+    if not (isinstance(params, list) and all(type(p) is int for p in params) and params == list(range(len(shapes)))):
+        raise group.invalid("params", f"must list the network's {len(shapes)} parameters in order")
+    group.number("lr", low=0.0)
+    group.number("eps", low=0.0)
+    group.number("weight_decay", low=0.0)
+    betas = group.raw("betas")
+    if not (isinstance(betas, (list, tuple)) and len(betas) == 2 and all(isinstance(b, float) and 0 <= b < 1 for b in betas)):
+        raise group.error("betas", betas, "must be two numbers in [0, 1)")
+    amsgrad = group.flag("amsgrad", default=False)
+    state = saved.sub("state")
+    if not set(state.data) <= set(range(len(shapes))):
+        raise state.invalid("", f"must be keyed by parameter indices 0..{len(shapes) - 1}, got {sorted(map(repr, state.data))[:5]}")
+    moments = ("exp_avg", "exp_avg_sq") + (("max_exp_avg_sq",) if amsgrad else ())
+    for index in state.data:
+        entry = Fields(state.data[index], saved.where, f"{state.prefix}{index}.", known={"step", *moments})
+        if float(entry.tensor("step", (), torch.float32)) < 0:
+            raise entry.invalid("step", "must be >= 0")
+        for name in moments:
+            if name.endswith("_sq") and (entry.tensor(name, tuple(shapes[index]), torch.float32) < 0).any():
+                raise entry.invalid(name, "must be >= 0 (a mean of squares)")
+            entry.tensor(name, tuple(shapes[index]), torch.float32)
 
 
 def make_progress(cfg: TrainConfig, counters: Counters, enabled: bool):
