@@ -42,6 +42,7 @@ add_library(plume
   cpp/plume/src/belief.cpp
   cpp/plume/src/randomization.cpp
   cpp/plume/src/policies.cpp
+  cpp/plume/src/version.cpp
 )
 add_library(plumeseek::plume ALIAS plume)
 # Shared or static (BUILD_SHARED_LIBS); either way only what plume/export.hpp marks is visible.
@@ -58,6 +59,7 @@ target_include_directories(plume PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(plume PUBLIC Eigen3::Eigen)
 target_compile_options(plume PRIVATE -Wall -Wextra)
+target_compile_definitions(plume PRIVATE PLUMESEEK_VERSION="${PROJECT_VERSION}")
 
 if(SKBUILD)
   # pip install .: only the Python module.

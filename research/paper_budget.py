@@ -21,7 +21,7 @@ DEFAULT_RUN = Path.home() / "plumeseek-runs" / "paper-no_walls-seed0"
 # The command; checkpoints every 2,000 updates (about 4 minutes here) instead of the
 # preset's 20,000, since a session's processes end when it stops.
 TRAIN = ["train", "--config", "no_walls", "--preset", "paper", "--teacher", "none", "--threads", "1", "--seed", "0",
-         "--checkpoint-updates", "2000", "--quiet"]
+         "--checkpoint-updates", "2000"]
 WINDOW = 500  # training episodes per row of progress.csv
 
 
@@ -32,7 +32,7 @@ def run(out: Path) -> int:
         print(f"{out} is finished (summary.json): nothing to do")
         return 0
     if (out / "config.json").exists():
-        return main(["train", "--resume", str(out), "--quiet"])
+        return main(["train", "--resume", str(out)])
     return main(TRAIN + ["--out", str(out)])
 
 

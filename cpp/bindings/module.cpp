@@ -17,6 +17,7 @@
 #include "plume/policies.hpp"
 #include "plume/randomization.hpp"
 #include "plume/vec_env.hpp"
+#include "plume/version.hpp"
 
 namespace py = pybind11;
 using namespace plume;
@@ -291,6 +292,8 @@ py::array_t<double> field_array(const std::vector<double>& values, int width) {
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "plumeseek's C++ gas-plume simulator";
+  m.attr("__version__") = plume::version();
+  m.attr("BUILD_INFO") = plume::build_info();
   m.attr("NUM_ACTIONS") = kNumActions;
   m.attr("MIN_GRID_SIZE") = kMinGridSize;
   m.attr("MAX_GRID_SIZE") = kMaxGridSize;

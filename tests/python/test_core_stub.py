@@ -38,8 +38,13 @@ def test_the_stub_names_what_the_module_has():
 
 def test_the_stub_constants_are_the_module_values():
     for name, node in defined(STUB.body).items():
-        if isinstance(node, ast.AnnAssign) and not name.startswith("_"):
+        if isinstance(node, ast.AnnAssign) and node.value is not None and not name.startswith("_"):
             assert ast.literal_eval(node.value) == getattr(_core, name), name
+
+
+def test_the_compiled_core_says_its_version_and_build():
+    assert _core.__version__ == plumeseek.__version__
+    assert _core.BUILD_INFO.startswith("Eigen 3.")
 
 
 def test_envconfig_fields_are_typed_as_they_are():

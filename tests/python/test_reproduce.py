@@ -63,6 +63,9 @@ def test_report_and_results_agree(pipeline):
     training_rows = [line for line in report.split("## Training")[1].splitlines() if line.startswith("| ") and "(update " in line]
     assert len(training_rows) == len(CONFIGS) and all(line.split("|")[2].strip() == "0" and line.split("|")[3].strip() == str(training["threads"]) and f"; {TINY['eval_episodes']})" in line for line in training_rows)
     assert results["machine"] in report and f"torch {torch.__version__}, numpy {np.__version__}" in results["machine"]
+    # One training seed: its value, said to be one seed, and no interval that is one number twice.
+    seeds_table = report.split("## The learner across training seeds")[1].split("##")[0]
+    assert "(1 seed)" in seeds_table and not re.search(r"\[(-?\d+\.\d), \1\]", seeds_table)
 
 
 def modified_times(pipeline, name):

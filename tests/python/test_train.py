@@ -21,7 +21,7 @@ from plumeseek.policy_files import TorchPolicy, load_policy_file
 from plumeseek.replay import EpisodeReplay, nstep_targets
 from plumeseek.rollouts import Teacher
 from plumeseek.run_directory import WALL_CLOCK_FIELDS
-from plumeseek.train import CHECKPOINT, preset_config, q_loss, teacher_weight_at, train
+from plumeseek.train import CHECKPOINT, LogProgress, preset_config, q_loss, teacher_weight_at, train
 
 
 def save_to_buffer(obj) -> io.BytesIO:
@@ -620,3 +620,18 @@ def test_kills_in_the_middle_of_every_kind_of_write_always_resume_to_the_uninter
     assert finished.returncode == 0, finished.stderr
     assert_whole_run_files(run)
     assert_same_run(uninterrupted, run)
+
+
+def test_progress_in_a_log_is_a_few_whole_lines(tmp_path, capsys):
+    """With stderr not a terminal (a log file, CI): no carriage returns, one line per validation
+    check and per tenth of the budget, a start and an end, each with the rate and time left."""
+    train(small_settings(updates=200, eval_updates=50), tmp_path / "run", progress=True)
+    err = capsys.readouterr().err
+    assert "\r" not in err
+    lines = err.strip().splitlines()
+    checks = [line for line in lines if "validation: success" in line]
+    assert len(checks) == 200 // 50
+    assert len(lines) <= 1 + LogProgress.LINES + len(checks) + 1, lines
+    assert lines[0].endswith("starting at update 0 of 200") and "finished: update 200/200" in lines[-1]
+    assert all(line.startswith("[train no_walls] ") for line in lines)
+    assert any("upd/s" in line and "min left" in line for line in checks)

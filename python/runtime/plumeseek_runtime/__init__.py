@@ -71,7 +71,7 @@ class OnnxPolicy:
             revisit_penalty = self._recorded("revisit_penalty", float)
         if escape_visits is None:
             escape_visits = self._recorded("escape_visits", int)
-        trajectory = self._json("network_config", dict, default={}).get("trajectory", "paper")
+        trajectory = self.metadata_entry("network_config", dict, default={}).get("trajectory", "paper")
         if trajectory not in TRAJECTORIES:
             raise ValueError(f"{self.path!r}: metadata network_config's trajectory must be one of {TRAJECTORIES}, got {trajectory!r}")
         try:
@@ -88,8 +88,10 @@ class OnnxPolicy:
         except ValueError:
             raise ValueError(f"{self.path!r}: metadata {key} {self.metadata[key]!r} is not a {'number' if kind is float else 'whole number'}") from None
 
-    def _json(self, key: str, kind: type, default=None):
-        """A metadata entry holding JSON of this type (default: where the file has none; None: required)."""
+    def metadata_entry(self, key: str, kind: type, default=None):
+        """The metadata entry `key` decoded from JSON, which must be of `kind` (int, list or dict);
+        `default` where the file has none (None: the entry is required). A ValueError names the
+        file and the entry otherwise."""
         if key not in self.metadata:
             if default is None:
                 raise ValueError(f"{self.path!r}: metadata lacks {key} (not a plumeseek export?)")
@@ -115,8 +117,8 @@ class OnnxPolicy:
             raise ValueError(f"{self.path!r}: outputs must be {OUTPUTS}, got {tuple(outputs)}")
         # Channels and actions come from the file: its metadata names them, its shapes count them.
         obs_shape, q_shape = inputs["obs"].shape, self.session.get_outputs()[0].shape
-        self.height, self.width = (self._json(key, int) for key in ("grid_height", "grid_width"))
-        channel_texts, action_names = self._json("channels", list), self._json("actions", list)
+        self.height, self.width = (self.metadata_entry(key, int) for key in ("grid_height", "grid_width"))
+        channel_texts, action_names = self.metadata_entry("channels", list), self.metadata_entry("actions", list)
         if not all(isinstance(text, str) for text in channel_texts + action_names):
             raise ValueError(f"{self.path!r}: metadata channels and actions must be lists of strings")
         self._channel_names = [text.split(":")[0] for text in channel_texts]
@@ -139,7 +141,7 @@ class OnnxPolicy:
             if "env_config" not in self.metadata:
                 raise ValueError(f"{self.path!r}: a belief policy's metadata must hold env_config, the plume model of its belief")
             try:
-                check_model(self._json("env_config", dict))
+                check_model(self.metadata_entry("env_config", dict))
             except ValueError as error:
                 raise ValueError(f"{self.path!r}: metadata env_config: {error}") from None
         h_shape = inputs["h"].shape
@@ -153,7 +155,7 @@ class OnnxPolicy:
         another size, and (unless other_world) for a map other than a fixed-map policy's own."""
         if self.observation == "paper":
             raise ValueError(f"{self.path!r} is a model-free policy (channels {self._channel_names}): it takes no belief channel")
-        model = self._json("env_config", dict)
+        model = self.metadata_entry("env_config", dict)
         shape = np.shape(walls)
         if shape != (self.height, self.width):
             raise ValueError(f"walls of shape {shape} do not fit policy {self.path!r}, trained on a {self.height} x {self.width} grid")

@@ -241,7 +241,7 @@ class BeliefTracker:
 
 
 def check_model(model) -> dict:
-    """The plume parameters (finite, a_c and a_r > 0, the others >= 0) and the rules (whole
+    """The plume parameters (finite, a_c, a_r and a_s > 0, a_w and a_d >= 0) and the rules (whole
     numbers >= 0) a tracker reasons with, or a ValueError naming the field."""
     if not isinstance(model, dict):
         raise ValueError(f"model must be a dict of the plume parameters and rules (a policy's env_config), got {type(model).__name__}")
@@ -250,7 +250,7 @@ def check_model(model) -> dict:
         raise ValueError(f"model lacks {missing}: give the plume parameters and rules of the policy's env_config")
     for key in PLUME_FIELDS:
         value = model[key]
-        positive = key in ("a_c", "a_r")
+        positive = key in ("a_c", "a_r", "a_s")  # a plume that releases nothing gives no reading to reason with
         if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
                 or (value <= 0 if positive else value < 0)):
             raise ValueError(f"model field {key} must be a finite number {'> 0' if positive else '>= 0'}, got {value!r}")

@@ -296,6 +296,7 @@ def stream_episode_seed(stream: str, seed: typing.Any, index: typing.Any) -> int
 def train_episode_seed(seed: typing.Any, env_index: typing.Any, episode: typing.Any) -> int:
     ...
 ACTIONS: tuple[str, ...] = ('up', 'down', 'left', 'right')
+BUILD_INFO: str  # what this build was compiled with, e.g. "Eigen 3.4.0, GCC 12.2.0"
 CHANNELS: tuple[str, ...] = ('trajectory', 'reading', 'wind_turns', 'walls', 'belief', 'expected_distance')
 MAX_GRID_SIZE: int = 128
 MAX_STREAM_SEED: int = 1073741823
@@ -307,3 +308,4 @@ RANDOMIZABLE_FIELDS: tuple[str, ...] = ('a_w', 'a_d', 'a_s', 'wind_offset_deg', 
 TRAJECTORY_CURRENT: float = 1.0
 TRAJECTORY_ENCODINGS: tuple[str, ...] = ('paper', 'visits')
 TRAJECTORY_VISITED: float = 0.5
+__version__: str  # the compiled library's version, pyproject.toml's

@@ -246,8 +246,32 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def versions() -> str:
+    """plumeseek's version and those of the libraries that compute its numbers, one a line."""
+    import numpy
+    import onnxruntime
+    import torch
+
+    from plumeseek import __version__, _core
+
+    return "\n".join([f"plumeseek {__version__}", f"compiled core {_core.__version__} ({_core.BUILD_INFO})", f"torch {torch.__version__}",
+                      f"numpy {numpy.__version__}", f"onnxruntime {onnxruntime.__version__}", f"python {sys.version.split()[0]}"])
+
+
+class VersionAction(argparse.Action):
+    """--version: imports torch only when asked."""
+
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, help="print the versions of plumeseek and its libraries")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(versions())
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="plumeseek", description="Robotic gas source localization: simulator, baselines, learner.")
+    parser.add_argument("--version", action=VersionAction)
     sub = parser.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser("demo", help="print one baseline episode as a grid")

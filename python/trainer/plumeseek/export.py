@@ -171,11 +171,8 @@ def set_revisit_penalty(path: str | os.PathLike, penalty: float | None = None, e
 
 def recorded_test_results(policy) -> dict:
     """The metadata test_results: the test episodes (a count >= 1) and seed they were played on."""
-    try:
-        recorded = json.loads(policy.metadata["test_results"])
-    except ValueError:
-        recorded = None
-    if not (isinstance(recorded, dict) and all(type(recorded.get(key)) is int for key in ("episodes", "seed"))
+    recorded = policy.metadata_entry("test_results", dict)
+    if not (all(type(recorded.get(key)) is int for key in ("episodes", "seed"))
             and recorded["episodes"] >= 1 and 0 <= recorded["seed"] <= plumeseek.MAX_STREAM_SEED):
         raise ValueError(f"{policy.path!r}: metadata test_results must say the episodes (>= 1) and seed of the test, "
                          f"got {policy.metadata['test_results'][:80]!r}")

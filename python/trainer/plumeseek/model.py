@@ -16,7 +16,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from plumeseek._core import NUM_ACTIONS, OBSERVATIONS, EnvConfig, TRAJECTORY_CURRENT, TRAJECTORY_ENCODINGS, TRAJECTORY_VISITED
+from plumeseek._core import MAX_GRID_SIZE, NUM_ACTIONS, OBSERVATIONS, EnvConfig, TRAJECTORY_CURRENT, TRAJECTORY_ENCODINGS, TRAJECTORY_VISITED
 
 CONV_MODES = ("valid", "padded")
 TRAJECTORIES = TRAJECTORY_ENCODINGS  # the simulator's EnvConfig.trajectory
@@ -24,6 +24,10 @@ TRAJECTORIES = TRAJECTORY_ENCODINGS  # the simulator's EnvConfig.trajectory
 VISITED_ABOVE = TRAJECTORY_VISITED / 2
 CURRENT_ABOVE = (TRAJECTORY_VISITED + TRAJECTORY_CURRENT) / 2
 MASKED_Q = -math.inf  # Q-value of a move into a wall or off the grid when masking is on
+# Each size's largest value: far past any network trained here, and small enough that a file
+# asking for more is refused before a layer is built.
+LARGEST = {"height": MAX_GRID_SIZE, "width": MAX_GRID_SIZE, "channels": 1024, "pool": MAX_GRID_SIZE, "lstm_hidden": 4096,
+           "lstm_layers": 16, "padded_features": 65536}
 
 
 @dataclass(frozen=True)
@@ -50,10 +54,10 @@ class NetworkConfig:
             raise ValueError(f"trajectory must be one of {TRAJECTORIES}, got {self.trajectory!r}")
         if self.observation not in OBSERVATIONS:
             raise ValueError(f"observation must be one of {OBSERVATIONS}, got {self.observation!r}")
-        for name in ("height", "width", "channels", "pool", "lstm_hidden", "lstm_layers", "padded_features"):
+        for name, largest in LARGEST.items():
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"NetworkConfig.{name} must be an integer >= 1, got {value!r}")
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= largest:
+                raise ValueError(f"NetworkConfig.{name} must be an integer in 1..{largest}, got {value!r}")
         for name in ("edge_walls", "centred", "mask_illegal"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"NetworkConfig.{name} must be true or false, got {getattr(self, name)!r}")

@@ -4,7 +4,6 @@ Evaluation, export and reproduce use this module without importing the trainer."
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
@@ -72,7 +71,7 @@ def load_policy_file(path: str | os.PathLike) -> tuple[DRQN, dict]:
     checked before the model is built (a wrong one is a ValueError naming the file and field)."""
     where = repr(os.fspath(path))
     payload = torch_files.load(path, "plumeseek policy file")
-    if not isinstance(payload, dict) or payload.get("format") != POLICY_FORMAT:
+    if not isinstance(payload, dict) or not isinstance(payload.get("format"), str) or payload["format"] != POLICY_FORMAT:
         raise ValueError(f"{where} is not a plumeseek policy file (no {POLICY_FORMAT!r} format tag)")
     fields = Fields(payload, where, known=POLICY_FIELDS)
     fields.text("plumeseek_version", default="")
@@ -86,16 +85,23 @@ def load_policy_file(path: str | os.PathLike) -> tuple[DRQN, dict]:
     plain_json(validation, "")
     for key in ("success_rate", "steps_mean", "reward_mean"):
         validation.number(key, low=0.0 if key != "reward_mean" else None, default=0.0)
-    with torch.device("meta"):  # the shapes the weights must have, allocating nothing
-        expected = DRQN(network).state_dict()
+    try:
+        with torch.device("meta"):  # the shapes the weights must have, allocating nothing
+            expected = DRQN(network).state_dict()
+    except RuntimeError as error:  # sizes past what a tensor can hold
+        raise fields.invalid("network_config", f"describes a network that cannot be built ({str(error).splitlines()[0]})") from None
+    weights = fields.state_dict("state_dict", expected, "the network that field 'network_config' describes")
     model = DRQN(network)
-    model.load_state_dict(fields.state_dict("state_dict", expected))
+    model.load_state_dict(weights)
     return model.eval(), payload
 
 
 def checked_network(fields: Fields, key: str) -> NetworkConfig:
     """A file's network_config, within the grids the simulator plays."""
     network = fields.sub(key)
+    for name, value in network.data.items():
+        if type(value) not in (str, int, float, bool):
+            raise network.error(str(name), value, "must be a string, number or boolean")
     for side in ("height", "width"):
         network.integer(side, plumeseek.MIN_GRID_SIZE, plumeseek.MAX_GRID_SIZE, default=10)
     try:
@@ -142,11 +148,9 @@ def trained_revisit_penalty(payload: dict) -> float:
 
 def onnx_env_config(policy) -> EnvConfig:
     """The world an OnnxPolicy's metadata says it was trained on, a valid one of its grid."""
-    if "env_config" not in policy.metadata:
-        raise ValueError(f"{policy.path!r}: metadata lacks env_config, the world the policy was trained on (not a plumeseek export?)")
     try:
-        env = EnvConfig.from_dict(json.loads(policy.metadata["env_config"]))
-    except (ValueError, TypeError) as error:
+        env = EnvConfig.from_dict(policy.metadata_entry("env_config", dict))
+    except ValueError as error:
         raise ValueError(f"{policy.path!r}: metadata env_config is not a valid world: {error}") from None
     if (env.height, env.width) != (policy.height, policy.width):
         raise ValueError(f"{policy.path!r}: metadata env_config's grid {env.height} x {env.width} is not the graph's "

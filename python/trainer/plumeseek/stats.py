@@ -11,20 +11,26 @@ BOOTSTRAP_RESAMPLES = 10_000
 
 
 def bootstrap(values: list[float]) -> dict:
-    """The mean and a 95 % percentile-bootstrap interval of it (resampling the seeds)."""
+    """The mean and a 95 % percentile-bootstrap interval of it (resampling the seeds); one
+    seed has no interval (ci95 None): resampling one number only gives it back."""
     if not values:
-        return {"mean": None, "ci95": None}
+        return {"mean": None, "ci95": None, "seeds": 0}
     sample = np.asarray(values, dtype=np.float64)
+    if len(sample) == 1:
+        return {"mean": float(sample[0]), "ci95": None, "seeds": 1}
     rng = np.random.default_rng(BOOTSTRAP_SEED)
     means = rng.choice(sample, size=(BOOTSTRAP_RESAMPLES, len(sample))).mean(axis=1)
     low, high = np.percentile(means, [2.5, 97.5])
-    return {"mean": float(sample.mean()), "ci95": [float(low), float(high)]}
+    return {"mean": float(sample.mean()), "ci95": [float(low), float(high)], "seeds": len(sample)}
 
 
 def interval_text(stat: dict, scale: float = 1.0, digits: int = 1) -> str:
-    """'mean [low, high]' of a bootstrap() result, times scale; '-' without values."""
+    """'mean [low, high]' of a bootstrap() result, times scale; 'mean (1 seed)' for one value,
+    '-' for none."""
     if stat["mean"] is None:
         return "-"
+    if stat["ci95"] is None:
+        return f"{scale * stat['mean']:.{digits}f} (1 seed)"
     low, high = stat["ci95"]
     return f"{scale * stat['mean']:.{digits}f} [{scale * low:.{digits}f}, {scale * high:.{digits}f}]"
 

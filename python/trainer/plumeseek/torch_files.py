@@ -75,6 +75,15 @@ def load(path: str | os.PathLike, what: str):
 MISSING = object()
 
 
+def describe(value) -> str:
+    """A value for a one-line message: tensors and arrays by dtype and shape, the rest by repr,
+    on one line and at most 80 characters."""
+    if isinstance(value, (torch.Tensor, np.ndarray)):
+        return f"a {value.dtype} {type(value).__name__} of shape {tuple(value.shape)}"
+    text = " ".join(repr(value).split())
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
 class Fields:
     """A dict loaded from a file, read field by field: `where` names the file, `prefix` the
     path of this dict inside it."""
@@ -91,8 +100,7 @@ class Fields:
         return f"field {self.prefix + key if key else self.prefix.rstrip('.') or '(the whole file)'!r}"
 
     def error(self, key: str, value, reason: str) -> ValueError:
-        text = repr(value)
-        return ValueError(f"{self.where}: {self.name(key)} {reason}, got {text if len(text) <= 80 else text[:77] + '...'}")
+        return ValueError(f"{self.where}: {self.name(key)} {reason}, got {describe(value)}")
 
     def invalid(self, key: str, reason: str) -> ValueError:
         return ValueError(f"{self.where}: {self.name(key)} {reason}")
@@ -150,12 +158,16 @@ class Fields:
             raise ValueError(f"{self.where}: {self.name(key)} holds values that are not finite (NaN or infinite)")
         return value
 
-    def state_dict(self, key: str, expected: dict) -> dict:
-        """A module's state_dict with exactly the names, shapes and dtypes of `expected`."""
+    def state_dict(self, key: str, expected: dict, network: str = "this network") -> dict:
+        """A module's state_dict with exactly the names, shapes and dtypes of `expected`, the
+        state_dict of `network`."""
         saved = self.sub(key)
         names = set(saved.data)
         if names != set(expected):
             missing, extra = sorted(set(expected) - names), sorted(map(str, names - set(expected)))
-            raise ValueError(f"{self.where}: {self.name(key)} does not hold this network's weights "
+            raise ValueError(f"{self.where}: {self.name(key)} does not hold the weights of {network} "
                              f"(missing {missing[:3]}{'...' if len(missing) > 3 else ''}, unexpected {extra[:3]}{'...' if len(extra) > 3 else ''})")
-        return {name: saved.tensor(name, tuple(value.shape), value.dtype) for name, value in expected.items()}
+        try:
+            return {name: saved.tensor(name, tuple(value.shape), value.dtype) for name, value in expected.items()}
+        except ValueError as error:
+            raise ValueError(f"{error} (the weights of {network})") from None

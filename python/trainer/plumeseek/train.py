@@ -14,6 +14,7 @@ import math
 import os
 import random
 import signal
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -683,8 +684,9 @@ def load_checkpoint(run: RunDirectory, network: NetworkConfig, online: DRQN, rep
     fields = Fields(checkpoint, f"--resume: {str(path)!r}", known=CHECKPOINT_FIELDS)
     saved = fields.raw("network_config")
     # A field newer than the checkpoint was trained at its default.
-    if not isinstance(saved, dict) or {**NetworkConfig().to_dict(), **saved} != network.to_dict():
-        raise ValueError(f"--resume: {str(path)!r} holds a network of another shape ({saved}), not {network.to_dict()}")
+    if not (isinstance(saved, dict) and all(type(v) in (str, int, bool) for v in saved.values())
+            and {**NetworkConfig().to_dict(), **saved} == network.to_dict()):
+        raise fields.invalid("network_config", f"holds a network of another shape ({saved}), not {network.to_dict()}")
     weights = online.state_dict()
     fields.state_dict("online", weights)
     fields.state_dict("target", weights)
@@ -702,7 +704,7 @@ def load_checkpoint(run: RunDirectory, network: NetworkConfig, online: DRQN, rep
                          ("python_rng", lambda value: random.Random().setstate(value))):
         try:
             scratch(fields.raw(key))
-        except (TypeError, ValueError, KeyError, OverflowError, IndexError) as error:
+        except (TypeError, ValueError, KeyError, OverflowError, IndexError, RuntimeError) as error:
             raise fields.invalid(key, f"is not a random generator's state ({error})") from None
     fields.tensor("torch_rng", tuple(torch.get_rng_state().shape), torch.uint8)
     if "cuda_rng" in checkpoint and not (isinstance(checkpoint["cuda_rng"], (list, tuple))
@@ -764,8 +766,60 @@ def check_adam_state(saved: Fields, shapes: list) -> None:
 
 
 def make_progress(cfg: TrainConfig, counters: Counters, enabled: bool):
+    """A live bar on a terminal; in a log (stderr redirected) a few whole lines instead."""
     if not enabled:
         return None
+    desc = f"train {cfg.world_name}"
+    if not sys.stderr.isatty():
+        return LogProgress(cfg.updates, counters.updates, desc)
     from tqdm import tqdm
 
-    return tqdm(total=cfg.updates, initial=counters.updates, unit="upd", desc=f"train {cfg.world_name}", dynamic_ncols=True, mininterval=1.0)
+    return tqdm(total=cfg.updates, initial=counters.updates, unit="upd", desc=desc, dynamic_ncols=True, mininterval=1.0)
+
+
+class LogProgress:
+    """Training progress for a log: the trainer's lines (one per validation check) and one line
+    per tenth of the budget, each with the updates done, the rate and the time left, where a
+    live bar would write thousands of carriage-return updates. The calls are tqdm's that train() makes."""
+
+    LINES = 10
+
+    def __init__(self, total: int, initial: int, desc: str, stream=None):
+        self.total, self.n, self.desc, self.stream = total, initial, desc, stream or sys.stderr
+        self.start = (time.perf_counter(), initial)
+        self.postfix: dict = {}
+        self.next_line = self._tenth_after(initial)
+        self.line(f"starting at update {initial:,} of {total:,}")
+
+    def _tenth_after(self, updates: int) -> int:
+        step = max(1, self.total // self.LINES)
+        return (updates // step + 1) * step
+
+    def rate(self) -> str:
+        seconds, done = time.perf_counter() - self.start[0], self.n - self.start[1]
+        if done <= 0 or seconds <= 0:
+            return f"update {self.n:,}/{self.total:,}"
+        per_second = done / seconds
+        left = (self.total - self.n) / per_second
+        return f"update {self.n:,}/{self.total:,}, {per_second:.1f} upd/s, {left / 60:.0f} min left"
+
+    def line(self, text: str) -> None:
+        print(f"[{self.desc}] {text}", file=self.stream, flush=True)
+
+    def set_postfix(self, refresh: bool = False, **values) -> None:
+        self.postfix = values
+
+    def update(self, count: int) -> None:
+        self.n += count
+        if self.n >= self.next_line and self.n < self.total:
+            self.line(f"{self.rate()}; " + ", ".join(f"{k} {v}" for k, v in self.postfix.items()))
+            self.next_line = self._tenth_after(self.n)
+
+    def write(self, text: str) -> None:
+        self.line(f"{text}; {self.rate()}")
+
+    def set_description(self, desc: str) -> None:
+        self.line(desc.removeprefix(self.desc).lstrip(": "))
+
+    def close(self) -> None:
+        self.line(f"finished: {self.rate().split(', ')[0]} in {(time.perf_counter() - self.start[0]) / 60:.1f} min")
