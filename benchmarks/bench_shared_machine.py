@@ -1,7 +1,7 @@
 """Training's update rate on a machine it shares: `plumeseek train` (the fast recipe on
 all_random) alone, and beside one CPU-bound process (a busy loop), for each thread setting:
 --threads 1 and 2, OpenMP's passive wait policy (OMP_WAIT_POLICY=PASSIVE), and one inter-op
-thread. The rate is read from the run's metrics (updates over the seconds between the first and
+thread, and libgomp's spin count before a waiting thread sleeps (GOMP_SPINCOUNT). The rate is read from the run's metrics (updates over the seconds between the first and
 the last update), so start-up and the final check do not count. Each setting runs alone and
 busy one after the other, so the ratio of the two holds on a noisy machine.
 
@@ -19,12 +19,16 @@ import sys
 import tempfile
 from pathlib import Path
 
-# name: (threads, extra environment, Python run before the trainer starts)
+# name: (threads, extra environment, Python run before the trainer starts); the busy process
+# starts before the trainer, so the default sees it when it counts the free cores.
 SETTINGS = {
+    "the default (--threads 0: the free cores)": (0, {}, ""),
     "--threads 1": (1, {}, ""),
     "--threads 2": (2, {}, ""),
     "--threads 2, OMP_WAIT_POLICY=PASSIVE": (2, {"OMP_WAIT_POLICY": "PASSIVE"}, ""),
     "--threads 2, one inter-op thread": (2, {}, "import torch; torch.set_num_interop_threads(1)"),
+    "--threads 2, GOMP_SPINCOUNT=10000": (2, {"GOMP_SPINCOUNT": "10000"}, ""),
+    "--threads 2, GOMP_SPINCOUNT=1000": (2, {"GOMP_SPINCOUNT": "1000"}, ""),
 }
 
 

@@ -76,7 +76,7 @@ def plot() -> None:
         ax.set_ylabel(label)
         ax.set_xlim(0, 30_000)
         ax.grid(alpha=0.3)
-        ax.legend(loc="best")
+        ax.legend(loc="center right")
     left.axhline(99, color="C3", linestyle="--", linewidth=1)
     left.text(300, 96, "paper: 99 %", color="C3")
     left.set_ylim(0, 101)

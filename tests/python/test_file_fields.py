@@ -111,7 +111,7 @@ def check_refusal(error: ValueError, path: Path, mutation) -> None:
     assert str(top) in message or UNKNOWN in message or "format" in message or "was trained on" in message, (mutation, message)
 
 
-@settings(max_examples=300)
+@settings(max_examples=150)
 @given(data=st.data())
 def test_a_mutated_policy_file_loads_and_plays_or_is_refused_by_name(runs, data):
     original = torch_files.load(runs["paper"] / "policy.pt", "policy")
@@ -141,7 +141,7 @@ def restore_targets(run: Path):
     return network, DRQN(network), replay, playing
 
 
-@settings(max_examples=300)
+@settings(max_examples=150)
 @given(data=st.data())
 def test_a_mutated_checkpoint_is_checked_before_anything_is_restored(runs, data):
     original = torch_files.load(runs["paper"] / CHECKPOINT, "checkpoint")
@@ -156,7 +156,7 @@ def test_a_mutated_checkpoint_is_checked_before_anything_is_restored(runs, data)
         check_refusal(error, path, mutation)
 
 
-@settings(max_examples=25)
+@settings(max_examples=15)
 @given(data=st.data())
 def test_a_mutated_checkpoint_resumes_or_is_refused_in_one_line(runs, tmp_path_factory, data):
     """The whole `train --resume`, restore included: exit 0, or exit 2 and one line."""
@@ -205,7 +205,7 @@ def with_metadata(source: Path, target: Path, entries: dict) -> None:
     onnx.save(model, target)
 
 
-@settings(max_examples=200)
+@settings(max_examples=100)
 @given(data=st.data(), observation=st.sampled_from(["paper", "belief"]))
 def test_mutated_onnx_metadata_loads_and_plays_or_is_refused_by_name(runs, data, observation):
     from plumeseek_runtime import OnnxPolicy

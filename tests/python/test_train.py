@@ -6,21 +6,22 @@ import dataclasses
 import io
 import json
 import math
+import os
 import shutil
 
 import numpy as np
 import pytest
 import torch
 
-from plumeseek import torch_files
-from plumeseek.torch_files import Fields
 import plumeseek
+from plumeseek import torch_files
 from plumeseek.model import DRQN
 from plumeseek._core import VecEnv, evaluate_baseline
 from plumeseek.policy_files import TorchPolicy, load_policy_file
 from plumeseek.replay import EpisodeReplay, nstep_targets
 from plumeseek.rollouts import Teacher
 from plumeseek.run_directory import WALL_CLOCK_FIELDS
+from plumeseek.torch_files import Fields
 from plumeseek.train import CHECKPOINT, LogProgress, preset_config, q_loss, teacher_weight_at, train
 
 
@@ -635,3 +636,15 @@ def test_progress_in_a_log_is_a_few_whole_lines(tmp_path, capsys):
     assert lines[0].endswith("starting at update 0 of 200") and "finished: update 200/200" in lines[-1]
     assert all(line.startswith("[train no_walls] ") for line in lines)
     assert any("upd/s" in line and "min left" in line for line in checks)
+
+
+def test_the_default_thread_count_is_the_free_cores_and_is_recorded(tmp_path):
+    """threads 0 (the default) trains with the cores free at the start, at most 2, and
+    config.json records the count used, so a resume or a rerun can use it again."""
+    from plumeseek.train import free_cores
+
+    assert 1 <= free_cores(0.05) <= (os.cpu_count() or 1)
+    run = train(small_settings(updates=20, threads=0), tmp_path / "run", progress=False)
+    recorded = json.loads((run / "config.json").read_text())["train"]["threads"]
+    assert recorded in (1, 2) and recorded <= (os.cpu_count() or 1)
+    assert json.loads((run / "summary.json").read_text())["config"]["threads"] == recorded

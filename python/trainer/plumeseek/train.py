@@ -121,7 +121,7 @@ class TrainConfig:
     eval_updates: int = setting(1_500, "a validation check every this many updates; policy.pt keeps the best check")
     eval_episodes: int = setting(2000, "validation episodes per check, never the test stream (on 300 the checks' noise hid their spread, docs/results.md)")
     checkpoint_updates: int = setting(1_000, "a checkpoint (for --resume) every this many updates")
-    threads: int = setting(lambda: min(2, os.cpu_count() or 1), "torch threads: 2 on a quiet 2-core machine (1.8 x the updates per minute of 1); 1 when another busy process shares the cores")
+    threads: int = setting(0, "torch threads; 0: the cores free when training starts, at most 2 (beside a busy process 2 threads run 3-4 x slower than 1, docs/benchmarks.md); config.json records the count used")
     device: str = setting("auto", "auto (CUDA when present), cpu or cuda[:N]")
 
     def validate(self) -> None:
@@ -153,7 +153,7 @@ class TrainConfig:
             value = getattr(self, name)
             if not plumeseek.MIN_GRID_SIZE <= value <= plumeseek.MAX_GRID_SIZE:
                 raise ValueError(f"{name} must be in {plumeseek.MIN_GRID_SIZE}..{plumeseek.MAX_GRID_SIZE}, got {value!r}")
-        positive = ("channels", "pool", "lr", "batch_size", "trace", "num_envs", "replay_size", "n_step", "threads", "replay_ratio", "eval_episodes",
+        positive = ("channels", "pool", "lr", "batch_size", "trace", "num_envs", "replay_size", "n_step", "replay_ratio", "eval_episodes",
                     "updates", "eval_updates", "checkpoint_updates")
         for name in positive:
             value = getattr(self, name)
@@ -161,7 +161,7 @@ class TrainConfig:
                 raise ValueError(f"{name} must be > 0, got {value!r}")
         if not (math.isfinite(self.minutes) and self.minutes >= 0):
             raise ValueError(f"minutes must be >= 0 (0: no cap), got {self.minutes!r}")
-        for name in ("crop", "max_episodes", "burn_in", "warmup_episodes", "learning_starts", "target_update_updates", "target_update_episodes",
+        for name in ("threads", "crop", "max_episodes", "burn_in", "warmup_episodes", "learning_starts", "target_update_updates", "target_update_episodes",
                      "teacher_anneal_start", "teacher_anneal_updates"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
@@ -376,6 +376,28 @@ class StopRequest:
             signal.signal(signal.SIGINT, self.previous)
 
 
+def free_cores(sample_seconds: float = 0.25) -> int:
+    """The cores this process may use that no other process kept busy over a short sample of
+    /proc/stat (at least 1), or by the load average where there is no /proc/stat. A torch thread
+    on a core another process keeps busy stalls the others: two threads beside one busy process
+    ran 3-4 x slower than one (docs/benchmarks.md)."""
+    usable = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+    def times() -> tuple[int, int]:
+        with open("/proc/stat") as f:
+            values = [int(v) for v in f.readline().split()[1:]]
+        return sum(values), values[3] + values[4]  # all, idle + iowait
+
+    try:
+        total, idle = times()
+        time.sleep(sample_seconds)
+        total2, idle2 = times()
+        busy = (os.cpu_count() or 1) * (1 - (idle2 - idle) / max(1, total2 - total))
+    except (OSError, ValueError, IndexError):
+        busy = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
+    return max(1, min(usable, round(usable - busy)))
+
+
 def library_versions() -> dict:
     """The versions of the libraries that compute a run's numbers: a seed gives the same weights
     only with the same ones (and the same thread count)."""
@@ -387,6 +409,8 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     returns the run directory. The same settings, seed and thread count give the same weights and
     metrics on any host, and a resumed run ends where the uninterrupted one does."""
     cfg.validate()
+    if cfg.threads == 0:
+        cfg = dataclasses.replace(cfg, threads=min(2, free_cores()))
     run = RunDirectory(out)
     env_config = cfg.env_config()
     network = cfg.network(env_config)
