@@ -98,14 +98,7 @@ class EpisodeReplay:
         filled = saved.integer("filled", 0, self.capacity)
         saved.integer("position", 0, self.capacity)
         transitions = saved.integer("transitions", 0, self.capacity)
-        arrays = {}
-        for name in self.SLOT_ARRAYS:
-            mine = getattr(self, name)
-            if mine is None:
-                if name in saved.data:
-                    raise saved.invalid(name, "is not kept by this run's replay")
-                continue
-            arrays[name] = saved.tensor(name, (filled, *mine.shape[1:]), torch.from_numpy(mine[:0]).dtype).numpy()
+        arrays = saved.buffers({name: getattr(self, name) for name in self.SLOT_ARRAYS}, "this run's replay", rows=filled)
         slots = np.arange(filled)
         start, end = arrays["start"], arrays["end"]
         used = start >= 0

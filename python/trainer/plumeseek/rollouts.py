@@ -64,14 +64,7 @@ class EpisodesInProgress:
         """Refuses a checkpoint's episodes in progress that do not fit these buffers, or whose
         lengths or moves could not have been played."""
         n, horizon = self.actions.shape
-        arrays = {}
-        for name in self.ARRAYS:
-            mine = getattr(self, name)
-            if mine is None:
-                if name in saved.data:
-                    raise saved.invalid(name, "is not kept by this run's episodes in progress")
-                continue
-            arrays[name] = saved.tensor(name, mine.shape, torch.from_numpy(mine[:0]).dtype).numpy()
+        arrays = saved.buffers({name: getattr(self, name) for name in self.ARRAYS}, "this run's episodes in progress")
         saved.tensor("current_obs", (n, *self.obs.shape[2:]), torch.float32)
         if (saved.tensor("episodes_started", (n,), torch.int64) < 1).any():
             raise saved.invalid("episodes_started", "must count at least the episode each env is playing (>= 1)")

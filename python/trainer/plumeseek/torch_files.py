@@ -158,6 +158,20 @@ class Fields:
             raise ValueError(f"{self.where}: {self.name(key)} holds values that are not finite (NaN or infinite)")
         return value
 
+    def buffers(self, mine: dict, owner: str, rows: int | None = None) -> dict:
+        """The numpy buffers `mine` ({name: array, or None where the owner keeps none}) as this
+        dict holds them: each a tensor of the buffer's dtype and shape (its first axis `rows`
+        long, where given), returned as numpy arrays; one the owner keeps none of must be absent."""
+        arrays = {}
+        for name, array in mine.items():
+            if array is None:
+                if name in self.data:
+                    raise self.invalid(name, f"is not kept by {owner}")
+                continue
+            shape = array.shape if rows is None else (rows, *array.shape[1:])
+            arrays[name] = self.tensor(name, shape, torch.from_numpy(array[:0]).dtype).numpy()
+        return arrays
+
     def state_dict(self, key: str, expected: dict, network: str = "this network") -> dict:
         """A module's state_dict with exactly the names, shapes and dtypes of `expected`, the
         state_dict of `network`."""
