@@ -4,10 +4,8 @@ out-of-range value put in), either load and play or are refused with a one-line 
 naming the file and the field; never any other exception."""
 
 import copy
-import dataclasses
 import json
 import math
-import random
 import shutil
 from pathlib import Path
 

@@ -784,9 +784,9 @@ def check_adam_state(saved: Fields, shapes: list) -> None:
         if float(entry.tensor("step", (), torch.float32)) < 0:
             raise entry.invalid("step", "must be >= 0")
         for name in moments:
-            if name.endswith("_sq") and (entry.tensor(name, tuple(shapes[index]), torch.float32) < 0).any():
+            moment = entry.tensor(name, tuple(shapes[index]), torch.float32)
+            if name.endswith("_sq") and (moment < 0).any():
                 raise entry.invalid(name, "must be >= 0 (a mean of squares)")
-            entry.tensor(name, tuple(shapes[index]), torch.float32)
 
 
 def make_progress(cfg: TrainConfig, counters: Counters, enabled: bool):
