@@ -4,6 +4,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <map>
 #include <optional>
 #include <stdexcept>
@@ -97,10 +98,11 @@ struct FieldBinding {
         [](EnvConfig& c, const py::handle& v) { c.name = parse(names, "EnvConfig." #name, v.cast<std::string>()); } \
   }
 const std::vector<FieldBinding> kFields = {
-    PLUME_FIELD(height, int), PLUME_FIELD(width, int), PLUME_FIELD(episode_length, int),
+    PLUME_FIELD(height, int), PLUME_FIELD(width, int), PLUME_FIELD(episode_length, int), PLUME_FIELD(cell_m, double),
     PLUME_FIELD(a_w, double), PLUME_FIELD(a_d, double), PLUME_FIELD(a_c, double), PLUME_FIELD(a_r, double),
     PLUME_FIELD(a_s, double), PLUME_ENUM_FIELD(wall_mode, kWallModes), PLUME_FIELD(wall_segments_min, int),
     PLUME_FIELD(wall_segments_max, int), PLUME_FIELD(wall_length_min, int), PLUME_FIELD(wall_length_max, int),
+    PLUME_FIELD(free_connected, bool),
     {"fixed_walls",  // a list of 0/1 rows while the walls are fixed, else None
      [](const EnvConfig& c) -> py::object {
        return c.wall_mode == WallMode::kFixed ? py::object(wall_array(c.fixed_walls).attr("tolist")()) : py::none();
@@ -308,13 +310,23 @@ PYBIND11_MODULE(_core, m) {
   py::list observations;
   for (const auto& [name, value] : kObservations) observations.append(name);
   m.attr("OBSERVATIONS") = py::tuple(observations);
-  m.attr("PRESETS") = py::tuple(py::cast(EnvConfig::preset_names()));
+  m.attr("PRESETS") = py::tuple(py::cast(EnvConfig::paper_preset_names()));
+  std::vector<std::string> site_presets;
+  for (const std::string& name : EnvConfig::preset_names())
+    if (std::find(EnvConfig::paper_preset_names().begin(), EnvConfig::paper_preset_names().end(), name) ==
+        EnvConfig::paper_preset_names().end())
+      site_presets.push_back(name);
+  m.attr("SITE_PRESETS") = py::tuple(py::cast(site_presets));
   m.attr("RANDOMIZABLE_FIELDS") = py::tuple(py::cast(Randomization::field_names()));
 
   py::class_<EnvConfig> config(m, "EnvConfig");
   config.def(py::init([](const py::kwargs& kwargs) { return from_kwargs(kwargs); }))
       .def_static("preset", &EnvConfig::preset, py::arg("name"))
       .def_static("preset_names", &EnvConfig::preset_names)
+      .def("at_size", &EnvConfig::at_size, py::arg("height"), py::arg("width"), py::arg("cell_m"),
+           "This world as a site of height x width cells of cell_m metres: the same plume in metres, random walls as "
+           "often and as long, never cutting a free cell off, the start and success distances in metres, and an "
+           "episode length in proportion to height + width.")
       .def("validate", &EnvConfig::validate)
       .def("to_dict", &to_dict)
       .def_static("from_dict", [](const py::dict& d) { return from_kwargs(d); })

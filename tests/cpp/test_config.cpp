@@ -65,9 +65,82 @@ TEST(EnvConfig, Presets) {
   EXPECT_EQ(fixed.start_mode, StartMode::kFixed);
   EXPECT_EQ(fixed.start_row, 3);
   EXPECT_EQ(fixed.start_col, 3);
-  const std::vector<std::string> names = {"all_random", "no_walls", "fixed_start"};
+  const std::vector<std::string> paper = {"all_random", "no_walls", "fixed_start"};
+  EXPECT_EQ(EnvConfig::paper_preset_names(), paper);
+  const std::vector<std::string> names = {"all_random", "no_walls", "fixed_start", "room", "hall", "warehouse"};
   EXPECT_EQ(EnvConfig::preset_names(), names);
   for (const auto& name : names) EXPECT_NO_THROW(EnvConfig::preset(name).validate());
+  for (const auto& name : paper) {
+    EXPECT_EQ(EnvConfig::preset(name).cell_m, 1.0);
+    EXPECT_FALSE(EnvConfig::preset(name).free_connected);
+  }
+}
+
+// The site presets: the paper's rooms at a site's size, their metres the paper's metres.
+TEST(EnvConfig, SitePresets) {
+  const EnvConfig room = EnvConfig::preset("room");
+  EXPECT_EQ(room.height, 20);
+  EXPECT_EQ(room.width, 20);
+  EXPECT_EQ(room.cell_m, 0.5);
+  EXPECT_EQ(room.wall_mode, WallMode::kRandom);
+  EXPECT_EQ(room.wall_segments_min, 1);  // the same 100 m^2: as many walls ...
+  EXPECT_EQ(room.wall_segments_max, 3);
+  EXPECT_EQ(room.wall_length_min, 4);  // ... of the same 2-5 m
+  EXPECT_EQ(room.wall_length_max, 10);
+  EXPECT_EQ(room.success_distance, 2);  // 1 m
+  EXPECT_EQ(room.min_start_distance, 4);
+  EXPECT_EQ(room.episode_length, 200);
+  EXPECT_TRUE(room.free_connected);
+  const EnvConfig hall = EnvConfig::preset("hall");
+  EXPECT_EQ(hall.height, 40);
+  EXPECT_EQ(hall.cell_m, 1.0);
+  EXPECT_EQ(hall.wall_mode, WallMode::kNone);
+  EXPECT_EQ(hall.episode_length, 400);
+  EXPECT_EQ(hall.success_distance, 1);
+  const EnvConfig warehouse = EnvConfig::preset("warehouse");
+  EXPECT_EQ(warehouse.wall_segments_min, 16);  // 16 times the area
+  EXPECT_EQ(warehouse.wall_segments_max, 48);
+  EXPECT_EQ(warehouse.wall_length_min, 2);
+  EXPECT_EQ(warehouse.wall_length_max, 5);
+  // Non-square sites, and back: at_size of the paper's own size is the paper's world but for
+  // the connectivity rule.
+  const EnvConfig strip = EnvConfig::preset("all_random").at_size(16, 64, 1.0);
+  EXPECT_EQ(strip.episode_length, 400);
+  EXPECT_EQ(strip.wall_segments_min, 10);
+  EXPECT_EQ(strip.wall_segments_max, 31);
+  EnvConfig same = EnvConfig::preset("all_random").at_size(10, 10, 1.0);
+  EXPECT_TRUE(same.free_connected);
+  same.free_connected = false;
+  EXPECT_EQ(same.wall_segments_max, 3);
+  EXPECT_EQ(same.episode_length, 100);
+}
+
+TEST(EnvConfig, AtSizeRefusesBadSizesAndFixedWorlds) {
+  const EnvConfig base = EnvConfig::preset("all_random");
+  EXPECT_THROW(base.at_size(2, 10, 1.0), std::invalid_argument);
+  EXPECT_THROW(base.at_size(10, plume::kMaxGridSize + 1, 1.0), std::invalid_argument);
+  for (const double bad : {0.0, -1.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
+    try {
+      base.at_size(20, 20, bad);
+      ADD_FAILURE() << "no throw for cell_m " << bad;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("EnvConfig.cell_m"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_THROW(EnvConfig::preset("fixed_start").at_size(20, 20, 1.0), std::invalid_argument);
+}
+
+TEST(EnvConfig, CellSizeMustBeFinitePositive) {
+  for (const double bad : {0.0, -0.5, std::nan(""), std::numeric_limits<double>::infinity()}) {
+    EnvConfig c;
+    c.cell_m = bad;
+    try {
+      c.validate();
+      ADD_FAILURE() << "no throw for cell_m " << bad;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("EnvConfig.cell_m must be finite and > 0"), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST(EnvConfig, UnknownPresetThrows) {

@@ -560,6 +560,44 @@ TEST(EnvLayout, FixedStartWithRandomWallsNeverCoversTheStart) {
   }
 }
 
+// Wall cells as a fraction of the grid, and whether every free cell is reachable from the start.
+std::pair<double, bool> wall_fraction_and_connected(const Env& env) {
+  const WallMap& walls = env.walls();
+  const std::vector<int> d = plume::bfs_distances(walls, env.start());
+  bool connected = true;
+  for (int i = 0; i < static_cast<int>(walls.size()); ++i)
+    if (walls.data()[i] == 0 && d[static_cast<std::size_t>(i)] == plume::kUnreachable) connected = false;
+  return {static_cast<double>((walls != 0).count()) / static_cast<double>(walls.size()), connected};
+}
+
+// The site presets' random walls: as often as the paper's (metres of wall per square metre of
+// floor, to the few per cent that overlaps change), and no free cell cut off, whereas the paper's
+// own layouts leave pockets.
+TEST(EnvLayout, SiteWallsAsOftenAsThePapersAndNeverCuttingACellOff) {
+  const auto survey = [](const EnvConfig& c, int episodes) {
+    Env env(c);
+    double fraction = 0.0;
+    int disconnected = 0;
+    for (int seed = 0; seed < episodes; ++seed) {
+      env.reset(static_cast<std::uint64_t>(seed));
+      const auto [f, connected] = wall_fraction_and_connected(env);
+      fraction += f / episodes;
+      disconnected += connected ? 0 : 1;
+    }
+    return std::pair<double, int>{fraction / c.cell_m, disconnected};  // wall metres per square metre
+  };
+  const auto [paper_fraction, paper_pockets] = survey(EnvConfig::preset("all_random"), 2000);
+  EXPECT_GT(paper_pockets, 0);
+  for (const EnvConfig& site : {EnvConfig::preset("room"), EnvConfig::preset("warehouse"),
+                                EnvConfig::preset("all_random").at_size(80, 80, 1.0),
+                                EnvConfig::preset("all_random").at_size(16, 64, 1.0)}) {
+    const auto [fraction, pockets] = survey(site, 200);
+    EXPECT_EQ(pockets, 0) << site.height << " x " << site.width;
+    EXPECT_GT(fraction, 0.85 * paper_fraction) << site.height << " x " << site.width;
+    EXPECT_LT(fraction, 1.15 * paper_fraction) << site.height << " x " << site.width;
+  }
+}
+
 TEST(EnvLayout, OtherGridSizes) {
   for (const auto& hw : std::vector<std::pair<int, int>>{{3, 3}, {3, 11}, {17, 4}, {128, 128}}) {
     EnvConfig c = EnvConfig::preset("all_random");

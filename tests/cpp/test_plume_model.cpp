@@ -337,3 +337,27 @@ TEST(PlumeField, NoWallsMeansAirflowEverywhere) {
 }
 
 }  // namespace
+
+// The plume's lengths are metres: a site at 0.5 m cells has, at every cell, the plume of the same
+// point at 1 m cells (to the last bit here: halving and doubling are exact).
+TEST(PlumeField, TheSamePlumeInMetresAtAnyCellSize) {
+  PlumeParams fine = default_params();
+  fine.cell_m = 0.5;
+  WallMap walls10 = WallMap::Zero(10, 10), walls20 = WallMap::Zero(20, 20);
+  walls10(5, 6) = 1;  // a wall of the same metres in both: 2 x 2 fine cells
+  walls20.block(10, 12, 2, 2).setConstant(1);
+  for (const double angle : {0.0, 0.3, 1.9, 4.4}) {
+    plume::PlumeField coarse_field(default_params(), 10, 10), fine_field(fine, 20, 20);
+    coarse_field.set_episode(&walls10, false, {2, 3}, angle);
+    fine_field.set_episode(&walls20, false, {4, 6}, angle);
+    for (int r = 0; r < 10; ++r)
+      for (int c = 0; c < 10; ++c) EXPECT_EQ(fine_field.at({2 * r, 2 * c}), coarse_field.at({r, c})) << r << ", " << c;
+    // Between the coarse cells the fine grid resolves the plume the coarse one cannot.
+    EXPECT_GT(fine_field.at({4, 7}), 0.0);
+  }
+  // WindFrame's distances are metres.
+  double x, y;
+  WindFrame(0.0, 0.25).coordinates({0, 0}, {0, 8}, &x, &y);
+  EXPECT_EQ(x, 2.0);
+  EXPECT_EQ(y, 0.0);
+}

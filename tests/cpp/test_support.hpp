@@ -113,7 +113,7 @@ inline bool reference_segment_blocked(const WallMap& walls, Cell a, Cell b) {
 // A_o from the free 4-neighbours' A_b, 0 on walls.
 inline plume::Field reference_lambda_field(const plume::PlumeParams& p, const WallMap& walls, Cell source,
                                            double wind_angle) {
-  const plume::WindFrame frame(wind_angle);
+  const plume::WindFrame cells(wind_angle);  // distances in cells, turned into metres below
   plume::Field out(walls.rows(), walls.cols());
   auto airflow = [&](Cell c) { return !plume::segment_blocked(walls, source, c); };
   for (int r = 0; r < walls.rows(); ++r)
@@ -132,7 +132,9 @@ inline plume::Field reference_lambda_field(const plume::PlumeParams& p, const Wa
         }
       }
       double x, y;
-      frame.coordinates(source, cell, &x, &y);
+      cells.coordinates(source, cell, &x, &y);
+      x *= p.cell_m;
+      y *= p.cell_m;
       out(r, c) = plume::expected_reading(p, x, y, ab, ao);
     }
   return out;

@@ -31,8 +31,9 @@ def fixed_wall_maps():
 def field_configs():
     """(name, EnvConfig) pairs covering presets, other plume parameters, sizes and fixed maps."""
     EnvConfig = plumeseek.EnvConfig
-    configs = [(name, EnvConfig.preset(name)) for name in plumeseek.PRESETS]
+    configs = [(name, EnvConfig.preset(name)) for name in plumeseek.PRESETS + ("room",)]
     configs += [
+        ("cells_0.3m", EnvConfig(height=15, width=17, cell_m=0.3, wall_length_max=8)),
         ("other_a", EnvConfig(a_w=0.3, a_d=1.2, a_c=0.05, a_r=0.7, a_s=3.0)),
         ("zero_width", EnvConfig(a_w=0.0, a_d=0.0, a_c=0.002, a_r=2.5, a_s=0.5)),
         ("short_plume", EnvConfig(a_w=2.0, a_d=0.1, a_c=1.0, a_r=1.0, a_s=7.0)),

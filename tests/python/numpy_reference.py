@@ -83,14 +83,14 @@ def config_dict(config=None, **overrides) -> dict:
 # ----------------------------------------------------------------------------------------------
 
 
-def wind_coordinates(rows, cols, source, angle):
-    """Downwind x and crosswind y (cell units) of cells (rows, cols) from `source`."""
+def wind_coordinates(rows, cols, source, angle, cell_m=1.0):
+    """Downwind x and crosswind y (metres, cells of cell_m) of cells (rows, cols) from `source`."""
     rows = np.asarray(rows, dtype=np.float64)
     cols = np.asarray(cols, dtype=np.float64)
     east = cols - source[1]
     north = source[0] - rows
     cos, sin = np.cos(angle), np.sin(angle)
-    return east * cos + north * sin, north * cos - east * sin
+    return (east * cos + north * sin) * cell_m, (north * cos - east * sin) * cell_m
 
 
 def eq4_7(x, y, a_b, a_o, a_w, a_d, a_c, a_r, a_s):
@@ -240,12 +240,12 @@ def around_edge_field(walls, a_b):
     return ~a_b & neighbour
 
 
-def expected_field(walls, source, angle, a_w, a_d, a_c, a_r, a_s):
+def expected_field(walls, source, angle, a_w, a_d, a_c, a_r, a_s, cell_m=1.0):
     """lambda over the grid (H, W), 0 on wall cells."""
     walls = np.asarray(walls, dtype=bool)
     h, w = walls.shape
     rows, cols = np.indices((h, w))
-    x, y = wind_coordinates(rows, cols, source, angle)
+    x, y = wind_coordinates(rows, cols, source, angle, cell_m)
     a_b = airflow_field(walls, source)
     a_o = around_edge_field(walls, a_b)
     lam = eq4_7(x, y, a_b, a_o, a_w, a_d, a_c, a_r, a_s)
@@ -256,7 +256,7 @@ def expected_field(walls, source, angle, a_w, a_d, a_c, a_r, a_s):
 def expected_field_for(config, walls, source, angle):
     """`expected_field` with the plume parameters of a config (EnvConfig, dict or preset name)."""
     c = config_dict(config)
-    return expected_field(walls, source, angle, c["a_w"], c["a_d"], c["a_c"], c["a_r"], c["a_s"])
+    return expected_field(walls, source, angle, c["a_w"], c["a_d"], c["a_c"], c["a_r"], c["a_s"], c.get("cell_m", 1.0))
 
 
 # ----------------------------------------------------------------------------------------------
@@ -317,6 +317,7 @@ class NumpyEnv:
         self.config = c
         self.height, self.width = int(c["height"]), int(c["width"])
         self.params = tuple(float(c[k]) for k in ("a_w", "a_d", "a_c", "a_r", "a_s"))
+        self.cell_m = float(c.get("cell_m", 1.0))
         self.rng = np.random.default_rng(seed)
         self.obs = np.zeros((4, self.height, self.width), dtype=np.float32)
         self.walls = np.zeros((self.height, self.width), dtype=bool)
@@ -424,8 +425,8 @@ class NumpyEnv:
             a_w, a_d, a_c, a_r, a_s = self.params
             east = cell[1] - self.source[1]
             north = self.source[0] - cell[0]
-            x = east * self._cos + north * self._sin
-            y = north * self._cos - east * self._sin
+            x = (east * self._cos + north * self._sin) * self.cell_m
+            y = (north * self._cos - east * self._sin) * self.cell_m
             a_b = a_o = False
             if self.has_walls and x >= 0.0 and a_c * x * x <= 1.0:  # both indicators multiply r_x
                 neighbours = [
@@ -444,7 +445,7 @@ class NumpyEnv:
         return lam
 
     def expected_reading_field(self):
-        return expected_field(self.walls, self.source, self.wind_angle, *self.params)
+        return expected_field(self.walls, self.source, self.wind_angle, *self.params, self.cell_m)
 
     def _observe(self):
         r, c = self.position

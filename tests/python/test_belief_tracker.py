@@ -52,6 +52,24 @@ def test_the_tracker_is_the_cpp_belief_to_1e_9_on_recorded_episodes(preset):
     assert steps > 200
 
 
+SITES = {"room": (EnvConfig.preset("room"), 6), "hall": (EnvConfig.preset("hall"), 2),
+         "warehouse": (EnvConfig.preset("warehouse"), 2),
+         "all_random_80x80": (EnvConfig.preset("all_random").at_size(80, 80, 1.0), 1),
+         "all_random_24x56_at_0.5m": (EnvConfig.preset("all_random").at_size(24, 56, 0.5), 1)}
+
+
+@pytest.mark.parametrize("site", SITES)
+def test_the_tracker_is_the_cpp_belief_to_1e_9_at_a_sites_size(site):
+    """The site presets and larger, non-square grids at other cell sizes: the plume in metres and
+    the walls' shadows the same in numpy as in C++, over whole searches."""
+    config, episodes = SITES[site]
+    steps = 0
+    for env, searcher, tracker in recorded_steps(config.replace(observation="belief"), episodes):
+        assert np.abs(tracker.probabilities - searcher.posterior).max() <= 1e-9
+        steps += 1
+    assert steps > 25 * episodes
+
+
 def test_a_map_too_large_to_precompute_computes_each_cell_on_first_use(monkeypatch):
     """Above PRECOMPUTE_CELLS the tracker computes a cell's lines of sight and expected readings
     when the robot first reads there: the same posterior, the walls' shadows included."""

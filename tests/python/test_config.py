@@ -27,7 +27,9 @@ def test_defaults_are_the_issue_numbers():
 
 def test_preset_names():
     assert plumeseek.PRESETS == ("all_random", "no_walls", "fixed_start")
-    assert tuple(EnvConfig.preset_names()) == plumeseek.PRESETS
+    assert plumeseek.SITE_PRESETS == ("room", "hall", "warehouse")
+    assert tuple(EnvConfig.preset_names()) == plumeseek.PRESETS + plumeseek.SITE_PRESETS
+    assert all(EnvConfig.preset(n).cell_m == 1.0 and not EnvConfig.preset(n).free_connected for n in plumeseek.PRESETS)
     all_random, no_walls, fixed_start = (EnvConfig.preset(n) for n in plumeseek.PRESETS)
     assert all_random == EnvConfig()
     assert no_walls.wall_mode == "none" and no_walls.start_mode == "random"
@@ -42,8 +44,8 @@ def test_preset_names():
 def test_dict_and_pickle_round_trips(name, config):
     d = config.to_dict()
     assert set(d) == {
-        "height", "width", "episode_length", "a_w", "a_d", "a_c", "a_r", "a_s", "wall_mode",
-        "wall_segments_min", "wall_segments_max", "wall_length_min", "wall_length_max", "fixed_walls",
+        "height", "width", "episode_length", "cell_m", "a_w", "a_d", "a_c", "a_r", "a_s", "wall_mode",
+        "wall_segments_min", "wall_segments_max", "wall_length_min", "wall_length_max", "free_connected", "fixed_walls",
         "start_mode", "start_row", "start_col", "source_mode", "source_row", "source_col", "min_start_distance", "success_distance",
         "reward_success", "reward_failure", "reward_step", "trajectory", "observation", "wind_offset_deg", "wind_noise_deg",
         "wind_drift_deg", "sensor_background", "sensor_gain", "sensor_dropout",

@@ -39,7 +39,7 @@ void SourceBelief::reset(const EnvConfig& config, const WallMap& walls, Cell sta
   params_ = PlumeParams::from(config);
   hypotheses_ = hypotheses;
   hypothesis_wind_.clear();
-  for (const PlumeHypothesis& p : hypotheses_) hypothesis_wind_.emplace_back(wind_angle - p.wind_offset_deg * kRadiansPerDegree);
+  for (const PlumeHypothesis& p : hypotheses_) hypothesis_wind_.emplace_back(wind_angle - p.wind_offset_deg * kRadiansPerDegree, config.cell_m);
   walls_ = &walls;
   has_walls_ = (walls != 0).any();
   width_ = config.width;

@@ -119,6 +119,7 @@ void EnvConfig::validate() const {
                                 std::to_string(kMaxDistanceCells) + " cells (it keeps the walking distance of every pair), got " +
                                 std::to_string(height) + " x " + std::to_string(width));
   if (episode_length < 1) fail("episode_length", episode_length, "must be >= 1");
+  require_positive("cell_m", cell_m);
   require_non_negative("a_w", a_w);
   require_non_negative("a_d", a_d);
   require_positive("a_c", a_c);
@@ -184,8 +185,13 @@ void EnvConfig::validate() const {
   if (wall_mode == WallMode::kFixed) validate_fixed_walls(*this);
 }
 
-const std::vector<std::string>& EnvConfig::preset_names() {
+const std::vector<std::string>& EnvConfig::paper_preset_names() {
   static const std::vector<std::string> names = {"all_random", "no_walls", "fixed_start"};
+  return names;
+}
+
+const std::vector<std::string>& EnvConfig::preset_names() {
+  static const std::vector<std::string> names = {"all_random", "no_walls", "fixed_start", "room", "hall", "warehouse"};
   return names;
 }
 
@@ -203,7 +209,43 @@ EnvConfig EnvConfig::preset(const std::string& name) {
     config.start_col = 3;
     return config;
   }
-  throw std::invalid_argument("unknown preset '" + name + "': expected one of all_random, no_walls, fixed_start");
+  if (name == "room") return config.at_size(20, 20, 0.5);  // all_random's room at finer cells
+  if (name == "hall") return preset("no_walls").at_size(40, 40, 1.0);
+  if (name == "warehouse") return config.at_size(40, 40, 1.0);
+  std::string known;
+  for (const std::string& n : preset_names()) known += (known.empty() ? "" : ", ") + n;
+  throw std::invalid_argument("unknown preset '" + name + "': expected one of " + known);
+}
+
+EnvConfig EnvConfig::at_size(int new_height, int new_width, double new_cell_m) const {
+  if (wall_mode == WallMode::kFixed || start_mode == StartMode::kFixed || source_mode == SourceMode::kFixed)
+    throw std::invalid_argument("at_size: a world with fixed walls, start or source belongs to its grid; give a world with random ones");
+  EnvConfig out = *this;
+  out.height = new_height;
+  out.width = new_width;
+  out.cell_m = new_cell_m;
+  require_range("height", new_height, kMinGridSize, kMaxGridSize);
+  require_range("width", new_width, kMinGridSize, kMaxGridSize);
+  require_positive("cell_m", new_cell_m);
+  // Lengths in cells here, as cells of the new size: the same metres.
+  const double length_scale = cell_m / new_cell_m;
+  const auto in_new_cells = [&](int cells_here, int at_least) {
+    return std::max(at_least, static_cast<int>(std::lround(cells_here * length_scale)));
+  };
+  out.success_distance = in_new_cells(success_distance, 0);
+  out.min_start_distance = std::max(out.success_distance + 1, in_new_cells(min_start_distance, 1));
+  const double area_scale = (static_cast<double>(new_height) * new_width * new_cell_m * new_cell_m) /
+                            (static_cast<double>(height) * width * cell_m * cell_m);
+  out.episode_length = static_cast<int>(std::lround(episode_length * static_cast<double>(new_height + new_width) / (height + width)));
+  if (wall_mode == WallMode::kRandom) {
+    out.wall_segments_min = static_cast<int>(std::lround(wall_segments_min * area_scale));
+    out.wall_segments_max = std::max(out.wall_segments_min, static_cast<int>(std::lround(wall_segments_max * area_scale)));
+    out.wall_length_min = std::min(std::min(new_height, new_width), in_new_cells(wall_length_min, 1));
+    out.wall_length_max = std::max(out.wall_length_min, in_new_cells(wall_length_max, 1));
+    out.free_connected = true;
+  }
+  out.validate();
+  return out;
 }
 
 }  // namespace plume

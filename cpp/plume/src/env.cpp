@@ -141,6 +141,15 @@ bool Env::reachable(Cell from, Cell to) {
   return false;
 }
 
+bool Env::free_cells_connected() {
+  int free = 0, first = -1;
+  for (int i = 0; i < cells_; ++i)
+    if (walls_.data()[i] == 0 && free++ == 0) first = i;
+  if (free == 0) return false;
+  reachable({first / config_.width, first % config_.width}, {-1, -1});
+  return static_cast<int>(bfs_queue_.size()) == free;
+}
+
 void Env::draw_layout(Rng& rng) {
   for (int attempt = 0; attempt < kMaxLayoutAttempts; ++attempt) {
     switch (config_.wall_mode) {
@@ -152,6 +161,7 @@ void Env::draw_layout(Rng& rng) {
       case WallMode::kRandom:
         draw_random_walls(rng);
         has_walls_ = (walls_ != 0).any();
+        if (config_.free_connected && has_walls_ && !free_cells_connected()) continue;
         break;
     }
     if (config_.source_mode == SourceMode::kFixed) {
@@ -172,7 +182,8 @@ void Env::draw_layout(Rng& rng) {
     return;
   }
   throw std::runtime_error("could not draw a valid episode (free, reachable source and start at distance >= " +
-                           std::to_string(config_.min_start_distance) + ") in " +
+                           std::to_string(config_.min_start_distance) +
+                           (config_.free_connected ? ", every free cell connected" : "") + ") in " +
                            std::to_string(kMaxLayoutAttempts) + " attempts: check the wall and start settings");
 }
 

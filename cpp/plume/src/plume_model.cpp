@@ -22,7 +22,7 @@ double expected_reading(const PlumeParams& p, double x, double y, bool airflow, 
   return p.a_s * (plume + r_m);
 }
 
-WindFrame::WindFrame(double angle) : cos_angle(std::cos(angle)), sin_angle(std::sin(angle)) {}
+WindFrame::WindFrame(double angle, double cell_m) : cos_angle(std::cos(angle) * cell_m), sin_angle(std::sin(angle) * cell_m) {}
 
 void WindFrame::coordinates(Cell source, Cell cell, double* x, double* y) const {
   const double east = cell.col - source.col;
@@ -43,7 +43,7 @@ void PlumeField::set_episode(const WallMap* walls, bool has_walls, Cell source, 
   has_walls_ = has_walls;
   source_ = source;
   wind_angle_ = wind_angle;
-  wind_ = WindFrame(wind_angle);
+  wind_ = WindFrame(wind_angle, params_.cell_m);
   if (++epoch_ == 0) {  // wrapped after 2^32 episodes: clear the stamps once
     for (CachedLambda& entry : lambda_) entry.epoch = 0;
     std::fill(airflow_epoch_.begin(), airflow_epoch_.end(), 0);

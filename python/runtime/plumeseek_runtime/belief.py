@@ -18,6 +18,8 @@ from collections import deque
 import numpy as np
 
 PLUME_FIELDS = ("a_w", "a_d", "a_c", "a_r", "a_s")
+# Metres per cell, in which the plume's lengths are read; files from before it was recorded had 1 m.
+CELL_FIELD, CELL_DEFAULT = "cell_m", 1.0
 RULE_FIELDS = ("min_start_distance", "success_distance")
 MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))  # up, down, left, right
 # Up to this many cells, every line of sight and every expected reading is computed when the
@@ -102,8 +104,9 @@ class BeliefTracker:
     reading)`` once per reading (the start's first), then ``probabilities`` is the belief
     channel of the observation, row-major (H, W) float64.
 
-    model: the plume parameters a_w, a_d, a_c, a_r, a_s and the rules min_start_distance and
-    success_distance (an EnvConfig as a dict, as a policy's metadata ``env_config`` holds them);
+    model: the plume parameters a_w, a_d, a_c, a_r, a_s, the cell size cell_m (1 m if absent) and
+    the rules min_start_distance and success_distance (an EnvConfig as a dict, as a policy's
+    metadata ``env_config`` holds them);
     walls: (H, W) of 0/1, 1 a wall; start: the free cell the search begins at; wind_angle: the
     measured wind direction at the start, radians counter-clockwise from +column.
     """
@@ -117,7 +120,9 @@ class BeliefTracker:
             raise ValueError(f"wind_angle must be a finite number of radians, got {wind_angle!r}")
         self.a_w, self.a_d, self.a_c, self.a_r, self.a_s = (float(model[k]) for k in PLUME_FIELDS)
         self.success_distance = int(model["success_distance"])
-        self.cos, self.sin = math.cos(wind_angle), math.sin(wind_angle)
+        cell_m = float(model.get(CELL_FIELD, CELL_DEFAULT))
+        # Distances in metres, multiplied out as the C++ WindFrame does.
+        self.cos, self.sin = math.cos(wind_angle) * cell_m, math.sin(wind_angle) * cell_m
         self.has_walls = bool(self.walls.any())
         cells = self.height * self.width
         self.rows, self.cols = np.divmod(np.arange(cells), self.width)
@@ -254,6 +259,9 @@ def check_model(model) -> dict:
         if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
                 or (value <= 0 if positive else value < 0)):
             raise ValueError(f"model field {key} must be a finite number {'> 0' if positive else '>= 0'}, got {value!r}")
+    cell_m = model.get(CELL_FIELD, CELL_DEFAULT)
+    if isinstance(cell_m, bool) or not isinstance(cell_m, (int, float)) or not math.isfinite(cell_m) or cell_m <= 0:
+        raise ValueError(f"model field {CELL_FIELD} must be a finite number > 0 (metres per cell), got {cell_m!r}")
     for key in RULE_FIELDS:
         value = model[key]
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:

@@ -8,7 +8,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['ACTIONS', 'CHANNELS', 'Env', 'EnvConfig', 'MAX_GRID_SIZE', 'MAX_STREAM_SEED', 'MIN_GRID_SIZE', 'NUM_ACTIONS', 'OBSERVATIONS', 'PRESETS', 'Policy', 'RANDOMIZABLE_FIELDS', 'ReadingSearcher', 'SourceBelief', 'TRAJECTORY_CURRENT', 'TRAJECTORY_ENCODINGS', 'TRAJECTORY_VISITED', 'VecEnv', 'bfs_distances', 'evaluate_baseline', 'greedy_move', 'make_policy', 'policy_names', 'policy_seed', 'seed_stream_of', 'segment_blocked', 'stream_episode_seed', 'train_episode_seed']
+__all__: list[str] = ['ACTIONS', 'CHANNELS', 'Env', 'EnvConfig', 'MAX_GRID_SIZE', 'MAX_STREAM_SEED', 'MIN_GRID_SIZE', 'NUM_ACTIONS', 'OBSERVATIONS', 'PRESETS', 'Policy', 'RANDOMIZABLE_FIELDS', 'ReadingSearcher', 'SITE_PRESETS', 'SourceBelief', 'TRAJECTORY_CURRENT', 'TRAJECTORY_ENCODINGS', 'TRAJECTORY_VISITED', 'VecEnv', 'bfs_distances', 'evaluate_baseline', 'greedy_move', 'make_policy', 'policy_names', 'policy_seed', 'seed_stream_of', 'segment_blocked', 'stream_episode_seed', 'train_episode_seed']
 class EnvConfig:
     __hash__: typing.ClassVar[None] = None
     a_c: float
@@ -16,8 +16,10 @@ class EnvConfig:
     a_r: float
     a_s: float
     a_w: float
+    cell_m: float
     episode_length: int
     fixed_walls: numpy.typing.NDArray[numpy.bool_]
+    free_connected: bool
     height: int
     min_start_distance: int
     reward_failure: float
@@ -47,6 +49,10 @@ class EnvConfig:
     @staticmethod
     def from_dict(arg0: dict) -> EnvConfig:
         ...
+    def at_size(self, height: typing.SupportsInt | typing.SupportsIndex, width: typing.SupportsInt | typing.SupportsIndex, cell_m: typing.SupportsFloat | typing.SupportsIndex) -> EnvConfig:
+        """
+        This world as a site of height x width cells of cell_m metres: the same plume in metres, random walls as often and as long, never cutting a free cell off, the start and success distances in metres, and an episode length in proportion to height + width.
+        """
     @staticmethod
     def preset(name: str) -> EnvConfig:
         ...
@@ -304,6 +310,7 @@ MIN_GRID_SIZE: int = 3
 NUM_ACTIONS: int = 4
 OBSERVATIONS: tuple[str, ...] = ('belief', 'belief_distance', 'paper')
 PRESETS: tuple[str, ...] = ('all_random', 'no_walls', 'fixed_start')
+SITE_PRESETS: tuple[str, ...] = ('room', 'hall', 'warehouse')
 RANDOMIZABLE_FIELDS: tuple[str, ...] = ('a_w', 'a_d', 'a_s', 'wind_offset_deg', 'wind_noise_deg', 'wind_drift_deg', 'sensor_background', 'sensor_gain', 'sensor_dropout')
 TRAJECTORY_CURRENT: float = 1.0
 TRAJECTORY_ENCODINGS: tuple[str, ...] = ('paper', 'visits')

@@ -8,7 +8,7 @@ import json
 import sys
 import time
 
-from plumeseek._core import OBSERVATIONS, PRESETS
+from plumeseek._core import OBSERVATIONS, PRESETS, SITE_PRESETS
 from plumeseek.evaluation import BASELINES, ESCAPE_VISITS, MARGINAL, MARGINALISING, REVISIT_PENALTIES, evaluate, marginal_prior, play_one
 from plumeseek.reproduce import MAKE_RUN_UPDATES
 from plumeseek.robustness import add_prior_options, add_robustness_parser
@@ -45,7 +45,7 @@ def add_randomize_option(parser: argparse.ArgumentParser, help: str) -> None:
 
 def add_world_options(parser: argparse.ArgumentParser, config_help: str, repeat: bool = False) -> None:
     """--config PRESET (repeatable where a command runs several), or --world FILE.toml; then --set."""
-    parser.add_argument("--config", choices=PRESETS, action="append" if repeat else "store", default=None, help=config_help)
+    parser.add_argument("--config", choices=PRESETS + SITE_PRESETS, action="append" if repeat else "store", default=None, help=config_help)
     parser.add_argument("--world", dest="world_file", metavar="FILE.toml", default=None,
                         help="a world file: a preset and the fields it changes, walls as text or a ROS map (docs/worlds.md)")
     parser.add_argument("--set", dest="sets", metavar="FIELD=VALUE", action="append", default=None,

@@ -84,6 +84,10 @@ def parse_set(text: str) -> tuple[str, object]:
     if name == "fixed_walls":
         raise ValueError("--set fixed_walls: draw walls in a world file (walls = ... or map = ...), see docs/worlds.md")
     kind = type(FIELD_DEFAULTS[name])
+    if kind is bool:
+        if value.lower() not in ("true", "false"):
+            raise ValueError(f"--set {text}: {name} takes true or false, got {value!r}")
+        return name, value.lower() == "true"
     try:
         typed = kind(value) if kind is str else (int(value) if kind is int else float(value))
     except ValueError:
@@ -160,7 +164,7 @@ def load_world(path: str | os.PathLike) -> World:
             if name in fields:
                 raise ValueError(f"{where(name)}: {name} comes from the map; give one or the other")
         walls, map_info = read_ros_map(path.parent / map_file, fields, where)
-        fields.update(wall_mode="fixed", fixed_walls=walls)
+        fields.update(wall_mode="fixed", fixed_walls=walls, cell_m=_map_cell_m(where, map_info, fields))
     world = World(path.stem, preset, fields, str(path), map_info)
     try:
         world.env_config()
@@ -171,6 +175,22 @@ def load_world(path: str | os.PathLike) -> World:
             key = "walls" if walls_text is not None else "map" if map_file is not None else key
         raise ValueError(f"{where(key) if key else path}: {error}") from None
     return world
+
+
+def _map_cell_m(where: "_Locator", map_info: dict, fields: dict) -> float:
+    """The cell size a ROS map gives its world: square cells only, and the world file's cell_m,
+    if it gives one, must agree with it."""
+    tall, wide = map_info["cell_m"]
+    rows, cols = map_info["pixels"]
+    if not math.isclose(tall, wide, rel_tol=1e-6):
+        raise ValueError(f"{where('map')}: the map's cells would be {tall:g} m tall and {wide:g} m wide ({rows} x {cols} pixels "
+                         f"on a {fields['height']} x {fields['width']} grid): cells must be square, so give height and width "
+                         f"in the image's proportions")
+    given = fields.get("cell_m")
+    if given is not None and not math.isclose(given, tall, rel_tol=1e-6):
+        raise ValueError(f"{where('cell_m')}: cell_m = {given:g} disagrees with the map's cells of {tall:g} m "
+                         f"(resolution {map_info['resolution_m']:g} m, {rows / int(fields['height']):g} pixels per cell)")
+    return tall
 
 
 class _Locator:
@@ -193,10 +213,11 @@ def _checked_value(where: str, name: str, value):
         return value  # fixed_walls as an array of 0/1 rows: EnvConfig checks it
     kind = type(FIELD_DEFAULTS[name])
     ok = (isinstance(value, str) if kind is str else
+          isinstance(value, bool) if kind is bool else
           isinstance(value, int) and not isinstance(value, bool) if kind is int else
           isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value))
     if not ok:
-        expected = {str: "a string", int: "an integer", float: "a finite number"}[kind]
+        expected = {str: "a string", bool: "true or false", int: "an integer", float: "a finite number"}[kind]
         raise ValueError(f"{where}: {name} must be {expected}, got {value!r}")
     return float(value) if kind is float else value
 

@@ -51,11 +51,15 @@ struct PLUME_API EnvConfig {
   int height = 10;
   int width = 10;
   int episode_length = 100;
+  // What a cell measures. The plume's lengths are in metres, so one site at 0.5 m and at 1 m
+  // cells has the same plume; at 1 m (the paper's grid) metres and cells are the same numbers.
+  double cell_m = 1.0;
 
-  // Plume model, the paper's Eq. 4-7 (calibrated defaults: docs/calibration.md).
-  double a_w = 1.0;  // plume width at the source
-  double a_d = 0.4;  // plume widening per cell downwind
-  double a_c = 0.01; // decay along the wind: r_x = 1 - a_c x^2
+  // Plume model, the paper's Eq. 4-7 (calibrated defaults: docs/calibration.md), with x and y
+  // the downwind and crosswind distances in metres.
+  double a_w = 1.0;  // plume width at the source (m)
+  double a_d = 0.4;  // plume widening per metre downwind
+  double a_c = 0.01; // decay along the wind: r_x = 1 - a_c x^2 (the plume ends a_c^(-1/2) m downwind)
   double a_r = 1.5;  // random-walk (molecular) term: r_m = 1 / (a_r (x^2 + y^2 + 1))
   double a_s = 1.0;  // release rate
 
@@ -64,6 +68,9 @@ struct PLUME_API EnvConfig {
   int wall_segments_max = 3;
   int wall_length_min = 2;
   int wall_length_max = 5;
+  // Random walls never cut a free cell off: a layout that would is drawn again, so every free
+  // cell is reachable from every other (off in the paper's presets, whose layouts it would change).
+  bool free_connected = false;
   WallMap fixed_walls;  // used when wall_mode == kFixed; must be height x width
 
   StartMode start_mode = StartMode::kRandom;
@@ -101,9 +108,17 @@ struct PLUME_API EnvConfig {
   // Throws std::invalid_argument naming the first invalid field and its value.
   void validate() const;
 
-  // "all_random", "no_walls" or "fixed_start"; throws std::invalid_argument otherwise.
+  // A preset by name, one of preset_names(); throws std::invalid_argument otherwise.
   static EnvConfig preset(const std::string& name);
+  // The paper's three (10 x 10, 1 m cells), then the worlds at a site's size.
   static const std::vector<std::string>& preset_names();
+  static const std::vector<std::string>& paper_preset_names();
+  // This world (a room of height x width cells of cell_m) as a site of the given size and cell:
+  // the same plume in metres; random walls as often (segments per square metre) and as long (in
+  // metres) as here, never cutting a free cell off; the start and success distances the same in
+  // metres; and an episode length in proportion to height + width. Fixed walls, start or source
+  // are refused (they belong to one grid).
+  EnvConfig at_size(int new_height, int new_width, double new_cell_m) const;
 
   int cells() const { return height * width; }
   int channels() const {

@@ -91,7 +91,10 @@ class PLUME_API Env {
   void draw_layout(Rng& rng);
   void draw_random_walls(Rng& rng);
   bool draw_free_cell(Rng& rng, Cell* out);
+  // Breadth-first from `from` through free cells, stopping at `to`: whether it got there
+  // (bfs_queue_ then holds the cells it reached).
   bool reachable(Cell from, Cell to);
+  bool free_cells_connected();
   void observe_current_cell();
 
   EnvConfig base_;    // the world as given, before any randomized field is drawn

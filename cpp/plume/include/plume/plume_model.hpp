@@ -13,10 +13,11 @@ namespace plume {
 
 struct PlumeParams {
   double a_w, a_d, a_c, a_r, a_s;
-  static PlumeParams from(const EnvConfig& c) { return {c.a_w, c.a_d, c.a_c, c.a_r, c.a_s}; }
+  double cell_m = 1.0;  // metres per cell: WindFrame's distances are in metres
+  static PlumeParams from(const EnvConfig& c) { return {c.a_w, c.a_d, c.a_c, c.a_r, c.a_s, c.cell_m}; }
 };
 
-// Eq. 4-7 for a cell at downwind distance x and crosswind distance y from the source.
+// Eq. 4-7 for a cell at downwind distance x and crosswind distance y (metres) from the source.
 // airflow (A_b) and around_edge (A_o) are the wall indicators. r_y is evaluated only where
 // r_x > 0, so the plume width a_w + a_d x is never divided by where x < 0.
 PLUME_API double expected_reading(const PlumeParams& p, double x, double y, bool airflow, bool around_edge);
@@ -24,9 +25,9 @@ PLUME_API double expected_reading(const PlumeParams& p, double x, double y, bool
 // Wind angle convention: radians counter-clockwise from the +column direction ("east"), with
 // rows growing downward ("south"); the wind blows toward that direction.
 struct PLUME_API WindFrame {
-  double cos_angle, sin_angle;
-  explicit WindFrame(double angle);
-  // Downwind (x) and crosswind (y) distances, in cells, of `cell` from `source`.
+  double cos_angle, sin_angle;  // each times cell_m
+  explicit WindFrame(double angle, double cell_m = 1.0);
+  // Downwind (x) and crosswind (y) distances, in metres, of `cell` from `source`.
   void coordinates(Cell source, Cell cell, double* x, double* y) const;
 };
 
@@ -60,7 +61,7 @@ class PLUME_API PlumeField {
   bool has_walls_ = false;
   Cell source_;
   double wind_angle_ = 0.0;
-  WindFrame wind_{0.0};
+  WindFrame wind_{0.0, 1.0};
   // Epoch stamps make invalidation O(1) per episode, whatever the grid size.
   std::uint32_t epoch_ = 0;
   // Value and stamp side by side: one cache line per lookup on the hot path.
