@@ -859,6 +859,51 @@ TEST(SourceBelief, RefusesABrokenSensorReadingAndAnOffGridCell) {
   EXPECT_NEAR(total, 1.0, 1e-12);
 }
 
+// Its columns are a bounded cache: a whole search on a large grid, and one belief reused on
+// grids of other sizes, give the posterior of beliefs that never evict (fresh ones per step).
+TEST(SourceBelief, ABoundedColumnCacheChangesNothingAcrossSearchesAndGrids) {
+  plume::SourceBelief reused;
+  std::size_t total = 0;
+  for (const plume::EnvConfig& c : {EnvConfig::preset("warehouse"), EnvConfig::preset("all_random"),
+                                    EnvConfig::preset("room"), EnvConfig::preset("all_random").at_size(60, 30, 1.0)}) {
+    plume::Env env(c);
+    env.reset(5);
+    reused.reset(env);
+    plume::SourceBelief fresh;
+    fresh.reset(env);
+    plume::Rng moves(3);
+    std::vector<std::pair<plume::Cell, int>> readings;
+    for (int step = 0; step < 300 && !env.done(); ++step) {
+      reused.observe(env.position(), env.last_reading());
+      readings.emplace_back(env.position(), env.last_reading());
+      for (int a = 0; a < plume::kNumActions; ++a)  // the searcher asks for the cells around
+        if (plume::is_free(env.walls(), plume::moved(env.position(), a))) reused.lambda_at(plume::moved(env.position(), a));
+      int action = static_cast<int>(moves.below(plume::kNumActions));
+      while (!plume::is_free(env.walls(), plume::moved(env.position(), action))) action = (action + 1) % plume::kNumActions;
+      env.step(action);
+    }
+    fresh.reset(env.config(), env.walls(), env.start(), env.wind_angle());
+    for (const auto& [cell, reading] : readings) fresh.observe(cell, reading);
+    EXPECT_EQ(reused.probabilities(), fresh.probabilities()) << c.height << " x " << c.width;
+    total += readings.size();
+  }
+  EXPECT_GT(total, 4u * plume::SourceBelief::kCachedColumns);  // the cache filled and evicted
+}
+
+TEST(SourceBelief, RefusesHypothesesThatWouldNeedMoreMemoryThanItsLimit) {
+  EnvConfig c;
+  c.height = c.width = plume::kMaxGridSize;
+  const plume::WallMap walls = plume::WallMap::Zero(c.height, c.width);
+  plume::SourceBelief belief;
+  try {
+    belief.reset(c, walls, {0, 0}, 0.0, std::vector<plume::PlumeHypothesis>(400));
+    ADD_FAILURE() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("hypotheses: 400 of them on a 128 x 128 grid need"), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW(belief.reset(c, walls, {0, 0}, 0.0, std::vector<plume::PlumeHypothesis>(4)));
+}
+
 }  // namespace
 
 namespace {

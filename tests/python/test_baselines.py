@@ -519,3 +519,31 @@ def test_greedy_move_from_a_robots_neighbour_readings():
         plumeseek._core.greedy_move(walls, (2, 2), [0, -1, 0, 0])
     with pytest.raises(ValueError, match=r"position \(1, 2\) is off the map or on a wall"):
         plumeseek._core.greedy_move(walls, (1, 2), [0, 0, 0, 0])
+
+
+@pytest.mark.parametrize("preset", ["all_random", "room", "warehouse"])
+def test_score_move_is_the_same_with_one_hypothesis_and_two_copies_of_it(preset):
+    """One hypothesis takes score_move's running sums (no logarithm per cell and reading); two
+    equal hypotheses split every cell into two pairs and take the per-cell logarithms. Along
+    searches at the paper's size and a site's, both give the same scores."""
+    env = Env(EnvConfig.preset(preset))
+    one, two = SourceBelief(), SourceBelief()
+    scored = 0
+    for seed in range(4):
+        env.reset(plumeseek.stream_episode_seed("test", 0, seed))
+        one.reset(env)
+        two.reset(env, hypotheses=[(1.0, 0.0, 0.0), (1.0, 0.0, 0.0)])
+        player = make_policy("space_aware_infotaxis")
+        player.begin_episode(env, policy_seed(env.episode_seed))
+        while not env.done and env.steps < 60:
+            for belief in (one, two):
+                belief.observe(*env.position, env.last_reading)
+            row, col = env.position
+            for move in ((row - 1, col), (row + 1, col), (row, col - 1), (row, col + 1)):
+                if 0 <= move[0] < env.config.height and 0 <= move[1] < env.config.width and not env.walls[move]:
+                    a, b = one.score_move(*move), two.score_move(*move)
+                    for key in a:
+                        assert a[key] == pytest.approx(b[key], rel=1e-11, abs=1e-12), (key, seed, env.steps)
+                    scored += 1
+            env.step(player.act(env))
+    assert scored > 150

@@ -80,6 +80,14 @@ def test_a_map_too_large_to_precompute_computes_each_cell_on_first_use(monkeypat
     for env, searcher, tracker in recorded_steps(config, 10):
         assert len(tracker.blocked) < env.walls.size and len(tracker.columns) < env.walls.size
         assert np.abs(tracker.probabilities - searcher.posterior).max() <= 1e-9
+    # ... and keeps only the CACHED_TARGETS cells used last, recomputing the others.
+    monkeypatch.setattr(belief, "CACHED_TARGETS", 4)
+    steps = 0
+    for env, searcher, tracker in recorded_steps(config, 10, policy="random"):
+        assert len(tracker.blocked) <= 4 and len(tracker.columns) <= 4
+        assert np.abs(tracker.probabilities - searcher.posterior).max() <= 1e-9
+        steps += 1
+    assert steps > 40
 
 
 def test_random_moves_and_a_perturbed_world_agree_too():

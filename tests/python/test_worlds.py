@@ -193,3 +193,32 @@ def test_a_sweep_takes_world_files_as_configurations(tmp_path):
     assert [t.name for t in trials] == ["room-seed0", "room-seed1", "no_walls-seed0", "no_walls-seed1"]
     assert trials[0].config == "room" and trials[0].train_config.env_config() == room.env_config()
     assert trials[2].train_config.world == {}
+
+
+def test_a_ros_map_world_takes_its_cell_size_from_the_map(tmp_path):
+    """0.1 m pixels, 2 per cell: 0.2 m cells, and the plume read in metres on them; a cell_m that
+    says otherwise, or a grid whose cells would not be square, is refused naming both sizes."""
+    pixels = np.full((6, 8), 254, np.uint8)
+    world = load_world(ros_map(tmp_path, pixels))
+    assert world.env_config().cell_m == pytest.approx(0.2)
+    agreeing = (tmp_path / "world.toml").read_text() + "cell_m = 0.2\n"
+    assert load_world(write(tmp_path, agreeing)).env_config().cell_m == pytest.approx(0.2)
+    with pytest.raises(ValueError, match=r"world\.toml:5: cell_m = 0\.5 disagrees with the map's cells of 0\.2 m "
+                                         r"\(resolution 0\.1 m, 2 pixels per cell\)"):
+        load_world(write(tmp_path, agreeing.replace("cell_m = 0.2", "cell_m = 0.5")))
+    Image.fromarray(np.full((6, 12), 254, np.uint8), "L").save(tmp_path / "map.png")
+    with pytest.raises(ValueError, match=r"world\.toml:2: the map's cells would be 0\.2 m tall and 0\.3 m wide \(6 x 12 "
+                                         r"pixels on a 3 x 4 grid\): cells must be square"):
+        load_world(write(tmp_path, agreeing.replace("cell_m = 0.2\n", "")))
+
+
+def test_bool_fields_from_set_and_world_files(tmp_path):
+    world = world_from_args("all_random", None, ["free_connected=true"])
+    assert world.env_config().free_connected is True
+    with pytest.raises(ValueError, match=r"--set free_connected=yes: free_connected takes true or false, got 'yes'"):
+        world_from_args("all_random", None, ["free_connected=yes"])
+    assert load_world(write(tmp_path, 'preset = "all_random"\nfree_connected = true\n')).env_config().free_connected
+    with pytest.raises(ValueError, match=r"world\.toml:2: free_connected must be true or false, got 1"):
+        load_world(write(tmp_path, 'preset = "all_random"\nfree_connected = 1\n'))
+    with pytest.raises(ValueError, match=r"EnvConfig\.cell_m must be finite and > 0, got -1"):
+        world_from_args("all_random", None, ["cell_m=-1"])

@@ -36,6 +36,13 @@ void SourceBelief::reset(const EnvConfig& config, const WallMap& walls, Cell sta
     if (!(std::isfinite(p.background) && p.background >= 0.0))
       throw std::invalid_argument(name + "background must be finite and >= 0, got " + std::to_string(p.background));
   }
+  const double bytes = static_cast<double>(config.cells()) * static_cast<double>(hypotheses.size()) * sizeof(double) *
+                       (kCachedColumns + 10) + static_cast<double>(config.cells()) * sizeof(double);  // + joint, scratch and score_move's
+  if (bytes > kMaxBytes)
+    throw std::invalid_argument("hypotheses: " + std::to_string(hypotheses.size()) + " of them on a " + std::to_string(config.height) +
+                                " x " + std::to_string(config.width) + " grid need " + std::to_string(static_cast<long long>(bytes / (1 << 20))) +
+                                " MiB of belief, more than its limit of " + std::to_string(static_cast<long long>(kMaxBytes / (1 << 20))) +
+                                " MiB: give fewer hypotheses or a smaller grid");
   params_ = PlumeParams::from(config);
   hypotheses_ = hypotheses;
   hypothesis_wind_.clear();
@@ -46,12 +53,8 @@ void SourceBelief::reset(const EnvConfig& config, const WallMap& walls, Cell sta
   success_distance_ = config.success_distance;
   const auto cells = static_cast<std::size_t>(config.cells());
   belief_.assign(cells, 0.0);
-  if (columns_.size() != cells) {
-    columns_.assign(cells, {});  // each column allocated on first use: visited cells are few
-    column_epoch_.assign(cells, 0);
-    epoch_ = 0;
-  }
-  invalidate_columns();
+  invalidate_columns();  // before the cache's map takes this grid's size
+  if (slot_of_cell_.size() != cells) slot_of_cell_.assign(cells, -1);
   const std::vector<int> distance = bfs_distances(*walls_, start);
   double total = 0.0;
   for (std::size_t i = 0; i < cells; ++i) {
@@ -73,10 +76,25 @@ const std::vector<double>& SourceBelief::lambda_at(Cell cell) {
   if (walls_ == nullptr) throw std::logic_error("SourceBelief: call reset(env) first");
   if (!in_bounds(*walls_, cell))
     throw std::invalid_argument("cell (" + std::to_string(cell.row) + ", " + std::to_string(cell.col) + ") is off the grid");
-  const std::size_t c = static_cast<std::size_t>(cell.row * width_ + cell.col);
-  std::vector<double>& column = columns_[c];
-  if (column_epoch_[c] == epoch_) return column;
-  column_epoch_[c] = epoch_;
+  const int c = cell.row * width_ + cell.col;
+  if (const int slot = slot_of_cell_[static_cast<std::size_t>(c)]; slot >= 0) {
+    slot_used_[static_cast<std::size_t>(slot)] = ++uses_;
+    return columns_[static_cast<std::size_t>(slot)];
+  }
+  std::size_t slot = 0;
+  if (columns_.size() < static_cast<std::size_t>(kCachedColumns)) {
+    slot = columns_.size();
+    columns_.emplace_back();
+    cell_of_slot_.push_back(-1);
+    slot_used_.push_back(0);
+  } else {
+    slot = static_cast<std::size_t>(std::min_element(slot_used_.begin(), slot_used_.end()) - slot_used_.begin());
+  }
+  if (cell_of_slot_[slot] >= 0) slot_of_cell_[static_cast<std::size_t>(cell_of_slot_[slot])] = -1;
+  cell_of_slot_[slot] = c;
+  slot_of_cell_[static_cast<std::size_t>(c)] = static_cast<int>(slot);
+  slot_used_[slot] = ++uses_;
+  std::vector<double>& column = columns_[slot];
   const std::size_t cells = belief_.size();
   column.resize(joint_.size());
   for (std::size_t i = 0; i < cells; ++i) {
@@ -168,10 +186,11 @@ void SourceBelief::set_probabilities(const std::vector<double>& p) {
 }
 
 void SourceBelief::invalidate_columns() {
-  if (++epoch_ == 0) {
-    std::fill(column_epoch_.begin(), column_epoch_.end(), 0);
-    epoch_ = 1;
+  for (int& cell : cell_of_slot_) {
+    if (cell >= 0) slot_of_cell_[static_cast<std::size_t>(cell)] = -1;
+    cell = -1;
   }
+  std::fill(slot_used_.begin(), slot_used_.end(), 0);
 }
 
 void WalkingDistances::reset(const WallMap& walls, Cell start) {

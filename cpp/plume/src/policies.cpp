@@ -10,6 +10,7 @@ namespace plume {
 namespace {
 
 constexpr std::uint64_t kPolicyStream = 0x706f6c6963795f5fULL;
+constexpr double kLn2 = 0.69314718055994530941723212145818;
 
 class RandomPolicy final : public Policy {
  public:
@@ -143,26 +144,59 @@ MoveScores score_move(SourceBelief& belief, Cell cell) {
   // Readings beyond this bound carry less than ~1e-12 of the predictive mass.
   const int k_max = static_cast<int>(lambda_max + 12.0 * std::sqrt(lambda_max) + 30.0);
   double covered = 0.0;
+  // A reading k of predictive probability p_k, whose posterior sums sum_w_ln_w = sum_s w ln w over
+  // w = P(reading k and source at s), and weighted_distance = sum_s w D_s.
+  const auto add_reading = [&](double p_k, double sum_w_ln_w, double weighted_distance) {
+    covered += p_k;
+    const double entropy = std::max(0.0, std::log2(p_k) - sum_w_ln_w / (p_k * kLn2));
+    out.expected_entropy += p_k * entropy;
+    out.expected_space_aware += p_k * std::log2(weighted_distance / p_k + std::exp2(entropy - 1.0) - 0.5);
+  };
+  if (pair_index.size() == distance.size()) {
+    // One (hypothesis, cell) pair per live cell (the single hypothesis of the exact model):
+    // ln w = ln P(s) - lambda + k ln lambda - ln k!, so sum w ln w comes from running sums, with
+    // no logarithm per cell and reading. This is what keeps a decision linear in the cells at a
+    // few operations each.
+    const std::size_t n = pmf.size();
+    std::vector<double> w(n), lambda_of(n), log_prior_less_lambda(n), log_lambda(n);
+    for (std::size_t j = 0; j < n; ++j) {
+      const double l = lambda[pair_index[j]], p = joint[pair_index[j]];
+      lambda_of[j] = l;
+      w[j] = p * pmf[j];
+      log_prior_less_lambda[j] = std::log(p) - l;
+      log_lambda[j] = l > 0.0 ? std::log(l) : 0.0;  // where lambda is 0, w is 0 for every k > 0
+    }
+    for (int k = 0; k <= k_max && covered < p_continue * (1.0 - 1e-12); ++k) {
+      double p_k = 0.0, sum_base = 0.0, sum_log_lambda = 0.0, weighted_distance = 0.0;
+      for (std::size_t j = 0; j < n; ++j) {
+        if (k > 0) w[j] *= lambda_of[j] / k;
+        p_k += w[j];
+        sum_base += w[j] * log_prior_less_lambda[j];
+        sum_log_lambda += w[j] * log_lambda[j];
+        weighted_distance += w[j] * distance[j];
+      }
+      if (p_k <= 0.0) continue;
+      add_reading(p_k, sum_base + k * sum_log_lambda - std::lgamma(k + 1.0) * p_k, weighted_distance);
+    }
+    return out;
+  }
+  // Several hypotheses: a cell's w sums over its pairs, and its logarithm is taken per cell.
   for (int k = 0; k <= k_max && covered < p_continue * (1.0 - 1e-12); ++k) {
     if (k > 0)
       for (std::size_t j = 0; j < pmf.size(); ++j) pmf[j] *= lambda[pair_index[j]] / k;
-    double p_k = 0.0, weighted_log = 0.0, weighted_distance = 0.0;
+    double p_k = 0.0, sum_w_ln_w = 0.0, weighted_distance = 0.0;
     double w = 0.0;  // P(reading k and source at the current cell), summed over its pairs
     for (std::size_t j = 0; j < pmf.size(); ++j) {
       w += joint[pair_index[j]] * pmf[j];
       if (j + 1 < pmf.size() && pair_cell[j + 1] == pair_cell[j]) continue;
       if (w > 0.0) {
         p_k += w;
-        weighted_log += w * std::log2(w);
+        sum_w_ln_w += w * std::log(w);
         weighted_distance += w * distance[pair_cell[j]];
       }
       w = 0.0;
     }
-    if (p_k <= 0.0) continue;
-    covered += p_k;
-    const double entropy = std::max(0.0, std::log2(p_k) - weighted_log / p_k);
-    out.expected_entropy += p_k * entropy;
-    out.expected_space_aware += p_k * std::log2(weighted_distance / p_k + std::exp2(entropy - 1.0) - 0.5);
+    if (p_k > 0.0) add_reading(p_k, sum_w_ln_w, weighted_distance);
   }
   return out;
 }

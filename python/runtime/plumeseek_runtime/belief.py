@@ -13,7 +13,7 @@ start; every candidate within success_distance of p is ruled out (the search did
 from __future__ import annotations
 
 import math
-from collections import deque
+from collections import OrderedDict, deque
 
 import numpy as np
 
@@ -24,8 +24,10 @@ RULE_FIELDS = ("min_start_distance", "success_distance")
 MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))  # up, down, left, right
 # Up to this many cells, every line of sight and every expected reading is computed when the
 # tracker starts (cells^2 pairs, vectorised): a step is then a lookup and the Poisson update.
-# Larger maps compute each target cell on first use.
+# Larger maps compute each target cell on first use and keep the CACHED_TARGETS used last, so
+# that a long search on a large map holds a bounded table rather than one column per cell.
 PRECOMPUTE_CELLS = 1024
+CACHED_TARGETS = 256
 MAX_READING = 1e7  # a count above any gas sensor's, as the C++ ReadingSearcher allows
 
 
@@ -134,12 +136,13 @@ class BeliefTracker:
                              f">= min_start_distance {int(model['min_start_distance'])}")
         self.belief = prior / prior.sum()
         self.moves: np.ndarray | None = None  # moves between every pair of cells, on first use
-        self.blocked: dict[int, np.ndarray] = {}  # line of sight from every source to a cell
+        self.blocked: OrderedDict[int, np.ndarray] = OrderedDict()  # line of sight from every source to a cell
         # Per cell the robot reads at, for every candidate source: lambda, its log, and 0 where the
         # source lies within success distance (the search would have ended there), else 1.
-        self.columns: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        if cells <= PRECOMPUTE_CELLS:
-            self.columns = dict(enumerate(zip(*self.reading_terms(np.arange(cells)))))
+        self.columns: OrderedDict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
+        self.precomputed = cells <= PRECOMPUTE_CELLS
+        if self.precomputed:
+            self.columns.update(enumerate(zip(*self.reading_terms(np.arange(cells)))))
 
     @property
     def probabilities(self) -> np.ndarray:
@@ -193,9 +196,17 @@ class BeliefTracker:
         """What a reading at (row, col) needs, for a source at every cell: the expected reading
         lambda (Eq. 4-7), its log, and 1.0 where the source is beyond success distance (0.0 within)."""
         target = row * self.width + col
-        if target not in self.columns:
+        if target in self.columns:
+            self.columns.move_to_end(target)
+        else:
             self.columns[target] = tuple(terms[0] for terms in self.reading_terms(np.array([target])))
+            self.evict(self.columns)
         return self.columns[target]
+
+    def evict(self, cache: OrderedDict) -> None:
+        """Drops the entries used longest ago beyond CACHED_TARGETS (never on a precomputed map)."""
+        while not self.precomputed and len(cache) > CACHED_TARGETS:
+            cache.popitem(last=False)
 
     def reading_terms(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """terms_at for each target cell index, each (len(targets), cells)."""
@@ -242,7 +253,11 @@ class BeliefTracker:
             to, source = np.repeat(missing, cells), np.tile(np.arange(cells), len(missing))
             blocked = line_of_sight_blocked(self.walls, self.rows[source], self.cols[source], self.rows[to], self.cols[to])
             self.blocked.update(zip(missing, blocked.reshape(len(missing), cells)))
-        return np.stack([self.blocked[t] for t in targets.tolist()])
+        rows = np.stack([self.blocked[t] for t in targets.tolist()])
+        for t in targets.tolist():
+            self.blocked.move_to_end(t)
+        self.evict(self.blocked)
+        return rows
 
 
 def check_model(model) -> dict:

@@ -38,6 +38,14 @@ struct PlumeHypothesis {
 // With the one default hypothesis it is the exact model's posterior above.
 class PLUME_API SourceBelief {
  public:
+  // Columns of expected readings kept: a search asks for its cell and the 4 around it, and the
+  // next step's overlap with them, so a few steps' worth pays; a column per cell would take
+  // cells^2 doubles on a large grid.
+  static constexpr int kCachedColumns = 64;
+  // The most memory a belief may take (its posterior, scratch and cached columns): reset refuses
+  // a grid and a number of hypotheses that would need more, before allocating anything.
+  static constexpr double kMaxBytes = 2.0 * 1024 * 1024 * 1024;
+
   void reset(Env& env);
   // The same prior from what a robot knows: its walls (kept by reference: they must outlive the
   // belief), the start cell, the measured wind direction and the config's plume and rules.
@@ -47,8 +55,9 @@ class PLUME_API SourceBelief {
              const std::vector<PlumeHypothesis>& hypotheses = {PlumeHypothesis{}});
   void observe(Cell position, int reading);
   // Expected reading at `cell` for every (hypothesis, candidate source), hypothesis-major: entry
-  // h * cells + s (0 where not a candidate when the column was computed; columns are cached until
-  // reset/set_probabilities, so a pair ruled out later keeps its value: weigh by joint()).
+  // h * cells + s (0 where not a candidate when the column was computed; the kCachedColumns
+  // columns used last are kept until reset/set_probabilities, so a pair ruled out later keeps its
+  // value: weigh by joint()). The reference is valid until the next call.
   const std::vector<double>& lambda_at(Cell cell);
   // P(source at cell), row-major, summed over the hypotheses.
   const std::vector<double>& probabilities() const { return belief_; }
@@ -80,9 +89,13 @@ class PLUME_API SourceBelief {
   std::vector<double> joint_;
   std::vector<double> belief_;
   std::vector<double> updated_;  // observe()'s scratch, kept to allocate once
-  std::vector<std::uint32_t> column_epoch_;
+  // The cache: which slot holds each cell's column (-1 none), and per slot its cell, its column
+  // and when it was last used (least recently used goes first).
+  std::vector<int> slot_of_cell_;
+  std::vector<int> cell_of_slot_;
   std::vector<std::vector<double>> columns_;
-  std::uint32_t epoch_ = 0;
+  std::vector<std::uint64_t> slot_used_;
+  std::uint64_t uses_ = 0;
 };
 
 // Moves between every pair of cells of the free region a search starts in, around the known walls,
