@@ -105,6 +105,9 @@ inline plume::EnvConfig fuzzed_config(FuzzedDataProvider& in, bool wide, int max
     c.sensor_dropout = real(0.0, 1.0);
   }
   c.observation = static_cast<plume::Observation>(in.ConsumeIntegralInRange(0, 2));
+  // Last, so that the corpus's earlier bytes keep the fields they always set.
+  if (in.ConsumeBool()) c.cell_m = real(0.05, 4.0);
+  c.free_connected = in.ConsumeBool();
   return c;
 }
 

@@ -29,6 +29,11 @@ BAD_CONFIGS = [
     (dict(width=129), r"EnvConfig\.width .*got 129$"),
     (dict(width=10**6), r"EnvConfig\.width .*got 1000000$"),
     (dict(height=2**40), r"EnvConfig\.height.*1099511627776"),
+    # cell_m: finite and > 0
+    (dict(cell_m=0.0), r"EnvConfig\.cell_m must be finite and > 0, got 0$"),
+    (dict(cell_m=-0.5), r"EnvConfig\.cell_m must be finite and > 0, got -0\.5$"),
+    (dict(cell_m=NAN), r"EnvConfig\.cell_m .*got nan$"),
+    (dict(cell_m=INF), r"EnvConfig\.cell_m .*got inf$"),
     # a_c, a_r: finite and > 0
     (dict(a_c=NAN), r"EnvConfig\.a_c .*got nan$"),
     (dict(a_c=INF), r"EnvConfig\.a_c .*got inf$"),

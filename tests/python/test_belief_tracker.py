@@ -71,20 +71,20 @@ def test_the_tracker_is_the_cpp_belief_to_1e_9_at_a_sites_size(site):
 
 
 def test_a_map_too_large_to_precompute_computes_each_cell_on_first_use(monkeypatch):
-    """Above PRECOMPUTE_CELLS the tracker computes a cell's lines of sight and expected readings
-    when the robot first reads there: the same posterior, the walls' shadows included."""
+    """Above PRECOMPUTE_CELLS the tracker computes a cell's expected readings (and their lines of
+    sight) when the robot first reads there: the same posterior, the walls' shadows included."""
     import plumeseek_runtime.belief as belief
 
     monkeypatch.setattr(belief, "PRECOMPUTE_CELLS", 0)
     config = EnvConfig.preset("all_random").replace(observation="belief")
     for env, searcher, tracker in recorded_steps(config, 10):
-        assert len(tracker.blocked) < env.walls.size and len(tracker.columns) < env.walls.size
+        assert len(tracker.columns) < env.walls.size
         assert np.abs(tracker.probabilities - searcher.posterior).max() <= 1e-9
     # ... and keeps only the CACHED_TARGETS cells used last, recomputing the others.
     monkeypatch.setattr(belief, "CACHED_TARGETS", 4)
     steps = 0
     for env, searcher, tracker in recorded_steps(config, 10, policy="random"):
-        assert len(tracker.blocked) <= 4 and len(tracker.columns) <= 4
+        assert len(tracker.columns) <= 4
         assert np.abs(tracker.probabilities - searcher.posterior).max() <= 1e-9
         steps += 1
     assert steps > 40

@@ -125,3 +125,18 @@ def test_equality_with_other_types_is_false_not_an_error():
     assert (config == 3) is False and (config == None) is False  # noqa: E711
     assert config != "all_random"
     assert config in [None, EnvConfig()]
+
+
+def test_at_size_makes_a_site_of_a_world():
+    """The binding's at_size: the site presets are it, and bad sizes or a world fixed to its grid are refused."""
+    assert EnvConfig.preset("room") == EnvConfig.preset("all_random").at_size(20, 20, 0.5)
+    assert EnvConfig.preset("hall") == EnvConfig.preset("no_walls").at_size(40, 40, 1.0)
+    strip = EnvConfig.preset("all_random").at_size(height=16, width=64, cell_m=0.25)
+    assert (strip.height, strip.width, strip.cell_m, strip.free_connected) == (16, 64, 0.25, True)
+    assert (strip.wall_length_min, strip.wall_length_max, strip.success_distance, strip.min_start_distance) == (8, 20, 4, 8)
+    with pytest.raises(ValueError, match=r"EnvConfig\.cell_m must be finite and > 0, got 0$"):
+        EnvConfig.preset("all_random").at_size(20, 20, 0.0)
+    with pytest.raises(ValueError, match=r"EnvConfig\.width must be in 3\.\.128, got 200"):
+        EnvConfig.preset("all_random").at_size(20, 200, 1.0)
+    with pytest.raises(ValueError, match=r"at_size: a world with fixed walls, start or source belongs to its grid"):
+        EnvConfig.preset("fixed_start").at_size(20, 20, 1.0)

@@ -22,8 +22,8 @@ PLUME_FIELDS = ("a_w", "a_d", "a_c", "a_r", "a_s")
 CELL_FIELD, CELL_DEFAULT = "cell_m", 1.0
 RULE_FIELDS = ("min_start_distance", "success_distance")
 MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))  # up, down, left, right
-# Up to this many cells, every line of sight and every expected reading is computed when the
-# tracker starts (cells^2 pairs, vectorised): a step is then a lookup and the Poisson update.
+# Up to this many cells, every expected reading is computed when the tracker starts (cells^2
+# pairs, vectorised): a step is then a lookup and the Poisson update.
 # Larger maps compute each target cell on first use and keep the CACHED_TARGETS used last, so
 # that a long search on a large map holds a bounded table rather than one column per cell.
 PRECOMPUTE_CELLS = 1024
@@ -136,7 +136,6 @@ class BeliefTracker:
                              f">= min_start_distance {int(model['min_start_distance'])}")
         self.belief = prior / prior.sum()
         self.moves: np.ndarray | None = None  # moves between every pair of cells, on first use
-        self.blocked: OrderedDict[int, np.ndarray] = OrderedDict()  # line of sight from every source to a cell
         # Per cell the robot reads at, for every candidate source: lambda, its log, and 0 where the
         # source lies within success distance (the search would have ended there), else 1.
         self.columns: OrderedDict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
@@ -200,13 +199,9 @@ class BeliefTracker:
             self.columns.move_to_end(target)
         else:
             self.columns[target] = tuple(terms[0] for terms in self.reading_terms(np.array([target])))
-            self.evict(self.columns)
+            if not self.precomputed and len(self.columns) > CACHED_TARGETS:
+                self.columns.popitem(last=False)  # the one used longest ago
         return self.columns[target]
-
-    def evict(self, cache: OrderedDict) -> None:
-        """Drops the entries used longest ago beyond CACHED_TARGETS (never on a precomputed map)."""
-        while not self.precomputed and len(cache) > CACHED_TARGETS:
-            cache.popitem(last=False)
 
     def reading_terms(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """terms_at for each target cell index, each (len(targets), cells)."""
@@ -217,7 +212,8 @@ class BeliefTracker:
 
     def lambdas(self, targets: np.ndarray) -> np.ndarray:
         """(len(targets), cells): the expected reading at each target cell index for a source at
-        every cell, vectorised over the targets."""
+        every cell, vectorised over the targets. Lines of sight are traced only where the plume
+        can reach (downwind, before it ends), as the C++ belief does: a cone of a few cells."""
         t_rows, t_cols = np.divmod(targets, self.width)
         east = t_cols[:, None] - self.cols
         north = self.rows - t_rows[:, None]
@@ -226,15 +222,20 @@ class BeliefTracker:
         possible = (x >= 0.0) & (x * x * self.a_c <= 1.0)
         flow, edge = possible.copy(), np.zeros_like(possible)
         if self.has_walls:
-            flow &= ~self.sight_blocked(targets)
-            shadowed = possible & ~flow
-            if shadowed.any():  # A_o: no direct airflow, but a free neighbour of the target has it
-                for dr, dc in MOVES:
-                    n_rows, n_cols = t_rows + dr, t_cols + dc
-                    inside = (n_rows >= 0) & (n_rows < self.height) & (n_cols >= 0) & (n_cols < self.width)
-                    neighbour = np.where(inside, n_rows * self.width + n_cols, 0)
-                    free = inside & (self.walls.ravel()[neighbour] == 0)
-                    edge |= shadowed & free[:, None] & ~self.sight_blocked(neighbour)
+            pair_target, pair_source = np.nonzero(possible)
+            blocked = line_of_sight_blocked(self.walls, self.rows[pair_source], self.cols[pair_source],
+                                            t_rows[pair_target], t_cols[pair_target])
+            shadow_target, shadow_source = pair_target[blocked], pair_source[blocked]
+            flow[shadow_target, shadow_source] = False
+            # A_o: no direct airflow, but a free neighbour of the target has it
+            for dr, dc in MOVES:
+                n_rows, n_cols = t_rows[shadow_target] + dr, t_cols[shadow_target] + dc
+                free = (n_rows >= 0) & (n_rows < self.height) & (n_cols >= 0) & (n_cols < self.width)
+                free[free] = self.walls[n_rows[free], n_cols[free]] == 0
+                reached = np.zeros_like(free)
+                reached[free] = ~line_of_sight_blocked(self.walls, self.rows[shadow_source[free]], self.cols[shadow_source[free]],
+                                                       n_rows[free], n_cols[free])
+                edge[shadow_target[reached], shadow_source[reached]] = True
         r_x = np.where(possible, 1.0 - self.a_c * x * x, 0.0)
         width = self.a_w + self.a_d * x
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -243,21 +244,6 @@ class BeliefTracker:
         plume = np.where(r_x > 0.0, np.where(flow, r_x * r_y, np.where(edge, 0.5 * r_x, 0.0)), 0.0)
         r_m = 1.0 / (self.a_r * (x * x + y * y + 1.0))
         return self.a_s * (plume + r_m)
-
-    def sight_blocked(self, targets: np.ndarray) -> np.ndarray:
-        """(len(targets), cells): whether the segment from every cell to each target crosses a
-        wall; the targets not met before computed together, then kept."""
-        missing = [t for t in dict.fromkeys(targets.tolist()) if t not in self.blocked]
-        if missing:
-            cells = self.height * self.width
-            to, source = np.repeat(missing, cells), np.tile(np.arange(cells), len(missing))
-            blocked = line_of_sight_blocked(self.walls, self.rows[source], self.cols[source], self.rows[to], self.cols[to])
-            self.blocked.update(zip(missing, blocked.reshape(len(missing), cells)))
-        rows = np.stack([self.blocked[t] for t in targets.tolist()])
-        for t in targets.tolist():
-            self.blocked.move_to_end(t)
-        self.evict(self.blocked)
-        return rows
 
 
 def check_model(model) -> dict:
