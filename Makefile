@@ -53,7 +53,7 @@ $(VENV)/.stamp-venv:
 # The package (its C++ module built by scikit-build-core) and its dependencies, reinstalled when
 # a source or pyproject.toml changes; pip skips dependencies that are already current.
 $(VENV)/.stamp-installed: $(VENV)/.stamp-venv pyproject.toml CMakeLists.txt $(SOURCES)
-	$(PY) -m pip install -q --no-build-isolation ".[test]"
+	$(PY) -m pip install -q --no-build-isolation ".[test,sweep]"
 	touch $@
 
 ctest: system-deps

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <map>
 #include <optional>
+#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <tuple>
@@ -59,15 +60,20 @@ WallMap to_wall_map(const py::handle& value, const std::string& what = "EnvConfi
                                 std::string(py::str(py::type::handle_of(value))) +
                                 (array ? " with " + std::to_string(array.ndim()) + " dimensions" : ""));
   const char kind = array.dtype().kind();
-  if (kind != 'b' && kind != 'i' && kind != 'u')
-    throw std::invalid_argument(what + " must hold bool or integer 0/1, got dtype " +
+  if (kind != 'b' && kind != 'i' && kind != 'u' && kind != 'f')
+    throw std::invalid_argument(what + " must hold 0/1 as bool, integers or floats, got dtype " +
                                 std::string(py::str(array.dtype())));
-  const auto cells = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(array);
+  // Every value as a double: exact for 0 and 1, and a float map's 0.5 or NaN is seen as it is.
+  const auto cells = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(array);
   WallMap walls(array.shape(0), array.shape(1));
-  const std::int64_t* data = cells.data();
+  const double* data = cells.data();
   for (py::ssize_t i = 0; i < cells.size(); ++i) {
-    if (data[i] != 0 && data[i] != 1)
-      throw std::invalid_argument(what + " must hold only 0 and 1, got " + std::to_string(data[i]));
+    if (data[i] != 0.0 && data[i] != 1.0) {
+      std::ostringstream value;
+      value << data[i];
+      throw std::invalid_argument(what + " must hold only 0 and 1, got " + value.str() + " at (" +
+                                  std::to_string(i / array.shape(1)) + ", " + std::to_string(i % array.shape(1)) + ")");
+    }
     walls.data()[i] = static_cast<std::uint8_t>(data[i]);
   }
   return walls;

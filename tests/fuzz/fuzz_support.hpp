@@ -105,9 +105,11 @@ inline plume::EnvConfig fuzzed_config(FuzzedDataProvider& in, bool wide, int max
     c.sensor_dropout = real(0.0, 1.0);
   }
   c.observation = static_cast<plume::Observation>(in.ConsumeIntegralInRange(0, 2));
-  // Last, so that the corpus's earlier bytes keep the fields they always set.
+  // Last, so that the corpus's earlier bytes keep the fields they always set. Connected walls
+  // only on the small grids: on a wide config's grid of up to 128 x 128 with thousands of
+  // segments, each of reset()'s 10,000 layout attempts would flood-fill it twice.
   if (in.ConsumeBool()) c.cell_m = real(0.05, 4.0);
-  c.free_connected = in.ConsumeBool();
+  c.free_connected = !wide && in.ConsumeBool();
   return c;
 }
 

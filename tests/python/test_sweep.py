@@ -6,6 +6,7 @@ import argparse
 import json
 import shutil
 import socket
+import sys
 
 import numpy as np
 import pytest
@@ -158,3 +159,14 @@ def test_a_trial_no_node_can_hold_is_refused():
         check_fits(nodes, 3, 0)
     with pytest.raises(ValueError, match=r"gpus_per_trial=1"):
         check_fits(nodes, 1, 1)
+
+
+def test_without_ray_the_sweep_exits_2_saying_what_to_install(tmp_path, monkeypatch, capsys):
+    """Ray is an extra (pip install 'plumeseek[sweep]'): without it, one line and status 2."""
+    from plumeseek.cli import main
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
+    code = main(["sweep", "--config", "no_walls", "--seeds", "0", "--updates", "10", "--out", str(tmp_path / "sweep")])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Ray Tune, which is not installed: pip install 'plumeseek[sweep]'" in err[0], err

@@ -118,8 +118,8 @@ void Env::draw_random_walls(Rng& rng) {
   }
 }
 
-bool Env::reachable(Cell from, Cell to) {
-  if (++bfs_epoch_ == 0) {
+int Env::flood(Cell from, bool new_epoch, Cell stop_at) {
+  if (new_epoch && ++bfs_epoch_ == 0) {
     std::fill(bfs_seen_.begin(), bfs_seen_.end(), 0);
     bfs_epoch_ = 1;
   }
@@ -128,7 +128,7 @@ bool Env::reachable(Cell from, Cell to) {
   bfs_seen_[static_cast<std::size_t>(from.row * config_.width + from.col)] = bfs_epoch_;
   for (std::size_t head = 0; head < bfs_queue_.size(); ++head) {
     const Cell c = bfs_queue_[head];
-    if (c == to) return true;
+    if (c == stop_at) return -1;
     for (int a = 0; a < kNumActions; ++a) {
       const Cell n = moved(c, a);
       if (!is_free(walls_, n)) continue;
@@ -138,16 +138,32 @@ bool Env::reachable(Cell from, Cell to) {
       bfs_queue_.push_back(n);
     }
   }
-  return false;
+  return static_cast<int>(bfs_queue_.size());
 }
 
-bool Env::free_cells_connected() {
-  int free = 0, first = -1;
+bool Env::reachable(Cell from, Cell to) { return flood(from, /*new_epoch=*/true, to) < 0; }
+
+void Env::wall_off_pockets() {
+  // One pass over the free regions finds the largest (the first of equals in row-major order) ...
+  int largest_seed = -1, largest_size = 0;
+  if (++bfs_epoch_ == 0) {
+    std::fill(bfs_seen_.begin(), bfs_seen_.end(), 0);
+    bfs_epoch_ = 1;
+  }
+  const std::uint32_t labelled = bfs_epoch_;
+  for (int i = 0; i < cells_; ++i) {
+    if (walls_.data()[i] != 0 || bfs_seen_[static_cast<std::size_t>(i)] == labelled) continue;
+    const int size = flood({i / config_.width, i % config_.width});
+    if (size > largest_size) {
+      largest_size = size;
+      largest_seed = i;
+    }
+  }
+  if (largest_seed < 0) return;
+  // ... and a second from it marks what stays free.
+  flood({largest_seed / config_.width, largest_seed % config_.width}, /*new_epoch=*/true);
   for (int i = 0; i < cells_; ++i)
-    if (walls_.data()[i] == 0 && free++ == 0) first = i;
-  if (free == 0) return false;
-  reachable({first / config_.width, first % config_.width}, {-1, -1});
-  return static_cast<int>(bfs_queue_.size()) == free;
+    if (walls_.data()[i] == 0 && bfs_seen_[static_cast<std::size_t>(i)] != bfs_epoch_) walls_.data()[i] = 1;
 }
 
 void Env::draw_layout(Rng& rng) {
@@ -161,7 +177,7 @@ void Env::draw_layout(Rng& rng) {
       case WallMode::kRandom:
         draw_random_walls(rng);
         has_walls_ = (walls_ != 0).any();
-        if (config_.free_connected && has_walls_ && !free_cells_connected()) continue;
+        if (config_.free_connected && has_walls_) wall_off_pockets();
         break;
     }
     if (config_.source_mode == SourceMode::kFixed) {
@@ -182,8 +198,7 @@ void Env::draw_layout(Rng& rng) {
     return;
   }
   throw std::runtime_error("could not draw a valid episode (free, reachable source and start at distance >= " +
-                           std::to_string(config_.min_start_distance) +
-                           (config_.free_connected ? ", every free cell connected" : "") + ") in " +
+                           std::to_string(config_.min_start_distance) + ") in " +
                            std::to_string(kMaxLayoutAttempts) + " attempts: check the wall and start settings");
 }
 

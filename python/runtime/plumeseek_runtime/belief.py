@@ -271,9 +271,14 @@ def check_model(model) -> dict:
 
 
 def checked_walls(walls) -> np.ndarray:
+    """A map of 0 (free) and 1 (wall) as bool, integers or floats (a float map's values exactly 0.0 and 1.0)."""
     array = np.asarray(walls)
     if array.ndim != 2 or array.size == 0:
         raise ValueError(f"walls must be a 2-D (height, width) array of 0/1, got shape {array.shape}")
-    if array.dtype.kind not in "biu" or not np.isin(array, (0, 1)).all():
-        raise ValueError("walls must hold only 0 (free) and 1 (wall)")
+    if array.dtype.kind not in "biuf":
+        raise ValueError(f"walls must hold only 0 (free) and 1 (wall), got dtype {array.dtype}")
+    bad = ~np.isin(array, (0, 1))  # NaN is neither
+    if bad.any():
+        row, col = (int(i) for i in np.argwhere(bad)[0])
+        raise ValueError(f"walls must hold only 0 (free) and 1 (wall), got {array[row, col].item()!r} at ({row}, {col})")
     return array.astype(np.uint8)

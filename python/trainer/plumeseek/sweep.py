@@ -248,6 +248,15 @@ def tune_trial_dirname(trial) -> str:
 
 
 # --------------------------------------------------------------------------- the sweep on Ray Tune
+def require_tune() -> None:
+    """Ray is an extra: without it a sweep stops before it writes anything, saying what to install."""
+    try:
+        import ray.tune  # noqa: F401
+    except ImportError:
+        raise ValueError("plumeseek sweep runs its trials on Ray Tune, which is not installed: "
+                         "pip install 'plumeseek[sweep]' (from a checkout: pip install '.[sweep]')") from None
+
+
 def run_on_ray(trials: list[Trial], out: Path, address: str | None, cpus_per_trial: int, gpus_per_trial: float,
                episodes: int, test_seed: int) -> dict[str, str]:
     """Runs the trials as one Tune experiment on a local Ray (address None) or a cluster's;
@@ -404,6 +413,7 @@ def sweep(configs, seeds, settings: dict[str, list], updates: int, out, address:
     """Trains and tests every trial not finished yet in `out`, then writes summary.json (also
     returned), summary.md and curves.png there. settings: field -> values to sweep (strings are
     parsed as the field's type); overrides: field -> one value for every trial."""
+    require_tune()
     out = Path(out).resolve()  # the trials run elsewhere (other processes, other nodes)
     check_resources(cpus_per_trial, gpus_per_trial, episodes, test_seed)
     fixed = check_overrides(overrides or {})
@@ -433,15 +443,15 @@ def parse_set_option(text: str) -> tuple[str, list[str]]:
 
 
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
-    from plumeseek._core import PRESETS
+    from plumeseek._core import PRESETS, SITE_PRESETS
 
     parser = subparsers.add_parser(
         "sweep", help="train every configuration x setting x seed on Ray Tune and test each (docs/sweeps.md)",
         description="One training run per trial (configs x combinations of --set values x seeds) on Ray Tune, each "
                     "tested on seeded test episodes; writes DIR/summary.json, summary.md and curves.png. Run it "
                     "again with the same --out to finish an interrupted sweep or to add trials.")
-    parser.add_argument("--config", nargs="+", default=[], choices=PRESETS, metavar="CONFIG",
-                        help=f"one or more of {', '.join(PRESETS)}")
+    parser.add_argument("--config", nargs="+", default=[], choices=PRESETS + SITE_PRESETS, metavar="CONFIG",
+                        help=f"one or more of {', '.join(PRESETS + SITE_PRESETS)}")
     parser.add_argument("--world", dest="world_files", nargs="+", default=[], metavar="FILE.toml",
                         help="one or more world files (docs/worlds.md), each a configuration of the sweep")
     parser.add_argument("--seeds", nargs="+", type=int, required=True, help="training seeds, each a trial")

@@ -68,8 +68,9 @@ struct PLUME_API EnvConfig {
   int wall_segments_max = 3;
   int wall_length_min = 2;
   int wall_length_max = 5;
-  // Random walls never cut a free cell off: a layout that would is drawn again, so every free
-  // cell is reachable from every other (off in the paper's presets, whose layouts it would change).
+  // Random walls never cut a free cell off: the free cells outside the largest free region
+  // become walls, so every free cell is reachable from every other (off in the paper's presets,
+  // whose layouts sometimes enclose a pocket of floor that no start or source uses).
   bool free_connected = false;
   WallMap fixed_walls;  // used when wall_mode == kFixed; must be height x width
 

@@ -91,10 +91,12 @@ class PLUME_API Env {
   void draw_layout(Rng& rng);
   void draw_random_walls(Rng& rng);
   bool draw_free_cell(Rng& rng, Cell* out);
-  // Breadth-first from `from` through free cells, stopping at `to`: whether it got there
-  // (bfs_queue_ then holds the cells it reached).
+  // Breadth-first from `from` through the free cells not yet seen in this epoch (a new epoch
+  // first, if asked), marking them seen: how many it reached, or -1 once it reaches stop_at.
+  int flood(Cell from, bool new_epoch = false, Cell stop_at = {-1, -1});
   bool reachable(Cell from, Cell to);
-  bool free_cells_connected();
+  // Walls every free cell outside the largest free region: then each free cell reaches every other.
+  void wall_off_pockets();
   void observe_current_cell();
 
   EnvConfig base_;    // the world as given, before any randomized field is drawn
