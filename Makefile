@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 BUILD := build/cmake
-APT_PACKAGES := cmake ninja-build g++ clang libeigen3-dev libgtest-dev python3-dev python3-venv
+APT_PACKAGES := cmake ninja-build g++ clang clang-format libeigen3-dev libgtest-dev python3-dev python3-venv
 SANITIZE_BUILD := build/sanitize
 FUZZ_BUILD := build/fuzz
 FUZZ_TARGETS := fuzz_config fuzz_env fuzz_belief fuzz_baselines
@@ -13,7 +13,7 @@ SHARED_BUILD := build/shared
 PACKAGE_PREFIX := build/prefix
 SOURCES := $(shell find cpp python -type f \( -name '*.cpp' -o -name '*.hpp' -o -name '*.py' -o -name '*.pyi' -o -name '*.json' \) 2>/dev/null)
 
-.PHONY: run test setup system-deps ctest ctest-sanitize fuzz cpp-package pytest bench clean
+.PHONY: run test setup system-deps lint ctest ctest-sanitize fuzz cpp-package pytest bench clean
 
 # After the pipeline, every baseline and the learner it trained on the robustness grid.
 ROBUSTNESS_POLICIES := random greedy infotaxis space_aware_infotaxis oracle
@@ -25,13 +25,14 @@ run: setup
 	    --episodes 1000 --out runs/latest/robustness-$$config || exit 1; \
 	done
 
-test: setup ctest ctest-sanitize fuzz cpp-package pytest
+test: setup lint ctest ctest-sanitize fuzz cpp-package pytest
 
 setup: system-deps $(VENV)/.stamp-installed
 
 # Debian packages, only when one of them is missing.
 system-deps:
 	@if ! command -v cmake >/dev/null || ! command -v ninja >/dev/null || ! command -v g++ >/dev/null || ! command -v clang++ >/dev/null \
+	   || ! command -v clang-format >/dev/null \
 	   || [ ! -f /usr/include/eigen3/Eigen/Core ] || [ ! -f /usr/include/gtest/gtest.h ] \
 	   || ! $(PYTHON) -c 'import venv, ensurepip' 2>/dev/null; then \
 	  echo "installing Debian packages: $(APT_PACKAGES)"; \
@@ -55,6 +56,13 @@ $(VENV)/.stamp-venv:
 $(VENV)/.stamp-installed: $(VENV)/.stamp-venv pyproject.toml CMakeLists.txt $(SOURCES)
 	$(PY) -m pip install -q --no-build-isolation ".[test,sweep]"
 	touch $@
+
+# Python lint and format (ruff, configured in pyproject.toml) and the C++ format (.clang-format).
+CXX_SOURCES = $(shell git ls-files '*.cpp' '*.hpp' 2>/dev/null || find cpp tests examples -name '*.[ch]pp')
+lint: setup
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	clang-format --dry-run -Werror $(CXX_SOURCES)
 
 ctest: system-deps
 	cmake -S . -B $(BUILD) -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null

@@ -18,8 +18,11 @@ def main() -> None:
         for policy in BASELINES:
             result = evaluate(policy, config, episodes=args.episodes, seed=0)
             per_decision = 1000 * result.wall_seconds / result.steps.sum()
-            print(f"{config:12} {policy:22} {result.wall_seconds:>8.3f} {per_decision:>12.4f} "
-                  f"{100 * result.success_rate:>10.1f} {result.steps_mean:>6.1f}", flush=True)
+            print(
+                f"{config:12} {policy:22} {result.wall_seconds:>8.3f} {per_decision:>12.4f} "
+                f"{100 * result.success_rate:>10.1f} {result.steps_mean:>6.1f}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -116,22 +116,40 @@ def main() -> None:
     parser.add_argument("--policy-pt", default=None, help="a model-free policy.pt for the PyTorch row")
     args = parser.parse_args()
     episodes = recorded_episodes(args.episodes)
-    rows = [("space-aware infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("space_aware_infotaxis", episodes)),
-            ("infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("infotaxis", episodes))]
+    rows = [
+        ("space-aware infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("space_aware_infotaxis", episodes)),
+        ("infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("infotaxis", episodes)),
+    ]
     believers = []  # (row index, policy): timed together, taking turns
     for path in args.onnx:
         # The file's own decision rule, and greedy beside it when the file has a revisit rule.
         own = OnnxPolicy(path)
         if own.observation != "paper":
             rows.append((f"its belief update alone (`{path}`)", "BeliefTracker (numpy)", time_tracker(own, episodes)))
-        greedy = [OnnxPolicy(path, revisit_penalty=0.0, escape_visits=0)] if own.revisits.penalty or own.revisits.escape_visits else []
+        greedy = (
+            [OnnxPolicy(path, revisit_penalty=0.0, escape_visits=0)] if own.revisits.penalty or own.revisits.escape_visits else []
+        )
         for policy in greedy + [own]:
-            rule = f"revisit penalty {policy.revisits.penalty:g}" + (f", escape {policy.revisits.escape_visits}" if policy.revisits.escape_visits else "")
+            rule = f"revisit penalty {policy.revisits.penalty:g}" + (
+                f", escape {policy.revisits.escape_visits}" if policy.revisits.escape_visits else ""
+            )
             if policy.observation != "paper":
                 believers.append((len(rows), policy))
-                rows.append((f"DRQN `{path}`, {policy.observation} observation, {rule}", "BeliefTracker (numpy) + ONNX Runtime (1 thread)", None))
+                rows.append(
+                    (
+                        f"DRQN `{path}`, {policy.observation} observation, {rule}",
+                        "BeliefTracker (numpy) + ONNX Runtime (1 thread)",
+                        None,
+                    )
+                )
             else:
-                rows.append((f"DRQN `{path}`, {rule}", "ONNX Runtime, numpy (plumeseek_runtime, 1 thread)", time_recurrent(policy, episodes)))
+                rows.append(
+                    (
+                        f"DRQN `{path}`, {rule}",
+                        "ONNX Runtime, numpy (plumeseek_runtime, 1 thread)",
+                        time_recurrent(policy, episodes),
+                    )
+                )
     if believers:
         for (row, _), times in zip(believers, time_belief_policies([policy for _, policy in believers], episodes)):
             rows[row] = rows[row][:2] + (times,)
@@ -140,7 +158,9 @@ def main() -> None:
 
         model, _ = load_policy_file(args.policy_pt)
         rows.append(("DRQN", "PyTorch (TorchPolicy, 1 thread)", time_recurrent(TorchPolicy(model), episodes)))
-    print(f"{args.episodes} all_random test episodes (space-aware infotaxis's decisions), {platform.processor() or platform.machine()}\n")
+    print(
+        f"{args.episodes} all_random test episodes (space-aware infotaxis's decisions), {platform.processor() or platform.machine()}\n"
+    )
     print("| policy | runtime | decisions | p50 (ms) | mean (ms) |\n|---|---|---|---|---|")
     for policy, runtime, times in rows:
         print(f"| {policy} | {runtime} | {len(times)} | {1000 * np.median(times):.3f} | {1000 * times.mean():.3f} |")

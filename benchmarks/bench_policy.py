@@ -69,7 +69,9 @@ def main() -> None:
         onnx_path = export_onnx(source, folder / "policy.onnx", test_episodes=0)
         runners = {"PyTorch eager": TorchPolicy(model, threads=1), "ONNX Runtime": OnnxPolicy(onnx_path, threads=1)}
         one, many = observations(1), observations(256)
-        print(f"torch {torch.__version__}, onnxruntime {__import__('onnxruntime').__version__}; one intra-op thread; conv={model.config.conv}")
+        print(
+            f"torch {torch.__version__}, onnxruntime {__import__('onnxruntime').__version__}; one intra-op thread; conv={model.config.conv}"
+        )
         print(f"{'runtime':14} {'batch-1 p50 us':>15} {'batch-1 p99 us':>15} {'batch-256 steps/s':>18}")
         for name, policy in runners.items():
             p50, p99 = latency_us(policy, one, args.calls)

@@ -36,8 +36,13 @@ from plumeseek_runtime import BeliefTracker
 SIDES = (10, 20, 40, 80)
 SEARCHERS = ("infotaxis", "space_aware_infotaxis")
 FAST_BASELINES = ("random", "greedy", "oracle")
-SHORT = {"random": "random", "greedy": "greedy", "oracle": "oracle", "infotaxis": "infotaxis",
-         "space_aware_infotaxis": "space-aware infotaxis"}
+SHORT = {
+    "random": "random",
+    "greedy": "greedy",
+    "oracle": "oracle",
+    "infotaxis": "infotaxis",
+    "space_aware_infotaxis": "space-aware infotaxis",
+}
 
 
 def worlds() -> list[tuple[str, str, int, EnvConfig]]:
@@ -80,8 +85,13 @@ def searches(name: str, config: EnvConfig, seeds: np.ndarray) -> dict:
         successes.append(bool(success))
         crashes.append(bool(terminated and not success))
         revisit_share.append(revisits / max(env.steps, 1))
-    return {"times": np.array(times), "steps": np.array(steps), "successes": np.array(successes),
-            "crashes": np.array(crashes), "revisit_share": np.array(revisit_share)}
+    return {
+        "times": np.array(times),
+        "steps": np.array(steps),
+        "successes": np.array(successes),
+        "crashes": np.array(crashes),
+        "revisit_share": np.array(revisit_share),
+    }
 
 
 def vec_env_rate(config: EnvConfig, seconds: float, num_envs: int = 64) -> float:
@@ -130,9 +140,17 @@ def plot(rows: list[dict], path: Path) -> None:
         chosen = [r for r in rows if r["family"] == family]
         sides = [r["side"] for r in chosen]
         for i, name in enumerate(FAST_BASELINES[:2] + SEARCHERS):
-            axes[0].plot(sides, [100 * r[name]["success"] for r in chosen], style, marker="o", color=f"C{i}",
-                         label=f"{SHORT[name]}, {family}")
-            axes[1].plot(sides, [r[name]["steps"] for r in chosen], style, marker="o", color=f"C{i}", label=f"{SHORT[name]}, {family}")
+            axes[0].plot(
+                sides,
+                [100 * r[name]["success"] for r in chosen],
+                style,
+                marker="o",
+                color=f"C{i}",
+                label=f"{SHORT[name]}, {family}",
+            )
+            axes[1].plot(
+                sides, [r[name]["steps"] for r in chosen], style, marker="o", color=f"C{i}", label=f"{SHORT[name]}, {family}"
+            )
         axes[1].plot(sides, [r["oracle"]["steps"] for r in chosen], style, marker="s", color="k", label=f"oracle, {family}")
     axes[0].set_ylabel("success (%)")
     axes[1].set_ylabel("mean steps")
@@ -169,16 +187,25 @@ def main() -> None:
             played = searches(name, config, seeds)
             ms = 1000 * played["times"]
             timeouts = ~played["successes"] & ~played["crashes"]
-            row[name] = {"success": float(played["successes"].mean()), "successes": int(played["successes"].sum()),
-                         "steps": float(played["steps"].mean()), "p50": float(np.median(ms)), "p99": float(np.percentile(ms, 99)),
-                         "timeouts": int(timeouts.sum()), "crashes": int(played["crashes"].sum()),
-                         "timeout_revisits": float(played["revisit_share"][timeouts].mean()) if timeouts.any() else math.nan,
-                         "revisits": float(played["revisit_share"][played["successes"]].mean())}
+            row[name] = {
+                "success": float(played["successes"].mean()),
+                "successes": int(played["successes"].sum()),
+                "steps": float(played["steps"].mean()),
+                "p50": float(np.median(ms)),
+                "p99": float(np.percentile(ms, 99)),
+                "timeouts": int(timeouts.sum()),
+                "crashes": int(played["crashes"].sum()),
+                "timeout_revisits": float(played["revisit_share"][timeouts].mean()) if timeouts.any() else math.nan,
+                "revisits": float(played["revisit_share"][played["successes"]].mean()),
+            }
         row["vec_env"] = vec_env_rate(config, args.seconds)
         row["observe_cpp"], row["observe_numpy"] = belief_update_costs(config)
         rows.append(row)
         sai = row["space_aware_infotaxis"]
-        print(f"{family:8} {label:24} SAI {100 * sai['success']:.1f} % / {sai['steps']:.1f} steps, p50 {sai['p50']:.3f} ms", flush=True)
+        print(
+            f"{family:8} {label:24} SAI {100 * sai['success']:.1f} % / {sai['steps']:.1f} steps, p50 {sai['p50']:.3f} ms",
+            flush=True,
+        )
 
     print("\n| world | episodes (length) | oracle steps | random | greedy | infotaxis | space-aware infotaxis |")
     print("|---|---|---|---|---|---|---|")
@@ -187,21 +214,31 @@ def main() -> None:
         for name in FAST_BASELINES[:2] + SEARCHERS:
             low, high = wilson(r[name]["successes"], r["episodes"])
             cells.append(f"{100 * r[name]['success']:.1f} [{100 * low:.1f}, {100 * high:.1f}] / {r[name]['steps']:.1f}")
-        print(f"| {r['family']}, {r['label']} | {r['episodes']} ({r['episode_length']}) | {r['oracle']['steps']:.1f} | " + " | ".join(cells) + " |")
+        print(
+            f"| {r['family']}, {r['label']} | {r['episodes']} ({r['episode_length']}) | {r['oracle']['steps']:.1f} | "
+            + " | ".join(cells)
+            + " |"
+        )
 
-    print("\n| world | infotaxis p50 / p99 (ms) | space-aware p50 / p99 (ms) | space-aware failures: timeouts, crashes | revisited steps: timed-out / successful searches | VecEnv steps/s per env | SourceBelief.observe (ms) | BeliefTracker.observe (ms) |")
+    print(
+        "\n| world | infotaxis p50 / p99 (ms) | space-aware p50 / p99 (ms) | space-aware failures: timeouts, crashes | revisited steps: timed-out / successful searches | VecEnv steps/s per env | SourceBelief.observe (ms) | BeliefTracker.observe (ms) |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         info, sai = r["infotaxis"], r["space_aware_infotaxis"]
         timed_out = "-" if math.isnan(sai["timeout_revisits"]) else f"{100 * sai['timeout_revisits']:.0f} %"
-        print(f"| {r['family']}, {r['label']} | {info['p50']:.3f} / {info['p99']:.3f} | {sai['p50']:.3f} / {sai['p99']:.3f} | "
-              f"{sai['timeouts']}, {sai['crashes']} | {timed_out} / {100 * sai['revisits']:.0f} % | {r['vec_env']:,.0f} | "
-              f"{1000 * r['observe_cpp']:.4f} | {1000 * r['observe_numpy']:.3f} |")
+        print(
+            f"| {r['family']}, {r['label']} | {info['p50']:.3f} / {info['p99']:.3f} | {sai['p50']:.3f} / {sai['p99']:.3f} | "
+            f"{sai['timeouts']}, {sai['crashes']} | {timed_out} / {100 * sai['revisits']:.0f} % | {r['vec_env']:,.0f} | "
+            f"{1000 * r['observe_cpp']:.4f} | {1000 * r['observe_numpy']:.3f} |"
+        )
     base = {r["family"]: r["vec_env"] for r in rows if r["side"] == 10}
     for r in rows:
         if r["family"] in base and r["side"] > 10:
-            print(f"VecEnv per env, {r['family']} {r['label']}: 1/{base[r['family']] / r['vec_env']:.1f} of 10 x 10's "
-                  f"({r['side'] ** 2 // 100} x the cells)")
+            print(
+                f"VecEnv per env, {r['family']} {r['label']}: 1/{base[r['family']] / r['vec_env']:.1f} of 10 x 10's "
+                f"({r['side'] ** 2 // 100} x the cells)"
+            )
     if args.out is not None:
         plot(rows, args.out)
 

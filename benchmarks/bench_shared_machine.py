@@ -43,9 +43,24 @@ def train_rate(threads: int, env: dict, prelude: str, updates: int, busy: bool) 
     hog = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if busy else None
     try:
         with tempfile.TemporaryDirectory() as folder:
-            argv = ["train", "--config", "all_random", "--updates", str(updates), "--eval-updates", str(10 * updates),
-                    "--checkpoint-updates", str(10 * updates), "--eval-episodes", "20", "--threads", str(threads), "--quiet",
-                    "--out", f"{folder}/run"]
+            argv = [
+                "train",
+                "--config",
+                "all_random",
+                "--updates",
+                str(updates),
+                "--eval-updates",
+                str(10 * updates),
+                "--checkpoint-updates",
+                str(10 * updates),
+                "--eval-episodes",
+                "20",
+                "--threads",
+                str(threads),
+                "--quiet",
+                "--out",
+                f"{folder}/run",
+            ]
             code = f"{prelude}\nfrom plumeseek.cli import main\nmain({argv!r})"
             subprocess.run([sys.executable, "-c", code], env={**os.environ, **env}, check=True, stdout=subprocess.DEVNULL)
             return rate(Path(folder) / "run")

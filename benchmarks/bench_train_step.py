@@ -23,8 +23,10 @@ from plumeseek.model import DRQN
 from plumeseek_runtime.belief import MOVES
 
 
-SHAPES = {"32 x 20": dict(trace=20, burn_in=0, sequence_state="zeros"),
-          "32 x (3+6)": dict(trace=6, burn_in=3, sequence_state="stored")}
+SHAPES = {
+    "32 x 20": dict(trace=20, burn_in=0, sequence_state="zeros"),
+    "32 x (3+6)": dict(trace=6, burn_in=3, sequence_state="stored"),
+}
 
 
 def filled_replay(cfg: TrainConfig, env_config, rng, capacity: int = 20_000, episodes: int = 400) -> EpisodeReplay:
@@ -39,7 +41,9 @@ def filled_replay(cfg: TrainConfig, env_config, rng, capacity: int = 20_000, epi
         while True:
             a = int(rng.integers(4))
             r, terminated, truncated, _ = env.step(a)
-            obs.append(env.obs.copy()); actions.append(a); rewards.append(r)
+            obs.append(env.obs.copy())
+            actions.append(a)
+            rewards.append(r)
             if terminated or truncated:
                 break
         states = np.zeros((len(obs), *state_shape), np.float32) if state_shape else None
@@ -58,19 +62,32 @@ def outlook_replay(cfg: TrainConfig, env_config, rng, capacity: int = 20_000, ep
         outlook.start([0])
         obs, actions, rewards, recorded = [np.array(envs.obs[0])], [], [], []
         while True:
-            legal = [a for a, (dr, dc) in enumerate(MOVES)
-                     if 0 <= env.position[0] + dr < env_config.height and 0 <= env.position[1] + dc < env_config.width
-                     and not env.walls[env.position[0] + dr, env.position[1] + dc]]
+            legal = [
+                a
+                for a, (dr, dc) in enumerate(MOVES)
+                if 0 <= env.position[0] + dr < env_config.height
+                and 0 <= env.position[1] + dc < env_config.width
+                and not env.walls[env.position[0] + dr, env.position[1] + dc]
+            ]
             a = np.array([rng.choice(legal)])
             recorded.append(outlook.record(np.array(envs.obs), a))
             envs.step(a)
             ended = bool(envs.terminated[0] or envs.truncated[0])
-            obs.append(np.array(envs.final_obs[0] if ended else envs.obs[0])); actions.append(int(a[0])); rewards.append(float(envs.rewards[0]))
+            obs.append(np.array(envs.final_obs[0] if ended else envs.obs[0]))
+            actions.append(int(a[0]))
+            rewards.append(float(envs.rewards[0]))
             if ended:
                 break
         outlook_arrays = {name: np.concatenate([r[name] for r in recorded]) for name in recorded[0]}
-        replay.add(np.array(obs), np.array(actions), np.array(rewards, np.float32), bool(envs.terminated[0]),
-                   np.zeros((len(obs), 2, 2, 128), np.float32), None, outlook_arrays)
+        replay.add(
+            np.array(obs),
+            np.array(actions),
+            np.array(rewards, np.float32),
+            bool(envs.terminated[0]),
+            np.zeros((len(obs), 2, 2, 128), np.float32),
+            None,
+            outlook_arrays,
+        )
     return replay
 
 
@@ -80,7 +97,9 @@ def update_function(cfg: TrainConfig, env_config, replay: EpisodeReplay, device:
     optimizer = torch.optim.Adam(online.parameters(), lr=cfg.lr)
 
     def update():
-        loss = q_loss(online, target, replay.sample(cfg.batch_size, cfg.trace, cfg.burn_in), cfg, torch.device(device), cfg.teacher_weight)
+        loss = q_loss(
+            online, target, replay.sample(cfg.batch_size, cfg.trace, cfg.burn_in), cfg, torch.device(device), cfg.teacher_weight
+        )
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
         optimizer.step()
@@ -116,7 +135,7 @@ def main() -> None:
     for conv in ("valid", "padded"):
         for shape in SHAPES:
             for device in devices:
-                for threads in ((1, 2) if device == "cpu" else (1,)):
+                for threads in (1, 2) if device == "cpu" else (1,):
                     rate = time_updates(conv, shape, device, threads, args.seconds)
                     print(f"{conv:8} {shape:11} {device:6} {threads:>7} {rate:>10.1f}", flush=True)
     compare_targets(args.seconds)
@@ -127,11 +146,15 @@ def compare_targets(seconds: float, rounds: int = 4) -> None:
     all_random's belief observation, one thread, in alternating rounds of seconds / rounds each."""
     torch.set_num_threads(1)
     env_config = plumeseek.EnvConfig.preset("all_random").replace(observation="belief")
-    recipes = {"sampled, 3-step": preset_config("fast", observation="belief", device="cpu"),
-               "expected, 1-step": preset_config("fast", observation="belief", td_target="expected", n_step=1, device="cpu"),
-               "sampled, centred": preset_config("fast", observation="belief", centred=True, device="cpu")}
-    updates = {name: update_function(cfg, env_config, outlook_replay(cfg, env_config, np.random.default_rng(0)), "cpu")
-               for name, cfg in recipes.items()}
+    recipes = {
+        "sampled, 3-step": preset_config("fast", observation="belief", device="cpu"),
+        "expected, 1-step": preset_config("fast", observation="belief", td_target="expected", n_step=1, device="cpu"),
+        "sampled, centred": preset_config("fast", observation="belief", centred=True, device="cpu"),
+    }
+    updates = {
+        name: update_function(cfg, env_config, outlook_replay(cfg, env_config, np.random.default_rng(0)), "cpu")
+        for name, cfg in recipes.items()
+    }
     counts, spent = dict.fromkeys(recipes, 0), dict.fromkeys(recipes, 0.0)
     for name in recipes:
         for _ in range(5):

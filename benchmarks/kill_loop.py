@@ -27,10 +27,37 @@ import torch
 from plumeseek import torch_files
 from plumeseek.policy_files import load_policy_file
 
-SETTINGS = ["--config", "no_walls", "--height", "6", "--width", "6", "--num-envs", "8", "--batch-size", "8",
-            "--learning-starts", "200", "--replay-ratio", "0.5", "--warmup-episodes", "20", "--eval-episodes", "30",
-            "--replay-size", "5000", "--threads", "1", "--updates", "2000", "--eval-updates", "150",
-            "--checkpoint-updates", "100", "--quiet"]
+SETTINGS = [
+    "--config",
+    "no_walls",
+    "--height",
+    "6",
+    "--width",
+    "6",
+    "--num-envs",
+    "8",
+    "--batch-size",
+    "8",
+    "--learning-starts",
+    "200",
+    "--replay-ratio",
+    "0.5",
+    "--warmup-episodes",
+    "20",
+    "--eval-episodes",
+    "30",
+    "--replay-size",
+    "5000",
+    "--threads",
+    "1",
+    "--updates",
+    "2000",
+    "--eval-updates",
+    "150",
+    "--checkpoint-updates",
+    "100",
+    "--quiet",
+]
 
 
 def plumeseek(*args: str) -> list[str]:
@@ -73,7 +100,11 @@ def main() -> int:
             if run.exists() and not (run / "config.json").exists():
                 before_config += 1  # killed before it wrote its settings: it never started, start it
                 subprocess.run(["rm", "-rf", str(run)], check=True)
-            argv = plumeseek("train", "--resume", str(run), "--quiet") if run.exists() else plumeseek("train", *SETTINGS, "--out", str(run))
+            argv = (
+                plumeseek("train", "--resume", str(run), "--quiet")
+                if run.exists()
+                else plumeseek("train", *SETTINGS, "--out", str(run))
+            )
             process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
             try:
                 process.wait(timeout=rng.uniform(0.0, args.max_delay))
@@ -93,10 +124,15 @@ def main() -> int:
             raise AssertionError(final.stderr[-2000:])
         check_whole(run)
         resumes = json.loads((run / "summary.json").read_text())["counters"]["resumes"]
-        result = {"kills": kills, "killed_before_writing_config_json": before_config,
-                  "killed_before_first_checkpoint": before_first_checkpoint, "runs_finished_before_their_kill": finished_early,
-                  "resumes_of_the_final_run": resumes, "same_weights_as_uninterrupted": same_weights(reference, run),
-                  "wall_seconds": round(time.perf_counter() - started, 1)}
+        result = {
+            "kills": kills,
+            "killed_before_writing_config_json": before_config,
+            "killed_before_first_checkpoint": before_first_checkpoint,
+            "runs_finished_before_their_kill": finished_early,
+            "resumes_of_the_final_run": resumes,
+            "same_weights_as_uninterrupted": same_weights(reference, run),
+            "wall_seconds": round(time.perf_counter() - started, 1),
+        }
     print(json.dumps(result))
     return 0 if result["same_weights_as_uninterrupted"] else 1
 

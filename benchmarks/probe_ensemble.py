@@ -54,7 +54,9 @@ class EnsembleStep(torch.nn.Module):
         qs, hs, cs = [], [], []
         for i, member in enumerate(self.members):
             block = slice(i * self.hidden, (i + 1) * self.hidden)
-            out, (h_i, c_i) = member.lstm(member.features(planes).unsqueeze(1), (h[:, :, block].contiguous(), c[:, :, block].contiguous()))
+            out, (h_i, c_i) = member.lstm(
+                member.features(planes).unsqueeze(1), (h[:, :, block].contiguous(), c[:, :, block].contiguous())
+            )
             qs.append(member.head(out.squeeze(1)))
             hs.append(h_i)
             cs.append(c_i)
@@ -91,10 +93,20 @@ def decision_cost(step: EnsembleStep, single, calls: int) -> dict:
     graphs = {}
     with tempfile.TemporaryDirectory() as folder, warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and LSTM batch notes
-        for name, module, state in (("ensemble", step, step.initial_state(1)), ("member", _StepGraph(single), single.initial_state(1))):
+        for name, module, state in (
+            ("ensemble", step, step.initial_state(1)),
+            ("member", _StepGraph(single), single.initial_state(1)),
+        ):
             path = Path(folder) / f"{name}.onnx"
-            torch.onnx.export(module, (torch.from_numpy(obs), *state), path, dynamo=False, opset_version=OPSET,
-                              input_names=["obs", "h", "c"], output_names=["q", "h_out", "c_out"])
+            torch.onnx.export(
+                module,
+                (torch.from_numpy(obs), *state),
+                path,
+                dynamo=False,
+                opset_version=OPSET,
+                input_names=["obs", "h", "c"],
+                output_names=["q", "h_out", "c_out"],
+            )
             options = ort.SessionOptions()
             options.intra_op_num_threads = options.inter_op_num_threads = 1
             session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
@@ -105,7 +117,7 @@ def decision_cost(step: EnsembleStep, single, calls: int) -> dict:
             started = time.perf_counter()
             session.run(None, feed)
             times[name].append(time.perf_counter() - started)
-    return {name: float(np.median(t[calls // 10:]) * 1e6) for name, t in times.items()}
+    return {name: float(np.median(t[calls // 10 :]) * 1e6) for name, t in times.items()}
 
 
 def main() -> None:
@@ -115,7 +127,9 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=1000, help="validation episodes each rule is chosen on")
     parser.add_argument("--test-episodes", type=int, default=1000)
     parser.add_argument("--paired-with", default="space_aware_infotaxis", help="the baseline every policy is paired with on test")
-    parser.add_argument("--cost", action="store_true", help="instead of playing episodes, time the exported ensemble step against one member's")
+    parser.add_argument(
+        "--cost", action="store_true", help="instead of playing episodes, time the exported ensemble step against one member's"
+    )
     parser.add_argument("--calls", type=int, default=3000)
     args = parser.parse_args()
     if len(args.policies) < 2:
@@ -125,8 +139,10 @@ def main() -> None:
     step = EnsembleStep(members)
     if args.cost:
         cost = decision_cost(step, members[0], args.calls)
-        print(f"ONNX Runtime p50 per call: ensemble of {len(members)} {cost['ensemble']:.1f} us, "
-              f"one member {cost['member']:.1f} us ({cost['ensemble'] / cost['member']:.2f} x)")
+        print(
+            f"ONNX Runtime p50 per call: ensemble of {len(members)} {cost['ensemble']:.1f} us, "
+            f"one member {cost['member']:.1f} us ({cost['ensemble'] / cost['member']:.2f} x)"
+        )
         return
     config = preset_world(args.config).env_config().replace(observation=members[0].config.observation)
     alone = {f"member {path}": EnsembleStep([member]) for path, member in zip(args.policies, members)}
@@ -137,9 +153,12 @@ def main() -> None:
         rule, row = chosen_rule(play, config, args.episodes)
         test = evaluate(play(rule), config, episodes=args.test_episodes)
         paired = paired_difference(test.steps, reference.steps)
-        print(f"{name}: rule {rule}; validation {100 * row['success_rate']:.1f} % / {row['steps_mean']:.3f}; "
-              f"test {100 * test.success_rate:.1f} % / {test.steps_mean:.3f} steps; paired with {args.paired_with} "
-              f"{paired['mean']:+.3f} (s.e. {paired['standard_error']:.3f})", flush=True)
+        print(
+            f"{name}: rule {rule}; validation {100 * row['success_rate']:.1f} % / {row['steps_mean']:.3f}; "
+            f"test {100 * test.success_rate:.1f} % / {test.steps_mean:.3f} steps; paired with {args.paired_with} "
+            f"{paired['mean']:+.3f} (s.e. {paired['standard_error']:.3f})",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

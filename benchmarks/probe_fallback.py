@@ -39,8 +39,14 @@ class TeacherAtRevisits:
     """A batch policy: the learner's moves, the searcher's where the learner would revisit
     (limit) or where the learner is unsure (gap); exactly one of the two is set."""
 
-    def __init__(self, path: str, config: plumeseek.EnvConfig, limit: int | None = None, penalty: float | None = None,
-                 gap: float | None = None):
+    def __init__(
+        self,
+        path: str,
+        config: plumeseek.EnvConfig,
+        limit: int | None = None,
+        penalty: float | None = None,
+        gap: float | None = None,
+    ):
         self.learner = OnnxPolicy(path, revisit_penalty=penalty, escape_visits=0 if gap is None else None)
         self.config, self.limit, self.gap = config, limit, gap
         self.handed = self.moves = 0
@@ -63,7 +69,9 @@ class TeacherAtRevisits:
         for i, robot in enumerate(obs):
             row, col = (int(v) for v in np.argwhere(robot[0] == plumeseek.TRAJECTORY_CURRENT)[0])
             if np.count_nonzero(robot[0]) == 1:  # a search starts: the map, the start, the wind there
-                self.searchers[i].begin(self.config, robot[3].astype(np.uint8), (row, col), float(robot[2, row, col]) * 2 * math.pi)
+                self.searchers[i].begin(
+                    self.config, robot[3].astype(np.uint8), (row, col), float(robot[2, row, col]) * 2 * math.pi
+                )
                 self.visits[i] = 0
                 self.searches[i] += 1
             self.visits[i, row, col] += 1
@@ -90,20 +98,30 @@ def main() -> None:
     world = preset_world("all_random")
     config = observed_by(OnnxPolicy(args.policy), world.env_config())
     ways = [{"gap": gap} for gap in args.gap] if args.gap else [{"limit": limit} for limit in args.limit or (1, 2)]
-    print("| policy | stream | success % | steps | return | steps less the teacher's, paired (s.e.) | moves handed over |\n"
-          "|---|---|---|---|---|---|---|")
+    print(
+        "| policy | stream | success % | steps | return | steps less the teacher's, paired (s.e.) | moves handed over |\n"
+        "|---|---|---|---|---|---|---|"
+    )
     for stream in ("validation", "test"):
         alone = evaluate("space_aware_infotaxis", world, episodes=args.episodes, seed=0, stream=stream)
-        print(f"| space-aware infotaxis | {stream} | {100 * alone.success_rate:.1f} | {alone.steps_mean:.2f} | {alone.reward_mean:.2f} | | |")
+        print(
+            f"| space-aware infotaxis | {stream} | {100 * alone.success_rate:.1f} | {alone.steps_mean:.2f} | {alone.reward_mean:.2f} | | |"
+        )
         for way in ways:
             policy = TeacherAtRevisits(args.policy, world.env_config(), penalty=args.penalty, **way)
             result = evaluate(policy, config, episodes=args.episodes, seed=0, stream=stream)
-            when = (f"the teacher at a cell's visit {way['limit'] + 1}" if "limit" in way
-                    else f"the teacher where the learner's lead is under {way['gap']:g}")
+            when = (
+                f"the teacher at a cell's visit {way['limit'] + 1}"
+                if "limit" in way
+                else f"the teacher where the learner's lead is under {way['gap']:g}"
+            )
             paired = paired_difference(result.steps, alone.steps)
-            print(f"| learner (penalty {policy.learner.revisits.penalty:g}), {when} | {stream} | "
-                  f"{100 * result.success_rate:.1f} | {result.steps_mean:.2f} | {result.reward_mean:.2f} | "
-                  f"{paired['mean']:+.2f} ({paired['standard_error']:.2f}) | {100 * policy.handed / policy.moves:.0f} % |", flush=True)
+            print(
+                f"| learner (penalty {policy.learner.revisits.penalty:g}), {when} | {stream} | "
+                f"{100 * result.success_rate:.1f} | {result.steps_mean:.2f} | {result.reward_mean:.2f} | "
+                f"{paired['mean']:+.2f} ({paired['standard_error']:.2f}) | {100 * policy.handed / policy.moves:.0f} % |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

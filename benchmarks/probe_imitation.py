@@ -40,12 +40,21 @@ from plumeseek.train import large_margin
 
 TEACHER = "space_aware_infotaxis"
 NETWORKS = {  # name: (conv, channels, centred, pool, crop)
-    "valid16": ("valid", 16, False, 1, 0), "valid64": ("valid", 64, False, 1, 0), "padded16": ("padded", 16, False, 1, 0),
-    "padded32": ("padded", 32, False, 1, 0), "padded64": ("padded", 64, False, 1, 0), "centred16": ("padded", 16, True, 1, 0),
-    "drqn": ("valid", 16, False, 1, 0), "drqn_padded": ("padded", 16, False, 1, 0), "drqn_centred": ("padded", 16, True, 1, 0),
-    "drqn_centred8": ("padded", 8, True, 1, 0), "drqn_centred_pooled": ("padded", 16, True, 2, 0),
-    "drqn_centred8_pooled": ("padded", 8, True, 2, 0), "drqn_centred_crop5": ("padded", 16, True, 1, 5),
-    "drqn_centred_crop6": ("padded", 16, True, 1, 6), "drqn_centred8_crop6": ("padded", 8, True, 1, 6),
+    "valid16": ("valid", 16, False, 1, 0),
+    "valid64": ("valid", 64, False, 1, 0),
+    "padded16": ("padded", 16, False, 1, 0),
+    "padded32": ("padded", 32, False, 1, 0),
+    "padded64": ("padded", 64, False, 1, 0),
+    "centred16": ("padded", 16, True, 1, 0),
+    "drqn": ("valid", 16, False, 1, 0),
+    "drqn_padded": ("padded", 16, False, 1, 0),
+    "drqn_centred": ("padded", 16, True, 1, 0),
+    "drqn_centred8": ("padded", 8, True, 1, 0),
+    "drqn_centred_pooled": ("padded", 16, True, 2, 0),
+    "drqn_centred8_pooled": ("padded", 8, True, 2, 0),
+    "drqn_centred_crop5": ("padded", 16, True, 1, 5),
+    "drqn_centred_crop6": ("padded", 16, True, 1, 6),
+    "drqn_centred8_crop6": ("padded", 8, True, 1, 6),
 }
 ILLEGAL = -1e9  # score of a move into a wall or off the grid (finite, so cross-entropy stays finite)
 
@@ -76,10 +85,25 @@ class Classifier(nn.Module):
         super().__init__()
         conv, channels, centred, pool, crop = NETWORKS[name]
         self.recurrent = name.startswith("drqn")
-        self.net = DRQN(NetworkConfig(height=config.height, width=config.width, conv=conv, channels=channels, pool=pool,
-                                      edge_walls=False, centred=centred, crop=crop, observation=config.observation))
+        self.net = DRQN(
+            NetworkConfig(
+                height=config.height,
+                width=config.width,
+                conv=conv,
+                channels=channels,
+                pool=pool,
+                edge_walls=False,
+                centred=centred,
+                crop=crop,
+                observation=config.observation,
+            )
+        )
         width = self.net.lstm.input_size
-        self.mlp = None if self.recurrent else nn.Sequential(nn.Linear(width, 128), nn.ReLU(), nn.Linear(128, 128), nn.ReLU(), nn.Linear(128, 4))
+        self.mlp = (
+            None
+            if self.recurrent
+            else nn.Sequential(nn.Linear(width, 128), nn.ReLU(), nn.Linear(128, 128), nn.ReLU(), nn.Linear(128, 4))
+        )
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         if self.recurrent:
@@ -116,7 +140,9 @@ def closed_loop(model: Classifier, config: EnvConfig, episodes: int) -> tuple[fl
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--config", default="no_walls", choices=EnvConfig.preset_names())
-    parser.add_argument("--observation", default="paper", choices=OBSERVATIONS, help="what the network sees (EnvConfig.observation)")
+    parser.add_argument(
+        "--observation", default="paper", choices=OBSERVATIONS, help="what the network sees (EnvConfig.observation)"
+    )
     parser.add_argument("--seconds", type=float, default=120.0, help="training budget per variant")
     parser.add_argument("--updates", type=int, default=0, help="training budget per variant in updates, instead of --seconds")
     parser.add_argument("--variants", default="valid16:ce,valid16:margin,valid64:ce,padded16:ce,drqn:ce,drqn:margin")
@@ -130,8 +156,10 @@ def main() -> None:
     x_train, y_train = collect(config, args.frames, seed=1, teacher_share=0.7, rng=rng)
     x_test, y_test = collect(config, 20_000, seed=2, teacher_share=0.7, rng=rng)
     budget = f"{args.updates:,} updates" if args.updates else f"{args.seconds:g} s"
-    print(f"{args.config} ({args.observation} observation): {len(x_train):,} labelled training observations, {len(x_test):,} held out; "
-          f"{budget} of Adam (lr 1e-3, batch 256) per variant, one thread")
+    print(
+        f"{args.config} ({args.observation} observation): {len(x_train):,} labelled training observations, {len(x_test):,} held out; "
+        f"{budget} of Adam (lr 1e-3, batch 256) per variant, one thread"
+    )
     print(f"{'variant':<16} {'updates':>8} {'seconds':>8} {'held-out accuracy':>18} {'success %':>10} {'steps':>6}")
     for variant in args.variants.split(","):
         name, loss = variant.split(":")
@@ -149,7 +177,10 @@ def main() -> None:
         with torch.no_grad():
             accuracy = (model(x_test).argmax(1) == y_test).float().mean().item()
         success, steps = closed_loop(model, config, args.episodes)
-        print(f"{variant:<16} {updates:>8,} {seconds:>8.0f} {100 * accuracy:>17.1f}% {100 * success:>10.1f} {steps:>6.1f}", flush=True)
+        print(
+            f"{variant:<16} {updates:>8,} {seconds:>8.0f} {100 * accuracy:>17.1f}% {100 * success:>10.1f} {steps:>6.1f}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

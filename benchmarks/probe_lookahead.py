@@ -86,9 +86,12 @@ def play(model, env: Env, seeds, search: bool, reward: dict, shaping: float, gam
                 break
             obs = np.array(env.obs)
             row, col = row + MOVES[action][0], col + MOVES[action][1]
-    return {"success": float(np.mean(successes)), "steps": float(np.mean(steps)),
-            "decision_p50_ms": 1e3 * float(np.median(decision_seconds)),
-            "readings_per_move": float(np.mean(readings_per_move)) if readings_per_move else 0.0}
+    return {
+        "success": float(np.mean(successes)),
+        "steps": float(np.mean(steps)),
+        "decision_p50_ms": 1e3 * float(np.median(decision_seconds)),
+        "readings_per_move": float(np.mean(readings_per_move)) if readings_per_move else 0.0,
+    }
 
 
 def searched_move(model, tracker, obs, q, position, h, c, walls, reward, shaping, gamma, readings_per_move: list) -> int:
@@ -148,9 +151,11 @@ def main() -> None:
     print(f"{args.policy} on {args.config}, {args.episodes} test episodes (seed {args.seed}), one torch thread")
     for search in (False, True):
         result = play(model, env, seeds, search, reward, train["shaping"], train["gamma"])
-        print(f"  {'one-step search' if search else 'greedy':16s} success {100 * result['success']:.1f} %  steps {result['steps']:.2f}  "
-              f"decision p50 {result['decision_p50_ms']:.2f} ms"
-              + (f"  readings per move {result['readings_per_move']:.1f}" if search else ""))
+        print(
+            f"  {'one-step search' if search else 'greedy':16s} success {100 * result['success']:.1f} %  steps {result['steps']:.2f}  "
+            f"decision p50 {result['decision_p50_ms']:.2f} ms"
+            + (f"  readings per move {result['readings_per_move']:.1f}" if search else "")
+        )
 
 
 if __name__ == "__main__":

@@ -24,9 +24,13 @@ from plumeseek.policy_files import observed_by
 from plumeseek_runtime import OnnxPolicy, RevisitPenalty
 
 # (form, its parameter, penalty): the shipped form first, greedy (penalty 0) as the reference.
-FORMS = ([("shipped", None, p) for p in (0.0, 3.0, 10.0)] + [("window", w, p) for w in (8, 16, 32) for p in (3.0, 10.0)]
-         + [("excess", 1, p) for p in (3.0, 10.0)] + [("square", None, p) for p in (1.0, 3.0)]
-         + [("decay", d, p) for d in (0.9, 0.95) for p in (3.0, 10.0)])
+FORMS = (
+    [("shipped", None, p) for p in (0.0, 3.0, 10.0)]
+    + [("window", w, p) for w in (8, 16, 32) for p in (3.0, 10.0)]
+    + [("excess", 1, p) for p in (3.0, 10.0)]
+    + [("square", None, p) for p in (1.0, 3.0)]
+    + [("decay", d, p) for d in (0.9, 0.95) for p in (3.0, 10.0)]
+)
 
 
 class PenaltyForm(RevisitPenalty):
@@ -60,7 +64,7 @@ class PenaltyForm(RevisitPenalty):
         if self.form == "excess":
             earlier = np.maximum(earlier - self.parameter, 0)
         elif self.form == "square":
-            earlier = earlier ** 2
+            earlier = earlier**2
         elif self.form == "decay":
             earlier = self.weighted[self._robots[:, None], cells]
         return q - self.penalty * earlier
@@ -85,8 +89,11 @@ def main() -> None:
         greedy = result.rewards if greedy is None else greedy
         gain = result.rewards - greedy
         error = gain.std(ddof=1) / math.sqrt(len(gain))
-        print(f"| {form} | {'' if parameter is None else parameter} | {penalty:g} | {result.reward_mean:.3f} | "
-              f"{gain.mean():+.3f} ({error:.3f}) | {100 * result.success_rate:.1f} | {result.steps_mean:.2f} |", flush=True)
+        print(
+            f"| {form} | {'' if parameter is None else parameter} | {penalty:g} | {result.reward_mean:.3f} | "
+            f"{gain.mean():+.3f} ({error:.3f}) | {100 * result.success_rate:.1f} | {result.steps_mean:.2f} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -27,11 +27,11 @@ def read_log(path: str) -> dict:
     lines = [line.strip() for line in open(path, encoding="utf-8")]
     lines = [line for line in lines if line and not line.startswith(";")]  # ";" starts a comment
     height, width = (int(v) for v in lines[0].split()[1:3])
-    walls = np.array([[1 if ch == "#" else 0 for ch in row] for row in lines[1:1 + height]], np.uint8)
+    walls = np.array([[1 if ch == "#" else 0 for ch in row] for row in lines[1 : 1 + height]], np.uint8)
     wind = float(lines[1 + height].split()[1])
     start = tuple(int(v) for v in lines[2 + height].split()[1:3])
     steps, found = [], False
-    for line in lines[3 + height:]:
+    for line in lines[3 + height :]:
         fields = line.split()
         if fields[0] == "found":
             found = True
@@ -48,8 +48,10 @@ def record(path: str, seed: int = 0, index: int = 3) -> None:
     env.reset(plumeseek.stream_episode_seed("test", seed, index))
     policy = plumeseek._core.make_policy("space_aware_infotaxis")  # the simulator's own searcher
     policy.begin_episode(env, plumeseek._core.policy_seed(env.episode_seed))
-    out = [f"; all_random test episode {index} of seed {seed}, recorded by examples/robot_loop.py --record",
-           f"size {config.height} {config.width}"]
+    out = [
+        f"; all_random test episode {index} of seed {seed}, recorded by examples/robot_loop.py --record",
+        f"size {config.height} {config.width}",
+    ]
     out += ["".join("#" if w else "." for w in row) for row in env.walls]
     out += [f"wind {env.wind_angle!r}", f"start {env.position[0]} {env.position[1]}"]
     while True:
@@ -70,7 +72,9 @@ def replay(path: str) -> int:
     searcher.begin(config, log["walls"], log["start"], log["wind"])
     for k, (cell, reading) in enumerate(log["steps"]):
         move = searcher.next_move(cell, reading)
-        print(f"step {k}: at {cell} read {reading:g} -> move {plumeseek.ACTIONS[move]}, entropy {searcher.entropy_bits():.3f} bits")
+        print(
+            f"step {k}: at {cell} read {reading:g} -> move {plumeseek.ACTIONS[move]}, entropy {searcher.entropy_bits():.3f} bits"
+        )
         if k + 1 < len(log["steps"]):
             expected = (cell[0] + MOVES[move][0], cell[1] + MOVES[move][1])
             if log["steps"][k + 1][0] != expected:

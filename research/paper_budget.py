@@ -20,8 +20,21 @@ HERE = Path(__file__).resolve().parent / "paper-budget"
 DEFAULT_RUN = Path.home() / "plumeseek-runs" / "paper-no_walls-seed0"
 # The command; checkpoints every 2,000 updates (about 4 minutes here) instead of the
 # preset's 20,000, since a session's processes end when it stops.
-TRAIN = ["train", "--config", "no_walls", "--preset", "paper", "--teacher", "none", "--threads", "1", "--seed", "0",
-         "--checkpoint-updates", "2000"]
+TRAIN = [
+    "train",
+    "--config",
+    "no_walls",
+    "--preset",
+    "paper",
+    "--teacher",
+    "none",
+    "--threads",
+    "1",
+    "--seed",
+    "0",
+    "--checkpoint-updates",
+    "2000",
+]
 WINDOW = 500  # training episodes per row of progress.csv
 
 
@@ -46,9 +59,15 @@ def record(out: Path) -> None:
     progress = []
     for start in range(0, len(rows) - WINDOW + 1, WINDOW):
         window = rows[start : start + WINDOW]
-        progress.append({"episode": window[-1]["episode"], "updates": window[-1]["updates"], "epsilon": window[-1]["epsilon"],
-                         "success_rate": round(sum(int(r["success"]) for r in window) / WINDOW, 4),
-                         "steps_mean": round(sum(int(r["steps"]) for r in window) / WINDOW, 2)})
+        progress.append(
+            {
+                "episode": window[-1]["episode"],
+                "updates": window[-1]["updates"],
+                "epsilon": window[-1]["epsilon"],
+                "success_rate": round(sum(int(r["success"]) for r in window) / WINDOW, 4),
+                "steps_mean": round(sum(int(r["steps"]) for r in window) / WINDOW, 2),
+            }
+        )
     with open(HERE / "progress.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=["episode", "updates", "epsilon", "success_rate", "steps_mean"])
         writer.writeheader()

@@ -28,8 +28,8 @@ namespace {
 
 const std::map<std::string, WallMode> kWallModes = {
     {"random", WallMode::kRandom}, {"none", WallMode::kNone}, {"fixed", WallMode::kFixed}};
-const std::map<std::string, TrajectoryEncoding> kTrajectories = {
-    {"paper", TrajectoryEncoding::kPaper}, {"visits", TrajectoryEncoding::kVisits}};
+const std::map<std::string, TrajectoryEncoding> kTrajectories = {{"paper", TrajectoryEncoding::kPaper},
+                                                                 {"visits", TrajectoryEncoding::kVisits}};
 const std::map<std::string, Observation> kObservations = {
     {"paper", Observation::kPaper}, {"belief", Observation::kBelief}, {"belief_distance", Observation::kBeliefDistance}};
 const std::map<std::string, StartMode> kStartModes = {{"random", StartMode::kRandom}, {"fixed", StartMode::kFixed}};
@@ -93,34 +93,56 @@ struct FieldBinding {
   py::object (*get)(const EnvConfig&);
   void (*set)(EnvConfig&, const py::handle&);
 };
-#define PLUME_FIELD(name, type)                                             \
-  FieldBinding {                                                            \
-    #name, [](const EnvConfig& c) -> py::object { return py::cast(c.name); }, \
-        [](EnvConfig& c, const py::handle& v) { c.name = v.cast<type>(); }    \
+#define PLUME_FIELD(name, type)                                                                                                 \
+  FieldBinding {                                                                                                                \
+#name, [](const EnvConfig& c) -> py::object { return py::cast(c.name); },                                                   \
+                                                                           [](EnvConfig & c,                                    \
+                                                                              const py::handle& v) { c.name = v.cast<type>(); } \
   }
-#define PLUME_ENUM_FIELD(name, names)                                                                   \
-  FieldBinding {                                                                                        \
-    #name, [](const EnvConfig& c) -> py::object { return py::cast(name_of(names, c.name)); },           \
+#define PLUME_ENUM_FIELD(name, names)                                                                 \
+  FieldBinding {                                                                                      \
+#name, [](const EnvConfig& c) -> py::object { return py::cast(name_of(names, c.name)); },           \
         [](EnvConfig& c, const py::handle& v) { c.name = parse(names, "EnvConfig." #name, v.cast<std::string>()); } \
   }
 const std::vector<FieldBinding> kFields = {
-    PLUME_FIELD(height, int), PLUME_FIELD(width, int), PLUME_FIELD(episode_length, int), PLUME_FIELD(cell_m, double),
-    PLUME_FIELD(a_w, double), PLUME_FIELD(a_d, double), PLUME_FIELD(a_c, double), PLUME_FIELD(a_r, double),
-    PLUME_FIELD(a_s, double), PLUME_ENUM_FIELD(wall_mode, kWallModes), PLUME_FIELD(wall_segments_min, int),
-    PLUME_FIELD(wall_segments_max, int), PLUME_FIELD(wall_length_min, int), PLUME_FIELD(wall_length_max, int),
+    PLUME_FIELD(height, int),
+    PLUME_FIELD(width, int),
+    PLUME_FIELD(episode_length, int),
+    PLUME_FIELD(cell_m, double),
+    PLUME_FIELD(a_w, double),
+    PLUME_FIELD(a_d, double),
+    PLUME_FIELD(a_c, double),
+    PLUME_FIELD(a_r, double),
+    PLUME_FIELD(a_s, double),
+    PLUME_ENUM_FIELD(wall_mode, kWallModes),
+    PLUME_FIELD(wall_segments_min, int),
+    PLUME_FIELD(wall_segments_max, int),
+    PLUME_FIELD(wall_length_min, int),
+    PLUME_FIELD(wall_length_max, int),
     PLUME_FIELD(free_connected, bool),
     {"fixed_walls",  // a list of 0/1 rows while the walls are fixed, else None
      [](const EnvConfig& c) -> py::object {
        return c.wall_mode == WallMode::kFixed ? py::object(wall_array(c.fixed_walls).attr("tolist")()) : py::none();
      },
      [](EnvConfig& c, const py::handle& v) { c.fixed_walls = to_wall_map(v); }},
-    PLUME_ENUM_FIELD(start_mode, kStartModes), PLUME_FIELD(start_row, int), PLUME_FIELD(start_col, int),
-    PLUME_ENUM_FIELD(source_mode, kSourceModes), PLUME_FIELD(source_row, int), PLUME_FIELD(source_col, int),
-    PLUME_ENUM_FIELD(trajectory, kTrajectories), PLUME_ENUM_FIELD(observation, kObservations),
+    PLUME_ENUM_FIELD(start_mode, kStartModes),
+    PLUME_FIELD(start_row, int),
+    PLUME_FIELD(start_col, int),
+    PLUME_ENUM_FIELD(source_mode, kSourceModes),
+    PLUME_FIELD(source_row, int),
+    PLUME_FIELD(source_col, int),
+    PLUME_ENUM_FIELD(trajectory, kTrajectories),
+    PLUME_ENUM_FIELD(observation, kObservations),
     PLUME_FIELD(min_start_distance, int),
-    PLUME_FIELD(success_distance, int), PLUME_FIELD(reward_success, double), PLUME_FIELD(reward_failure, double),
-    PLUME_FIELD(reward_step, double), PLUME_FIELD(wind_offset_deg, double), PLUME_FIELD(wind_noise_deg, double),
-    PLUME_FIELD(wind_drift_deg, double), PLUME_FIELD(sensor_background, double), PLUME_FIELD(sensor_gain, double),
+    PLUME_FIELD(success_distance, int),
+    PLUME_FIELD(reward_success, double),
+    PLUME_FIELD(reward_failure, double),
+    PLUME_FIELD(reward_step, double),
+    PLUME_FIELD(wind_offset_deg, double),
+    PLUME_FIELD(wind_noise_deg, double),
+    PLUME_FIELD(wind_drift_deg, double),
+    PLUME_FIELD(sensor_background, double),
+    PLUME_FIELD(sensor_gain, double),
     PLUME_FIELD(sensor_dropout, double),
 };
 #undef PLUME_FIELD
@@ -138,8 +160,8 @@ void set_field(EnvConfig& config, const std::string& name, const py::handle& val
   try {
     field.set(config, value);
   } catch (const py::cast_error&) {
-    throw std::invalid_argument("EnvConfig." + name + " got " + std::string(py::repr(value)) +
-                                " of type " + std::string(py::str(py::type::handle_of(value))));
+    throw std::invalid_argument("EnvConfig." + name + " got " + std::string(py::repr(value)) + " of type " +
+                                std::string(py::str(py::type::handle_of(value))));
   }
 }
 
@@ -176,8 +198,7 @@ py::array bool_view(std::uint8_t* data, py::ssize_t n, const py::object& owner) 
 // Checks a caller's observation buffer: float32, C-contiguous, writable, (N, C, H, W).
 float* obs_buffer(const py::object& buffer, const EnvConfig& config, int num_envs) {
   if (!py::isinstance<py::array>(buffer))
-    throw std::invalid_argument("obs_buffer must be a numpy array, got " +
-                                std::string(py::str(py::type::handle_of(buffer))));
+    throw std::invalid_argument("obs_buffer must be a numpy array, got " + std::string(py::str(py::type::handle_of(buffer))));
   py::array array = buffer.cast<py::array>();
   // Dtype equivalence, not identity: an equal native float32 descriptor may be another object.
   if (!py::isinstance<py::array_t<float>>(array))
@@ -187,9 +208,9 @@ float* obs_buffer(const py::object& buffer, const EnvConfig& config, int num_env
   if (shape != expected) {
     std::string got = "(";
     for (std::size_t i = 0; i < shape.size(); ++i) got += (i ? ", " : "") + std::to_string(shape[i]);
-    throw std::invalid_argument("obs_buffer must have shape (" + std::to_string(num_envs) + ", " + std::to_string(config.channels()) + ", " +
-                                std::to_string(config.height) + ", " + std::to_string(config.width) + "), got " +
-                                got + (shape.size() == 1 ? ",)" : ")"));
+    throw std::invalid_argument("obs_buffer must have shape (" + std::to_string(num_envs) + ", " +
+                                std::to_string(config.channels()) + ", " + std::to_string(config.height) + ", " +
+                                std::to_string(config.width) + "), got " + got + (shape.size() == 1 ? ",)" : ")"));
   }
   if (!(array.flags() & py::array::c_style)) throw std::invalid_argument("obs_buffer must be C-contiguous");
   if (!array.writeable()) throw std::invalid_argument("obs_buffer must be writable");
@@ -219,16 +240,14 @@ int checked_action(const py::handle& action) {
   if (py::isinstance<py::bool_>(action) || !(py::isinstance<py::int_>(action) || py::hasattr(action, "__index__")))
     throw std::invalid_argument("action must be an integer in 0..3, got " + std::string(py::repr(action)));
   const long long value = py::reinterpret_steal<py::int_>(PyNumber_Index(action.ptr())).cast<long long>();
-  if (value < 0 || value >= kNumActions)
-    throw std::invalid_argument("action must be in 0..3, got " + std::to_string(value));
+  if (value < 0 || value >= kNumActions) throw std::invalid_argument("action must be in 0..3, got " + std::to_string(value));
   return static_cast<int>(value);
 }
 
 Cell checked_cell(const WallMap& walls, const char* name, int row, int col) {
   if (!in_bounds(walls, {row, col}))
-    throw std::invalid_argument(std::string(name) + " (" + std::to_string(row) + ", " + std::to_string(col) +
-                                ") is off the " + std::to_string(walls.rows()) + " x " +
-                                std::to_string(walls.cols()) + " grid");
+    throw std::invalid_argument(std::string(name) + " (" + std::to_string(row) + ", " + std::to_string(col) + ") is off the " +
+                                std::to_string(walls.rows()) + " x " + std::to_string(walls.cols()) + " grid");
   return {row, col};
 }
 
@@ -323,6 +342,8 @@ PYBIND11_MODULE(_core, m) {
         EnvConfig::paper_preset_names().end())
       site_presets.push_back(name);
   m.attr("SITE_PRESETS") = py::tuple(py::cast(site_presets));
+  m.attr("MIN_CELL_M") = kMinCellM;
+  m.attr("MAX_CELL_M") = kMaxCellM;
   m.attr("RANDOMIZABLE_FIELDS") = py::tuple(py::cast(Randomization::field_names()));
 
   py::class_<EnvConfig> config(m, "EnvConfig");
@@ -336,34 +357,36 @@ PYBIND11_MODULE(_core, m) {
       .def("validate", &EnvConfig::validate)
       .def("to_dict", &to_dict)
       .def_static("from_dict", [](const py::dict& d) { return from_kwargs(d); })
-      .def("replace", [](const EnvConfig& c, const py::kwargs& kwargs) {
-        EnvConfig out = c;
-        for (const auto& [key, value] : kwargs) set_field(out, key.cast<std::string>(), value);
-        out.validate();
-        return out;
-      })
+      .def("replace",
+           [](const EnvConfig& c, const py::kwargs& kwargs) {
+             EnvConfig out = c;
+             for (const auto& [key, value] : kwargs) set_field(out, key.cast<std::string>(), value);
+             out.validate();
+             return out;
+           })
       .def("__copy__", [](const EnvConfig& c) { return c; })
       .def("__deepcopy__", [](const EnvConfig& c, const py::dict&) { return c; })
-      .def("__eq__", [](const EnvConfig& a, const EnvConfig& b) { return to_dict(a).equal(to_dict(b)); },
-           py::is_operator())  // NotImplemented, so == with another type is False, not TypeError
-      .def("__repr__", [](const EnvConfig& c) {
-        std::string out = "EnvConfig(";
-        bool first = true;
-        for (const auto& [key, value] : to_dict(c)) {
-          if (value.is_none()) continue;
-          out += (first ? "" : ", ") + key.cast<std::string>() + "=" + std::string(py::repr(value));
-          first = false;
-        }
-        return out + ")";
-      })
-      .def(py::pickle([](const EnvConfig& c) { return to_dict(c); },
-                      [](const py::dict& d) { return from_kwargs(d); }))
-      .def_property_readonly("perturbed", &EnvConfig::perturbed,
-                             "Whether the world differs from the plume model the searchers reason with (a wind or sensor perturbation).")
-      .def_property_readonly("channels", &EnvConfig::channels, "Observation channels: 4, 5 with observation='belief', 6 with 'belief_distance'.")
-      .def_property_readonly("obs_shape", [](const EnvConfig& c) {
-        return py::make_tuple(c.channels(), c.height, c.width);
-      });
+      .def(
+          "__eq__", [](const EnvConfig& a, const EnvConfig& b) { return to_dict(a).equal(to_dict(b)); },
+          py::is_operator())  // NotImplemented, so == with another type is False, not TypeError
+      .def("__repr__",
+           [](const EnvConfig& c) {
+             std::string out = "EnvConfig(";
+             bool first = true;
+             for (const auto& [key, value] : to_dict(c)) {
+               if (value.is_none()) continue;
+               out += (first ? "" : ", ") + key.cast<std::string>() + "=" + std::string(py::repr(value));
+               first = false;
+             }
+             return out + ")";
+           })
+      .def(py::pickle([](const EnvConfig& c) { return to_dict(c); }, [](const py::dict& d) { return from_kwargs(d); }))
+      .def_property_readonly(
+          "perturbed", &EnvConfig::perturbed,
+          "Whether the world differs from the plume model the searchers reason with (a wind or sensor perturbation).")
+      .def_property_readonly("channels", &EnvConfig::channels,
+                             "Observation channels: 4, 5 with observation='belief', 6 with 'belief_distance'.")
+      .def_property_readonly("obs_shape", [](const EnvConfig& c) { return py::make_tuple(c.channels(), c.height, c.width); });
   for (const FieldBinding& field : kFields) {
     const std::string name = field.name;
     config.def_property(
@@ -378,18 +401,25 @@ PYBIND11_MODULE(_core, m) {
   py::class_<Env>(m, "Env")
       .def(py::init([](const EnvConfig& config, std::optional<EnvConfig> model, const py::object& randomize) {
              return std::make_unique<Env>(config, nullptr, model, randomization_of(randomize));
-           }), py::arg("config"), py::arg("model") = py::none(), py::arg("randomize") = py::none(),
+           }),
+           py::arg("config"), py::arg("model") = py::none(), py::arg("randomize") = py::none(),
            "model: the EnvConfig the belief channel and the teachers reason with (default: config as given). "
            "randomize: {field: (low, high)} drawn uniformly per episode from its seed (RANDOMIZABLE_FIELDS).")
-      .def("reset", [](Env& env, const py::handle& seed) { env.reset(to_u64(seed, "episode_seed")); }, py::arg("episode_seed"))
-      .def("step", [](Env& env, const py::handle& action) {
-        const StepResult r = env.step(checked_action(action));
-        return py::make_tuple(r.reward, r.terminated, r.truncated, r.success);
-      }, py::arg("action"), "Returns (reward, terminated, truncated, success).")
-      .def_property_readonly("obs", [](py::object self) {
-        Env& env = self.cast<Env&>();
-        return view(const_cast<float*>(env.obs()), {env.config().channels(), env.config().height, env.config().width}, self);
-      })
+      .def(
+          "reset", [](Env& env, const py::handle& seed) { env.reset(to_u64(seed, "episode_seed")); }, py::arg("episode_seed"))
+      .def(
+          "step",
+          [](Env& env, const py::handle& action) {
+            const StepResult r = env.step(checked_action(action));
+            return py::make_tuple(r.reward, r.terminated, r.truncated, r.success);
+          },
+          py::arg("action"), "Returns (reward, terminated, truncated, success).")
+      .def_property_readonly(
+          "obs",
+          [](py::object self) {
+            Env& env = self.cast<Env&>();
+            return view(const_cast<float*>(env.obs()), {env.config().channels(), env.config().height, env.config().width}, self);
+          })
       .def_property_readonly("config", &Env::config, "This episode's world (its randomized fields drawn).")
       .def_property_readonly("model", &Env::model)
       .def_property_readonly("randomize", [](const Env& env) { return ranges_dict(env.randomization()); })
@@ -405,8 +435,12 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("episode_seed", &Env::episode_seed)
       .def_property_readonly("last_reading", &Env::last_reading)
       .def("source_distance", &Env::source_distance, "BFS moves from the robot to the source (for shaping and analysis).")
-      .def("expected_reading", [](Env& env, int row, int col) { return env.expected_reading({row, col}); },
-           py::arg("row"), py::arg("col"))
+      .def(
+          "expected_reading",
+          [](Env& env, int row, int col) {
+            return env.expected_reading({row, col});
+          },
+          py::arg("row"), py::arg("col"))
       .def("expected_reading_field", &Env::expected_reading_field);
 
   py::class_<VecEnv>(m, "VecEnv")
@@ -418,8 +452,8 @@ PYBIND11_MODULE(_core, m) {
              const std::uint64_t seed = to_u64(seed_in, "seed");
              if (num_envs < 1) throw std::invalid_argument("num_envs must be >= 1, got " + std::to_string(num_envs));
              float* obs = buffer.is_none() ? nullptr : obs_buffer(buffer, config, num_envs);
-             return std::make_unique<VecEnv>(config, num_envs, seed, parse(kStreams, "stream", stream), obs,
-                                             track_distances, model, randomization);
+             return std::make_unique<VecEnv>(config, num_envs, seed, parse(kStreams, "stream", stream), obs, track_distances,
+                                             model, randomization);
            }),
            py::arg("config"), py::arg("num_envs"), py::arg("seed") = 0, py::arg("stream") = "train",
            py::arg("obs_buffer") = py::none(), py::arg("track_distances") = false, py::arg("model") = py::none(),
@@ -431,187 +465,252 @@ PYBIND11_MODULE(_core, m) {
       .def_property_readonly("randomize", [](VecEnv& v) { return ranges_dict(v.env(0).randomization()); })
       .def_property_readonly("seed", &VecEnv::seed)
       .def_property_readonly("stream", [](const VecEnv& v) { return name_of(kStreams, v.stream()); })
-      .def_property_readonly("obs", [](py::object self) {
-        VecEnv& v = self.cast<VecEnv&>();
-        return view(v.obs(), {v.num_envs(), v.config().channels(), v.config().height, v.config().width}, self);
-      })
-      .def_property_readonly("final_obs", [](py::object self) {
-        VecEnv& v = self.cast<VecEnv&>();
-        return view(v.final_obs(), {v.num_envs(), v.config().channels(), v.config().height, v.config().width}, self);
-      })
-      .def_property_readonly("rewards", [](py::object self) {
-        VecEnv& v = self.cast<VecEnv&>();
-        return view(v.rewards(), {v.num_envs()}, self);
-      })
-      .def_property_readonly("terminated", [](py::object self) {
-        VecEnv& v = self.cast<VecEnv&>();
-        return bool_view(v.terminated(), v.num_envs(), self);
-      })
-      .def_property_readonly("truncated", [](py::object self) {
-        VecEnv& v = self.cast<VecEnv&>();
-        return bool_view(v.truncated(), v.num_envs(), self);
-      })
-      .def_property_readonly("success", [](py::object self) {
-        VecEnv& v = self.cast<VecEnv&>();
-        return bool_view(v.success(), v.num_envs(), self);
-      })
-      .def_property_readonly("episode_steps", [](py::object self) {
-        VecEnv& v = self.cast<VecEnv&>();
-        return view(v.episode_steps(), {v.num_envs()}, self);
-      })
-      .def_property_readonly("episode_seeds", [](py::object self) {
-        VecEnv& v = self.cast<VecEnv&>();
-        return view(v.episode_seeds(), {v.num_envs()}, self);
-      })
-      .def_property_readonly("episodes_started", [](py::object self) {
-        VecEnv& v = self.cast<VecEnv&>();
-        return view(v.episodes_started(), {v.num_envs()}, self);
-      })
-      .def("episode_seed_of", [](const VecEnv& v, int i, const py::handle& episode) {
-        return v.episode_seed_of(i, to_u64(episode, "episode"));
-      }, py::arg("env_index"), py::arg("episode"))
-      .def("resume", [](VecEnv& v, const py::object& counts_in) {
-        const py::array counts = py::array::ensure(counts_in);
-        if (!counts || counts.ndim() != 1 || counts.shape(0) != v.num_envs() || !py::isinstance<py::array_t<std::uint64_t>>(counts))
-          throw std::invalid_argument("episodes_started must be a uint64 array of shape (" + std::to_string(v.num_envs()) + ",)");
-        const auto contiguous = py::array_t<std::uint64_t, py::array::c_style>::ensure(counts);
-        v.resume(contiguous.data());
-      }, py::arg("episodes_started"),
-         "After a restart: with each env(i) reset to its episode episodes_started[i] - 1 and replayed, "
-         "sets the episode counters and refreshes the per-env arrays.")
-      .def_property_readonly("step_distances", [](py::object self) {
-        VecEnv& v = self.cast<VecEnv&>();
-        if (!v.tracks_distances()) throw std::logic_error("VecEnv was made with track_distances=False");
-        return view(v.step_distances(), {v.num_envs()}, self);
-      })
-      .def_property_readonly("distances", [](py::object self) {
-        VecEnv& v = self.cast<VecEnv&>();
-        if (!v.tracks_distances()) throw std::logic_error("VecEnv was made with track_distances=False");
-        return view(v.distances(), {v.num_envs()}, self);
-      })
-      .def("env", [](VecEnv& v, int i) -> Env& {
-        if (i < 0 || i >= v.num_envs())
-          throw std::invalid_argument("env index must be in 0.." + std::to_string(v.num_envs() - 1) + ", got " +
-                                      std::to_string(i));
-        return v.env(i);
-      }, py::arg("index"), py::return_value_policy::reference_internal);
+      .def_property_readonly(
+          "obs",
+          [](py::object self) {
+            VecEnv& v = self.cast<VecEnv&>();
+            return view(v.obs(), {v.num_envs(), v.config().channels(), v.config().height, v.config().width}, self);
+          })
+      .def_property_readonly(
+          "final_obs",
+          [](py::object self) {
+            VecEnv& v = self.cast<VecEnv&>();
+            return view(v.final_obs(), {v.num_envs(), v.config().channels(), v.config().height, v.config().width}, self);
+          })
+      .def_property_readonly("rewards",
+                             [](py::object self) {
+                               VecEnv& v = self.cast<VecEnv&>();
+                               return view(v.rewards(), {v.num_envs()}, self);
+                             })
+      .def_property_readonly("terminated",
+                             [](py::object self) {
+                               VecEnv& v = self.cast<VecEnv&>();
+                               return bool_view(v.terminated(), v.num_envs(), self);
+                             })
+      .def_property_readonly("truncated",
+                             [](py::object self) {
+                               VecEnv& v = self.cast<VecEnv&>();
+                               return bool_view(v.truncated(), v.num_envs(), self);
+                             })
+      .def_property_readonly("success",
+                             [](py::object self) {
+                               VecEnv& v = self.cast<VecEnv&>();
+                               return bool_view(v.success(), v.num_envs(), self);
+                             })
+      .def_property_readonly("episode_steps",
+                             [](py::object self) {
+                               VecEnv& v = self.cast<VecEnv&>();
+                               return view(v.episode_steps(), {v.num_envs()}, self);
+                             })
+      .def_property_readonly("episode_seeds",
+                             [](py::object self) {
+                               VecEnv& v = self.cast<VecEnv&>();
+                               return view(v.episode_seeds(), {v.num_envs()}, self);
+                             })
+      .def_property_readonly("episodes_started",
+                             [](py::object self) {
+                               VecEnv& v = self.cast<VecEnv&>();
+                               return view(v.episodes_started(), {v.num_envs()}, self);
+                             })
+      .def(
+          "episode_seed_of",
+          [](const VecEnv& v, int i, const py::handle& episode) { return v.episode_seed_of(i, to_u64(episode, "episode")); },
+          py::arg("env_index"), py::arg("episode"))
+      .def(
+          "resume",
+          [](VecEnv& v, const py::object& counts_in) {
+            const py::array counts = py::array::ensure(counts_in);
+            if (!counts || counts.ndim() != 1 || counts.shape(0) != v.num_envs() ||
+                !py::isinstance<py::array_t<std::uint64_t>>(counts))
+              throw std::invalid_argument("episodes_started must be a uint64 array of shape (" + std::to_string(v.num_envs()) +
+                                          ",)");
+            const auto contiguous = py::array_t<std::uint64_t, py::array::c_style>::ensure(counts);
+            v.resume(contiguous.data());
+          },
+          py::arg("episodes_started"),
+          "After a restart: with each env(i) reset to its episode episodes_started[i] - 1 and replayed, "
+          "sets the episode counters and refreshes the per-env arrays.")
+      .def_property_readonly("step_distances",
+                             [](py::object self) {
+                               VecEnv& v = self.cast<VecEnv&>();
+                               if (!v.tracks_distances()) throw std::logic_error("VecEnv was made with track_distances=False");
+                               return view(v.step_distances(), {v.num_envs()}, self);
+                             })
+      .def_property_readonly("distances",
+                             [](py::object self) {
+                               VecEnv& v = self.cast<VecEnv&>();
+                               if (!v.tracks_distances()) throw std::logic_error("VecEnv was made with track_distances=False");
+                               return view(v.distances(), {v.num_envs()}, self);
+                             })
+      .def(
+          "env",
+          [](VecEnv& v, int i) -> Env& {
+            if (i < 0 || i >= v.num_envs())
+              throw std::invalid_argument("env index must be in 0.." + std::to_string(v.num_envs() - 1) + ", got " +
+                                          std::to_string(i));
+            return v.env(i);
+          },
+          py::arg("index"), py::return_value_policy::reference_internal);
 
-  m.def("stream_episode_seed", [](const std::string& stream, const py::handle& seed, const py::handle& index) {
-    return stream_episode_seed(parse(kStreams, "stream", stream), to_u64(seed, "seed"), to_u64(index, "index"));
-  }, py::arg("stream"), py::arg("seed"), py::arg("index"));
-  m.def("train_episode_seed", [](const py::handle& seed, const py::handle& env_index, const py::handle& episode) {
-    return train_episode_seed(to_u64(seed, "seed"), to_u64(env_index, "env_index"), to_u64(episode, "episode"));
-  }, py::arg("seed"), py::arg("env_index"), py::arg("episode"));
-  m.def("seed_stream_of", [](std::uint64_t s) { return name_of(kStreams, seed_stream_of(s)); }, py::arg("episode_seed"));
-  m.def("segment_blocked", [](const py::handle& walls_in, std::pair<int, int> a, std::pair<int, int> b) {
-    const WallMap walls = to_wall_map(walls_in);
-    return segment_blocked(walls, checked_cell(walls, "a", a.first, a.second), checked_cell(walls, "b", b.first, b.second));
-  }, py::arg("walls"), py::arg("a"), py::arg("b"));
-  m.def("bfs_distances", [](const py::handle& walls_in, std::pair<int, int> from) {
-    const WallMap walls = to_wall_map(walls_in);
-    const Cell c = checked_cell(walls, "from", from.first, from.second);
-    if (!is_free(walls, c)) throw std::invalid_argument("from must be a free cell");
-    const std::vector<int> d = bfs_distances(walls, c);
-    py::array_t<int> out({walls.rows(), walls.cols()});
-    std::copy(d.begin(), d.end(), out.mutable_data());
-    return out;
-  }, py::arg("walls"), py::arg("from_cell"), "BFS distances in moves; -1 where unreachable.");
+  m.def(
+      "stream_episode_seed",
+      [](const std::string& stream, const py::handle& seed, const py::handle& index) {
+        return stream_episode_seed(parse(kStreams, "stream", stream), to_u64(seed, "seed"), to_u64(index, "index"));
+      },
+      py::arg("stream"), py::arg("seed"), py::arg("index"));
+  m.def(
+      "train_episode_seed",
+      [](const py::handle& seed, const py::handle& env_index, const py::handle& episode) {
+        return train_episode_seed(to_u64(seed, "seed"), to_u64(env_index, "env_index"), to_u64(episode, "episode"));
+      },
+      py::arg("seed"), py::arg("env_index"), py::arg("episode"));
+  m.def(
+      "seed_stream_of", [](std::uint64_t s) { return name_of(kStreams, seed_stream_of(s)); }, py::arg("episode_seed"));
+  m.def(
+      "segment_blocked",
+      [](const py::handle& walls_in, std::pair<int, int> a, std::pair<int, int> b) {
+        const WallMap walls = to_wall_map(walls_in);
+        return segment_blocked(walls, checked_cell(walls, "a", a.first, a.second), checked_cell(walls, "b", b.first, b.second));
+      },
+      py::arg("walls"), py::arg("a"), py::arg("b"));
+  m.def(
+      "bfs_distances",
+      [](const py::handle& walls_in, std::pair<int, int> from) {
+        const WallMap walls = to_wall_map(walls_in);
+        const Cell c = checked_cell(walls, "from", from.first, from.second);
+        if (!is_free(walls, c)) throw std::invalid_argument("from must be a free cell");
+        const std::vector<int> d = bfs_distances(walls, c);
+        py::array_t<int> out({walls.rows(), walls.cols()});
+        std::copy(d.begin(), d.end(), out.mutable_data());
+        return out;
+      },
+      py::arg("walls"), py::arg("from_cell"), "BFS distances in moves; -1 where unreachable.");
 
   py::class_<Policy>(m, "Policy", "A C++ baseline searcher: begin_episode(env, seed) after env.reset, then act(env).")
       .def("begin_episode", &Policy::begin_episode, py::arg("env"), py::arg("seed"))
       .def("act", &Policy::act, py::arg("env"));
-  m.def("make_policy", [](const std::string& name, bool greedy_random_ties, std::optional<EnvConfig> model,
-                          const std::optional<std::vector<std::tuple<double, double, double>>>& hypotheses) {
-    return make_policy(name, PolicyOptions{greedy_random_ties, std::move(model), hypotheses_of(hypotheses)});
-  }, py::arg("name"), py::arg("greedy_random_ties") = false, py::arg("model") = py::none(), py::arg("hypotheses") = py::none(),
-     "A baseline; model: the EnvConfig the infotaxis searchers reason with (default: the Env's model); hypotheses: "
-     "[(release_scale, wind_offset_deg, background), ...], a prior their belief marginalises over (default: the model as it is).");
+  m.def(
+      "make_policy",
+      [](const std::string& name, bool greedy_random_ties, std::optional<EnvConfig> model,
+         const std::optional<std::vector<std::tuple<double, double, double>>>& hypotheses) {
+        return make_policy(name, PolicyOptions{greedy_random_ties, std::move(model), hypotheses_of(hypotheses)});
+      },
+      py::arg("name"), py::arg("greedy_random_ties") = false, py::arg("model") = py::none(), py::arg("hypotheses") = py::none(),
+      "A baseline; model: the EnvConfig the infotaxis searchers reason with (default: the Env's model); hypotheses: "
+      "[(release_scale, wind_offset_deg, background), ...], a prior their belief marginalises over (default: the model as it "
+      "is).");
   m.def("policy_names", &policy_names);
   m.def("policy_seed", &policy_seed, py::arg("episode_seed"));
-  m.def("evaluate_baseline", [](const std::string& name, const EnvConfig& config, const py::object& seeds_in,
-                                bool greedy_random_ties, std::optional<EnvConfig> model, const py::object& randomize,
-                                const std::optional<std::vector<std::tuple<double, double, double>>>& hypotheses) {
-    config.validate();
-    if (model) model->validate();
-    const Randomization randomization = randomization_of(randomize);  // checked against config by the Env
-    const std::vector<std::uint64_t> seeds = seed_vector(seeds_in);
-    auto policy = make_policy(name, PolicyOptions{greedy_random_ties, std::move(model), hypotheses_of(hypotheses)});
-    std::vector<EpisodeOutcome> outcomes;
-    {
-      py::gil_scoped_release release;
-      outcomes = evaluate_policy(config, *policy, seeds, randomization);
-    }
-    const auto n = static_cast<py::ssize_t>(outcomes.size());
-    py::array_t<double> reward(n);
-    py::array_t<std::int32_t> steps(n);
-    py::array_t<bool> success(n), crashed(n);
-    for (py::ssize_t i = 0; i < n; ++i) {
-      reward.mutable_at(i) = outcomes[static_cast<std::size_t>(i)].reward;
-      steps.mutable_at(i) = outcomes[static_cast<std::size_t>(i)].steps;
-      success.mutable_at(i) = outcomes[static_cast<std::size_t>(i)].success;
-      crashed.mutable_at(i) = outcomes[static_cast<std::size_t>(i)].crashed;
-    }
-    py::dict out;
-    out["reward"] = reward;
-    out["steps"] = steps;
-    out["success"] = success;
-    out["crashed"] = crashed;
-    return out;
-  }, py::arg("name"), py::arg("config"), py::arg("episode_seeds"), py::arg("greedy_random_ties") = false,
-     py::arg("model") = py::none(), py::arg("randomize") = py::none(), py::arg("hypotheses") = py::none(),
-     "Plays one episode per seed with a C++ baseline; returns per-episode reward, steps, success, crashed. "
-     "randomize: as Env's; hypotheses: as make_policy's.");
+  m.def(
+      "evaluate_baseline",
+      [](const std::string& name, const EnvConfig& config, const py::object& seeds_in, bool greedy_random_ties,
+         std::optional<EnvConfig> model, const py::object& randomize,
+         const std::optional<std::vector<std::tuple<double, double, double>>>& hypotheses) {
+        config.validate();
+        if (model) model->validate();
+        const Randomization randomization = randomization_of(randomize);  // checked against config by the Env
+        const std::vector<std::uint64_t> seeds = seed_vector(seeds_in);
+        auto policy = make_policy(name, PolicyOptions{greedy_random_ties, std::move(model), hypotheses_of(hypotheses)});
+        std::vector<EpisodeOutcome> outcomes;
+        {
+          py::gil_scoped_release release;
+          outcomes = evaluate_policy(config, *policy, seeds, randomization);
+        }
+        const auto n = static_cast<py::ssize_t>(outcomes.size());
+        py::array_t<double> reward(n);
+        py::array_t<std::int32_t> steps(n);
+        py::array_t<bool> success(n), crashed(n);
+        for (py::ssize_t i = 0; i < n; ++i) {
+          reward.mutable_at(i) = outcomes[static_cast<std::size_t>(i)].reward;
+          steps.mutable_at(i) = outcomes[static_cast<std::size_t>(i)].steps;
+          success.mutable_at(i) = outcomes[static_cast<std::size_t>(i)].success;
+          crashed.mutable_at(i) = outcomes[static_cast<std::size_t>(i)].crashed;
+        }
+        py::dict out;
+        out["reward"] = reward;
+        out["steps"] = steps;
+        out["success"] = success;
+        out["crashed"] = crashed;
+        return out;
+      },
+      py::arg("name"), py::arg("config"), py::arg("episode_seeds"), py::arg("greedy_random_ties") = false,
+      py::arg("model") = py::none(), py::arg("randomize") = py::none(), py::arg("hypotheses") = py::none(),
+      "Plays one episode per seed with a C++ baseline; returns per-episode reward, steps, success, crashed. "
+      "randomize: as Env's; hypotheses: as make_policy's.");
 
   py::class_<ReadingSearcher>(m, "ReadingSearcher",
                               "Infotaxis or space-aware infotaxis driven by a robot's own map, wind and readings.")
       .def(py::init<const std::string&>(), py::arg("name"))
-      .def("begin", [](ReadingSearcher& s, const EnvConfig& config, const py::handle& walls, std::pair<int, int> start,
-                       double wind_angle, const std::optional<std::vector<std::tuple<double, double, double>>>& hypotheses) {
-             s.begin(config, to_wall_map(walls, "walls"), {start.first, start.second}, wind_angle, hypotheses_of(hypotheses));
-           },
-           py::arg("config"), py::arg("walls"), py::arg("start"), py::arg("wind_angle"), py::arg("hypotheses") = py::none(),
-           "A new search from `start` on the map `walls` (H x W, 1 a wall) with the measured wind angle (radians).")
-      .def("next_move", [](ReadingSearcher& s, std::pair<int, int> position, double reading) {
-             return s.next_move({position.first, position.second}, reading);
-           }, py::arg("position"), py::arg("reading"),
-           "The reading measured at `position`: the next move (0 up, 1 down, 2 left, 3 right).")
+      .def(
+          "begin",
+          [](ReadingSearcher& s, const EnvConfig& config, const py::handle& walls, std::pair<int, int> start, double wind_angle,
+             const std::optional<std::vector<std::tuple<double, double, double>>>& hypotheses) {
+            s.begin(config, to_wall_map(walls, "walls"), {start.first, start.second}, wind_angle, hypotheses_of(hypotheses));
+          },
+          py::arg("config"), py::arg("walls"), py::arg("start"), py::arg("wind_angle"), py::arg("hypotheses") = py::none(),
+          "A new search from `start` on the map `walls` (H x W, 1 a wall) with the measured wind angle (radians).")
+      .def(
+          "next_move",
+          [](ReadingSearcher& s, std::pair<int, int> position, double reading) {
+            return s.next_move({position.first, position.second}, reading);
+          },
+          py::arg("position"), py::arg("reading"),
+          "The reading measured at `position`: the next move (0 up, 1 down, 2 left, 3 right).")
       .def_property_readonly("posterior", [](const ReadingSearcher& s) { return field_array(s.posterior(), s.width()); })
       .def("entropy_bits", &ReadingSearcher::entropy_bits);
 
-  m.def("greedy_move", [](const py::handle& walls, std::pair<int, int> position, const std::array<double, kNumActions>& readings) {
-          return greedy_move(to_wall_map(walls, "walls"), {position.first, position.second}, readings);
-        }, py::arg("walls"), py::arg("position"), py::arg("readings"),
-        "The paper's greedy from a robot's readings at its free neighbours (readings[a]: the count at the cell "
-        "move a leads to; ignored where that is a wall or off the map): the move to the highest, ties to the first.");
+  m.def(
+      "greedy_move",
+      [](const py::handle& walls, std::pair<int, int> position, const std::array<double, kNumActions>& readings) {
+        return greedy_move(to_wall_map(walls, "walls"), {position.first, position.second}, readings);
+      },
+      py::arg("walls"), py::arg("position"), py::arg("readings"),
+      "The paper's greedy from a robot's readings at its free neighbours (readings[a]: the count at the cell "
+      "move a leads to; ignored where that is a wall or off the map): the move to the highest, ties to the first.");
 
   py::class_<SourceBelief>(m, "SourceBelief", "The infotaxis posterior over source cells.")
       .def(py::init<>())
-      .def("reset", [](SourceBelief& b, Env& env, const std::optional<std::vector<std::tuple<double, double, double>>>& hypotheses) {
-             b.reset(env.config(), env.walls(), env.start(), env.wind_angle(), hypotheses_of(hypotheses));
-           }, py::arg("env"), py::arg("hypotheses") = py::none(), py::keep_alive<1, 2>(),
-           "The prior at the env's start (at any step of its episode), with its true wind; hypotheses: as make_policy's.")
+      .def(
+          "reset",
+          [](SourceBelief& b, Env& env, const std::optional<std::vector<std::tuple<double, double, double>>>& hypotheses) {
+            b.reset(env.config(), env.walls(), env.start(), env.wind_angle(), hypotheses_of(hypotheses));
+          },
+          py::arg("env"), py::arg("hypotheses") = py::none(), py::keep_alive<1, 2>(),
+          "The prior at the env's start (at any step of its episode), with its true wind; hypotheses: as make_policy's.")
       .def_property_readonly("hypothesis_probabilities", &SourceBelief::hypothesis_probabilities)
-      .def("observe", [](SourceBelief& b, int row, int col, int reading) { b.observe({row, col}, reading); },
-           py::arg("row"), py::arg("col"), py::arg("reading"))
+      .def(
+          "observe",
+          [](SourceBelief& b, int row, int col, int reading) {
+            b.observe({row, col}, reading);
+          },
+          py::arg("row"), py::arg("col"), py::arg("reading"))
       .def_property_readonly("probabilities", [](const SourceBelief& b) { return field_array(b.probabilities(), b.width()); })
-      .def("set_probabilities", [](SourceBelief& b, const py::array_t<double, py::array::c_style | py::array::forcecast>& p) {
-        b.set_probabilities(std::vector<double>(p.data(), p.data() + p.size()));
-      }, py::arg("probabilities"))
+      .def(
+          "set_probabilities",
+          [](SourceBelief& b, const py::array_t<double, py::array::c_style | py::array::forcecast>& p) {
+            b.set_probabilities(std::vector<double>(p.data(), p.data() + p.size()));
+          },
+          py::arg("probabilities"))
       .def("entropy_bits", &SourceBelief::entropy_bits)
-      .def("lambda_at", [](SourceBelief& b, int row, int col) {
-        // The C++ column is cached: zero here the sources ruled out since it was computed.
-        std::vector<double> lambda = b.lambda_at({row, col});
-        for (std::size_t i = 0; i < lambda.size(); ++i)
-          if (b.joint()[i] <= 0.0) lambda[i] = 0.0;
-        return field_array(lambda, b.width());  // one H x W block per hypothesis, stacked
-      },
-           py::arg("row"), py::arg("col"))
-      .def("score_move", [](SourceBelief& b, int row, int col) {
-        const MoveScores s = score_move(b, {row, col});
-        py::dict out;
-        out["expected_entropy"] = s.expected_entropy;
-        out["expected_space_aware"] = s.expected_space_aware;
-        out["p_found"] = s.p_found;
-        return out;
-      }, py::arg("row"), py::arg("col"));
+      .def(
+          "lambda_at",
+          [](SourceBelief& b, int row, int col) {
+            // The C++ column is cached: zero here the sources ruled out since it was computed.
+            std::vector<double> lambda = b.lambda_at({row, col});
+            for (std::size_t i = 0; i < lambda.size(); ++i)
+              if (b.joint()[i] <= 0.0) lambda[i] = 0.0;
+            return field_array(lambda, b.width());  // one H x W block per hypothesis, stacked
+          },
+          py::arg("row"), py::arg("col"))
+      .def(
+          "score_move",
+          [](SourceBelief& b, int row, int col) {
+            const MoveScores s = score_move(b, {row, col});
+            py::dict out;
+            out["expected_entropy"] = s.expected_entropy;
+            out["expected_space_aware"] = s.expected_space_aware;
+            out["p_found"] = s.p_found;
+            return out;
+          },
+          py::arg("row"), py::arg("col"));
 }

@@ -2,12 +2,11 @@
 // C++ twin of examples/robot_loop.py, reading the same log (examples/robot_log.txt): grid size,
 // map ('#' wall, '.' free), measured wind angle, start cell, then "at ROW COL READING" per step
 // and "found" once the source was reached; ';' starts a comment.
-#include <plume/config.hpp>
-#include <plume/policies.hpp>
-
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <plume/config.hpp>
+#include <plume/policies.hpp>
 #include <sstream>
 #include <stdexcept>
 #include <string>

@@ -26,7 +26,8 @@ void expect_invalid(const EnvConfig& c, std::initializer_list<std::string> piece
     ADD_FAILURE() << "validate() accepted the config; expected a message with '" << *pieces.begin() << "'";
   } catch (const std::invalid_argument& e) {
     const std::string what = e.what();
-    for (const std::string& piece : pieces) EXPECT_NE(what.find(piece), std::string::npos) << "'" << what << "' lacks '" << piece << "'";
+    for (const std::string& piece : pieces)
+      EXPECT_NE(what.find(piece), std::string::npos) << "'" << what << "' lacks '" << piece << "'";
   } catch (const std::exception& e) {
     ADD_FAILURE() << "wrong exception type: " << e.what();
   }
@@ -131,14 +132,15 @@ TEST(EnvConfig, AtSizeRefusesBadSizesAndFixedWorlds) {
 }
 
 TEST(EnvConfig, CellSizeMustBeFinitePositive) {
-  for (const double bad : {0.0, -0.5, std::nan(""), std::numeric_limits<double>::infinity()}) {
+  for (const double bad : {0.0, -0.5, 0.0009, 1000.5, 1e300, std::nan(""), std::numeric_limits<double>::infinity()}) {
     EnvConfig c;
     c.cell_m = bad;
     try {
       c.validate();
       ADD_FAILURE() << "no throw for cell_m " << bad;
     } catch (const std::invalid_argument& e) {
-      EXPECT_NE(std::string(e.what()).find("EnvConfig.cell_m must be finite and > 0"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("EnvConfig.cell_m must be a cell size in metres in 0.001..1000"), std::string::npos)
+          << e.what();
     }
   }
 }
@@ -418,10 +420,8 @@ TEST(VecEnvConfig, NumEnvsMustBePositive) {
 }
 
 TEST(VecEnvConfig, StreamSeedRange) {
-  EXPECT_THROW((plume::VecEnv(EnvConfig{}, 1, plume::kMaxStreamSeed + 1, plume::SeedStream::kTest)),
-               std::invalid_argument);
-  EXPECT_THROW((plume::VecEnv(EnvConfig{}, 1, plume::kMaxStreamSeed + 1, plume::SeedStream::kValidation)),
-               std::invalid_argument);
+  EXPECT_THROW((plume::VecEnv(EnvConfig{}, 1, plume::kMaxStreamSeed + 1, plume::SeedStream::kTest)), std::invalid_argument);
+  EXPECT_THROW((plume::VecEnv(EnvConfig{}, 1, plume::kMaxStreamSeed + 1, plume::SeedStream::kValidation)), std::invalid_argument);
   EXPECT_NO_THROW((plume::VecEnv(EnvConfig{}, 1, plume::kMaxStreamSeed, plume::SeedStream::kTest)));
   // Any 64-bit seed is fine on the training stream.
   EXPECT_NO_THROW((plume::VecEnv(EnvConfig{}, 1, ~0ULL, plume::SeedStream::kTrain)));

@@ -28,9 +28,7 @@ using plume_test::obs_at;
 
 constexpr int kUp = 0, kDown = 1, kLeft = 2, kRight = 3;
 
-std::vector<float> snapshot(const Env& env) {
-  return std::vector<float>(env.obs(), env.obs() + env.config().obs_size());
-}
+std::vector<float> snapshot(const Env& env) { return std::vector<float>(env.obs(), env.obs() + env.config().obs_size()); }
 
 // ---------------------------------------------------------------------------------------------
 // Endings and rewards on a fixed 6 x 6 map, start fixed at (0,0):
@@ -148,13 +146,13 @@ TEST(EnvEndings, DiagonalNeighbourIsNotASuccess) {
   const EnvConfig c = corner_config();
   Env env(c);
   env.reset(seed_with_source(c, {0, 3}));
-  env.step(kRight);                     // (0,1)
-  StepResult r = env.step(kDown);       // (1,1): distance 3
+  env.step(kRight);                // (0,1)
+  StepResult r = env.step(kDown);  // (1,1): distance 3
   EXPECT_FALSE(r.terminated);
-  r = env.step(kRight);                 // (1,2): distance 2
+  r = env.step(kRight);  // (1,2): distance 2
   EXPECT_FALSE(r.terminated);
   EXPECT_EQ(r.reward, -0.5f);
-  r = env.step(kRight);                 // (1,3): distance 1
+  r = env.step(kRight);  // (1,3): distance 1
   EXPECT_TRUE(r.success);
 }
 
@@ -367,7 +365,9 @@ TEST(EnvObservation, TrajectoryReadingsAndWindFollowTheRobot) {
           const auto it = reading.find({r, col});
           const bool visited = it != reading.end();
           const bool here = cells[k] == Cell{r, col};
-          ASSERT_EQ(obs_at(o, c, plume::kTrajectory, r, col), here ? 1.0f : visited ? 0.5f : 0.0f)
+          ASSERT_EQ(obs_at(o, c, plume::kTrajectory, r, col), here      ? 1.0f
+                                                              : visited ? 0.5f
+                                                                        : 0.0f)
               << "step " << k << " cell " << r << "," << col;
           ASSERT_EQ(obs_at(o, c, plume::kReading, r, col), visited ? it->second : 0.0f);
           ASSERT_EQ(obs_at(o, c, plume::kWind, r, col), visited ? turns : 0.0f);
@@ -489,8 +489,8 @@ TEST(EnvLayout, AllRandomRules) {
     sources.insert({s.row, s.col});
     starts.insert({st.row, st.col});
   }
-  EXPECT_EQ(min_walls, 2);     // one segment of 2 happens
-  EXPECT_GE(max_walls, 12);    // three long segments happen
+  EXPECT_EQ(min_walls, 2);   // one segment of 2 happens
+  EXPECT_GE(max_walls, 12);  // three long segments happen
   EXPECT_EQ(sources.size(), 100u);
   EXPECT_EQ(starts.size(), 100u);
   // Uniform angle: mean pi, standard error 2 pi / sqrt(12 n) = 0.033.
@@ -588,9 +588,9 @@ TEST(EnvLayout, SiteWallsAsOftenAsThePapersAndNeverCuttingACellOff) {
   };
   const auto [paper_fraction, paper_pockets] = survey(EnvConfig::preset("all_random"), 2000);
   EXPECT_GT(paper_pockets, 0);
-  for (const EnvConfig& site : {EnvConfig::preset("room"), EnvConfig::preset("warehouse"),
-                                EnvConfig::preset("all_random").at_size(80, 80, 1.0),
-                                EnvConfig::preset("all_random").at_size(16, 64, 1.0)}) {
+  for (const EnvConfig& site :
+       {EnvConfig::preset("room"), EnvConfig::preset("warehouse"), EnvConfig::preset("all_random").at_size(80, 80, 1.0),
+        EnvConfig::preset("all_random").at_size(16, 64, 1.0)}) {
     const auto [fraction, pockets] = survey(site, 200);
     EXPECT_EQ(pockets, 0) << site.height << " x " << site.width;
     EXPECT_GT(fraction, 0.85 * paper_fraction) << site.height << " x " << site.width;
@@ -864,8 +864,8 @@ TEST(SourceBelief, RefusesABrokenSensorReadingAndAnOffGridCell) {
 TEST(SourceBelief, ABoundedColumnCacheChangesNothingAcrossSearchesAndGrids) {
   plume::SourceBelief reused;
   std::size_t total = 0;
-  for (const plume::EnvConfig& c : {EnvConfig::preset("warehouse"), EnvConfig::preset("all_random"),
-                                    EnvConfig::preset("room"), EnvConfig::preset("all_random").at_size(60, 30, 1.0)}) {
+  for (const plume::EnvConfig& c : {EnvConfig::preset("warehouse"), EnvConfig::preset("all_random"), EnvConfig::preset("room"),
+                                    EnvConfig::preset("all_random").at_size(60, 30, 1.0)}) {
     plume::Env env(c);
     env.reset(5);
     reused.reset(env);
@@ -988,8 +988,8 @@ TEST(GreedyMove, TheHighestFreeNeighbourFirstOnTiesAndBadInputRefused) {
   const double nan = std::nan("");
   // Up is a wall: its reading is ignored, even when NaN or huge.
   EXPECT_EQ(plume::greedy_move(walls, {2, 2}, {nan, 1.0, 3.0, 2.0}), 2);
-  EXPECT_EQ(plume::greedy_move(walls, {2, 2}, {99.0, 4.0, 4.0, 4.0}), 1);  // ties: first in action order
-  EXPECT_EQ(plume::greedy_move(walls, {0, 0}, {nan, 0.0, nan, 0.0}), 1);   // up and left are off the map
+  EXPECT_EQ(plume::greedy_move(walls, {2, 2}, {99.0, 4.0, 4.0, 4.0}), 1);                        // ties: first in action order
+  EXPECT_EQ(plume::greedy_move(walls, {0, 0}, {nan, 0.0, nan, 0.0}), 1);                         // up and left are off the map
   EXPECT_THROW(plume::greedy_move(walls, {1, 2}, {0.0, 0.0, 0.0, 0.0}), std::invalid_argument);  // on a wall
   EXPECT_THROW(plume::greedy_move(walls, {5, 0}, {0.0, 0.0, 0.0, 0.0}), std::invalid_argument);  // off the map
   EXPECT_THROW(plume::greedy_move(walls, {2, 2}, {0.0, -1.0, 0.0, 0.0}), std::invalid_argument);
@@ -1050,7 +1050,8 @@ TEST(BeliefObservation, ReasonsWithTheModelAndRefusesAModelOfAnotherGrid) {
   belief.reset(model, env.walls(), env.position(), env.measured_wind_angle());
   belief.observe(env.position(), env.last_reading());
   for (int i = 0; i < world.cells(); ++i)
-    ASSERT_EQ(env.obs()[plume::kBelief * world.cells() + i], static_cast<float>(belief.probabilities()[static_cast<std::size_t>(i)]));
+    ASSERT_EQ(env.obs()[plume::kBelief * world.cells() + i],
+              static_cast<float>(belief.probabilities()[static_cast<std::size_t>(i)]));
   EnvConfig other_grid = model;
   other_grid.height = 8;
   EXPECT_THROW(Env(world, nullptr, other_grid), std::invalid_argument);

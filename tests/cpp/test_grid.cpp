@@ -37,22 +37,16 @@ TEST(Grid, BoundsAndFreeCells) {
 
 TEST(Grid, BfsDistancesAroundAWall) {
   // S at (0,0); a wall column blocks the direct way to (0,2).
-  const WallMap w = walls_from({{0, 1, 0},
-                                {0, 1, 0},
-                                {0, 0, 0}});
+  const WallMap w = walls_from({{0, 1, 0}, {0, 1, 0}, {0, 0, 0}});
   const std::vector<int> d = plume::bfs_distances(w, {0, 0});
-  const std::vector<int> expected = {0, -1, 6,
-                                     1, -1, 5,
-                                     2, 3, 4};
+  const std::vector<int> expected = {0, -1, 6, 1, -1, 5, 2, 3, 4};
   EXPECT_EQ(d, expected);
 }
 
 TEST(Grid, BfsDistancesUnreachableRegion) {
-  const WallMap w = walls_from({{0, 1, 0, 0},
-                                {1, 0, 1, 0},
-                                {0, 1, 0, 0}});
+  const WallMap w = walls_from({{0, 1, 0, 0}, {1, 0, 1, 0}, {0, 1, 0, 0}});
   const std::vector<int> d = plume::bfs_distances(w, {0, 2});
-  EXPECT_EQ(d[0], plume::kUnreachable);       // (0,0) enclosed
+  EXPECT_EQ(d[0], plume::kUnreachable);          // (0,0) enclosed
   EXPECT_EQ(d[1 * 4 + 1], plume::kUnreachable);  // (1,1) enclosed
   EXPECT_EQ(d[2 * 4 + 0], plume::kUnreachable);
   EXPECT_EQ(d[0 * 4 + 2], 0);
@@ -81,7 +75,7 @@ TEST(SegmentBlocked, WallBetweenTwoCellsBlocks) {
   EXPECT_FALSE(segment_blocked(w, {0, 3}, {4, 3}));  // the column right of it
   EXPECT_TRUE(segment_blocked(w, {1, 1}, {3, 3}));   // diagonal through its centre
   EXPECT_TRUE(segment_blocked(w, {0, 0}, {4, 4}));
-  EXPECT_TRUE(segment_blocked(w, {3, 1}, {1, 3}));   // the other diagonal
+  EXPECT_TRUE(segment_blocked(w, {3, 1}, {1, 3}));  // the other diagonal
 }
 
 TEST(SegmentBlocked, EndpointsNeverCount) {
@@ -114,9 +108,7 @@ TEST(SegmentBlocked, NeighboursAreNeverBlocked) {
 
 TEST(SegmentBlocked, CornerGrazingIsNotBlocked) {
   // From (0,0) to (1,1) the segment touches only the corner shared with (0,1) and (1,0).
-  const WallMap w = walls_from({{0, 1, 0},
-                                {1, 0, 1},
-                                {0, 1, 0}});
+  const WallMap w = walls_from({{0, 1, 0}, {1, 0, 1}, {0, 1, 0}});
   EXPECT_FALSE(segment_blocked(w, {0, 0}, {1, 1}));
   EXPECT_FALSE(segment_blocked(w, {1, 1}, {0, 0}));
   EXPECT_FALSE(segment_blocked(w, {2, 0}, {1, 1}));
@@ -124,9 +116,7 @@ TEST(SegmentBlocked, CornerGrazingIsNotBlocked) {
   EXPECT_FALSE(segment_blocked(w, {0, 0}, {2, 2}));
   EXPECT_FALSE(segment_blocked(w, {0, 2}, {2, 0}));
   // (0,0) to (2,2) with (1,1) a wall: blocked.
-  const WallMap w2 = walls_from({{0, 0, 0},
-                                 {0, 1, 0},
-                                 {0, 0, 0}});
+  const WallMap w2 = walls_from({{0, 0, 0}, {0, 1, 0}, {0, 0, 0}});
   EXPECT_TRUE(segment_blocked(w2, {0, 0}, {2, 2}));
   EXPECT_TRUE(segment_blocked(w2, {2, 2}, {0, 0}));
 }
@@ -207,9 +197,9 @@ TEST(SegmentBlocked, LongSegmentsOnTheLargestGrid) {
   EXPECT_FALSE(segment_blocked(w, {0, 0}, {127, 127}));
   EXPECT_FALSE(segment_blocked(w, {127, 0}, {0, 126}));
   w(64, 64) = 1;
-  EXPECT_TRUE(segment_blocked(w, {0, 0}, {127, 127}));    // through the centre of (64,64)
+  EXPECT_TRUE(segment_blocked(w, {0, 0}, {127, 127}));  // through the centre of (64,64)
   EXPECT_TRUE(segment_blocked(w, {127, 127}, {0, 0}));
-  EXPECT_FALSE(segment_blocked(w, {0, 1}, {126, 127}));   // the parallel diagonal: corners only
+  EXPECT_FALSE(segment_blocked(w, {0, 1}, {126, 127}));  // the parallel diagonal: corners only
   EXPECT_TRUE(segment_blocked(w, {64, 0}, {64, 127}));
   EXPECT_FALSE(segment_blocked(w, {63, 0}, {63, 127}));
   // A few long random segments against the exact reference.

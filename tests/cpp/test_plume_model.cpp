@@ -150,8 +150,7 @@ TEST(ExpectedReading, OtherParameters) {
 TEST(ExpectedReading, AlwaysPositiveAndFinite) {
   plume::Rng rng(7);
   for (int i = 0; i < 20000; ++i) {
-    PlumeParams p{rng.uniform() * 3, rng.uniform(), 1e-4 + rng.uniform(), 0.1 + rng.uniform() * 3,
-                  0.01 + rng.uniform() * 5};
+    PlumeParams p{rng.uniform() * 3, rng.uniform(), 1e-4 + rng.uniform(), 0.1 + rng.uniform() * 3, 0.01 + rng.uniform() * 5};
     if (i % 5 == 0) p.a_w = 0.0;
     const double x = (rng.uniform() - 0.3) * 40, y = (rng.uniform() - 0.5) * 40;
     const double v = expected_reading(p, x, y, rng.below(2) == 0, rng.below(2) == 0);

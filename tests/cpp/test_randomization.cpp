@@ -23,8 +23,11 @@ using plume::PlumeHypothesis;
 using plume::Randomization;
 
 Randomization grid_ranges() {
-  return Randomization({{"sensor_dropout", 0.0, 0.5}, {"a_s", 0.25, 4.0}, {"wind_offset_deg", -90.0, 90.0},
-                        {"sensor_background", 0.0, 1.0}, {"wind_drift_deg", 0.0, 20.0}});
+  return Randomization({{"sensor_dropout", 0.0, 0.5},
+                        {"a_s", 0.25, 4.0},
+                        {"wind_offset_deg", -90.0, 90.0},
+                        {"sensor_background", 0.0, 1.0},
+                        {"wind_drift_deg", 0.0, 20.0}});
 }
 
 void expect_invalid(const std::vector<FieldRange>& ranges, const std::string& part) {
@@ -61,9 +64,11 @@ TEST(Randomization, DrawsEachFieldInItsRangeFromTheEpisodeSeedAndLeavesTheLayout
     again.reset(seed);
     const EnvConfig& world = randomized.config();
     for (const FieldRange& r : ranges.ranges()) {
-      const double value = r.field == "a_s" ? world.a_s : r.field == "wind_offset_deg" ? world.wind_offset_deg
-                         : r.field == "wind_drift_deg" ? world.wind_drift_deg
-                         : r.field == "sensor_background" ? world.sensor_background : world.sensor_dropout;
+      const double value = r.field == "a_s"                 ? world.a_s
+                           : r.field == "wind_offset_deg"   ? world.wind_offset_deg
+                           : r.field == "wind_drift_deg"    ? world.wind_drift_deg
+                           : r.field == "sensor_background" ? world.sensor_background
+                                                            : world.sensor_dropout;
       ASSERT_GE(value, r.low) << r.field;
       ASSERT_LE(value, r.high) << r.field;
     }
@@ -191,7 +196,8 @@ TEST(MarginalBelief, IsTheMixturePosteriorOverHypothesesAndCells) {
           double x, y;
           wind.coordinates(s, p, &x, &y);
           const bool possible = x >= 0.0 && x * x * params.a_c <= 1.0;
-          const double lambda = grid[h].release_scale * plume::expected_reading(params, x, y, possible, false) + grid[h].background;
+          const double lambda =
+              grid[h].release_scale * plume::expected_reading(params, x, y, possible, false) + grid[h].background;
           log_weight[h * config.cells() + i] += log_poisson(env.last_reading(), lambda);
         }
       }

@@ -111,8 +111,7 @@ inline bool reference_segment_blocked(const WallMap& walls, Cell a, Cell b) {
 
 // Lambda over the grid recomputed from the public building blocks: A_b from segment_blocked,
 // A_o from the free 4-neighbours' A_b, 0 on walls.
-inline plume::Field reference_lambda_field(const plume::PlumeParams& p, const WallMap& walls, Cell source,
-                                           double wind_angle) {
+inline plume::Field reference_lambda_field(const plume::PlumeParams& p, const WallMap& walls, Cell source, double wind_angle) {
   const plume::WindFrame cells(wind_angle);  // distances in cells, turned into metres below
   plume::Field out(walls.rows(), walls.cols());
   auto airflow = [&](Cell c) { return !plume::segment_blocked(walls, source, c); };

@@ -1,10 +1,9 @@
 // Uses the installed package the way robot software would: builds a config, plays test
 // episodes with space-aware infotaxis, and checks the outcome; exits non-zero on any surprise.
+#include <cstdio>
 #include <plume/config.hpp>
 #include <plume/env.hpp>
 #include <plume/policies.hpp>
-
-#include <cstdio>
 #include <stdexcept>
 #include <vector>
 
@@ -19,8 +18,8 @@ int main() {
     found += o.success;
     steps += o.steps;
   }
-  std::printf("space_aware_infotaxis on all_random: %d / %zu found, %.1f steps on average\n", found,
-              outcomes.size(), static_cast<double>(steps) / static_cast<double>(outcomes.size()));
+  std::printf("space_aware_infotaxis on all_random: %d / %zu found, %.1f steps on average\n", found, outcomes.size(),
+              static_cast<double>(steps) / static_cast<double>(outcomes.size()));
   config.a_s = -1.0;  // refused by validation, through the installed library
   try {
     config.validate();

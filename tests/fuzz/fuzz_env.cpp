@@ -133,8 +133,10 @@ void fuzz_vec_env(const plume::EnvConfig& config, FuzzedDataProvider& in) {
       FUZZ_CHECK(std::isfinite(envs.rewards()[i]));
       FUZZ_CHECK(envs.episode_steps()[i] >= 1 && envs.episode_steps()[i] <= config.episode_length);
       plume::Env& env = envs.env(i);
-      if (ended) plume_fuzz::check_reset(env);  // autoreset: env i already plays its next episode
-      else plume_fuzz::check_observation(env);
+      if (ended)
+        plume_fuzz::check_reset(env);  // autoreset: env i already plays its next episode
+      else
+        plume_fuzz::check_observation(env);
       const float* obs = envs.obs() + static_cast<std::ptrdiff_t>(i) * config.obs_size();
       for (int k = 0; k < config.obs_size(); ++k) FUZZ_CHECK(obs[k] == env.obs()[k]);
     }
@@ -147,7 +149,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   FuzzedDataProvider in(data, size);
   const plume::EnvConfig config = plume_fuzz::fuzzed_config(in, /*wide=*/false);
   if (!plume_fuzz::is_valid(config)) return 0;
-  if (in.ConsumeBool()) fuzz_env(config, in);
-  else fuzz_vec_env(config, in);
+  if (in.ConsumeBool())
+    fuzz_env(config, in);
+  else
+    fuzz_vec_env(config, in);
   return 0;
 }

@@ -23,8 +23,8 @@ namespace plume_fuzz {
   std::fprintf(stderr, "invariant broken at %s:%d: %s\n", file, line, what);
   std::abort();
 }
-#define FUZZ_CHECK(condition) \
-  do {                        \
+#define FUZZ_CHECK(condition)                                             \
+  do {                                                                    \
     if (!(condition)) ::plume_fuzz::fail(#condition, __FILE__, __LINE__); \
   } while (0)
 
@@ -32,25 +32,40 @@ namespace plume_fuzz {
 // the extremes (the largest finite double, infinities, NaN, denormals).
 inline double any_double(FuzzedDataProvider& in) {
   switch (in.ConsumeIntegralInRange(0, 3)) {
-    case 0: return in.ConsumeFloatingPointInRange(0.0, 10.0);
-    case 1: return in.ConsumeFloatingPoint<double>();
+    case 0:
+      return in.ConsumeFloatingPointInRange(0.0, 10.0);
+    case 1:
+      return in.ConsumeFloatingPoint<double>();
     case 2: {
-      constexpr double kSpecial[] = {0.0, -0.0, 1.0, -1.0, std::numeric_limits<double>::max(),
-                                     -std::numeric_limits<double>::max(), std::numeric_limits<double>::infinity(),
-                                     -std::numeric_limits<double>::infinity(), std::numeric_limits<double>::quiet_NaN(),
-                                     std::numeric_limits<double>::min(), std::numeric_limits<double>::denorm_min(), 1e-300, 1e300};
+      constexpr double kSpecial[] = {0.0,
+                                     -0.0,
+                                     1.0,
+                                     -1.0,
+                                     std::numeric_limits<double>::max(),
+                                     -std::numeric_limits<double>::max(),
+                                     std::numeric_limits<double>::infinity(),
+                                     -std::numeric_limits<double>::infinity(),
+                                     std::numeric_limits<double>::quiet_NaN(),
+                                     std::numeric_limits<double>::min(),
+                                     std::numeric_limits<double>::denorm_min(),
+                                     1e-300,
+                                     1e300};
       return kSpecial[in.ConsumeIntegralInRange<std::size_t>(0, std::size(kSpecial) - 1)];
     }
-    default: return in.ConsumeFloatingPointInRange(-1e6, 1e6);
+    default:
+      return in.ConsumeFloatingPointInRange(-1e6, 1e6);
   }
 }
 
 // Any int, weighted towards `lo..hi` (the useful range) with the whole int range reachable.
 inline int any_int(FuzzedDataProvider& in, int lo, int hi) {
   switch (in.ConsumeIntegralInRange(0, 2)) {
-    case 0: return in.ConsumeIntegralInRange(lo, hi);
-    case 1: return in.ConsumeIntegral<int>();
-    default: return in.ConsumeBool() ? std::numeric_limits<int>::max() : std::numeric_limits<int>::min();
+    case 0:
+      return in.ConsumeIntegralInRange(lo, hi);
+    case 1:
+      return in.ConsumeIntegral<int>();
+    default:
+      return in.ConsumeBool() ? std::numeric_limits<int>::max() : std::numeric_limits<int>::min();
   }
 }
 

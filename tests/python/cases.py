@@ -23,7 +23,7 @@ def fixed_wall_maps():
     comb[1:9:2, 2:8] = True  # parallel bars
     maps["comb"] = comb
     checker = np.zeros((10, 10), bool)
-    checker[2:8, 2:8] = (np.add.outer(np.arange(6), np.arange(6)) % 2 == 0)  # walls touching at corners
+    checker[2:8, 2:8] = np.add.outer(np.arange(6), np.arange(6)) % 2 == 0  # walls touching at corners
     maps["checker"] = checker
     return maps
 
@@ -37,17 +37,18 @@ def field_configs():
         ("other_a", EnvConfig(a_w=0.3, a_d=1.2, a_c=0.05, a_r=0.7, a_s=3.0)),
         ("zero_width", EnvConfig(a_w=0.0, a_d=0.0, a_c=0.002, a_r=2.5, a_s=0.5)),
         ("short_plume", EnvConfig(a_w=2.0, a_d=0.1, a_c=1.0, a_r=1.0, a_s=7.0)),
-        ("grid_7x13", EnvConfig(height=7, width=13, wall_segments_min=2, wall_segments_max=5,
-                                wall_length_min=1, wall_length_max=6)),
+        (
+            "grid_7x13",
+            EnvConfig(height=7, width=13, wall_segments_min=2, wall_segments_max=5, wall_length_min=1, wall_length_max=6),
+        ),
         ("grid_3x3", EnvConfig(height=3, width=3, wall_segments_min=0, wall_segments_max=1, wall_length_min=1)),
-        ("grid_31x47", EnvConfig(height=31, width=47, wall_segments_min=5, wall_segments_max=12,
-                                 wall_length_max=9, a_c=0.001)),
-        ("grid_128x128", EnvConfig(height=128, width=128, wall_segments_min=2, wall_segments_max=4,
-                                   wall_length_max=12, a_c=1e-4, a_d=0.05)),
-        ("grid_3x128", EnvConfig(height=3, width=128, wall_length_min=1, wall_length_max=3,
-                                 wall_segments_max=12, a_c=1e-3)),
-        ("fixed_start_7x13", EnvConfig(height=7, width=13, start_mode="fixed", start_row=6, start_col=0,
-                                       a_d=0.8)),
+        ("grid_31x47", EnvConfig(height=31, width=47, wall_segments_min=5, wall_segments_max=12, wall_length_max=9, a_c=0.001)),
+        (
+            "grid_128x128",
+            EnvConfig(height=128, width=128, wall_segments_min=2, wall_segments_max=4, wall_length_max=12, a_c=1e-4, a_d=0.05),
+        ),
+        ("grid_3x128", EnvConfig(height=3, width=128, wall_length_min=1, wall_length_max=3, wall_segments_max=12, a_c=1e-3)),
+        ("fixed_start_7x13", EnvConfig(height=7, width=13, start_mode="fixed", start_row=6, start_col=0, a_d=0.8)),
         ("fixed_source_9x11", EnvConfig(height=9, width=11, source_mode="fixed", source_row=8, source_col=10, a_s=2.0)),
     ]
     for name, walls in fixed_wall_maps().items():
@@ -55,8 +56,15 @@ def field_configs():
     return configs
 
 
-def export_random_policy(folder, seed: int, test_episodes: int, observation: str = "paper", head_scale: float = 1.0,
-                         validation: dict | None = None, **network):
+def export_random_policy(
+    folder,
+    seed: int,
+    test_episodes: int,
+    observation: str = "paper",
+    head_scale: float = 1.0,
+    validation: dict | None = None,
+    **network,
+):
     """A seeded random all_random network saved as folder/policy.pt and exported to
     folder/policy.onnx (test results on `test_episodes`); head_scale spreads its Q-values;
     `network`: training settings of its shape (centred, channels, pool). Returns (folder, onnx

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from fractions import Fraction
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -167,9 +167,7 @@ def segments_enter_cells(a, targets, cells):
     cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
     p0 = 2 * np.asarray(a, dtype=np.int64)
     d = 2 * (targets - np.asarray(a, dtype=np.int64))  # (T, 2)
-    bounds = [
-        _axis_bounds(p0[axis], d[:, axis, None], 2 * cells[None, :, axis]) for axis in (0, 1)
-    ]
+    bounds = [_axis_bounds(p0[axis], d[:, axis, None], 2 * cells[None, :, axis]) for axis in (0, 1)]
     (lo_r, hi_r, den_r), (lo_c, hi_c, den_c) = bounds
 
     def less(n1, d1, n2, d2):  # n1/d1 < n2/d2 with positive denominators
@@ -432,7 +430,8 @@ class NumpyEnv:
                 neighbours = [
                     (cell[0] + dr, cell[1] + dc)
                     for dr, dc in ACTION_DELTAS
-                    if 0 <= cell[0] + dr < self.height and 0 <= cell[1] + dc < self.width
+                    if 0 <= cell[0] + dr < self.height
+                    and 0 <= cell[1] + dc < self.width
                     and not self.walls[cell[0] + dr, cell[1] + dc]
                 ]
                 flows = self._airflow_at([cell] + neighbours)

@@ -30,8 +30,9 @@ BAD_CONFIGS = [
     (dict(width=10**6), r"EnvConfig\.width .*got 1000000$"),
     (dict(height=2**40), r"EnvConfig\.height.*1099511627776"),
     # cell_m: finite and > 0
-    (dict(cell_m=0.0), r"EnvConfig\.cell_m must be finite and > 0, got 0$"),
-    (dict(cell_m=-0.5), r"EnvConfig\.cell_m must be finite and > 0, got -0\.5$"),
+    (dict(cell_m=0.0), r"EnvConfig\.cell_m must be a cell size in metres in 0\.001\.\.1000, got 0$"),
+    (dict(cell_m=-0.5), r"EnvConfig\.cell_m must be a cell size in metres in 0\.001\.\.1000, got -0\.5$"),
+    (dict(cell_m=1e300), r"EnvConfig\.cell_m .*0\.001\.\.1000, got 1\.0000000000000001e\+300$"),
     (dict(cell_m=NAN), r"EnvConfig\.cell_m .*got nan$"),
     (dict(cell_m=INF), r"EnvConfig\.cell_m .*got inf$"),
     # a_c, a_r: finite and > 0
@@ -52,7 +53,10 @@ BAD_CONFIGS = [
     (dict(a_d=INF), r"EnvConfig\.a_d .*got inf$"),
     (dict(a_s=-2.0), r"EnvConfig\.a_s .*got -2$"),
     (dict(a_s=NAN), r"EnvConfig\.a_s .*got nan$"),
-    (dict(a_s=1.7976931348623157e308), r"EnvConfig\.a_s must keep the peak expected reading a_s \(1 \+ 1 / a_r\) at most 1000000 \(a_r = 1\.5\), got 1\.79.*e\+308$"),
+    (
+        dict(a_s=1.7976931348623157e308),
+        r"EnvConfig\.a_s must keep the peak expected reading a_s \(1 \+ 1 / a_r\) at most 1000000 \(a_r = 1\.5\), got 1\.79.*e\+308$",
+    ),
     (dict(a_s=1.0, a_r=1e-300), r"EnvConfig\.a_s must keep the peak expected reading .*a_r = 1e-300"),
     # episode length
     (dict(episode_length=0), r"EnvConfig\.episode_length .*>= 1.*got 0$"),
@@ -62,10 +66,14 @@ BAD_CONFIGS = [
     (dict(start_mode="fixed", start_row=-1), r"EnvConfig\.start_row .*got -1$"),
     (dict(start_mode="fixed", start_col=10), r"EnvConfig\.start_col .*got 10$"),
     (dict(height=7, width=13, start_mode="fixed", start_row=3, start_col=13), r"EnvConfig\.start_col .*0\.\.12.*got 13$"),
-    (dict(wall_mode="fixed", fixed_walls=_walls((10, 10), [(3, 3)]), start_mode="fixed", start_row=3, start_col=3),
-     r"EnvConfig\.start_row/start_col .*wall.*got \(3, 3\)$"),
-    (dict(wall_mode="fixed", fixed_walls=_walls((10, 10), [(0, 9)]), start_mode="fixed", start_row=0, start_col=9),
-     r"EnvConfig\.start_row/start_col .*got \(0, 9\)$"),
+    (
+        dict(wall_mode="fixed", fixed_walls=_walls((10, 10), [(3, 3)]), start_mode="fixed", start_row=3, start_col=3),
+        r"EnvConfig\.start_row/start_col .*wall.*got \(3, 3\)$",
+    ),
+    (
+        dict(wall_mode="fixed", fixed_walls=_walls((10, 10), [(0, 9)]), start_mode="fixed", start_row=0, start_col=9),
+        r"EnvConfig\.start_row/start_col .*got \(0, 9\)$",
+    ),
     # wall maps of the wrong shape, dtype or values
     (dict(wall_mode="fixed", fixed_walls=_walls((5, 5))), r"EnvConfig\.fixed_walls .*10 x 10.*got 5 x 5$"),
     (dict(wall_mode="fixed", fixed_walls=_walls((10, 11))), r"EnvConfig\.fixed_walls .*got 10 x 11$"),
@@ -73,7 +81,10 @@ BAD_CONFIGS = [
     (dict(height=7, width=13, wall_mode="fixed", fixed_walls=_walls((13, 7))), r"EnvConfig\.fixed_walls .*7 x 13.*got 13 x 7$"),
     (dict(wall_mode="fixed", fixed_walls=np.zeros(100, bool)), r"EnvConfig\.fixed_walls .*2-D.*1 dimensions"),
     (dict(wall_mode="fixed", fixed_walls=np.zeros((1, 10, 10), bool)), r"EnvConfig\.fixed_walls .*2-D.*3 dimensions"),
-    (dict(wall_mode="fixed", fixed_walls=np.full((10, 10), 0.5)), r"EnvConfig\.fixed_walls must hold only 0 and 1, got 0\.5 at \(0, 0\)"),
+    (
+        dict(wall_mode="fixed", fixed_walls=np.full((10, 10), 0.5)),
+        r"EnvConfig\.fixed_walls must hold only 0 and 1, got 0\.5 at \(0, 0\)",
+    ),
     (dict(wall_mode="fixed", fixed_walls=np.zeros((10, 10), complex)), r"EnvConfig\.fixed_walls .*dtype complex128"),
     (dict(wall_mode="fixed", fixed_walls=np.full((10, 10), 2)), r"EnvConfig\.fixed_walls .*0 and 1.*got 2 at \(0, 0\)$"),
     (dict(wall_mode="fixed", fixed_walls=np.full((10, 10), -1)), r"EnvConfig\.fixed_walls .*got -1 at \(0, 0\)$"),
@@ -125,12 +136,15 @@ def test_bad_config_through_replace_and_from_dict(kwargs, pattern):
         EnvConfig.from_dict(dict(kwargs))
 
 
-@pytest.mark.parametrize("field,value,pattern", [
-    ("height", 2, r"EnvConfig\.height .*got 2$"),
-    ("a_c", 0.0, r"EnvConfig\.a_c .*got 0$"),
-    ("a_s", -1.0, r"EnvConfig\.a_s .*got -1$"),
-    ("episode_length", 0, r"EnvConfig\.episode_length .*got 0$"),
-])
+@pytest.mark.parametrize(
+    "field,value,pattern",
+    [
+        ("height", 2, r"EnvConfig\.height .*got 2$"),
+        ("a_c", 0.0, r"EnvConfig\.a_c .*got 0$"),
+        ("a_s", -1.0, r"EnvConfig\.a_s .*got -1$"),
+        ("episode_length", 0, r"EnvConfig\.episode_length .*got 0$"),
+    ],
+)
 def test_a_config_made_invalid_by_assignment_is_refused_by_every_env(field, value, pattern):
     config = EnvConfig()
     setattr(config, field, value)
@@ -229,7 +243,7 @@ BAD_ACTION_ARRAYS = [
     (np.array([0, 1, 2, 4]), r"actions\[3\] must be in 0\.\.3, got 4$"),
     (np.array([-1, 1, 2, 3]), r"actions\[0\] must be in 0\.\.3, got -1$"),
     (np.array([0, 99, 2, 3], dtype=np.int32), r"actions\[1\] must be in 0\.\.3, got 99$"),
-    (np.array([0, 1, 2, -2**40]), r"actions\[3\] .*got -1099511627776$"),
+    (np.array([0, 1, 2, -(2**40)]), r"actions\[3\] .*got -1099511627776$"),
     (np.zeros(N), r"actions must have dtype int64 or int32, got float64$"),
     (np.zeros(N, np.float32), r"actions .*dtype .*got float32$"),
     (np.zeros(N, bool), r"actions .*dtype .*got bool$"),
@@ -326,14 +340,17 @@ def test_bad_cells_for_helpers():
         plumeseek.segment_blocked(np.full((5, 5), 3), (0, 0), (1, 1))
 
 
-@pytest.mark.parametrize("options,pattern", [
-    ({"episode_seed": -1}, r"episode_seed must be an integer in \[0, 2\*\*64\), got -1$"),
-    ({"episode_seed": 2**64}, r"episode_seed .*got 18446744073709551616$"),
-    ({"episode_seed": 1.5}, r"episode_seed .*got 1\.5$"),
-    ({"episode_seed": True}, r"episode_seed .*got True$"),
-    ({"episode_seed": "7"}, r"episode_seed .*got '7'$"),
-    ({"seed": 3}, r"unknown reset option\(s\) \['seed'\]"),
-])
+@pytest.mark.parametrize(
+    "options,pattern",
+    [
+        ({"episode_seed": -1}, r"episode_seed must be an integer in \[0, 2\*\*64\), got -1$"),
+        ({"episode_seed": 2**64}, r"episode_seed .*got 18446744073709551616$"),
+        ({"episode_seed": 1.5}, r"episode_seed .*got 1\.5$"),
+        ({"episode_seed": True}, r"episode_seed .*got True$"),
+        ({"episode_seed": "7"}, r"episode_seed .*got '7'$"),
+        ({"seed": 3}, r"unknown reset option\(s\) \['seed'\]"),
+    ],
+)
 def test_gym_reset_bad_options(options, pattern):
     env = GasSourceEnv("all_random")
     with pytest.raises(ValueError, match=pattern):

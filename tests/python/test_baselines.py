@@ -70,13 +70,16 @@ def zero_plume(config):
 
 # --------------------------------------------------------------------------------------------- oracle
 
-ORACLE_CONFIGS = [("all_random", EnvConfig.preset("all_random")), ("no_walls", EnvConfig.preset("no_walls")),
-                  ("fixed_start", EnvConfig.preset("fixed_start")),
-                  ("grid_7x13", EnvConfig(height=7, width=13, wall_segments_min=2, wall_segments_max=5,
-                                          wall_length_min=1, wall_length_max=6)),
-                  ("dense_walls", EnvConfig(wall_segments_min=4, wall_segments_max=8, wall_length_max=8))]
-ORACLE_CONFIGS += [(f"fixed_{name}", EnvConfig(wall_mode="fixed", fixed_walls=walls))
-                   for name, walls in fixed_wall_maps().items()]
+ORACLE_CONFIGS = [
+    ("all_random", EnvConfig.preset("all_random")),
+    ("no_walls", EnvConfig.preset("no_walls")),
+    ("fixed_start", EnvConfig.preset("fixed_start")),
+    ("grid_7x13", EnvConfig(height=7, width=13, wall_segments_min=2, wall_segments_max=5, wall_length_min=1, wall_length_max=6)),
+    ("dense_walls", EnvConfig(wall_segments_min=4, wall_segments_max=8, wall_length_max=8)),
+]
+ORACLE_CONFIGS += [
+    (f"fixed_{name}", EnvConfig(wall_mode="fixed", fixed_walls=walls)) for name, walls in fixed_wall_maps().items()
+]
 
 
 @pytest.mark.parametrize("name,config", ORACLE_CONFIGS, ids=[n for n, _ in ORACLE_CONFIGS])
@@ -118,6 +121,7 @@ def test_oracle_act_before_begin_episode_raises_instead_of_crashing():
 
 # --------------------------------------------------------------------------------------------- greedy
 
+
 def expected_tie_path(walls, start, source, episode_length=100):
     """The default greedy with all readings 0: the first legal move in order up, down, left, right."""
     pos, actions = start, []
@@ -149,8 +153,7 @@ def test_greedy_ties_take_the_first_legal_action_and_go_back_and_forth():
     assert back_and_forth >= 10  # most sources are away from column 5
 
 
-@pytest.mark.parametrize("blocked,first", [([(4, 5)], DOWN), ([(4, 5), (6, 5)], LEFT),
-                                           ([(4, 5), (6, 5), (5, 4)], RIGHT)])
+@pytest.mark.parametrize("blocked,first", [([(4, 5)], DOWN), ([(4, 5), (6, 5)], LEFT), ([(4, 5), (6, 5), (5, 4)], RIGHT)])
 def test_greedy_skips_walled_moves(blocked, first):
     walls = np.zeros((10, 10), bool)
     for cell in blocked:
@@ -207,6 +210,7 @@ def test_greedy_never_crashes():
 
 # --------------------------------------------------------------------------------------------- random
 
+
 def test_random_walk_crashes_and_uses_every_action():
     config = EnvConfig.preset("all_random")
     env, policy = Env(config), make_policy("random")
@@ -241,6 +245,7 @@ def test_random_walk_statistics():
 
 # ------------------------------------------------------------------------------------------ infotaxis
 
+
 def poisson_pmf(k, lam):
     lam = np.asarray(lam, float)
     out = np.where(lam > 0, np.exp(k * np.log(np.where(lam > 0, lam, 1.0)) - lam - math.lgamma(k + 1)), 0.0)
@@ -260,11 +265,11 @@ def reference_scores(belief, lam, cell, success_distance=1, walls=None):
     live = (belief > 0) & (d > success_distance)
     walk = d if walls is None or not walls.any() else bfs_distances(walls, cell)
     assert np.all(walk[live] >= 0)
-    b, l, dist = belief[live], lam[live], walk[live]
+    b, lam_live, dist = belief[live], lam[live], walk[live]
     entropy = space_aware = 0.0
-    k_max = int(l.max(initial=0.0) + 12 * math.sqrt(l.max(initial=0.0)) + 40)
+    k_max = int(lam_live.max(initial=0.0) + 12 * math.sqrt(lam_live.max(initial=0.0)) + 40)
     for k in range(k_max):
-        w = b * poisson_pmf(k, l)
+        w = b * poisson_pmf(k, lam_live)
         p_k = w.sum()
         if p_k <= 0:
             continue
@@ -434,8 +439,7 @@ def test_hand_built_belief_to_the_right_gives_a_move_right():
     assert int(np.argmin(entropy)) == RIGHT and int(np.argmin(space_aware)) == RIGHT
     np.testing.assert_allclose(entropy, [1, 1, 1, 0], atol=1e-12)
     # D after up (4, 5): (3 + 9) / 2; left (5, 4): (3 + 9) / 2; down (6, 5): (3 + 11) / 2; right: 11 half the time
-    np.testing.assert_allclose(space_aware, [math.log2(6.5), math.log2(7.5), math.log2(6.5), 0.5 * math.log2(11)],
-                               atol=1e-12)
+    np.testing.assert_allclose(space_aware, [math.log2(6.5), math.log2(7.5), math.log2(6.5), 0.5 * math.log2(11)], atol=1e-12)
 
 
 @pytest.mark.parametrize("name", ["infotaxis", "space_aware_infotaxis"])

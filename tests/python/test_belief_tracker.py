@@ -52,10 +52,13 @@ def test_the_tracker_is_the_cpp_belief_to_1e_9_on_recorded_episodes(preset):
     assert steps > 200
 
 
-SITES = {"room": (EnvConfig.preset("room"), 6), "hall": (EnvConfig.preset("hall"), 2),
-         "warehouse": (EnvConfig.preset("warehouse"), 2),
-         "all_random_80x80": (EnvConfig.preset("all_random").at_size(80, 80, 1.0), 1),
-         "all_random_24x56_at_0.5m": (EnvConfig.preset("all_random").at_size(24, 56, 0.5), 1)}
+SITES = {
+    "room": (EnvConfig.preset("room"), 6),
+    "hall": (EnvConfig.preset("hall"), 2),
+    "warehouse": (EnvConfig.preset("warehouse"), 2),
+    "all_random_80x80": (EnvConfig.preset("all_random").at_size(80, 80, 1.0), 1),
+    "all_random_24x56_at_0.5m": (EnvConfig.preset("all_random").at_size(24, 56, 0.5), 1),
+}
 
 
 @pytest.mark.parametrize("site", SITES)
@@ -64,7 +67,7 @@ def test_the_tracker_is_the_cpp_belief_to_1e_9_at_a_sites_size(site):
     the walls' shadows the same in numpy as in C++, over whole searches."""
     config, episodes = SITES[site]
     steps = 0
-    for env, searcher, tracker in recorded_steps(config.replace(observation="belief"), episodes):
+    for _env, searcher, tracker in recorded_steps(config.replace(observation="belief"), episodes):
         assert np.abs(tracker.probabilities - searcher.posterior).max() <= 1e-9
         steps += 1
     assert steps > 25 * episodes
@@ -83,7 +86,7 @@ def test_a_map_too_large_to_precompute_computes_each_cell_on_first_use(monkeypat
     # ... and keeps only the CACHED_TARGETS cells used last, recomputing the others.
     monkeypatch.setattr(belief, "CACHED_TARGETS", 4)
     steps = 0
-    for env, searcher, tracker in recorded_steps(config, 10, policy="random"):
+    for _env, searcher, tracker in recorded_steps(config, 10, policy="random"):
         assert len(tracker.columns) <= 4
         assert np.abs(tracker.probabilities - searcher.posterior).max() <= 1e-9
         steps += 1
@@ -93,8 +96,9 @@ def test_a_map_too_large_to_precompute_computes_each_cell_on_first_use(monkeypat
 def test_random_moves_and_a_perturbed_world_agree_too():
     """Off the searcher's path (random moves, revisits) and with a measured wind that is off and
     noisy: the channel uses the wind measured at the start, as the robot would."""
-    config = EnvConfig.preset("all_random").replace(observation="belief", wind_offset_deg=20.0, wind_noise_deg=5.0,
-                                                     sensor_background=0.2)
+    config = EnvConfig.preset("all_random").replace(
+        observation="belief", wind_offset_deg=20.0, wind_noise_deg=5.0, sensor_background=0.2
+    )
     for env, searcher, tracker in recorded_steps(config, 15, policy="random"):
         assert np.abs(tracker.probabilities - searcher.posterior).max() <= 1e-9
         np.testing.assert_array_equal(tracker.probabilities.astype(np.float32), env.obs[4])
@@ -170,11 +174,17 @@ def test_the_channel_reasons_with_the_model_when_one_is_given():
         VecEnv(world, 1, model=model.replace(height=8))
 
 
-@pytest.mark.parametrize("reading, message", [
-    (-1, "reading must be a whole count"), (float("nan"), "reading must be a whole count"),
-    (float("inf"), "reading must be a whole count"), (2.5, "reading must be a whole count"),
-    (True, "reading must be a whole count"), ("3", "reading must be a whole count"),
-])
+@pytest.mark.parametrize(
+    "reading, message",
+    [
+        (-1, "reading must be a whole count"),
+        (float("nan"), "reading must be a whole count"),
+        (float("inf"), "reading must be a whole count"),
+        (2.5, "reading must be a whole count"),
+        (True, "reading must be a whole count"),
+        ("3", "reading must be a whole count"),
+    ],
+)
 def test_a_reading_that_is_not_a_count_is_refused_and_changes_nothing(reading, message):
     tracker = BeliefTracker(EnvConfig.preset("no_walls").to_dict(), np.zeros((10, 10), np.uint8), (3, 3), 0.5)
     before = tracker.probabilities.copy()
@@ -207,17 +217,25 @@ def test_a_bad_map_start_position_wind_or_model_is_refused_by_name():
         tracker.observe((-1, 0), 1)
 
 
-@pytest.fixture(scope="module", params=[("belief", {}), ("belief_distance", {}), ("belief", {"centred": True}),
-                                        ("belief", {"centred": True, "channels": 8, "pool": 2}),
-                                        ("belief", {"centred": True, "channels": 8, "crop": 5})],
-                ids=["belief", "belief_distance", "belief-centred", "belief-centred-pooled", "belief-centred-cropped"])
+@pytest.fixture(
+    scope="module",
+    params=[
+        ("belief", {}),
+        ("belief_distance", {}),
+        ("belief", {"centred": True}),
+        ("belief", {"centred": True, "channels": 8, "pool": 2}),
+        ("belief", {"centred": True, "channels": 8, "crop": 5}),
+    ],
+    ids=["belief", "belief_distance", "belief-centred", "belief-centred-pooled", "belief-centred-cropped"],
+)
 def belief_policy(request, tmp_path_factory):
     """A network of each belief observation (seeded random weights), and those that see the planes
     centred on the robot (one with a pooled first convolution, one cropped), saved as policy.pt and exported
     (the export checks ONNX Runtime against PyTorch)."""
     observation, network = request.param
-    folder, path, _ = export_random_policy(tmp_path_factory.mktemp("belief"), seed=5, test_episodes=50,
-                                           observation=observation, **network)
+    folder, path, _ = export_random_policy(
+        tmp_path_factory.mktemp("belief"), seed=5, test_episodes=50, observation=observation, **network
+    )
     return folder, path
 
 
@@ -270,5 +288,18 @@ def test_the_tracker_refuses_a_model_free_policy_and_a_map_of_another_size(belie
     assert model_free.observation == "paper"
     with pytest.raises(ValueError, match="model-free policy"):
         model_free.belief_tracker(np.zeros((10, 10), np.uint8), (0, 0), 0.0)
-    with pytest.raises(ValueError, match=rf"obs must have shape \(1, {policy.channels}, 10, 10\).*the posterior .*from belief_tracker"):
+    with pytest.raises(
+        ValueError, match=rf"obs must have shape \(1, {policy.channels}, 10, 10\).*the posterior .*from belief_tracker"
+    ):
         policy.act(np.zeros((4, 10, 10), np.float32))
+
+
+def test_the_tracker_takes_the_cell_sizes_the_simulator_takes():
+    """The runtime knows nothing of the compiled core, so it keeps its own copy of the bounds."""
+    import plumeseek_runtime.belief as belief
+
+    assert (belief.MIN_CELL_M, belief.MAX_CELL_M) == (plumeseek._core.MIN_CELL_M, plumeseek._core.MAX_CELL_M)
+    model = EnvConfig.preset("no_walls").to_dict()
+    for bad in (0.0, 1e-4, 1e4, float("nan"), True):
+        with pytest.raises(ValueError, match=r"model field cell_m must be a cell size in metres in 0\.001\.\.1000"):
+            BeliefTracker({**model, "cell_m": bad}, np.zeros((10, 10)), (0, 0), 0.0)

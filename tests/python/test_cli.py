@@ -18,9 +18,14 @@ def test_version_names_plumeseek_its_core_and_the_libraries_one_a_line(capsys):
         main(["--version"])
     assert stop.value.code == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines == [f"plumeseek {plumeseek.__version__}", f"compiled core {_core.__version__} ({_core.BUILD_INFO})",
-                     f"torch {torch.__version__}", f"numpy {np.__version__}", f"onnxruntime {onnxruntime.__version__}",
-                     f"python {sys.version.split()[0]}"]
+    assert lines == [
+        f"plumeseek {plumeseek.__version__}",
+        f"compiled core {_core.__version__} ({_core.BUILD_INFO})",
+        f"torch {torch.__version__}",
+        f"numpy {np.__version__}",
+        f"onnxruntime {onnxruntime.__version__}",
+        f"python {sys.version.split()[0]}",
+    ]
 
 
 def test_version_from_the_installed_command():

@@ -44,11 +44,41 @@ def test_preset_names():
 def test_dict_and_pickle_round_trips(name, config):
     d = config.to_dict()
     assert set(d) == {
-        "height", "width", "episode_length", "cell_m", "a_w", "a_d", "a_c", "a_r", "a_s", "wall_mode",
-        "wall_segments_min", "wall_segments_max", "wall_length_min", "wall_length_max", "free_connected", "fixed_walls",
-        "start_mode", "start_row", "start_col", "source_mode", "source_row", "source_col", "min_start_distance", "success_distance",
-        "reward_success", "reward_failure", "reward_step", "trajectory", "observation", "wind_offset_deg", "wind_noise_deg",
-        "wind_drift_deg", "sensor_background", "sensor_gain", "sensor_dropout",
+        "height",
+        "width",
+        "episode_length",
+        "cell_m",
+        "a_w",
+        "a_d",
+        "a_c",
+        "a_r",
+        "a_s",
+        "wall_mode",
+        "wall_segments_min",
+        "wall_segments_max",
+        "wall_length_min",
+        "wall_length_max",
+        "free_connected",
+        "fixed_walls",
+        "start_mode",
+        "start_row",
+        "start_col",
+        "source_mode",
+        "source_row",
+        "source_col",
+        "min_start_distance",
+        "success_distance",
+        "reward_success",
+        "reward_failure",
+        "reward_step",
+        "trajectory",
+        "observation",
+        "wind_offset_deg",
+        "wind_noise_deg",
+        "wind_drift_deg",
+        "sensor_background",
+        "sensor_gain",
+        "sensor_dropout",
     }
     again = EnvConfig.from_dict(d)
     assert again == config and again.to_dict() == d
@@ -134,7 +164,7 @@ def test_at_size_makes_a_site_of_a_world():
     strip = EnvConfig.preset("all_random").at_size(height=16, width=64, cell_m=0.25)
     assert (strip.height, strip.width, strip.cell_m, strip.free_connected) == (16, 64, 0.25, True)
     assert (strip.wall_length_min, strip.wall_length_max, strip.success_distance, strip.min_start_distance) == (8, 20, 4, 8)
-    with pytest.raises(ValueError, match=r"EnvConfig\.cell_m must be finite and > 0, got 0$"):
+    with pytest.raises(ValueError, match=r"EnvConfig\.cell_m must be a cell size in metres in 0\.001\.\.1000, got 0$"):
         EnvConfig.preset("all_random").at_size(20, 20, 0.0)
     with pytest.raises(ValueError, match=r"EnvConfig\.width must be in 3\.\.128, got 200"):
         EnvConfig.preset("all_random").at_size(20, 200, 1.0)

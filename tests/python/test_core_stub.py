@@ -48,8 +48,11 @@ def test_the_compiled_core_says_its_version_and_build():
 
 
 def test_envconfig_fields_are_typed_as_they_are():
-    fields = {name: node for name, node in defined(defined(STUB.body)["EnvConfig"].body).items()
-              if isinstance(node, ast.AnnAssign) and not name.startswith("_")}
+    fields = {
+        name: node
+        for name, node in defined(defined(STUB.body)["EnvConfig"].body).items()
+        if isinstance(node, ast.AnnAssign) and not name.startswith("_")
+    }
     config = _core.EnvConfig()
     assert set(fields) == set(config.to_dict())
     for name, node in fields.items():

@@ -11,23 +11,50 @@ import pytest
 
 from plumeseek.cli import main
 
-TINY_TRAIN = ["--config", "no_walls", "--updates", "40", "--eval-updates", "20", "--checkpoint-updates", "20",
-              "--eval-episodes", "20", "--learning-starts", "150", "--num-envs", "8", "--batch-size", "8", "--threads", "1",
-              "--quiet"]
+TINY_TRAIN = [
+    "--config",
+    "no_walls",
+    "--updates",
+    "40",
+    "--eval-updates",
+    "20",
+    "--checkpoint-updates",
+    "20",
+    "--eval-episodes",
+    "20",
+    "--learning-starts",
+    "150",
+    "--num-envs",
+    "8",
+    "--batch-size",
+    "8",
+    "--threads",
+    "1",
+    "--quiet",
+]
 DAMAGES = ("truncated", "random", "empty", "wrong_kind")
 # Each file, and the commands that read it (D: the run directory).
 READERS = {
-    "policy.pt": [["evaluate", "--policy", "D/policy.pt", "--config", "no_walls", "--episodes", "5"],
-                  ["compare", "--policies", "D/policy.pt", "--config", "no_walls", "--episodes", "5"],
-                  ["render", "--policy", "D/policy.pt", "--config", "no_walls", "--out", "D/episode.png"],
-                  ["export", "D", "-o", "D/exported.onnx", "--test-episodes", "0"]],
-    "policy.onnx": [["evaluate", "--policy", "D/policy.onnx", "--config", "no_walls", "--episodes", "5"],
-                    ["render", "--policy", "D/policy.onnx", "--config", "no_walls", "--out", "D/episode.png"]],
+    "policy.pt": [
+        ["evaluate", "--policy", "D/policy.pt", "--config", "no_walls", "--episodes", "5"],
+        ["compare", "--policies", "D/policy.pt", "--config", "no_walls", "--episodes", "5"],
+        ["render", "--policy", "D/policy.pt", "--config", "no_walls", "--out", "D/episode.png"],
+        ["export", "D", "-o", "D/exported.onnx", "--test-episodes", "0"],
+    ],
+    "policy.onnx": [
+        ["evaluate", "--policy", "D/policy.onnx", "--config", "no_walls", "--episodes", "5"],
+        ["render", "--policy", "D/policy.onnx", "--config", "no_walls", "--out", "D/episode.png"],
+    ],
     "checkpoint.pt": [["train", "--resume", "D", "--quiet"]],
     "config.json": [["train", "--resume", "D", "--quiet"]],
 }
 # What a file of the wrong kind holds instead: another of the run's files.
-WRONG_KIND = {"policy.pt": "config.json", "policy.onnx": "policy.pt", "checkpoint.pt": "policy.onnx", "config.json": "training_curves.png"}
+WRONG_KIND = {
+    "policy.pt": "config.json",
+    "policy.onnx": "policy.pt",
+    "checkpoint.pt": "policy.onnx",
+    "config.json": "training_curves.png",
+}
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +76,9 @@ def damaged(data: bytes, how: str, run: Path, name: str) -> bytes:
 
 
 def digests(folder: Path) -> dict:
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.rglob("*")) if p.is_file()
+    }
 
 
 @pytest.mark.parametrize("how", DAMAGES)

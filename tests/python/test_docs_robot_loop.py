@@ -18,7 +18,7 @@ MOVES = [(-1, 0), (1, 0), (0, -1), (0, 1)]
 def code_block(heading: str, starting: str) -> str:
     """The first python block under `heading` of deploy.md whose first line starts with `starting`."""
     text = DEPLOY.read_text(encoding="utf-8")
-    section = text[text.index(heading):]
+    section = text[text.index(heading) :]
     for block in re.findall(r"```python\n(.*?)```", section, re.S):
         if block.startswith(starting):
             return block
@@ -72,8 +72,12 @@ def test_the_searcher_loop_runs_as_written():
     config = plumeseek.EnvConfig(height=10, width=10)
     for seed in episode_seeds(0, 10):
         robot = SimulatedRobot(config, int(seed))
-        namespace = {"robot": robot, "wall_map": robot.env.walls.astype(np.float64), "start_cell": robot.cell(),
-                     "wind_angle": robot.read_wind_angle()}
+        namespace = {
+            "robot": robot,
+            "wall_map": robot.env.walls.astype(np.float64),
+            "start_cell": robot.cell(),
+            "wind_angle": robot.read_wind_angle(),
+        }
         exec(code_block("## Space-aware infotaxis on a robot", "import plumeseek"), namespace)
         assert robot.found
 

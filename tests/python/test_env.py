@@ -161,9 +161,13 @@ def _play_against_reference(config, episodes, seed, policy="random"):
             if policy == "random":
                 action = int(rng.integers(4))
             else:  # stay inside: pick a random free move
-                moves = [a for a, (dr, dc) in enumerate(ref.ACTION_DELTAS)
-                         if 0 <= env.position[0] + dr < config.height and 0 <= env.position[1] + dc < config.width
-                         and not env.walls[env.position[0] + dr, env.position[1] + dc]]
+                moves = [
+                    a
+                    for a, (dr, dc) in enumerate(ref.ACTION_DELTAS)
+                    if 0 <= env.position[0] + dr < config.height
+                    and 0 <= env.position[1] + dc < config.width
+                    and not env.walls[env.position[0] + dr, env.position[1] + dc]
+                ]
                 action = int(rng.choice(moves))
             reward, terminated, truncated, success = env.step(action)
             _, nreward, nterminated, ntruncated, nsuccess = nenv.step(action)
@@ -203,16 +207,19 @@ def test_episode_rules_match_reference(preset):
 
 
 def test_truncation_and_custom_rewards_match_reference():
-    config = plumeseek.EnvConfig(episode_length=6, reward_success=3.5, reward_failure=-2.0, reward_step=-0.25,
-                                 success_distance=0, min_start_distance=3)
+    config = plumeseek.EnvConfig(
+        episode_length=6, reward_success=3.5, reward_failure=-2.0, reward_step=-0.25, success_distance=0, min_start_distance=3
+    )
     outcomes = _play_against_reference(config, episodes=150, seed=2, policy="inside")
     assert outcomes["truncated"] > 0 and outcomes["success"] > 0 and outcomes["crash"] == 0
 
 
 def test_episode_rules_with_fixed_walls_and_other_grids():
     walls = fixed_wall_maps()["comb"]
-    for config in [plumeseek.EnvConfig(wall_mode="fixed", fixed_walls=walls),
-                   plumeseek.EnvConfig(height=7, width=13, start_mode="fixed", start_row=6, start_col=12)]:
+    for config in [
+        plumeseek.EnvConfig(wall_mode="fixed", fixed_walls=walls),
+        plumeseek.EnvConfig(height=7, width=13, start_mode="fixed", start_row=6, start_col=12),
+    ]:
         outcomes = _play_against_reference(config, episodes=80, seed=3)
         assert outcomes["crash"] > 0
 

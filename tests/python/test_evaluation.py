@@ -87,6 +87,7 @@ def assert_same_outcomes(a: EvaluationResult, b: EvaluationResult):
 
 # ----------------------------------------------------------------------------------- paired episodes
 
+
 def test_episode_seeds_are_the_test_stream():
     seeds = episode_seeds(5, 50)
     assert seeds.dtype == np.uint64 and seeds.shape == (50,)
@@ -178,6 +179,7 @@ def test_evaluate_matches_evaluate_baseline():
 
 # --------------------------------------------------------------------------------------- statistics
 
+
 def assert_statistics(result: EvaluationResult):
     n = result.episodes
     assert result.rewards.shape == result.steps.shape == result.successes.shape == result.crashes.shape == (n,)
@@ -246,6 +248,7 @@ def test_statistics_of_the_baselines(name):
 
 # ----------------------------------------------------------------------------------- batch policies
 
+
 def test_batch_policy_matches_the_single_observation_callable():
     for preset in plumeseek.PRESETS:
         walker = BatchEdgeWalker()
@@ -268,6 +271,7 @@ def test_numpy_integer_actions_are_accepted():
 
 
 # --------------------------------------------------------------------------------------- bad input
+
 
 def test_unknown_policy_and_config_names():
     with pytest.raises(ValueError, match="'nope'.*neither a baseline"):
@@ -326,9 +330,9 @@ def test_episode_seeds_bad_input():
 
 # --------------------------------------------------------------------------------------------- CLI
 
+
 def cli(*args):
-    return subprocess.run([sys.executable, "-m", "plumeseek", *args], cwd="/tmp", capture_output=True, text=True,
-                          timeout=120)
+    return subprocess.run([sys.executable, "-m", "plumeseek", *args], cwd="/tmp", capture_output=True, text=True, timeout=120)
 
 
 def test_cli_unknown_policy_is_one_error_line():
@@ -370,21 +374,46 @@ def test_paired_difference_of_known_samples():
 
 
 def test_cli_compare_pairs_every_policy_with_the_reference_episode_by_episode():
-    out = cli("compare", "--config", "no_walls", "--episodes", "30", "--policies", "greedy", "space_aware_infotaxis",
-              "--paired-with", "space_aware_infotaxis")
+    out = cli(
+        "compare",
+        "--config",
+        "no_walls",
+        "--episodes",
+        "30",
+        "--policies",
+        "greedy",
+        "space_aware_infotaxis",
+        "--paired-with",
+        "space_aware_infotaxis",
+    )
     assert out.returncode == 0, out.stderr
-    paired = out.stdout[out.stdout.index("PAIRED WITH space_aware_infotaxis"):].splitlines()
+    paired = out.stdout[out.stdout.index("PAIRED WITH space_aware_infotaxis") :].splitlines()
     greedy, searcher = (evaluate(p, "no_walls", episodes=30, seed=0).steps for p in ["greedy", "space_aware_infotaxis"])
     expected = paired_difference(greedy, searcher)
     assert expected["differ"] > 0
-    assert next(line for line in paired if line.startswith("greedy (ours)")).split("  ")[-1].strip() == \
-        f"{expected['mean']:+.2f} (s.e. {expected['standard_error']:.2f}; {expected['differ']} differ)"
-    assert next(line for line in paired if line.startswith("space_aware_infotaxis (ours)")).endswith("+0.00 (s.e. 0.00; 0 differ)")
+    assert (
+        next(line for line in paired if line.startswith("greedy (ours)")).split("  ")[-1].strip()
+        == f"{expected['mean']:+.2f} (s.e. {expected['standard_error']:.2f}; {expected['differ']} differ)"
+    )
+    assert next(line for line in paired if line.startswith("space_aware_infotaxis (ours)")).endswith(
+        "+0.00 (s.e. 0.00; 0 differ)"
+    )
 
 
 def test_cli_compare_json_carries_each_policys_paired_difference():
-    out = cli("compare", "--config", "no_walls", "--episodes", "30", "--policies", "greedy", "space_aware_infotaxis",
-              "--paired-with", "space_aware_infotaxis", "--json")
+    out = cli(
+        "compare",
+        "--config",
+        "no_walls",
+        "--episodes",
+        "30",
+        "--policies",
+        "greedy",
+        "space_aware_infotaxis",
+        "--paired-with",
+        "space_aware_infotaxis",
+        "--json",
+    )
     assert out.returncode == 0, out.stderr
     rows = {row["policy"]: row for row in json.loads(out.stdout)}
     greedy, searcher = (evaluate(p, "no_walls", episodes=30, seed=0).steps for p in ["greedy", "space_aware_infotaxis"])
@@ -410,7 +439,7 @@ def test_cli_compare_prints_tables_with_the_paper_rows():
     positions = [text.index(f"TABLE {n}:") for n in ["II", "III", "IV"]]
     assert positions == sorted(positions)
     tables = paper_tables()
-    sections = [text[positions[0]:positions[1]], text[positions[1]:positions[2]], text[positions[2]:]]
+    sections = [text[positions[0] : positions[1]], text[positions[1] : positions[2]], text[positions[2] :]]
     keys = ["table_II_reward_mean_std", "table_III_steps_mean_std", "table_IV_success_percent"]
     labels = {"random": "Random (paper)", "greedy": "Greedy (paper)", "drqn": "Ours (DRQN) (paper)"}
     for section, key in zip(sections, keys):
@@ -419,7 +448,7 @@ def test_cli_compare_prints_tables_with_the_paper_rows():
             value = tables[key][row]["no_walls"]
             cell = f"{value:g}" if key.endswith("percent") else f"{value[0]:g} ± {value[1]:.2f}"
             line = next(line for line in section.splitlines() if line.startswith(label))
-            assert line[len(label):].strip() == cell, (line, cell)
+            assert line[len(label) :].strip() == cell, (line, cell)
         for name in BASELINES:
             assert any(line.startswith(f"{name} (ours)") for line in section.splitlines()), name
     oracle_line = next(line for line in sections[2].splitlines() if line.startswith("oracle (ours)"))

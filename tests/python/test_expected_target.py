@@ -38,8 +38,16 @@ def record_transitions(config: EnvConfig, steps: int, seed: int = 3, crashes: bo
         positions = [envs.env(i).position for i in range(4)]
         steps_before = [envs.env(i).steps for i in range(4)]
         walls = [np.array(envs.env(i).walls) for i in range(4)]
-        legal = [[a for a, (dr, dc) in enumerate(MOVES) if 0 <= p[0] + dr < config.height and 0 <= p[1] + dc < config.width
-                  and not envs.env(i).walls[p[0] + dr, p[1] + dc]] for i, p in enumerate(positions)]
+        legal = [
+            [
+                a
+                for a, (dr, dc) in enumerate(MOVES)
+                if 0 <= p[0] + dr < config.height
+                and 0 <= p[1] + dc < config.width
+                and not envs.env(i).walls[p[0] + dr, p[1] + dc]
+            ]
+            for i, p in enumerate(positions)
+        ]
         actions = np.array([rng.integers(4) if crashes else rng.choice(legal[i]) for i in range(4)], np.int64)
         recorded = outlook.record(obs, actions)
         cpp = [cpp_posteriors(envs.env(i), obs[i], recorded["next_cell"][i]) for i in range(4)]
@@ -47,9 +55,21 @@ def record_transitions(config: EnvConfig, steps: int, seed: int = 3, crashes: bo
         ended = np.flatnonzero(np.asarray(envs.terminated) | np.asarray(envs.truncated))
         for i in range(4):
             after = np.array(envs.final_obs[i] if i in ended else envs.obs[i])
-            moves.append({"obs": obs[i], "next_obs": after, "position": positions[i], "action": int(actions[i]),
-                          "steps": steps_before[i], "walls": walls[i], "cpp_posteriors": cpp[i], "env": i, "success": bool(envs.success[i]), "terminated": bool(envs.terminated[i]),
-                          **{name: values[i] for name, values in recorded.items()}})
+            moves.append(
+                {
+                    "obs": obs[i],
+                    "next_obs": after,
+                    "position": positions[i],
+                    "action": int(actions[i]),
+                    "steps": steps_before[i],
+                    "walls": walls[i],
+                    "cpp_posteriors": cpp[i],
+                    "env": i,
+                    "success": bool(envs.success[i]),
+                    "terminated": bool(envs.terminated[i]),
+                    **{name: values[i] for name, values in recorded.items()},
+                }
+            )
         outlook.start(ended)
     return moves
 
@@ -82,7 +102,8 @@ def test_the_reading_drawn_leaves_the_simulators_posterior_and_every_reading_the
             continue
         obs = torch.as_tensor(move["obs"])[None]
         pairs, readings, weights, posteriors, going_on = next_observations(
-            obs, torch.as_tensor(move["lam"])[None], torch.as_tensor([move["next_cell"]]), config.success_distance, config.width)
+            obs, torch.as_tensor(move["lam"])[None], torch.as_tensor([move["next_cell"]]), config.success_distance, config.width
+        )
         drawn = int(move["next_obs"][READING].ravel()[move["next_cell"]])
         near = np.abs(np.arange(100) // 10 - move["next_cell"] // 10) + np.abs(np.arange(100) % 10 - move["next_cell"] % 10) <= 1
         belief = move["obs"][BELIEF].ravel().astype(np.float64)
@@ -151,9 +172,15 @@ def test_the_targets_are_the_networks_values_at_every_next_observation(transitio
         for move in (m for m in transitions if m["env"] == i):
             episode.append(move)
             if move["terminated"] or move["steps"] + 1 >= config.episode_length:
-                replay.add(np.stack([m["obs"] for m in episode] + [move["next_obs"]]), np.array([m["action"] for m in episode]),
-                           np.zeros(len(episode)), move["terminated"], None, None,
-                           {name: np.stack([m[name] for m in episode]) for name in ("lam", "expected_reward", "next_cell")})
+                replay.add(
+                    np.stack([m["obs"] for m in episode] + [move["next_obs"]]),
+                    np.array([m["action"] for m in episode]),
+                    np.zeros(len(episode)),
+                    move["terminated"],
+                    None,
+                    None,
+                    {name: np.stack([m[name] for m in episode]) for name in ("lam", "expected_reward", "next_cell")},
+                )
                 episode = []
     batch = replay.sample(6, trace=4, burn_in=2)
     obs = torch.as_tensor(batch["obs"])
@@ -162,13 +189,16 @@ def test_the_targets_are_the_networks_values_at_every_next_observation(transitio
     with torch.no_grad():
         _, h_on, c_on = unrolled(online, planes, obs.shape[0])
         _, h_tg, c_tg = unrolled(target, planes, obs.shape[0])
-        y = expected_targets(online, target, obs, batch, mask, ((h_on, c_on), (h_tg, c_tg)), GAMMA, config.success_distance, "cpu")
+        y = expected_targets(
+            online, target, obs, batch, mask, ((h_on, c_on), (h_tg, c_tg)), GAMMA, config.success_distance, "cpu"
+        )
     for b, t in zip(*np.nonzero(batch["mask"])):
         slow = float(batch["expected_reward"][b, t])
         cell = int(batch["next_cell"][b, t])
         if cell != CRASHED:
-            pairs, readings, weights, posteriors, _ = next_observations(obs[b, t][None], torch.as_tensor(batch["lam"][b, t])[None],
-                                                                        torch.as_tensor([cell]), config.success_distance, 10)
+            pairs, readings, weights, posteriors, _ = next_observations(
+                obs[b, t][None], torch.as_tensor(batch["lam"][b, t])[None], torch.as_tensor([cell]), config.success_distance, 10
+            )
             for reading, weight, posterior in zip(readings.tolist(), weights.tolist(), posteriors):
                 frame = obs[b, t + 1].clone()
                 frame[READING].view(-1)[cell] = reading
@@ -182,13 +212,16 @@ def test_the_targets_are_the_networks_values_at_every_next_observation(transitio
     assert not y[~mask].any()
 
 
-@pytest.mark.parametrize("overrides,named", [
-    (dict(td_target="mc"), "td_target"),
-    (dict(td_target="expected", n_step=1), "observation"),
-    (dict(td_target="expected", observation="belief"), "n_step"),
-    (dict(td_target="expected", observation="belief", n_step=1, randomize={"a_s": [0.5, 2.0]}), "randomize"),
-    (dict(td_target="expected", observation="belief_distance", n_step=1), "observation"),
-])
+@pytest.mark.parametrize(
+    "overrides,named",
+    [
+        (dict(td_target="mc"), "td_target"),
+        (dict(td_target="expected", n_step=1), "observation"),
+        (dict(td_target="expected", observation="belief"), "n_step"),
+        (dict(td_target="expected", observation="belief", n_step=1, randomize={"a_s": [0.5, 2.0]}), "randomize"),
+        (dict(td_target="expected", observation="belief_distance", n_step=1), "observation"),
+    ],
+)
 def test_the_expected_target_refuses_what_it_cannot_take_the_expectation_over(overrides, named):
     with pytest.raises(ValueError, match=named):
         preset_config("fast", **overrides)
@@ -200,8 +233,22 @@ def test_a_perturbed_world_is_refused_for_the_expected_target():
         preset_config("fast", config="no_walls", world=world, td_target="expected", observation="belief", n_step=1)
 
 
-EXPECTED = ["--observation", "belief", "--td-target", "expected", "--n-step", "1", "--updates", "150", "--eval-updates", "50",
-            "--checkpoint-updates", "50", "--teacher", "space_aware_infotaxis"]
+EXPECTED = [
+    "--observation",
+    "belief",
+    "--td-target",
+    "expected",
+    "--n-step",
+    "1",
+    "--updates",
+    "150",
+    "--eval-updates",
+    "50",
+    "--checkpoint-updates",
+    "50",
+    "--teacher",
+    "space_aware_infotaxis",
+]
 
 
 def test_an_expected_target_run_is_reproducible_and_a_killed_one_resumes_to_the_same_weights(tmp_path):
@@ -212,11 +259,21 @@ def test_an_expected_target_run_is_reproducible_and_a_killed_one_resumes_to_the_
     assert done.returncode == 0, done.stderr[-2000:]
     assert json.loads((uninterrupted / "config.json").read_text())["train"]["td_target"] == "expected"
     run = tmp_path / "run"
-    killed = subprocess.run([sys.executable, "-c", SIGNAL_AT_WRITE, "checkpoint.pt", "1", "after", "SIGKILL", *cli_train(run, *EXPECTED)[3:]],
-                            cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    killed = subprocess.run(
+        [sys.executable, "-c", SIGNAL_AT_WRITE, "checkpoint.pt", "1", "after", "SIGKILL", *cli_train(run, *EXPECTED)[3:]],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert killed.returncode == -9, killed.stderr[-2000:]
     assert 0 < torch_files.load(run / CHECKPOINT, "run file")["counters"]["updates"] < 150
-    resumed = subprocess.run([sys.executable, "-m", "plumeseek", "train", "--resume", str(run), "--quiet"], cwd=tmp_path,
-                             capture_output=True, text=True, timeout=600)
+    resumed = subprocess.run(
+        [sys.executable, "-m", "plumeseek", "train", "--resume", str(run), "--quiet"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert resumed.returncode == 0, resumed.stderr[-2000:]
     assert_same_run(uninterrupted, run)

@@ -21,8 +21,9 @@ from cases import export_random_policy
 def exported(tmp_path_factory):
     """A policy.pt with a slightly trained-looking (random, seeded) network, and its export; its
     Q-values spread so that argmax ties cannot hide disagreements."""
-    return export_random_policy(tmp_path_factory.mktemp("export"), seed=3, test_episodes=100, head_scale=20.0,
-                                validation={"success_rate": 0.5})
+    return export_random_policy(
+        tmp_path_factory.mktemp("export"), seed=3, test_episodes=100, head_scale=20.0, validation={"success_rate": 0.5}
+    )
 
 
 def test_the_file_passes_the_full_checker_and_carries_its_contract(exported):
@@ -177,13 +178,16 @@ def test_export_refuses_what_is_not_a_policy(tmp_path):
         export_onnx(tmp_path, tmp_path / "p.onnx")
 
 
-@pytest.mark.parametrize("channel, value, message", [
-    (1, np.nan, r"obs channel 1 \(reading\) holds nan at cell \(row 4, col 7\): a reading must be a finite count >= 0"),
-    (1, np.inf, r"obs channel 1 \(reading\) holds inf at cell \(row 4, col 7\)"),
-    (1, -1.0, r"obs channel 1 \(reading\) holds -1\.0 at cell \(row 4, col 7\)"),
-    (2, np.nan, r"obs channel 2 \(wind\) holds nan at cell \(row 4, col 7\): values must be finite"),
-    (0, -np.inf, r"obs channel 0 \(trajectory\) holds -inf"),
-])
+@pytest.mark.parametrize(
+    "channel, value, message",
+    [
+        (1, np.nan, r"obs channel 1 \(reading\) holds nan at cell \(row 4, col 7\): a reading must be a finite count >= 0"),
+        (1, np.inf, r"obs channel 1 \(reading\) holds inf at cell \(row 4, col 7\)"),
+        (1, -1.0, r"obs channel 1 \(reading\) holds -1\.0 at cell \(row 4, col 7\)"),
+        (2, np.nan, r"obs channel 2 \(wind\) holds nan at cell \(row 4, col 7\): values must be finite"),
+        (0, -np.inf, r"obs channel 0 \(trajectory\) holds -inf"),
+    ],
+)
 def test_a_broken_sensor_value_is_refused_never_acted_on(exported, channel, value, message):
     from plumeseek_runtime import OnnxPolicy
 

@@ -26,12 +26,48 @@ from plumeseek.rollouts import EpisodesInProgress
 from plumeseek.run_directory import RunDirectory
 from plumeseek.train import CHECKPOINT, load_checkpoint, load_run_config
 
-TINY_TRAIN = ["--config", "no_walls", "--updates", "40", "--eval-updates", "20", "--checkpoint-updates", "20",
-              "--eval-episodes", "20", "--learning-starts", "150", "--num-envs", "4", "--batch-size", "8", "--threads", "1",
-              "--replay-size", "2000", "--quiet"]
+TINY_TRAIN = [
+    "--config",
+    "no_walls",
+    "--updates",
+    "40",
+    "--eval-updates",
+    "20",
+    "--checkpoint-updates",
+    "20",
+    "--eval-episodes",
+    "20",
+    "--learning-starts",
+    "150",
+    "--num-envs",
+    "4",
+    "--batch-size",
+    "8",
+    "--threads",
+    "1",
+    "--replay-size",
+    "2000",
+    "--quiet",
+]
 # What a mutation puts in place of a field.
-VALUES = [None, "text", -1, 0, 2**40, 1.5, math.nan, math.inf, True, [], {}, [1, 2], {"unexpected": 1}, torch.zeros(3),
-          torch.tensor(math.nan), np.arange(2)]
+VALUES = [
+    None,
+    "text",
+    -1,
+    0,
+    2**40,
+    1.5,
+    math.nan,
+    math.inf,
+    True,
+    [],
+    {},
+    [1, 2],
+    {"unexpected": 1},
+    torch.zeros(3),
+    torch.tensor(math.nan),
+    np.arange(2),
+]
 UNKNOWN = "unexpected_field"
 
 
@@ -53,7 +89,13 @@ def runs(tmp_path_factory) -> dict:
 def paths_of(value, prefix=(), depth=4) -> list:
     """Every path to a field inside dicts (and short lists and tuples), tensors as leaves."""
     found = []
-    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, (list, tuple)) and len(value) <= 4 else ()
+    items = (
+        value.items()
+        if isinstance(value, dict)
+        else enumerate(value)
+        if isinstance(value, (list, tuple)) and len(value) <= 4
+        else ()
+    )
     for key, item in items:
         path = (*prefix, key)
         found.append(path)
@@ -182,15 +224,20 @@ def metadata_mutations(metadata: dict):
     """Drop an entry, add one, replace one with text that is not what it should hold, or change
     one field inside a JSON entry."""
     keys = sorted(metadata)
-    garbage = ["", "nan", "-1", "0", "1e400", "[1, 2]", "{}", '{"a": 1}', "null", "true", '"text"', "[\"reading\"]"]
+    garbage = ["", "nan", "-1", "0", "1e400", "[1, 2]", "{}", '{"a": 1}', "null", "true", '"text"', '["reading"]']
     inner = [k for k in keys if isinstance(json.loads(metadata[k]) if metadata[k][:1] in "[{" else None, dict)]
     return st.one_of(
         st.tuples(st.just("drop"), st.sampled_from(keys), st.just("")),
         st.tuples(st.just("add"), st.just(UNKNOWN), st.sampled_from(garbage)),
         st.tuples(st.just("replace"), st.sampled_from(keys), st.sampled_from(garbage)),
-        st.tuples(st.just("inner"), st.sampled_from(inner), st.tuples(st.sampled_from(["a_w", "a_r", "height", "wall_mode", "trajectory",
-                                                                                          "success_distance", "fixed_walls"]),
-                                                                        st.sampled_from(garbage))),
+        st.tuples(
+            st.just("inner"),
+            st.sampled_from(inner),
+            st.tuples(
+                st.sampled_from(["a_w", "a_r", "height", "wall_mode", "trajectory", "success_distance", "fixed_walls"]),
+                st.sampled_from(garbage),
+            ),
+        ),
     )
 
 

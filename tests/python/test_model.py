@@ -131,25 +131,32 @@ def test_centred_planes_put_the_robot_at_the_centre_and_walls_beyond_the_grid(ed
         # a map three grids wide, walls beyond the grid, read around the robot
         wide = np.zeros((grid.shape[1], 3 * h, 3 * w), np.float32)
         wide[-1] = 1.0
-        wide[:, h:2 * h, w:2 * w] = grid[n]
+        wide[:, h : 2 * h, w : 2 * w] = grid[n]
         row, col = np.argwhere(obs[n, 0].numpy() == 1.0)[0] + ring
-        want = wide[:, row + 1:row + 2 * h, col + 1:col + 2 * w]
+        want = wide[:, row + 1 : row + 2 * h, col + 1 : col + 2 * w]
         np.testing.assert_array_equal(centred[n], want)
         assert centred[n, 0, h - 1, w - 1] == 1.0  # the current-cell plane
     assert (centred[-1, -1] == 1.0).all() and (centred[-1, :-1] == 0.0).all()
     # A crop keeps the centred map's 2 crop + 1 cells around the robot, the same values.
     crop = 4
     cropped = DRQN(NetworkConfig(observation="belief", edge_walls=edge_walls, centred=True, crop=crop)).encode(obs).numpy()
-    assert cropped.shape[2:] == (2 * crop + 1, 2 * crop + 1) == NetworkConfig(centred=True, crop=crop, edge_walls=edge_walls).input_size
-    np.testing.assert_array_equal(cropped, centred[:, :, h - 1 - crop:h + crop, w - 1 - crop:w + crop])
+    assert (
+        cropped.shape[2:]
+        == (2 * crop + 1, 2 * crop + 1)
+        == NetworkConfig(centred=True, crop=crop, edge_walls=edge_walls).input_size
+    )
+    np.testing.assert_array_equal(cropped, centred[:, :, h - 1 - crop : h + crop, w - 1 - crop : w + crop])
 
 
-@pytest.mark.parametrize("settings, message", [
-    ({"crop": 3}, r"crop needs centred=True.*crop=3"),
-    ({"centred": True, "crop": -1}, r"crop must be an integer >= 0 \(0: no crop\), got -1"),
-    ({"centred": True, "crop": True}, r"crop must be an integer >= 0"),
-    ({"centred": True, "crop": 10}, r"crop 10 keeps 21 x 21 cells, more than the 19 x 19 centred map; give crop <= 9"),
-])
+@pytest.mark.parametrize(
+    "settings, message",
+    [
+        ({"crop": 3}, r"crop needs centred=True.*crop=3"),
+        ({"centred": True, "crop": -1}, r"crop must be an integer >= 0 \(0: no crop\), got -1"),
+        ({"centred": True, "crop": True}, r"crop must be an integer >= 0"),
+        ({"centred": True, "crop": 10}, r"crop 10 keeps 21 x 21 cells, more than the 19 x 19 centred map; give crop <= 9"),
+    ],
+)
 def test_a_crop_that_does_not_fit_the_centred_map_is_refused_by_name(settings, message):
     with pytest.raises(ValueError, match=message):
         NetworkConfig(edge_walls=False, conv="padded", **settings)

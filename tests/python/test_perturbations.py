@@ -99,14 +99,17 @@ def test_wind_drift_turns_the_true_wind_and_the_plume_every_step_reproducibly():
     assert runs[0][0] == runs[1][0]  # the same seed, the same drift
 
 
-@pytest.mark.parametrize("field, value, pattern", [
-    ("sensor_background", -1.0, r"EnvConfig\.sensor_background must be finite and >= 0, got -1"),
-    ("sensor_dropout", 1.5, r"EnvConfig\.sensor_dropout must be a probability in \[0, 1\], got 1\.5"),
-    ("wind_offset_deg", math.inf, r"EnvConfig\.wind_offset_deg must be finite, got inf"),
-    ("wind_noise_deg", -3.0, r"EnvConfig\.wind_noise_deg must be finite and >= 0, got -3"),
-    ("wind_drift_deg", math.nan, r"EnvConfig\.wind_drift_deg must be finite and >= 0, got nan"),
-    ("sensor_gain", 1e9, r"EnvConfig\.sensor_gain must keep the peak expected reading"),
-])
+@pytest.mark.parametrize(
+    "field, value, pattern",
+    [
+        ("sensor_background", -1.0, r"EnvConfig\.sensor_background must be finite and >= 0, got -1"),
+        ("sensor_dropout", 1.5, r"EnvConfig\.sensor_dropout must be a probability in \[0, 1\], got 1\.5"),
+        ("wind_offset_deg", math.inf, r"EnvConfig\.wind_offset_deg must be finite, got inf"),
+        ("wind_noise_deg", -3.0, r"EnvConfig\.wind_noise_deg must be finite and >= 0, got -3"),
+        ("wind_drift_deg", math.nan, r"EnvConfig\.wind_drift_deg must be finite and >= 0, got nan"),
+        ("sensor_gain", 1e9, r"EnvConfig\.sensor_gain must keep the peak expected reading"),
+    ],
+)
 def test_a_perturbation_outside_its_range_is_refused_naming_it(field, value, pattern):
     with pytest.raises(ValueError, match=pattern):
         plumeseek.EnvConfig.preset("no_walls").replace(**{field: value})

@@ -145,7 +145,7 @@ def test_field_cells_queried_one_by_one_match_reference():
     """The lazy per-cell path (the one episodes use) agrees with the whole-field path."""
     rng = np.random.default_rng(7)
     config = plumeseek.EnvConfig(height=9, width=11, wall_segments_min=2, wall_segments_max=4)
-    for seed, env in _episodes(config, 60):
+    for _seed, env in _episodes(config, 60):
         expected = ref.expected_field_for(config, env.walls, env.source, env.wind_angle)
         cells = rng.permutation(np.argwhere(np.ones((9, 11), bool)))[:40]
         for r, c in cells:
@@ -269,8 +269,7 @@ def test_readings_along_trajectories_are_poisson(a_s):
 def test_readings_are_drawn_afresh_at_each_visit():
     """Going back and forth next to a strong source gives different readings at the same cell,
     and the reading stream is fixed by the episode seed."""
-    config = plumeseek.EnvConfig(wall_mode="none", a_s=30.0, success_distance=0, min_start_distance=1,
-                                 episode_length=100)
+    config = plumeseek.EnvConfig(wall_mode="none", a_s=30.0, success_distance=0, min_start_distance=1, episode_length=100)
     env = plumeseek.Env(config)
     for seed in range(50):
         env.reset(seed)

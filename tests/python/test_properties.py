@@ -15,25 +15,33 @@ import plumeseek
 from plumeseek import Env, EnvConfig, VecEnv, stream_episode_seed
 
 FIELDS = EnvConfig().to_dict()
-ENUMS = {"wall_mode": ("random", "none", "fixed"), "start_mode": ("random", "fixed"), "source_mode": ("random", "fixed"),
-         "trajectory": plumeseek._core.TRAJECTORY_ENCODINGS, "observation": plumeseek.OBSERVATIONS}
-ints = st.one_of(st.integers(-3, 20), st.integers(-2**31, 2**31 - 1), st.sampled_from([2**31 - 1, -2**31]))
-floats = st.one_of(st.floats(-5, 60), st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0.0, -0.0, 1.8e308, 5e-324]))
+ENUMS = {
+    "wall_mode": ("random", "none", "fixed"),
+    "start_mode": ("random", "fixed"),
+    "source_mode": ("random", "fixed"),
+    "trajectory": plumeseek._core.TRAJECTORY_ENCODINGS,
+    "observation": plumeseek.OBSERVATIONS,
+}
+ints = st.one_of(st.integers(-3, 20), st.integers(-(2**31), 2**31 - 1), st.sampled_from([2**31 - 1, -(2**31)]))
+floats = st.one_of(
+    st.floats(-5, 60), st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0.0, -0.0, 1.8e308, 5e-324])
+)
 wrong_types = st.one_of(st.text(max_size=3), st.none(), st.lists(st.integers(), max_size=2), st.booleans())
 
 
 def field_value(name):
     if name == "fixed_walls":
-        return st.one_of(hnp.arrays(np.uint8, st.tuples(st.integers(1, 12), st.integers(1, 12)), elements=st.integers(0, 2)),
-                         wrong_types)
+        return st.one_of(
+            hnp.arrays(np.uint8, st.tuples(st.integers(1, 12), st.integers(1, 12)), elements=st.integers(0, 2)), wrong_types
+        )
     if name in ENUMS:
         return st.one_of(st.sampled_from(ENUMS[name]), st.text(max_size=6), wrong_types)
     return st.one_of(ints if isinstance(FIELDS[name], int) else floats, wrong_types)
 
 
-config_dicts = st.dictionaries(st.one_of(st.sampled_from(sorted(FIELDS)), st.text(min_size=1, max_size=8)),
-                               st.none(), max_size=6).flatmap(
-    lambda keys: st.fixed_dictionaries({k: field_value(k) if k in FIELDS else wrong_types for k in keys}))
+config_dicts = st.dictionaries(
+    st.one_of(st.sampled_from(sorted(FIELDS)), st.text(min_size=1, max_size=8)), st.none(), max_size=6
+).flatmap(lambda keys: st.fixed_dictionaries({k: field_value(k) if k in FIELDS else wrong_types for k in keys}))
 
 
 def runs(config: EnvConfig) -> None:
@@ -87,8 +95,21 @@ def test_replace_gives_a_config_that_runs_or_an_error_naming_the_field(preset, v
     runs(config)
 
 
-DTYPES = [np.int8, np.int16, np.int32, np.int64, np.uint8, np.uint16, np.uint32, np.uint64, np.float32, np.float64,
-          np.bool_, np.dtype(">i8"), np.dtype(">i4")]
+DTYPES = [
+    np.int8,
+    np.int16,
+    np.int32,
+    np.int64,
+    np.uint8,
+    np.uint16,
+    np.uint32,
+    np.uint64,
+    np.float32,
+    np.float64,
+    np.bool_,
+    np.dtype(">i8"),
+    np.dtype(">i4"),
+]
 
 
 @st.composite
@@ -120,8 +141,13 @@ def test_vec_step_accepts_exactly_int64_or_int32_c_contiguous_legal_actions(n, d
     envs.reset()
     before = np.array(envs.obs)
     actions = data.draw(action_arrays(n))
-    acceptable = (actions.ndim == 1 and actions.shape == (n,) and actions.flags.c_contiguous
-                  and actions.dtype in (np.dtype(np.int64), np.dtype(np.int32)) and ((actions >= 0) & (actions <= 3)).all())
+    acceptable = (
+        actions.ndim == 1
+        and actions.shape == (n,)
+        and actions.flags.c_contiguous
+        and actions.dtype in (np.dtype(np.int64), np.dtype(np.int32))
+        and ((actions >= 0) & (actions <= 3)).all()
+    )
     if acceptable:
         envs.step(actions)
         for i in range(n):
@@ -133,8 +159,13 @@ def test_vec_step_accepts_exactly_int64_or_int32_c_contiguous_legal_actions(n, d
 
 
 @settings(max_examples=150)
-@given(st.integers(1, 6), st.data(), st.sampled_from(["validation", "test"]), st.integers(0, 2**30 - 1),
-       st.sampled_from(plumeseek.PRESETS))
+@given(
+    st.integers(1, 6),
+    st.data(),
+    st.sampled_from(["validation", "test"]),
+    st.integers(0, 2**30 - 1),
+    st.sampled_from(plumeseek.PRESETS),
+)
 def test_an_episode_seed_gives_the_same_episode_in_any_batch_at_any_position(n, data, stream, seed, preset):
     """VecEnv env i plays episode i (then i + n, ...) of the stream; the same episode alone in an
     Env, reset among other episodes in any order, is the same episode, step for step."""
@@ -176,11 +207,15 @@ def check_observation(env: Env) -> None:
     if config.observation != "paper":
         belief = obs[4]
         assert (belief >= 0).all() and (belief[env.walls] == 0).all() and abs(float(belief.sum()) - 1.0) < 1e-4
-    if config.observation == "belief_distance":  # a mean walk around the walls, >= the Manhattan distance to the nearest candidate
+    if (
+        config.observation == "belief_distance"
+    ):  # a mean walk around the walls, >= the Manhattan distance to the nearest candidate
         distance, cells = obs[5], config.height * config.width
         assert (distance[env.walls] == cells).all() and ((distance >= 0) & (distance <= cells)).all()
         rows, cols = np.nonzero(belief > 0)
-        nearest = np.min(np.abs(np.arange(config.height)[:, None, None] - rows) + np.abs(np.arange(config.width)[None, :, None] - cols), axis=2)
+        nearest = np.min(
+            np.abs(np.arange(config.height)[:, None, None] - rows) + np.abs(np.arange(config.width)[None, :, None] - cols), axis=2
+        )
         reached = distance < cells
         assert (distance[reached] >= nearest[reached] * (1 - 1e-6) - 1e-6).all()
     row, col = env.position
@@ -195,9 +230,15 @@ def check_observation(env: Env) -> None:
 
 
 @settings(max_examples=200)
-@given(st.sampled_from(plumeseek.PRESETS), st.integers(3, 14), st.integers(3, 14), st.integers(0, 2**62),
-       st.lists(st.integers(0, 3), max_size=120), st.sampled_from(plumeseek._core.TRAJECTORY_ENCODINGS),
-       st.sampled_from(plumeseek.OBSERVATIONS))
+@given(
+    st.sampled_from(plumeseek.PRESETS),
+    st.integers(3, 14),
+    st.integers(3, 14),
+    st.integers(0, 2**62),
+    st.lists(st.integers(0, 3), max_size=120),
+    st.sampled_from(plumeseek._core.TRAJECTORY_ENCODINGS),
+    st.sampled_from(plumeseek.OBSERVATIONS),
+)
 def test_every_step_keeps_the_observation_invariants(preset, height, width, seed, moves, trajectory, observation):
     assume(not (preset == "fixed_start" and (height < 4 or width < 4)))  # its start is cell (3, 3)
     env = Env(EnvConfig.preset(preset).replace(height=height, width=width, trajectory=trajectory, observation=observation))
@@ -207,5 +248,7 @@ def test_every_step_keeps_the_observation_invariants(preset, height, width, seed
         _, terminated, truncated, success = env.step(move)
         check_observation(env)
         if terminated or truncated:
-            assert success == (abs(env.position[0] - env.source[0]) + abs(env.position[1] - env.source[1]) <= env.config.success_distance)
+            assert success == (
+                abs(env.position[0] - env.source[0]) + abs(env.position[1] - env.source[1]) <= env.config.success_distance
+            )
             break

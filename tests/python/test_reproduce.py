@@ -12,8 +12,15 @@ from PIL import Image
 from plumeseek.reproduce import CONFIGS, reproduce
 
 TINY_UPDATES = 60  # per configuration
-TINY = dict(num_envs=8, learning_starts=100, batch_size=8, eval_episodes=20, eval_updates=10**9, checkpoint_updates=10**9,
-            warmup_episodes=5)
+TINY = dict(
+    num_envs=8,
+    learning_starts=100,
+    batch_size=8,
+    eval_episodes=20,
+    eval_updates=10**9,
+    checkpoint_updates=10**9,
+    warmup_episodes=5,
+)
 FIGURES = {"fig1_episodes.png": (900, 900), "fig5_improvement.png": (1350, 405)}
 
 
@@ -61,7 +68,12 @@ def test_report_and_results_agree(pipeline):
         [training] = results["configs"][config]["training"]
         assert training["env_steps"] > 0 and training["seed"] == 0 and training["eval_episodes"] == TINY["eval_episodes"]
     training_rows = [line for line in report.split("## Training")[1].splitlines() if line.startswith("| ") and "(update " in line]
-    assert len(training_rows) == len(CONFIGS) and all(line.split("|")[2].strip() == "0" and line.split("|")[3].strip() == str(training["threads"]) and f"; {TINY['eval_episodes']})" in line for line in training_rows)
+    assert len(training_rows) == len(CONFIGS) and all(
+        line.split("|")[2].strip() == "0"
+        and line.split("|")[3].strip() == str(training["threads"])
+        and f"; {TINY['eval_episodes']})" in line
+        for line in training_rows
+    )
     assert results["machine"] in report and f"torch {torch.__version__}, numpy {np.__version__}" in results["machine"]
     # One training seed: its value, said to be one seed, and no interval that is one number twice.
     seeds_table = report.split("## The learner across training seeds")[1].split("##")[0]
@@ -123,8 +135,16 @@ def test_shipped_policies_carry_a_card_and_serve_skip_training(pipeline, tmp_pat
 
 def test_several_training_seeds_ship_the_one_best_on_validation(tmp_path):
     out = tmp_path / "seeds"
-    reproduce(out, updates=TINY_UPDATES, episodes=30, seed=0, configs=("no_walls",), overrides=TINY, training_seeds=(3, 4, 5),
-              ship_to=tmp_path / "models")
+    reproduce(
+        out,
+        updates=TINY_UPDATES,
+        episodes=30,
+        seed=0,
+        configs=("no_walls",),
+        overrides=TINY,
+        training_seeds=(3, 4, 5),
+        ship_to=tmp_path / "models",
+    )
     results = json.loads((out / "results.json").read_text())["configs"]["no_walls"]
     seeds = results["seeds"]
     validation = {e["seed"]: e["validation"]["reward_mean"] for e in seeds["per_seed"]}
@@ -141,8 +161,15 @@ def test_several_training_seeds_ship_the_one_best_on_validation(tmp_path):
     assert "--seeds 3 4 5" in card
     # A finished run of another recipe in the same place is refused, not reported.
     with pytest.raises(ValueError, match=r"seed3 holds a run with other settings \(batch_size=8 there, 16 here\)"):
-        reproduce(out, updates=TINY_UPDATES, episodes=30, seed=0, configs=("no_walls",), overrides=dict(TINY, batch_size=16),
-                  training_seeds=(3,))
+        reproduce(
+            out,
+            updates=TINY_UPDATES,
+            episodes=30,
+            seed=0,
+            configs=("no_walls",),
+            overrides=dict(TINY, batch_size=16),
+            training_seeds=(3,),
+        )
 
 
 def test_a_world_file_runs_through_the_pipeline(tmp_path):
@@ -172,7 +199,10 @@ def test_a_belief_run_is_the_same_recipe_whether_its_world_or_its_settings_asked
     train_stage(named, run, TINY_UPDATES, 0, TINY)
     belief = preset_config("fast", config="no_walls", observation="belief", updates=TINY_UPDATES, seed=0, **TINY)
     check_same_recipe(run, belief)
-    with pytest.raises(ValueError, match=r"other settings \(observation='belief' there, 'paper' here, env.observation='belief' there, 'paper' here\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"other settings \(observation='belief' there, 'paper' here, env.observation='belief' there, 'paper' here\)",
+    ):
         check_same_recipe(run, preset_config("fast", config="no_walls", updates=TINY_UPDATES, seed=0, **TINY))
 
 
@@ -187,7 +217,12 @@ def test_any_training_setting_reaches_reproduce_and_its_card_gives_it_back():
     text = settings_options(overrides)
     assert text == " --observation belief --train-set edge_walls=true n_step=1 td_target=expected"
     assert reproduce_overrides(parser.parse_args(["reproduce", *text.split()])) == overrides  # the card's command trains the same
-    for bad, named in (("n_step=two", "n_step takes an int"), ("seed=3", "--seeds"), ("observation=paper", "--observation"),
-                       ("learning_rate=1", "'learning_rate' is no training setting"), ("n_step", "FIELD=VALUE")):
+    for bad, named in (
+        ("n_step=two", "n_step takes an int"),
+        ("seed=3", "--seeds"),
+        ("observation=paper", "--observation"),
+        ("learning_rate=1", "'learning_rate' is no training setting"),
+        ("n_step", "FIELD=VALUE"),
+    ):
         with pytest.raises(ValueError, match=named):
             reproduce_overrides(parser.parse_args(["reproduce", "--train-set", bad]))

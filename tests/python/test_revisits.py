@@ -151,15 +151,19 @@ def test_no_penalty_leaves_the_q_values_as_they_are_and_checks_nothing():
     assert rule.penalised(q) is q
 
 
-@pytest.mark.parametrize("gains, chosen", [
-    ({1.0: 0.001, 3.0: 0.002}, 0.0),  # gains within the noise of 200 episodes: stay greedy
-    ({1.0: 0.5, 3.0: 1.0}, 3.0),     # the larger significant gain
-    ({1.0: 0.5, 3.0: -1.0}, 1.0),
-])
+@pytest.mark.parametrize(
+    "gains, chosen",
+    [
+        ({1.0: 0.001, 3.0: 0.002}, 0.0),  # gains within the noise of 200 episodes: stay greedy
+        ({1.0: 0.5, 3.0: 1.0}, 3.0),  # the larger significant gain
+        ({1.0: 0.5, 3.0: -1.0}, 1.0),
+    ],
+)
 def test_a_penalty_is_chosen_only_for_a_significant_gain_in_validation_return(monkeypatch, gains, chosen):
     import plumeseek.evaluation as evaluation
 
     noise = np.random.default_rng(0).normal(0.0, 1.0, size=(4, 200))
+
     class Played:
         def __init__(self, penalty):
             # each episode's own difficulty (shared), and each penalty's own noise (about 0.01 on the mean gain)
@@ -168,7 +172,11 @@ def test_a_penalty_is_chosen_only_for_a_significant_gain_in_validation_return(mo
 
     monkeypatch.setattr(evaluation, "evaluate", lambda policy, config, revisit_penalty, **_: Played(revisit_penalty))
     rule, table = revisit_penalty_on_validation("p.onnx", None, episodes=200, candidates=(3.0, 0.0, 1.0), escapes=(0,))
-    assert rule == {"revisit_penalty": chosen, "escape_visits": 0} and [row["revisit_penalty"] for row in table] == [0.0, 1.0, 3.0]
+    assert rule == {"revisit_penalty": chosen, "escape_visits": 0} and [row["revisit_penalty"] for row in table] == [
+        0.0,
+        1.0,
+        3.0,
+    ]
 
 
 # --------------------------------------------------------------------------- in a policy file
@@ -200,7 +208,9 @@ def test_the_penalty_is_chosen_on_validation_and_recorded_with_the_test_results(
     entries = set_revisit_penalty(path, episodes=50)
     recorded = json.loads(entries["revisit_penalty_validation"])
     # A model-free policy has no posterior to escape by: only the penalties are tried.
-    assert recorded == table and [(row["revisit_penalty"], row["escape_visits"]) for row in table] == [(p, 0) for p in REVISIT_PENALTIES]
+    assert recorded == table and [(row["revisit_penalty"], row["escape_visits"]) for row in table] == [
+        (p, 0) for p in REVISIT_PENALTIES
+    ]
     paying = [row for row in table[1:] if row["gain"] > SIGNIFICANT_GAIN * row["gain_standard_error"]]
     assert chosen == (max(paying, key=lambda row: row["reward_mean"])["revisit_penalty"] if paying else 0.0)
     assert rule["escape_visits"] == 0 and entries["escape_visits"] == "0"
@@ -251,7 +261,6 @@ def test_a_refused_trajectory_leaves_the_recurrent_state_as_it_was(exported):
 def moves_to_a_least_visited_cell(run) -> list[bool]:
     """For every move of the training episodes in a run's replay: whether it led to a cell the
     robot had stood on no more often than on any other cell a legal move reached."""
-    import torch
     from plumeseek.train import CHECKPOINT
     from plumeseek_runtime.belief import MOVES
 
@@ -261,7 +270,7 @@ def moves_to_a_least_visited_cell(run) -> list[bool]:
     while start < replay["filled"]:
         visits = np.zeros(obs.shape[2:], np.int64)
         for t in range(start, ends[start]):
-            (row, col), = np.argwhere(obs[t, 0] == plumeseek.TRAJECTORY_CURRENT)
+            ((row, col),) = np.argwhere(obs[t, 0] == plumeseek.TRAJECTORY_CURRENT)
             visits[row, col] += 1
             reach = {}
             for action, (dr, dc) in enumerate(MOVES):
@@ -303,8 +312,10 @@ def test_an_escape_walks_towards_the_posterior_around_the_walls():
     rule = RevisitPenalty(0.0, escape_visits=3)
     rule.reset(1, H, W)
     belief = {(2, 4): 1.0}
-    q_at = {(2, 2): np.array([[0.0, 0.5, 1.0, -np.inf]]),  # right, into the wall, is masked
-            (2, 1): np.array([[0.0, 0.1, 1.0, 0.2]])}
+    q_at = {
+        (2, 2): np.array([[0.0, 0.5, 1.0, -np.inf]]),  # right, into the wall, is masked
+        (2, 1): np.array([[0.0, 0.1, 1.0, 0.2]]),
+    }
     chosen = []
     for cell in [(2, 2), (2, 1), (2, 2), (2, 1), (2, 2), (2, 1)]:
         rule.visit(observation(*cell, walls=[(2, 3)], belief=belief))
@@ -382,7 +393,9 @@ def test_a_belief_policys_escape_is_chosen_with_the_penalty_and_recorded(exporte
     path.write_bytes(source.read_bytes())
     entries = set_revisit_penalty(path, episodes=30, candidates=(0.0, 3.0))
     table = json.loads(entries["revisit_penalty_validation"])
-    assert [(row["revisit_penalty"], row["escape_visits"]) for row in table] == [(p, e) for e in ESCAPE_VISITS for p in (0.0, 3.0)]
+    assert [(row["revisit_penalty"], row["escape_visits"]) for row in table] == [
+        (p, e) for e in ESCAPE_VISITS for p in (0.0, 3.0)
+    ]
     policy = OnnxPolicy(path)
     test = policy.describe()["test_results"]
     assert (test["revisit_penalty"], test["escape_visits"]) == (policy.revisits.penalty, policy.revisits.escape_visits)

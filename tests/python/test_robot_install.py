@@ -73,8 +73,15 @@ def record_episodes(policy_path: Path, path: Path) -> list[list[int]]:
             _, terminated, truncated, _ = env.step(chosen[-1])
             if terminated or truncated:
                 break
-        recorded.update({f"obs{k}": np.stack(seen), f"cells{k}": np.array(cells), f"readings{k}": np.array(readings),
-                         f"walls{k}": env.walls.astype(np.uint8), f"wind{k}": env.measured_wind_angle})
+        recorded.update(
+            {
+                f"obs{k}": np.stack(seen),
+                f"cells{k}": np.array(cells),
+                f"readings{k}": np.array(readings),
+                f"walls{k}": env.walls.astype(np.uint8),
+                f"wind{k}": env.measured_wind_angle,
+            }
+        )
         actions.append(chosen)
     np.savez(path, episodes=EPISODES, **recorded)
     return actions
@@ -86,14 +93,19 @@ def robot_python(tmp_path_factory) -> Path:
     env_dir = tmp_path_factory.mktemp("robot") / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(env_dir)], check=True)
     python = env_dir / "bin" / "python"
-    subprocess.run([str(python), "-m", "pip", "install", "-q", "--disable-pip-version-check", str(ROOT / "python" / "runtime")],
-                   check=True)
+    subprocess.run(
+        [str(python), "-m", "pip", "install", "-q", "--disable-pip-version-check", str(ROOT / "python" / "runtime")], check=True
+    )
     return python
 
 
 def test_the_robot_install_brings_numpy_and_onnxruntime_only(robot_python):
-    listed = subprocess.run([str(robot_python), "-m", "pip", "list", "--format=json", "--disable-pip-version-check"],
-                            check=True, capture_output=True, text=True).stdout
+    listed = subprocess.run(
+        [str(robot_python), "-m", "pip", "list", "--format=json", "--disable-pip-version-check"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     installed = {entry["name"].lower() for entry in json.loads(listed)}
     assert {"plumeseek-runtime", "numpy", "onnxruntime"} <= installed
     assert not installed & {"torch", "gymnasium", "matplotlib", "tensorboard", "ray", "plumeseek", "onnx"}
@@ -125,8 +137,12 @@ def test_the_robot_install_plays_a_policy_as_the_whole_package_does(robot_python
     recorded = tmp_path / "episodes.npz"
     expected = record_episodes(policy, recorded)
     assert sum(len(a) for a in expected) >= EPISODES  # an episode's worth of act calls each
-    out = subprocess.run([str(robot_python), "-c", REPLAY, str(policy), str(recorded), json.dumps(HEAVY)],
-                         check=True, capture_output=True, text=True).stdout
+    out = subprocess.run(
+        [str(robot_python), "-c", REPLAY, str(policy), str(recorded), json.dumps(HEAVY)],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
     result = json.loads(out)
     assert result["actions"] == expected
     assert result["heavy_modules"] == []

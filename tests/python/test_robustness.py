@@ -34,7 +34,9 @@ def test_every_axis_and_combination_on_the_same_episodes(tmp_path):
 
 
 def test_bad_input_is_refused(tmp_path, capsys):
-    assert main(["robustness", "--config", "no_walls", "--policies", "nowhere.onnx", "--episodes", "5", "--out", str(tmp_path)]) == 2
+    assert (
+        main(["robustness", "--config", "no_walls", "--policies", "nowhere.onnx", "--episodes", "5", "--out", str(tmp_path)]) == 2
+    )
     assert "neither a baseline" in capsys.readouterr().err
     with pytest.raises(ValueError, match="episodes"):
         robustness("no_walls", ["greedy"], episodes=0, out=tmp_path)
@@ -69,8 +71,13 @@ def test_a_folder_of_training_seeds_is_each_seed_and_their_mean_with_an_interval
             each = [data["results"][m][i]["success_rate"] for m in members]
             assert cell["success_rate"]["mean"] == pytest.approx(sum(each) / 2)
             assert min(each) <= cell["success_rate"]["ci95"][0] <= cell["success_rate"]["ci95"][1] <= max(each)
-    worst = [min([c["success_rate"] for d in report["axes"].values() for c in d["results"][m]]
-                 + [c["results"][m]["success_rate"] for c in report["combined"].values()]) for m in members]
+    worst = [
+        min(
+            [c["success_rate"] for d in report["axes"].values() for c in d["results"][m]]
+            + [c["results"][m]["success_rate"] for c in report["combined"].values()]
+        )
+        for m in members
+    ]
     assert group["worst_success_rate"]["mean"] == pytest.approx(sum(worst) / 2)
     assert "2 training seeds as one recipe" in (tmp_path / "out" / "robustness.md").read_text()
     (tmp_path / "empty").mkdir()

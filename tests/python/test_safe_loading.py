@@ -14,9 +14,27 @@ from plumeseek.cli import main
 from plumeseek.policy_files import POLICY_FORMAT
 from plumeseek.train import CHECKPOINT, load_run_config, train
 
-TINY_TRAIN = ["--config", "no_walls", "--updates", "40", "--eval-updates", "20", "--checkpoint-updates", "20",
-              "--eval-episodes", "20", "--learning-starts", "150", "--num-envs", "8", "--batch-size", "8", "--threads", "1",
-              "--quiet"]
+TINY_TRAIN = [
+    "--config",
+    "no_walls",
+    "--updates",
+    "40",
+    "--eval-updates",
+    "20",
+    "--checkpoint-updates",
+    "20",
+    "--eval-episodes",
+    "20",
+    "--learning-starts",
+    "150",
+    "--num-envs",
+    "8",
+    "--batch-size",
+    "8",
+    "--threads",
+    "1",
+    "--quiet",
+]
 PACKAGE = Path(torch_files.__file__).resolve().parent
 
 
@@ -45,16 +63,23 @@ def crafted_run(run: Path, tmp_path: Path, name: str, payload) -> tuple[Path, Pa
 
 
 COMMANDS = {
-    "policy.pt": [["evaluate", "--policy", "D/policy.pt", "--config", "no_walls", "--episodes", "5"],
-                  ["compare", "--policies", "D/policy.pt", "--config", "no_walls", "--episodes", "5"],
-                  ["render", "--policy", "D/policy.pt", "--config", "no_walls", "--out", "D/episode.png"],
-                  ["export", "D", "-o", "D/exported.onnx", "--test-episodes", "0"],
-                  ["revisit-penalty", "D/policy.pt", "--set", "1"]],
+    "policy.pt": [
+        ["evaluate", "--policy", "D/policy.pt", "--config", "no_walls", "--episodes", "5"],
+        ["compare", "--policies", "D/policy.pt", "--config", "no_walls", "--episodes", "5"],
+        ["render", "--policy", "D/policy.pt", "--config", "no_walls", "--out", "D/episode.png"],
+        ["export", "D", "-o", "D/exported.onnx", "--test-episodes", "0"],
+        ["revisit-penalty", "D/policy.pt", "--set", "1"],
+    ],
     "checkpoint.pt": [["train", "--resume", "D", "--quiet"]],
 }
 PAYLOADS = {  # the crafted object on its own, and hidden inside a file that looks right
     "alone": lambda crafted: crafted,
-    "inside": lambda crafted: {"format": POLICY_FORMAT, "network_config": {}, "state_dict": {"w": torch.zeros(2)}, "extra": crafted},
+    "inside": lambda crafted: {
+        "format": POLICY_FORMAT,
+        "network_config": {},
+        "state_dict": {"w": torch.zeros(2)},
+        "extra": crafted,
+    },
 }
 
 

@@ -17,14 +17,26 @@ from plumeseek.sweep import add_sweep_parser, aggregate, build_grid, check_fits,
 from plumeseek.train import preset_config
 
 # A few seconds of training per trial; threads come from cpus_per_trial (1).
-TINY = dict(height=6, width=6, num_envs=8, batch_size=8, learning_starts=200, replay_ratio=0.5, warmup_episodes=20,
-            eval_episodes=30, replay_size=5000, eval_updates=20)
+TINY = dict(
+    height=6,
+    width=6,
+    num_envs=8,
+    batch_size=8,
+    learning_starts=200,
+    replay_ratio=0.5,
+    warmup_episodes=20,
+    eval_episodes=30,
+    replay_size=5000,
+    eval_updates=20,
+)
 UPDATES = 40
 EPISODES = 40
 
 
 def run_sweep(out, seeds=(0,), **changes):
-    arguments = dict(configs=["no_walls"], seeds=list(seeds), settings={}, updates=UPDATES, out=out, episodes=EPISODES, overrides=TINY)
+    arguments = dict(
+        configs=["no_walls"], seeds=list(seeds), settings={}, updates=UPDATES, out=out, episodes=EPISODES, overrides=TINY
+    )
     arguments.update(changes)
     return sweep(**arguments)
 
@@ -107,23 +119,26 @@ def closed_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.mark.parametrize("changes, message", [
-    ({"settings": {"no_such_field": ["1"]}}, r"no_such_field"),
-    ({"settings": {"batch_size": ["abc"]}}, r"batch_size.*'abc'"),
-    ({"settings": {"batch_size": ["1.5"]}}, r"batch_size.*'1.5'"),
-    ({"settings": {"mask_illegal": ["yes"]}}, r"mask_illegal.*'yes'"),
-    ({"settings": {"lr": ["0.001", "-1"]}}, r"lr.*-1"),  # valid by type, refused by TrainConfig.validate
-    ({"settings": {"lr": ["0.001", "1e-3"]}}, r"lr.*twice"),
-    ({"settings": {"seed": ["3"]}}, r"seed.*--seeds"),
-    ({"overrides": {"num_envz": 4}}, r"num_envz"),
-    ({"updates": 0}, r"updates.*0"),
-    ({"seeds": []}, r"seeds"),
-    ({"seeds": [1, 2, 1]}, r"seeds.*\[1\]"),
-    ({"configs": ["nowhere"]}, r"config.*nowhere"),
-    ({"cpus_per_trial": 0}, r"cpus_per_trial.*0"),
-    ({"address": "no-port-here"}, r"address.*no-port-here"),
-    ({"address": f"127.0.0.1:{closed_port()}"}, r"address.*127\.0\.0\.1"),
-])
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"settings": {"no_such_field": ["1"]}}, r"no_such_field"),
+        ({"settings": {"batch_size": ["abc"]}}, r"batch_size.*'abc'"),
+        ({"settings": {"batch_size": ["1.5"]}}, r"batch_size.*'1.5'"),
+        ({"settings": {"mask_illegal": ["yes"]}}, r"mask_illegal.*'yes'"),
+        ({"settings": {"lr": ["0.001", "-1"]}}, r"lr.*-1"),  # valid by type, refused by TrainConfig.validate
+        ({"settings": {"lr": ["0.001", "1e-3"]}}, r"lr.*twice"),
+        ({"settings": {"seed": ["3"]}}, r"seed.*--seeds"),
+        ({"overrides": {"num_envz": 4}}, r"num_envz"),
+        ({"updates": 0}, r"updates.*0"),
+        ({"seeds": []}, r"seeds"),
+        ({"seeds": [1, 2, 1]}, r"seeds.*\[1\]"),
+        ({"configs": ["nowhere"]}, r"config.*nowhere"),
+        ({"cpus_per_trial": 0}, r"cpus_per_trial.*0"),
+        ({"address": "no-port-here"}, r"address.*no-port-here"),
+        ({"address": f"127.0.0.1:{closed_port()}"}, r"address.*127\.0\.0\.1"),
+    ],
+)
 def test_bad_input_is_refused_before_ray_starts(changes, message, tmp_path, no_ray):
     with pytest.raises(ValueError, match=message):
         run_sweep(tmp_path / "never", **changes)
@@ -147,7 +162,10 @@ def test_the_command_line_parses_set_values_with_the_fields_types(tmp_path, no_r
 
 def test_trial_names_follow_the_settings_in_name_order(tmp_path):
     trials = build_grid(["no_walls"], [3], {"mask_illegal": ["false"], "lr": ["0.001", "1e-4"]}, UPDATES, tmp_path, 1, TINY)
-    assert [t.name for t in trials] == ["no_walls-lr=0.001-mask_illegal=false-seed3", "no_walls-lr=0.0001-mask_illegal=false-seed3"]
+    assert [t.name for t in trials] == [
+        "no_walls-lr=0.001-mask_illegal=false-seed3",
+        "no_walls-lr=0.0001-mask_illegal=false-seed3",
+    ]
     assert trials[1].train_config.lr == 1e-4 and trials[1].train_config.mask_illegal is False
     assert trials[0].train_config.threads == 1 and trials[0].run_dir == tmp_path / "trials" / trials[0].name
 

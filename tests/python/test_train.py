@@ -68,7 +68,7 @@ def test_replay_windows_stay_inside_one_episode_and_mask_past_its_end():
         np.testing.assert_array_equal(step[:n_inside], step[0] + np.arange(n_inside))
         assert step[n_inside - 1] <= length
         # the loss covers moves only (never the final observation) and at most `trace` of them
-        assert mask.sum() <= 5 and mask[: n_inside].sum() == mask.sum()
+        assert mask.sum() <= 5 and mask[:n_inside].sum() == mask.sum()
         assert (step[mask] < length).all()
         assert mask[0]  # without burn-in the window starts on a sampled move
     assert (batch["boot"] < batch["obs"].shape[1]).all()
@@ -118,7 +118,11 @@ def test_replay_state_dict_restores_the_episodes_and_the_samples():
     restored.load_state_dict(saved)
     for name in EpisodeReplay.SLOT_ARRAYS:
         np.testing.assert_array_equal(getattr(restored, name), getattr(original, name), err_msg=name)
-    assert (restored.position, restored.filled, restored.transitions) == (original.position, original.filled, original.transitions)
+    assert (restored.position, restored.filled, restored.transitions) == (
+        original.position,
+        original.filled,
+        original.transitions,
+    )
     restored.rng, original.rng = np.random.default_rng(5), np.random.default_rng(5)
     expected, got = original.sample(16, trace=3, burn_in=2), restored.sample(16, trace=3, burn_in=2)
     for key in expected:
@@ -177,8 +181,14 @@ def test_the_teacher_weight_holds_then_decays_linearly_to_its_end_value():
 
 @pytest.mark.parametrize("temperature", [0.0, 0.5])
 def test_margin_loss_is_dqfd_large_margin_over_legal_moves(temperature):
-    cfg = preset_config("fast", config="no_walls", teacher="space_aware_infotaxis", teacher_weight=1.0, teacher_margin=0.8,
-                        teacher_temperature=temperature)
+    cfg = preset_config(
+        "fast",
+        config="no_walls",
+        teacher="space_aware_infotaxis",
+        teacher_weight=1.0,
+        teacher_margin=0.8,
+        teacher_temperature=temperature,
+    )
     env_config = cfg.env_config()
     model = DRQN(cfg.network(env_config))
     replay = EpisodeReplay(500, env_config.obs_shape, cfg.gamma, cfg.n_step, None, np.random.default_rng(0))
@@ -194,8 +204,13 @@ def test_margin_loss_is_dqfd_large_margin_over_legal_moves(temperature):
             obs.append(envs.final_obs.copy() if envs.terminated[0] or envs.truncated[0] else envs.obs.copy())
             if envs.terminated[0] or envs.truncated[0]:
                 break
-        replay.add(np.concatenate(obs), np.array(actions), np.zeros(len(actions), np.float32), bool(envs.terminated[0]),
-                   teacher_actions=np.array(labels))
+        replay.add(
+            np.concatenate(obs),
+            np.array(actions),
+            np.zeros(len(actions), np.float32),
+            bool(envs.terminated[0]),
+            teacher_actions=np.array(labels),
+        )
     batch = replay.sample(16, cfg.trace, 0)
     with torch.no_grad():
         total = q_loss(model, model, batch, cfg, "cpu", teacher_weight_at(cfg, 0)).item()
@@ -213,10 +228,23 @@ def test_margin_loss_is_dqfd_large_margin_over_legal_moves(temperature):
 
 
 def small_settings(**overrides):
-    settings = dict(config="no_walls", height=6, width=6, conv="padded", num_envs=8,
-                    batch_size=8, trace=6, learning_starts=200, replay_ratio=0.5, warmup_episodes=20,
-                    eval_episodes=30, eval_updates=10**9, checkpoint_updates=10**9, replay_size=5000,
-                    threads=1)  # the suite may share the cores with other work
+    settings = dict(
+        config="no_walls",
+        height=6,
+        width=6,
+        conv="padded",
+        num_envs=8,
+        batch_size=8,
+        trace=6,
+        learning_starts=200,
+        replay_ratio=0.5,
+        warmup_episodes=20,
+        eval_episodes=30,
+        eval_updates=10**9,
+        checkpoint_updates=10**9,
+        replay_size=5000,
+        threads=1,
+    )  # the suite may share the cores with other work
     settings.update(overrides)
     return preset_config("fast", **settings)
 
@@ -271,7 +299,9 @@ def test_resume_continues_the_counters_and_the_policy(smoke_run, tmp_path):
     later = torch_files.load(run / CHECKPOINT, "run file")
     assert later["counters"]["updates"] >= before["counters"]["updates"] + 40
     assert later["counters"]["episodes"] > before["counters"]["episodes"]
-    assert json.loads((run / "config.json").read_text())["train"]["updates"] == before["counters"]["updates"] + 40  # the budget it now trains to
+    assert (
+        json.loads((run / "config.json").read_text())["train"]["updates"] == before["counters"]["updates"] + 40
+    )  # the budget it now trains to
     # New episodes join the old ones (the small replay has not wrapped yet).
     kept = before["replay"]["filled"]
     assert later["replay"]["filled"] > kept and later["replay"]["transitions"] > before["replay"]["transitions"]
@@ -329,13 +359,38 @@ def test_channels_pool_and_crop_set_the_shape_of_the_convolutions():
     assert cropped.project.in_features == 8 * 11 * 11
 
 
-@pytest.mark.parametrize("field,value", [
-    ("config", "maze"), ("preset", "slow"), ("lr", 0.0), ("lr", -1e-3), ("batch_size", 0), ("trace", 0),
-    ("minutes", -5.0), ("minutes", float("nan")), ("updates", 0), ("eval_updates", 0), ("checkpoint_updates", -1), ("num_envs", 0), ("channels", 0), ("pool", 0), ("crop", -1), ("loss", "l1"), ("sequence_state", "random"),
-    ("teacher", "oracle"), ("teacher", "greedy"), ("teacher_weight", -1.0), ("teacher_margin", float("nan")),
-    ("teacher_weight_end", -0.5), ("teacher_anneal_start", -1), ("teacher_anneal_updates", -10),
-    ("teacher_temperature", -0.1), ("revisit_penalty", -1.0), ("revisit_penalty", float("nan")),
-])
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("config", "maze"),
+        ("preset", "slow"),
+        ("lr", 0.0),
+        ("lr", -1e-3),
+        ("batch_size", 0),
+        ("trace", 0),
+        ("minutes", -5.0),
+        ("minutes", float("nan")),
+        ("updates", 0),
+        ("eval_updates", 0),
+        ("checkpoint_updates", -1),
+        ("num_envs", 0),
+        ("channels", 0),
+        ("pool", 0),
+        ("crop", -1),
+        ("loss", "l1"),
+        ("sequence_state", "random"),
+        ("teacher", "oracle"),
+        ("teacher", "greedy"),
+        ("teacher_weight", -1.0),
+        ("teacher_margin", float("nan")),
+        ("teacher_weight_end", -0.5),
+        ("teacher_anneal_start", -1),
+        ("teacher_anneal_updates", -10),
+        ("teacher_temperature", -0.1),
+        ("revisit_penalty", -1.0),
+        ("revisit_penalty", float("nan")),
+    ],
+)
 def test_bad_settings_are_refused_by_name(field, value):
     with pytest.raises(ValueError, match=field):
         preset_config("fast", **{field: value}) if field != "preset" else preset_config(value)
@@ -453,10 +508,42 @@ def test_another_seed_gives_another_run(uninterrupted, tmp_path):
 def cli_train(out, *extra):
     import sys
 
-    return [sys.executable, "-m", "plumeseek", "train", "--config", "no_walls", "--height", "6", "--width", "6",
-            "--conv", "padded", "--num-envs", "8", "--batch-size", "8", "--trace", "6", "--learning-starts", "200",
-            "--replay-ratio", "0.5", "--warmup-episodes", "20", "--eval-episodes", "30", "--replay-size", "5000",
-            "--threads", "1", "--quiet", "--out", str(out), *extra]
+    return [
+        sys.executable,
+        "-m",
+        "plumeseek",
+        "train",
+        "--config",
+        "no_walls",
+        "--height",
+        "6",
+        "--width",
+        "6",
+        "--conv",
+        "padded",
+        "--num-envs",
+        "8",
+        "--batch-size",
+        "8",
+        "--trace",
+        "6",
+        "--learning-starts",
+        "200",
+        "--replay-ratio",
+        "0.5",
+        "--warmup-episodes",
+        "20",
+        "--eval-episodes",
+        "30",
+        "--replay-size",
+        "5000",
+        "--threads",
+        "1",
+        "--quiet",
+        "--out",
+        str(out),
+        *extra,
+    ]
 
 
 @pytest.mark.parametrize("signal_name", ["SIGINT", "SIGKILL"])
@@ -471,8 +558,13 @@ def test_ctrl_c_or_a_kill_then_resume_ends_with_the_uninterrupted_weights(uninte
     flags = [f"--{k.replace('_', '-')}={v}" for k, v in REPRODUCIBLE.items()]
     run = tmp_path / "run"
     # The signal comes right after the first checkpoint is written: an event, not a moment in time.
-    stopped_run = subprocess.run([sys.executable, "-c", SIGNAL_AT_WRITE, "checkpoint.pt", "1", "after", signal_name,
-                                  *cli_train(run, *flags)[3:]], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    stopped_run = subprocess.run(
+        [sys.executable, "-c", SIGNAL_AT_WRITE, "checkpoint.pt", "1", "after", signal_name, *cli_train(run, *flags)[3:]],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     out, err = stopped_run.stdout, stopped_run.stderr
     assert not (run / "summary.json").exists(), "the run finished before it was stopped"
     if signal_name == "SIGINT":
@@ -482,8 +574,13 @@ def test_ctrl_c_or_a_kill_then_resume_ends_with_the_uninterrupted_weights(uninte
         assert stopped_run.returncode == -signal.SIGKILL, err[-2000:]
     stopped = torch_files.load(run / CHECKPOINT, "run file")["counters"]
     assert 0 < stopped["updates"] < REPRODUCIBLE["updates"]
-    resumed = subprocess.run([sys.executable, "-m", "plumeseek", "train", "--resume", str(run), "--quiet"],
-                             cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    resumed = subprocess.run(
+        [sys.executable, "-m", "plumeseek", "train", "--resume", str(run), "--quiet"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert resumed.returncode == 0, resumed.stderr
     assert json.loads((run / "summary.json").read_text())["counters"]["resumes"] == 1
     assert_same_run(uninterrupted, run)
@@ -513,8 +610,12 @@ def test_resume_refuses_other_settings_on_the_command_line(smoke_run, tmp_path):
     import subprocess
     import sys
 
-    out = subprocess.run([sys.executable, "-m", "plumeseek", "train", "--resume", str(smoke_run), "--lr", "0.1"],
-                         capture_output=True, text=True, cwd=tmp_path)
+    out = subprocess.run(
+        [sys.executable, "-m", "plumeseek", "train", "--resume", str(smoke_run), "--lr", "0.1"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
     assert out.returncode == 2 and "only --updates and --minutes may change, got --lr" in out.stderr
 
 
@@ -606,18 +707,31 @@ def test_kills_in_the_middle_of_every_kind_of_write_always_resume_to_the_uninter
     start = cli_train(run, *flags)[3:]  # the arguments after `python -m plumeseek`
     resume = ["train", "--resume", str(run), "--quiet"]
     # (file, which write of it in this process, when): metrics.csv's first write is its header.
-    kills = [("metrics.csv", 2, "mid-write"), ("checkpoint.pt", 2, "mid-write"), ("policy.pt", 1, "mid-write"),
-             ("metrics.csv", 1, "mid-write"), ("checkpoint.pt", 1, "after"), ("validation.csv", 1, "after")]
+    kills = [
+        ("metrics.csv", 2, "mid-write"),
+        ("checkpoint.pt", 2, "mid-write"),
+        ("policy.pt", 1, "mid-write"),
+        ("metrics.csv", 1, "mid-write"),
+        ("checkpoint.pt", 1, "after"),
+        ("validation.csv", 1, "after"),
+    ]
     for k, (target, nth, moment) in enumerate(kills):
         argv = start if k == 0 else resume
-        killed = subprocess.run([sys.executable, "-c", SIGNAL_AT_WRITE, target, str(nth), moment, "SIGKILL", *argv],
-                                cwd=tmp_path, capture_output=True, text=True, timeout=600)
+        killed = subprocess.run(
+            [sys.executable, "-c", SIGNAL_AT_WRITE, target, str(nth), moment, "SIGKILL", *argv],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
         assert killed.returncode == -9, (target, nth, moment, killed.stderr[-2000:])
         assert not (run / "summary.json").exists()
         assert_whole_run_files(run)
         if k == 0:
             assert not (run / CHECKPOINT).exists()  # killed before its first checkpoint: --resume starts it over
-    finished = subprocess.run([sys.executable, "-m", "plumeseek", *resume], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    finished = subprocess.run(
+        [sys.executable, "-m", "plumeseek", *resume], cwd=tmp_path, capture_output=True, text=True, timeout=600
+    )
     assert finished.returncode == 0, finished.stderr
     assert_whole_run_files(run)
     assert_same_run(uninterrupted, run)

@@ -99,8 +99,16 @@ def test_caller_obs_buffer_can_be_a_view_of_a_bigger_array():
 def _run(num_envs, steps, seed, stream="train", dtype=np.int64):
     vec = plumeseek.VecEnv(CONFIG, num_envs, seed, stream=stream)
     vec.reset()
-    record = {"obs": [vec.obs.copy()], "rewards": [], "terminated": [], "truncated": [], "success": [],
-              "final_obs": [], "episode_seeds": [vec.episode_seeds.copy()], "episode_steps": []}
+    record = {
+        "obs": [vec.obs.copy()],
+        "rewards": [],
+        "terminated": [],
+        "truncated": [],
+        "success": [],
+        "final_obs": [],
+        "episode_seeds": [vec.episode_seeds.copy()],
+        "episode_steps": [],
+    }
     for t in range(steps):
         vec.step(_actions(t, num_envs).astype(dtype))
         for name in ["obs", "rewards", "terminated", "truncated", "success", "episode_seeds", "episode_steps"]:
@@ -153,8 +161,7 @@ def test_held_out_streams_play_episodes_in_order(stream):
     vec = plumeseek.VecEnv(CONFIG, num_envs, seed, stream=stream)
     assert vec.stream == stream and vec.seed == seed and vec.num_envs == num_envs
     vec.reset()
-    np.testing.assert_array_equal(
-        vec.episode_seeds, [plumeseek.stream_episode_seed(stream, seed, i) for i in range(num_envs)])
+    np.testing.assert_array_equal(vec.episode_seeds, [plumeseek.stream_episode_seed(stream, seed, i) for i in range(num_envs)])
     sequences = _episode_seed_sequences(vec, 80, num_envs)
     indices = set()
     for i, seq in enumerate(sequences):
@@ -223,7 +230,7 @@ def test_final_obs_of_a_truncated_episode():
     vec.reset()
     # Two steps that undo each other can neither crash both times nor reach a source 4 away...
     seen = 0
-    for t in range(2):
+    for _ in range(2):
         starts = [vec.env(i).start for i in range(16)]
         actions = np.array([3 if s[1] < 9 else 2 for s in starts], dtype=np.int64)
         vec.step(actions)

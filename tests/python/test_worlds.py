@@ -14,8 +14,25 @@ from plumeseek.evaluation import evaluate
 from plumeseek.worlds import load_world, parse_set, world_from_args
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
-TINY_TRAIN = ["--updates", "40", "--eval-updates", "20", "--checkpoint-updates", "20", "--eval-episodes", "20",
-              "--learning-starts", "150", "--num-envs", "8", "--batch-size", "8", "--threads", "1", "--quiet"]
+TINY_TRAIN = [
+    "--updates",
+    "40",
+    "--eval-updates",
+    "20",
+    "--checkpoint-updates",
+    "20",
+    "--eval-episodes",
+    "20",
+    "--learning-starts",
+    "150",
+    "--num-envs",
+    "8",
+    "--batch-size",
+    "8",
+    "--threads",
+    "1",
+    "--quiet",
+]
 
 
 def write(tmp_path: Path, text: str, name: str = "world.toml") -> Path:
@@ -65,8 +82,15 @@ def test_the_example_worlds_load_and_run():
 
 def ros_map(tmp_path: Path, pixels: np.ndarray, image_mode: str = "L", **meta) -> Path:
     Image.fromarray(pixels, image_mode).save(tmp_path / "map.png")
-    entries = {"image": "map.png", "resolution": 0.1, "origin": [0, 0, 0], "occupied_thresh": 0.65, "free_thresh": 0.196,
-               "negate": 0, **meta}
+    entries = {
+        "image": "map.png",
+        "resolution": 0.1,
+        "origin": [0, 0, 0],
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+        "negate": 0,
+        **meta,
+    }
     (tmp_path / "map.yaml").write_text("".join(f"{k}: {json.dumps(v)}\n" for k, v in entries.items()))
     return write(tmp_path, 'preset = "all_random"\nmap = "map.yaml"\nheight = 3\nwidth = 4\n')
 
@@ -89,37 +113,49 @@ def test_a_ros_map_is_reduced_to_the_grid_with_unknown_as_wall(tmp_path):
     assert np.argwhere(load_world(ros_map(tmp_path, rgba, "RGBA")).env_config().fixed_walls).tolist() == [[1, 1]]
 
 
-@pytest.mark.parametrize("text, pattern", [
-    ('a_s = 2.0\n', r"world\.toml: names no preset"),
-    ('preset = "windy"\n', r"world\.toml:1: preset must be one of"),
-    ('preset = "no_walls"\n\nspeed = 3\n', r"world\.toml:3: unknown field 'speed'"),
-    ('preset = "no_walls"\nheight = 7.5\n', r"world\.toml:2: height must be an integer, got 7\.5"),
-    ('preset = "no_walls"\na_s = "lots"\n', r"world\.toml:2: a_s must be a finite number, got 'lots'"),
-    ('preset = "no_walls"\na_s = -1.0\n', r"world\.toml:2: EnvConfig\.a_s must be finite and >= 0, got -1"),
-    ('preset = "no_walls"\nwalls = """\n....\n...\n....\n"""\n', r"world\.toml:4: row 1 has 3 cells, row 0 has 4"),
-    ('preset = "no_walls"\nwalls = """\n....\n..x.\n"""\n', r"world\.toml:4: 'x' at column 2 is not a map cell"),
-    ('preset = "no_walls"\nwalls = """\nR..\n..R\n"""\n', r"world\.toml:4: a second 'R'"),
-    ('preset = "no_walls"\nwalls = """\n.#.\n###\n.#.\n"""\n', r"world\.toml:2: EnvConfig\.fixed_walls must leave two connected free cells"),
-    ('preset = "no_walls"\nheight = 4\nwalls = """\n...\n"""\n', r"world\.toml:2: height comes from the walls map"),
-    ('preset = "no_walls"\nwalls = "..."\nmap = "m.yaml"\n', r"world\.toml:3: give walls or map, not both"),
-    ('preset = "no_walls"\nmap = "m.yaml"\n', r"world\.toml:2: a map needs the grid size"),
-    ('preset = "no_walls"\nheight = 5\nwidth = 5\nwall_mode = "random"\nmap = "m.yaml"\n', r"world\.toml:4: wall_mode comes from the map"),
-    ('preset = "no_walls"\nheight = 5\nwidth = 5\nmap = "missing.yaml"\n', r"ROS map '.*missing\.yaml' cannot be read"),
-    ('preset = [\n', r"world\.toml: not a TOML file"),
-])
+@pytest.mark.parametrize(
+    "text, pattern",
+    [
+        ("a_s = 2.0\n", r"world\.toml: names no preset"),
+        ('preset = "windy"\n', r"world\.toml:1: preset must be one of"),
+        ('preset = "no_walls"\n\nspeed = 3\n', r"world\.toml:3: unknown field 'speed'"),
+        ('preset = "no_walls"\nheight = 7.5\n', r"world\.toml:2: height must be an integer, got 7\.5"),
+        ('preset = "no_walls"\na_s = "lots"\n', r"world\.toml:2: a_s must be a finite number, got 'lots'"),
+        ('preset = "no_walls"\na_s = -1.0\n', r"world\.toml:2: EnvConfig\.a_s must be finite and >= 0, got -1"),
+        ('preset = "no_walls"\nwalls = """\n....\n...\n....\n"""\n', r"world\.toml:4: row 1 has 3 cells, row 0 has 4"),
+        ('preset = "no_walls"\nwalls = """\n....\n..x.\n"""\n', r"world\.toml:4: 'x' at column 2 is not a map cell"),
+        ('preset = "no_walls"\nwalls = """\nR..\n..R\n"""\n', r"world\.toml:4: a second 'R'"),
+        (
+            'preset = "no_walls"\nwalls = """\n.#.\n###\n.#.\n"""\n',
+            r"world\.toml:2: EnvConfig\.fixed_walls must leave two connected free cells",
+        ),
+        ('preset = "no_walls"\nheight = 4\nwalls = """\n...\n"""\n', r"world\.toml:2: height comes from the walls map"),
+        ('preset = "no_walls"\nwalls = "..."\nmap = "m.yaml"\n', r"world\.toml:3: give walls or map, not both"),
+        ('preset = "no_walls"\nmap = "m.yaml"\n', r"world\.toml:2: a map needs the grid size"),
+        (
+            'preset = "no_walls"\nheight = 5\nwidth = 5\nwall_mode = "random"\nmap = "m.yaml"\n',
+            r"world\.toml:4: wall_mode comes from the map",
+        ),
+        ('preset = "no_walls"\nheight = 5\nwidth = 5\nmap = "missing.yaml"\n', r"ROS map '.*missing\.yaml' cannot be read"),
+        ("preset = [\n", r"world\.toml: not a TOML file"),
+    ],
+)
 def test_bad_world_files_name_the_file_the_line_and_the_problem(tmp_path, text, pattern):
     with pytest.raises(ValueError, match=pattern):
         load_world(write(tmp_path, text))
 
 
-@pytest.mark.parametrize("meta, pattern", [
-    (dict(image="nowhere.png"), r"its image '.*nowhere\.png' cannot be read"),
-    (dict(occupied_thresh=1.5), r"must be in 0\.\.1, got 1\.5"),
-    (dict(free_thresh=0.9), r"free_thresh \(0\.9\) must not exceed occupied_thresh"),
-    (dict(resolution=0), r"resolution must be > 0"),
-    (dict(negate=2), r"negate must be 0 or 1, got 2"),
-    (dict(mode="raw"), r"mode must be one of trinary, scale"),
-])
+@pytest.mark.parametrize(
+    "meta, pattern",
+    [
+        (dict(image="nowhere.png"), r"its image '.*nowhere\.png' cannot be read"),
+        (dict(occupied_thresh=1.5), r"must be in 0\.\.1, got 1\.5"),
+        (dict(free_thresh=0.9), r"free_thresh \(0\.9\) must not exceed occupied_thresh"),
+        (dict(resolution=0), r"resolution must be > 0"),
+        (dict(negate=2), r"negate must be 0 or 1, got 2"),
+        (dict(mode="raw"), r"mode must be one of trinary, scale"),
+    ],
+)
 def test_bad_ros_maps_are_refused(tmp_path, meta, pattern):
     world_file = ros_map(tmp_path, np.full((6, 8), 254, np.uint8), **meta)
     with pytest.raises(ValueError, match=pattern):
@@ -155,7 +191,23 @@ def test_the_command_line_refuses_a_bad_world_with_status_2(tmp_path, capsys):
 
 
 def test_evaluation_json_shows_the_world(capsys):
-    assert main(["evaluate", "--policy", "greedy", "--world", str(EXAMPLES / "room.toml"), "--set", "a_s=3", "--episodes", "20", "--json"]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "--policy",
+                "greedy",
+                "--world",
+                str(EXAMPLES / "room.toml"),
+                "--set",
+                "a_s=3",
+                "--episodes",
+                "20",
+                "--json",
+            ]
+        )
+        == 0
+    )
     summary = json.loads(capsys.readouterr().out)
     assert summary["config"] == "room (a_s=3.0)"
     assert summary["world"]["source"].endswith("room.toml") and summary["world"]["fields"]["a_s"] == 3.0
@@ -203,12 +255,18 @@ def test_a_ros_map_world_takes_its_cell_size_from_the_map(tmp_path):
     assert world.env_config().cell_m == pytest.approx(0.2)
     agreeing = (tmp_path / "world.toml").read_text() + "cell_m = 0.2\n"
     assert load_world(write(tmp_path, agreeing)).env_config().cell_m == pytest.approx(0.2)
-    with pytest.raises(ValueError, match=r"world\.toml:5: cell_m = 0\.5 disagrees with the map's cells of 0\.2 m "
-                                         r"\(resolution 0\.1 m, 2 pixels per cell\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"world\.toml:5: cell_m = 0\.5 disagrees with the map's cells of 0\.2 m "
+        r"\(resolution 0\.1 m, 2 pixels per cell\)",
+    ):
         load_world(write(tmp_path, agreeing.replace("cell_m = 0.2", "cell_m = 0.5")))
     Image.fromarray(np.full((6, 12), 254, np.uint8), "L").save(tmp_path / "map.png")
-    with pytest.raises(ValueError, match=r"world\.toml:2: the map's cells would be 0\.2 m tall and 0\.3 m wide \(6 x 12 "
-                                         r"pixels on a 3 x 4 grid\): cells must be square"):
+    with pytest.raises(
+        ValueError,
+        match=r"world\.toml:2: the map's cells would be 0\.2 m tall and 0\.3 m wide \(6 x 12 "
+        r"pixels on a 3 x 4 grid\): cells must be square",
+    ):
         load_world(write(tmp_path, agreeing.replace("cell_m = 0.2\n", "")))
 
 
@@ -220,5 +278,5 @@ def test_bool_fields_from_set_and_world_files(tmp_path):
     assert load_world(write(tmp_path, 'preset = "all_random"\nfree_connected = true\n')).env_config().free_connected
     with pytest.raises(ValueError, match=r"world\.toml:2: free_connected must be true or false, got 1"):
         load_world(write(tmp_path, 'preset = "all_random"\nfree_connected = 1\n'))
-    with pytest.raises(ValueError, match=r"EnvConfig\.cell_m must be finite and > 0, got -1"):
+    with pytest.raises(ValueError, match=r"EnvConfig\.cell_m must be a cell size in metres in 0\.001\.\.1000, got -1"):
         world_from_args("all_random", None, ["cell_m=-1"])

@@ -28,7 +28,8 @@ void SourceBelief::reset(const EnvConfig& config, const WallMap& walls, Cell sta
   for (std::size_t h = 0; h < hypotheses.size(); ++h) {
     const PlumeHypothesis& p = hypotheses[h];
     const std::string name = "hypotheses[" + std::to_string(h) + "].";
-    if (!(std::isfinite(p.release_scale) && p.release_scale >= 0.0 && p.release_scale * peak + p.background <= kMaxExpectedReading))
+    if (!(std::isfinite(p.release_scale) && p.release_scale >= 0.0 &&
+          p.release_scale * peak + p.background <= kMaxExpectedReading))
       throw std::invalid_argument(name + "release_scale must be >= 0 and keep the peak expected reading at most 1e6, got " +
                                   std::to_string(p.release_scale));
     if (!std::isfinite(p.wind_offset_deg))
@@ -36,17 +37,20 @@ void SourceBelief::reset(const EnvConfig& config, const WallMap& walls, Cell sta
     if (!(std::isfinite(p.background) && p.background >= 0.0))
       throw std::invalid_argument(name + "background must be finite and >= 0, got " + std::to_string(p.background));
   }
-  const double bytes = static_cast<double>(config.cells()) * static_cast<double>(hypotheses.size()) * sizeof(double) *
-                       (kCachedColumns + 10) + static_cast<double>(config.cells()) * sizeof(double);  // + joint, scratch and score_move's
+  const double bytes =
+      static_cast<double>(config.cells()) * static_cast<double>(hypotheses.size()) * sizeof(double) * (kCachedColumns + 10) +
+      static_cast<double>(config.cells()) * sizeof(double);  // + joint, scratch and score_move's
   if (bytes > kMaxBytes)
-    throw std::invalid_argument("hypotheses: " + std::to_string(hypotheses.size()) + " of them on a " + std::to_string(config.height) +
-                                " x " + std::to_string(config.width) + " grid need " + std::to_string(static_cast<long long>(bytes / (1 << 20))) +
-                                " MiB of belief, more than its limit of " + std::to_string(static_cast<long long>(kMaxBytes / (1 << 20))) +
-                                " MiB: give fewer hypotheses or a smaller grid");
+    throw std::invalid_argument(
+        "hypotheses: " + std::to_string(hypotheses.size()) + " of them on a " + std::to_string(config.height) + " x " +
+        std::to_string(config.width) + " grid need " + std::to_string(static_cast<long long>(bytes / (1 << 20))) +
+        " MiB of belief, more than its limit of " + std::to_string(static_cast<long long>(kMaxBytes / (1 << 20))) +
+        " MiB: give fewer hypotheses or a smaller grid");
   params_ = PlumeParams::from(config);
   hypotheses_ = hypotheses;
   hypothesis_wind_.clear();
-  for (const PlumeHypothesis& p : hypotheses_) hypothesis_wind_.emplace_back(wind_angle - p.wind_offset_deg * kRadiansPerDegree, config.cell_m);
+  for (const PlumeHypothesis& p : hypotheses_)
+    hypothesis_wind_.emplace_back(wind_angle - p.wind_offset_deg * kRadiansPerDegree, config.cell_m);
   walls_ = &walls;
   has_walls_ = (walls != 0).any();
   width_ = config.width;
@@ -121,7 +125,8 @@ const std::vector<double>& SourceBelief::lambda_at(Cell cell) {
         }
       }
       const PlumeHypothesis& p = hypotheses_[h];
-      column[k] = p.release_scale * expected_reading(params_, x, y, plume_possible && flow, plume_possible && edge) + p.background;
+      column[k] =
+          p.release_scale * expected_reading(params_, x, y, plume_possible && flow, plume_possible && edge) + p.background;
     }
   }
   return column;
@@ -197,7 +202,8 @@ void WalkingDistances::reset(const WallMap& walls, Cell start) {
   const int cells = static_cast<int>(walls.size());
   const std::vector<int> from_start = bfs_distances(walls, start);
   in_region_.assign(static_cast<std::size_t>(cells), false);
-  for (int c = 0; c < cells; ++c) in_region_[static_cast<std::size_t>(c)] = from_start[static_cast<std::size_t>(c)] != kUnreachable;
+  for (int c = 0; c < cells; ++c)
+    in_region_[static_cast<std::size_t>(c)] = from_start[static_cast<std::size_t>(c)] != kUnreachable;
   // The moves depend on the map alone (0 between cells of different regions): a map met again,
   // every episode of a configuration without random walls, keeps them.
   if (walls_.rows() == walls.rows() && walls_.cols() == walls.cols() && (walls_ == walls).all()) return;

@@ -19,8 +19,7 @@ template <typename T>
 }
 
 void require_range(const char* field, int value, int lo, int hi) {
-  if (value < lo || value > hi)
-    fail(field, value, "must be in " + std::to_string(lo) + ".." + std::to_string(hi));
+  if (value < lo || value > hi) fail(field, value, "must be in " + std::to_string(lo) + ".." + std::to_string(hi));
 }
 
 void require_positive(const char* field, double value) {
@@ -29,6 +28,13 @@ void require_positive(const char* field, double value) {
 
 void require_non_negative(const char* field, double value) {
   if (!std::isfinite(value) || value < 0.0) fail(field, value, "must be finite and >= 0");
+}
+
+void require_cell_size(double value) {
+  if (value >= kMinCellM && value <= kMaxCellM) return;
+  std::ostringstream rule;
+  rule << "must be a cell size in metres in " << kMinCellM << ".." << kMaxCellM;
+  fail("cell_m", value, rule.str());
 }
 
 void require_finite(const char* field, double value) {
@@ -52,15 +58,14 @@ int farthest_distance(Cell c, int height, int width) {
   return std::max(c.row, height - 1 - c.row) + std::max(c.col, width - 1 - c.col);
 }
 
-std::string cell_text(Cell c) {
-  return "(" + std::to_string(c.row) + ", " + std::to_string(c.col) + ")";
-}
+std::string cell_text(Cell c) { return "(" + std::to_string(c.row) + ", " + std::to_string(c.col) + ")"; }
 
 // Whether a free cell reachable from `from` lies at Manhattan distance >= `distance`.
 bool reaches_distance(const WallMap& walls, Cell from, int distance) {
   const std::vector<int> moves = bfs_distances(walls, from);
   for (int i = 0; i < static_cast<int>(moves.size()); ++i)
-    if (moves[i] != kUnreachable && manhattan(from, {i / static_cast<int>(walls.cols()), i % static_cast<int>(walls.cols())}) >= distance)
+    if (moves[i] != kUnreachable &&
+        manhattan(from, {i / static_cast<int>(walls.cols()), i % static_cast<int>(walls.cols())}) >= distance)
       return true;
   return false;
 }
@@ -71,8 +76,7 @@ void validate_fixed_walls(const EnvConfig& c) {
   if (walls.rows() != c.height || walls.cols() != c.width) {
     std::ostringstream shape;
     shape << walls.rows() << " x " << walls.cols();
-    fail("fixed_walls", shape.str(),
-         "must be height x width = " + std::to_string(c.height) + " x " + std::to_string(c.width));
+    fail("fixed_walls", shape.str(), "must be height x width = " + std::to_string(c.height) + " x " + std::to_string(c.width));
   }
   if ((walls > 1).any()) fail("fixed_walls", "a value above 1", "must hold only 0 (free) and 1 (wall)");
   const Cell start{c.start_row, c.start_col};
@@ -85,7 +89,8 @@ void validate_fixed_walls(const EnvConfig& c) {
     fail("source_row/source_col", cell_text(source), "must be a free cell of fixed_walls, not a wall");
   if (fixed_start && fixed_source) {
     if (bfs_distances(walls, start)[static_cast<std::size_t>(source.row * c.width + source.col)] == kUnreachable)
-      fail("source_row/source_col", cell_text(source), "must be reachable from the fixed start " + cell_text(start) + " through free cells");
+      fail("source_row/source_col", cell_text(source),
+           "must be reachable from the fixed start " + cell_text(start) + " through free cells");
     return;
   }
   if (fixed_start || fixed_source) {
@@ -115,11 +120,11 @@ void EnvConfig::validate() const {
   require_range("height", height, kMinGridSize, kMaxGridSize);
   require_range("width", width, kMinGridSize, kMaxGridSize);
   if (observation == Observation::kBeliefDistance && cells() > kMaxDistanceCells)
-    throw std::invalid_argument("EnvConfig.observation belief_distance needs height x width <= " +
-                                std::to_string(kMaxDistanceCells) + " cells (it keeps the walking distance of every pair), got " +
-                                std::to_string(height) + " x " + std::to_string(width));
+    throw std::invalid_argument(
+        "EnvConfig.observation belief_distance needs height x width <= " + std::to_string(kMaxDistanceCells) +
+        " cells (it keeps the walking distance of every pair), got " + std::to_string(height) + " x " + std::to_string(width));
   if (episode_length < 1) fail("episode_length", episode_length, "must be >= 1");
-  require_positive("cell_m", cell_m);
+  require_cell_size(cell_m);
   require_non_negative("a_w", a_w);
   require_non_negative("a_d", a_d);
   require_positive("a_c", a_c);
@@ -136,7 +141,8 @@ void EnvConfig::validate() const {
   require_non_negative("wind_drift_deg", wind_drift_deg);
   require_non_negative("sensor_background", sensor_background);
   require_non_negative("sensor_gain", sensor_gain);
-  if (!(sensor_dropout >= 0.0 && sensor_dropout <= 1.0)) fail("sensor_dropout", sensor_dropout, "must be a probability in [0, 1]");
+  if (!(sensor_dropout >= 0.0 && sensor_dropout <= 1.0))
+    fail("sensor_dropout", sensor_dropout, "must be a probability in [0, 1]");
   if (!(sensor_gain * a_s * (1.0 + 1.0 / a_r) + sensor_background <= kMaxExpectedReading))
     fail("sensor_gain", sensor_gain, "must keep the peak expected reading gain a_s (1 + 1 / a_r) + background at most 1000000");
   require_finite("reward_success", reward_success);
@@ -144,11 +150,9 @@ void EnvConfig::validate() const {
   require_finite("reward_step", reward_step);
   if (success_distance < 0) fail("success_distance", success_distance, "must be >= 0");
   if (min_start_distance <= success_distance)
-    fail("min_start_distance", min_start_distance,
-         "must exceed success_distance (" + std::to_string(success_distance) + ")");
+    fail("min_start_distance", min_start_distance, "must exceed success_distance (" + std::to_string(success_distance) + ")");
   if (min_start_distance > height + width - 2)
-    fail("min_start_distance", min_start_distance,
-         "must be at most height + width - 2 = " + std::to_string(height + width - 2));
+    fail("min_start_distance", min_start_distance, "must be at most height + width - 2 = " + std::to_string(height + width - 2));
   if (start_mode == StartMode::kFixed) {
     require_range("start_row", start_row, 0, height - 1);
     require_range("start_col", start_col, 0, width - 1);
@@ -174,13 +178,11 @@ void EnvConfig::validate() const {
   if (wall_mode == WallMode::kRandom) {
     if (wall_segments_min < 0) fail("wall_segments_min", wall_segments_min, "must be >= 0");
     if (wall_segments_max < wall_segments_min)
-      fail("wall_segments_max", wall_segments_max,
-           "must be >= wall_segments_min (" + std::to_string(wall_segments_min) + ")");
+      fail("wall_segments_max", wall_segments_max, "must be >= wall_segments_min (" + std::to_string(wall_segments_min) + ")");
     if (wall_segments_max > height * width) fail("wall_segments_max", wall_segments_max, "must be <= height * width");
     require_range("wall_length_min", wall_length_min, 1, std::min(height, width));
     if (wall_length_max < wall_length_min)
-      fail("wall_length_max", wall_length_max,
-           "must be >= wall_length_min (" + std::to_string(wall_length_min) + ")");
+      fail("wall_length_max", wall_length_max, "must be >= wall_length_min (" + std::to_string(wall_length_min) + ")");
   }
   if (wall_mode == WallMode::kFixed) validate_fixed_walls(*this);
 }
@@ -219,14 +221,15 @@ EnvConfig EnvConfig::preset(const std::string& name) {
 
 EnvConfig EnvConfig::at_size(int new_height, int new_width, double new_cell_m) const {
   if (wall_mode == WallMode::kFixed || start_mode == StartMode::kFixed || source_mode == SourceMode::kFixed)
-    throw std::invalid_argument("at_size: a world with fixed walls, start or source belongs to its grid; give a world with random ones");
+    throw std::invalid_argument(
+        "at_size: a world with fixed walls, start or source belongs to its grid; give a world with random ones");
   EnvConfig out = *this;
   out.height = new_height;
   out.width = new_width;
   out.cell_m = new_cell_m;
   require_range("height", new_height, kMinGridSize, kMaxGridSize);
   require_range("width", new_width, kMinGridSize, kMaxGridSize);
-  require_positive("cell_m", new_cell_m);
+  require_cell_size(new_cell_m);
   // Lengths in cells here, as cells of the new size: the same metres.
   const double length_scale = cell_m / new_cell_m;
   const auto in_new_cells = [&](int cells_here, int at_least) {
@@ -236,7 +239,8 @@ EnvConfig EnvConfig::at_size(int new_height, int new_width, double new_cell_m) c
   out.min_start_distance = std::max(out.success_distance + 1, in_new_cells(min_start_distance, 1));
   const double area_scale = (static_cast<double>(new_height) * new_width * new_cell_m * new_cell_m) /
                             (static_cast<double>(height) * width * cell_m * cell_m);
-  out.episode_length = static_cast<int>(std::lround(episode_length * static_cast<double>(new_height + new_width) / (height + width)));
+  out.episode_length =
+      static_cast<int>(std::lround(episode_length * static_cast<double>(new_height + new_width) / (height + width)));
   if (wall_mode == WallMode::kRandom) {
     out.wall_segments_min = static_cast<int>(std::lround(wall_segments_min * area_scale));
     out.wall_segments_max = std::max(out.wall_segments_min, static_cast<int>(std::lround(wall_segments_max * area_scale)));

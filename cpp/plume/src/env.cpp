@@ -49,11 +49,10 @@ std::uint64_t stream_episode_seed(SeedStream stream, std::uint64_t seed, std::ui
   if (stream == SeedStream::kTrain)
     throw std::invalid_argument("stream_episode_seed: use train_episode_seed for the training stream");
   if (seed > kMaxStreamSeed)
-    throw std::invalid_argument("seed must be in 0.." + std::to_string(kMaxStreamSeed) + ", got " +
-                                std::to_string(seed));
+    throw std::invalid_argument("seed must be in 0.." + std::to_string(kMaxStreamSeed) + ", got " + std::to_string(seed));
   if (index > kMaxStreamIndex)
-    throw std::invalid_argument("episode index must be in 0.." + std::to_string(kMaxStreamIndex) +
-                                ", got " + std::to_string(index));
+    throw std::invalid_argument("episode index must be in 0.." + std::to_string(kMaxStreamIndex) + ", got " +
+                                std::to_string(index));
   return (static_cast<std::uint64_t>(stream) << 62) | (seed << 32) | index;
 }
 
@@ -62,9 +61,7 @@ std::uint64_t train_episode_seed(std::uint64_t seed, std::uint64_t env_index, st
   return h & ((1ULL << 62) - 1);
 }
 
-SeedStream seed_stream_of(std::uint64_t episode_seed) {
-  return static_cast<SeedStream>(episode_seed >> 62);
-}
+SeedStream seed_stream_of(std::uint64_t episode_seed) { return static_cast<SeedStream>(episode_seed >> 62); }
 
 Env::Env(const EnvConfig& config, float* obs, const std::optional<EnvConfig>& model, const Randomization& randomization)
     : base_(validated(config, randomization)),
@@ -169,7 +166,9 @@ void Env::wall_off_pockets() {
 void Env::draw_layout(Rng& rng) {
   for (int attempt = 0; attempt < kMaxLayoutAttempts; ++attempt) {
     switch (config_.wall_mode) {
-      case WallMode::kNone: has_walls_ = false; break;  // walls_ stays all zero
+      case WallMode::kNone:
+        has_walls_ = false;
+        break;  // walls_ stays all zero
       case WallMode::kFixed:
         walls_ = config_.fixed_walls;
         has_walls_ = (walls_ != 0).any();
@@ -198,8 +197,8 @@ void Env::draw_layout(Rng& rng) {
     return;
   }
   throw std::runtime_error("could not draw a valid episode (free, reachable source and start at distance >= " +
-                           std::to_string(config_.min_start_distance) + ") in " +
-                           std::to_string(kMaxLayoutAttempts) + " attempts: check the wall and start settings");
+                           std::to_string(config_.min_start_distance) + ") in " + std::to_string(kMaxLayoutAttempts) +
+                           " attempts: check the wall and start settings");
 }
 
 void Env::reset(std::uint64_t episode_seed) {
@@ -258,9 +257,8 @@ void Env::observe_current_cell() {
     wind = turns_of(measured_wind_angle_);
   }
   if (visits_[static_cast<std::size_t>(i)]++ == 0) visited_.push_back(i);
-  obs_[kTrajectory * cells_ + i] = config_.trajectory == TrajectoryEncoding::kPaper
-                                       ? kCurrentCell
-                                       : -static_cast<float>(visits_[static_cast<std::size_t>(i)]);
+  obs_[kTrajectory * cells_ + i] =
+      config_.trajectory == TrajectoryEncoding::kPaper ? kCurrentCell : -static_cast<float>(visits_[static_cast<std::size_t>(i)]);
   obs_[kReading * cells_ + i] = static_cast<float>(last_reading_);
   obs_[kWind * cells_ + i] = wind;
   if (config_.observes_belief()) {
@@ -279,8 +277,7 @@ void Env::observe_current_cell() {
 }
 
 StepResult Env::step(int action) {
-  if (action < 0 || action >= kNumActions)
-    throw std::invalid_argument("action must be in 0..3, got " + std::to_string(action));
+  if (action < 0 || action >= kNumActions) throw std::invalid_argument("action must be in 0..3, got " + std::to_string(action));
   if (!started_) throw std::logic_error("step() before reset()");
   if (done_) throw std::logic_error("step() after the episode ended: call reset() first");
   ++steps_;
@@ -331,9 +328,8 @@ int Env::source_distance() {
 double Env::expected_reading(Cell c) {
   if (!started_) throw std::logic_error("expected_reading() before reset()");
   if (!in_bounds(walls_, c))
-    throw std::invalid_argument("cell (" + std::to_string(c.row) + ", " + std::to_string(c.col) +
-                                ") is off the " + std::to_string(config_.height) + " x " +
-                                std::to_string(config_.width) + " grid");
+    throw std::invalid_argument("cell (" + std::to_string(c.row) + ", " + std::to_string(c.col) + ") is off the " +
+                                std::to_string(config_.height) + " x " + std::to_string(config_.width) + " grid");
   return plume_.at(c);
 }
 

@@ -95,7 +95,8 @@ std::unique_ptr<Policy> make_policy(const std::string& name, const PolicyOptions
   if (name == "random") return std::make_unique<RandomPolicy>();
   if (name == "greedy") return std::make_unique<GreedyPolicy>(options.greedy_random_ties);
   if (name == "oracle") return std::make_unique<OraclePolicy>();
-  if (name == "infotaxis" || name == "space_aware_infotaxis") return std::make_unique<InfotaxisPolicy>(name, options.model, options.hypotheses);
+  if (name == "infotaxis" || name == "space_aware_infotaxis")
+    return std::make_unique<InfotaxisPolicy>(name, options.model, options.hypotheses);
   throw std::invalid_argument("unknown policy '" + name +
                               "': expected one of random, greedy, oracle, infotaxis, space_aware_infotaxis");
 }
@@ -233,8 +234,9 @@ int ReadingSearcher::next_move(Cell position, double reading) {
   int moves[kNumActions], n = 0;
   for (int a = 0; a < kNumActions; ++a)
     if (is_free(walls_, moved(position, a))) moves[n++] = a;
-  if (n == 0) throw std::logic_error("the robot is walled in at (" + std::to_string(position.row) + ", " +
-                                     std::to_string(position.col) + ")");
+  if (n == 0)
+    throw std::logic_error("the robot is walled in at (" + std::to_string(position.row) + ", " + std::to_string(position.col) +
+                           ")");
   // Ties (for instance every move scoring 0 once the posterior is certain) go to the move more
   // likely to end the search, then to the first in action order.
   int best = moves[0];
@@ -268,8 +270,7 @@ int greedy_move(const WallMap& walls, Cell position, const std::array<double, kN
       best_reading = reading;
       best_action = a;
       ties = 1;
-    } else if (reading == best_reading && tie_breaker != nullptr &&
-               tie_breaker->below(static_cast<std::uint32_t>(++ties)) == 0) {
+    } else if (reading == best_reading && tie_breaker != nullptr && tie_breaker->below(static_cast<std::uint32_t>(++ties)) == 0) {
       best_action = a;  // reservoir sampling: each tied move kept with probability 1/ties
     }
   }
@@ -278,8 +279,7 @@ int greedy_move(const WallMap& walls, Cell position, const std::array<double, kN
 }
 
 std::vector<EpisodeOutcome> evaluate_policy(const EnvConfig& config, Policy& policy,
-                                            const std::vector<std::uint64_t>& episode_seeds,
-                                            const Randomization& randomization) {
+                                            const std::vector<std::uint64_t>& episode_seeds, const Randomization& randomization) {
   Env env(config, nullptr, std::nullopt, randomization);
   std::vector<EpisodeOutcome> outcomes;
   outcomes.reserve(episode_seeds.size());

@@ -83,7 +83,8 @@ void Randomization::validate(const EnvConfig& world) const {
     try {
       c.validate();
     } catch (const std::invalid_argument& error) {
-      throw std::invalid_argument(std::string("randomize: every field at its ") + (high ? "HIGH" : "LOW") + " together: " + error.what());
+      throw std::invalid_argument(std::string("randomize: every field at its ") + (high ? "HIGH" : "LOW") +
+                                  " together: " + error.what());
     }
   }
 }

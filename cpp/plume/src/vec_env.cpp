@@ -6,10 +6,9 @@
 
 namespace plume {
 
-VecEnv::VecEnv(const EnvConfig& config, int num_envs, std::uint64_t seed, SeedStream stream, float* obs,
-               bool track_distances, const std::optional<EnvConfig>& model, const Randomization& randomization)
-    : config_(config), num_envs_(num_envs), seed_(seed), stream_(stream), obs_size_(0),
-      track_distances_(track_distances) {
+VecEnv::VecEnv(const EnvConfig& config, int num_envs, std::uint64_t seed, SeedStream stream, float* obs, bool track_distances,
+               const std::optional<EnvConfig>& model, const Randomization& randomization)
+    : config_(config), num_envs_(num_envs), seed_(seed), stream_(stream), obs_size_(0), track_distances_(track_distances) {
   config_.validate();
   randomization.validate(config_);
   if (num_envs < 1) throw std::invalid_argument("num_envs must be >= 1, got " + std::to_string(num_envs));
@@ -59,8 +58,7 @@ void VecEnv::resume(const std::uint64_t* episodes_started) {
   for (int i = 0; i < num_envs_; ++i) {
     const Env& env = *envs_[static_cast<std::size_t>(i)];
     const std::string which = "env " + std::to_string(i);
-    if (episodes_started[i] < 1)
-      throw std::invalid_argument("episodes_started[" + std::to_string(i) + "] must be >= 1, got 0");
+    if (episodes_started[i] < 1) throw std::invalid_argument("episodes_started[" + std::to_string(i) + "] must be >= 1, got 0");
     if (!env.started() || env.done())
       throw std::invalid_argument(which + " is not in a running episode: reset and replay it before resume()");
     const std::uint64_t expected = episode_seed_of(i, episodes_started[i] - 1);
@@ -104,8 +102,7 @@ void VecEnv::step_impl(const Action* actions) {
   if (!envs_[0]->started()) throw std::logic_error("VecEnv.step() before reset()");
   for (int i = 0; i < num_envs_; ++i) {
     if (actions[i] < 0 || actions[i] >= kNumActions)
-      throw std::invalid_argument("actions[" + std::to_string(i) + "] must be in 0..3, got " +
-                                  std::to_string(actions[i]));
+      throw std::invalid_argument("actions[" + std::to_string(i) + "] must be in 0..3, got " + std::to_string(actions[i]));
   }
   for (int i = 0; i < num_envs_; ++i) {
     const auto u = static_cast<std::size_t>(i);

@@ -49,8 +49,9 @@ class OnnxPolicy:
     file's metadata ``revisit_penalty`` and ``escape_visits`` (chosen on validation episodes by
     ``plumeseek revisit-penalty``; 0, greedy, where it has none)."""
 
-    def __init__(self, path: str | os.PathLike, threads: int = 1, revisit_penalty: float | None = None,
-                 escape_visits: int | None = None):
+    def __init__(
+        self, path: str | os.PathLike, threads: int = 1, revisit_penalty: float | None = None, escape_visits: int | None = None
+    ):
         path = os.fspath(path)
         if not os.path.isfile(path):
             raise ValueError(f"ONNX policy file {path!r} does not exist")
@@ -73,10 +74,13 @@ class OnnxPolicy:
             escape_visits = self._recorded("escape_visits", int)
         trajectory = self.metadata_entry("network_config", dict, default={}).get("trajectory", "paper")
         if trajectory not in TRAJECTORIES:
-            raise ValueError(f"{self.path!r}: metadata network_config's trajectory must be one of {TRAJECTORIES}, got {trajectory!r}")
+            raise ValueError(
+                f"{self.path!r}: metadata network_config's trajectory must be one of {TRAJECTORIES}, got {trajectory!r}"
+            )
         try:
-            self.revisits = RevisitPenalty(check_revisit_penalty(revisit_penalty), trajectory,
-                                           check_escape_visits(escape_visits, self.observation))
+            self.revisits = RevisitPenalty(
+                check_revisit_penalty(revisit_penalty), trajectory, check_escape_visits(escape_visits, self.observation)
+            )
         except ValueError as error:
             raise ValueError(f"{self.path!r}: {error}") from None
         self.reset(1)
@@ -86,7 +90,9 @@ class OnnxPolicy:
         try:
             return kind(self.metadata.get(key, 0))
         except ValueError:
-            raise ValueError(f"{self.path!r}: metadata {key} {self.metadata[key]!r} is not a {'number' if kind is float else 'whole number'}") from None
+            raise ValueError(
+                f"{self.path!r}: metadata {key} {self.metadata[key]!r} is not a {'number' if kind is float else 'whole number'}"
+            ) from None
 
     def metadata_entry(self, key: str, kind: type, default=None):
         """The metadata entry `key` decoded from JSON, which must be of `kind` (int, list or dict);
@@ -124,8 +130,10 @@ class OnnxPolicy:
         self._channel_names = [text.split(":")[0] for text in channel_texts]
         channels = len(self._channel_names)
         if obs_shape[1] != channels or obs_shape[2:] != [self.height, self.width]:
-            raise ValueError(f"{self.path!r}: obs shape {obs_shape} disagrees with the metadata's {channels} channels and grid "
-                             f"{self.height} x {self.width}")
+            raise ValueError(
+                f"{self.path!r}: obs shape {obs_shape} disagrees with the metadata's {channels} channels and grid "
+                f"{self.height} x {self.width}"
+            )
         actions = len(action_names)
         if len(q_shape) != 2 or q_shape[1] != actions:
             raise ValueError(f"{self.path!r}: q shape {q_shape} disagrees with the metadata's {actions} actions")
@@ -135,8 +143,13 @@ class OnnxPolicy:
         self._reading_channel = self._channel_names.index("reading")
         # A belief policy's channel 4 is the posterior, and a belief_distance policy's channel 5 its
         # expected walking distances, which the robot computes with belief_tracker().
-        self.observation = ("belief_distance" if "expected_distance" in self._channel_names
-                            else "belief" if "belief" in self._channel_names else "paper")
+        self.observation = (
+            "belief_distance"
+            if "expected_distance" in self._channel_names
+            else "belief"
+            if "belief" in self._channel_names
+            else "paper"
+        )
         if self.observation != "paper":
             if "env_config" not in self.metadata:
                 raise ValueError(f"{self.path!r}: a belief policy's metadata must hold env_config, the plume model of its belief")
@@ -158,10 +171,18 @@ class OnnxPolicy:
         model = self.metadata_entry("env_config", dict)
         shape = np.shape(walls)
         if shape != (self.height, self.width):
-            raise ValueError(f"walls of shape {shape} do not fit policy {self.path!r}, trained on a {self.height} x {self.width} grid")
-        if model.get("wall_mode") == "fixed" and not other_world and not np.array_equal(np.asarray(walls) != 0, self._fixed_walls(model) != 0):
-            raise ValueError(f"policy {self.path!r} was trained on a fixed wall map that these walls are not; "
-                             "pass other_world=True to run it on another map on purpose")
+            raise ValueError(
+                f"walls of shape {shape} do not fit policy {self.path!r}, trained on a {self.height} x {self.width} grid"
+            )
+        if (
+            model.get("wall_mode") == "fixed"
+            and not other_world
+            and not np.array_equal(np.asarray(walls) != 0, self._fixed_walls(model) != 0)
+        ):
+            raise ValueError(
+                f"policy {self.path!r} was trained on a fixed wall map that these walls are not; "
+                "pass other_world=True to run it on another map on purpose"
+            )
         return BeliefTracker(model, walls, start, wind_angle)
 
     def _fixed_walls(self, model: dict) -> np.ndarray:
@@ -170,8 +191,10 @@ class OnnxPolicy:
         except (TypeError, ValueError):
             trained = np.zeros(0)
         if trained.shape != (self.height, self.width):
-            raise ValueError(f"{self.path!r}: metadata env_config's fixed_walls must be the {self.height} x {self.width} wall map "
-                             f"of a fixed-map policy, got {str(model.get('fixed_walls'))[:80]}")
+            raise ValueError(
+                f"{self.path!r}: metadata env_config's fixed_walls must be the {self.height} x {self.width} wall map "
+                f"of a fixed-map policy, got {str(model.get('fixed_walls'))[:80]}"
+            )
         return trained
 
     @property
@@ -213,9 +236,11 @@ class OnnxPolicy:
         batched = obs[None] if single else obs
         if batched.shape != self._obs.shape:
             expected = self._obs.shape
-            hint = {"belief": "; channel 4 of a belief policy is the posterior from belief_tracker()",
-                    "belief_distance": "; channels 4 and 5 of a belief_distance policy are the posterior and its "
-                                       "expected_distances() from belief_tracker()"}.get(self.observation, "")
+            hint = {
+                "belief": "; channel 4 of a belief policy is the posterior from belief_tracker()",
+                "belief_distance": "; channels 4 and 5 of a belief_distance policy are the posterior and its "
+                "expected_distances() from belief_tracker()",
+            }.get(self.observation, "")
             hint = hint if batched.ndim == 4 and batched.shape[1] < self.channels else ""
             raise ValueError(f"obs must have shape {expected} (or {expected[1:]} with batch 1), got {obs.shape}{hint}")
         # A sensor fault must never become a move: refuse it, naming where it is.
@@ -225,8 +250,10 @@ class OnnxPolicy:
             robot, channel, row, col = (int(i) for i in np.argwhere(broken)[0])
             value = float(batched[robot, channel, row, col])
             where = f"cell (row {row}, col {col})" + (f" of robot {robot}" if not single else "")
-            raise ValueError(f"obs channel {channel} ({self._channel_names[channel]}) holds {value!r} at {where}: "
-                             + ("a reading must be a finite count >= 0" if channel == self._reading_channel else "values must be finite"))
+            raise ValueError(
+                f"obs channel {channel} ({self._channel_names[channel]}) holds {value!r} at {where}: "
+                + ("a reading must be a finite count >= 0" if channel == self._reading_channel else "values must be finite")
+            )
         return batched, single
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:

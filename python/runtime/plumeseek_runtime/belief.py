@@ -19,7 +19,9 @@ import numpy as np
 
 PLUME_FIELDS = ("a_w", "a_d", "a_c", "a_r", "a_s")
 # Metres per cell, in which the plume's lengths are read; files from before it was recorded had 1 m.
+# The sizes the simulator takes (its MIN_CELL_M and MAX_CELL_M; a test keeps them equal).
 CELL_FIELD, CELL_DEFAULT = "cell_m", 1.0
+MIN_CELL_M, MAX_CELL_M = 1e-3, 1e3
 RULE_FIELDS = ("min_start_distance", "success_distance")
 MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))  # up, down, left, right
 # Up to this many cells, every expected reading is computed when the tracker starts (cells^2
@@ -118,7 +120,11 @@ class BeliefTracker:
         self.walls = checked_walls(walls)
         self.height, self.width = self.walls.shape
         self.start = self.free_cell("start", start)
-        if isinstance(wind_angle, bool) or not isinstance(wind_angle, (int, float, np.floating, np.integer)) or not math.isfinite(wind_angle):
+        if (
+            isinstance(wind_angle, bool)
+            or not isinstance(wind_angle, (int, float, np.floating, np.integer))
+            or not math.isfinite(wind_angle)
+        ):
             raise ValueError(f"wind_angle must be a finite number of radians, got {wind_angle!r}")
         self.a_w, self.a_d, self.a_c, self.a_r, self.a_s = (float(model[k]) for k in PLUME_FIELDS)
         self.success_distance = int(model["success_distance"])
@@ -132,8 +138,10 @@ class BeliefTracker:
         far = np.abs(self.rows - self.start[0]) + np.abs(self.cols - self.start[1]) >= int(model["min_start_distance"])
         prior = (self.region & far).astype(np.float64)
         if prior.sum() == 0:
-            raise ValueError(f"no candidate source: no free cell reachable from start {self.start} lies at distance "
-                             f">= min_start_distance {int(model['min_start_distance'])}")
+            raise ValueError(
+                f"no candidate source: no free cell reachable from start {self.start} lies at distance "
+                f">= min_start_distance {int(model['min_start_distance'])}"
+            )
         self.belief = prior / prior.sum()
         self.moves: np.ndarray | None = None  # moves between every pair of cells, on first use
         # Per cell the robot reads at, for every candidate source: lambda, its log, and 0 where the
@@ -176,8 +184,14 @@ class BeliefTracker:
         """The reading measured at `position` (a whole count >= 0): updates and returns the
         posterior. A reading every candidate finds impossible (it underflows) changes nothing."""
         row, col = self.free_cell("position", position)
-        if (isinstance(reading, bool) or not isinstance(reading, (int, float, np.integer, np.floating))
-                or not math.isfinite(reading) or reading < 0 or reading != math.floor(reading) or reading > MAX_READING):
+        if (
+            isinstance(reading, bool)
+            or not isinstance(reading, (int, float, np.integer, np.floating))
+            or not math.isfinite(reading)
+            or reading < 0
+            or reading != math.floor(reading)
+            or reading > MAX_READING
+        ):
             raise ValueError(f"reading must be a whole count in 0..{MAX_READING:g}, got {reading!r}")
         k = int(reading)
         lam, log_lam, outside = self.terms_at(row, col)
@@ -223,8 +237,9 @@ class BeliefTracker:
         flow, edge = possible.copy(), np.zeros_like(possible)
         if self.has_walls:
             pair_target, pair_source = np.nonzero(possible)
-            blocked = line_of_sight_blocked(self.walls, self.rows[pair_source], self.cols[pair_source],
-                                            t_rows[pair_target], t_cols[pair_target])
+            blocked = line_of_sight_blocked(
+                self.walls, self.rows[pair_source], self.cols[pair_source], t_rows[pair_target], t_cols[pair_target]
+            )
             shadow_target, shadow_source = pair_target[blocked], pair_source[blocked]
             flow[shadow_target, shadow_source] = False
             # A_o: no direct airflow, but a free neighbour of the target has it
@@ -233,8 +248,9 @@ class BeliefTracker:
                 free = (n_rows >= 0) & (n_rows < self.height) & (n_cols >= 0) & (n_cols < self.width)
                 free[free] = self.walls[n_rows[free], n_cols[free]] == 0
                 reached = np.zeros_like(free)
-                reached[free] = ~line_of_sight_blocked(self.walls, self.rows[shadow_source[free]], self.cols[shadow_source[free]],
-                                                       n_rows[free], n_cols[free])
+                reached[free] = ~line_of_sight_blocked(
+                    self.walls, self.rows[shadow_source[free]], self.cols[shadow_source[free]], n_rows[free], n_cols[free]
+                )
                 edge[shadow_target[reached], shadow_source[reached]] = True
         r_x = np.where(possible, 1.0 - self.a_c * x * x, 0.0)
         width = self.a_w + self.a_d * x
@@ -250,19 +266,27 @@ def check_model(model) -> dict:
     """The plume parameters (finite, a_c, a_r and a_s > 0, a_w and a_d >= 0) and the rules (whole
     numbers >= 0) a tracker reasons with, or a ValueError naming the field."""
     if not isinstance(model, dict):
-        raise ValueError(f"model must be a dict of the plume parameters and rules (a policy's env_config), got {type(model).__name__}")
+        raise ValueError(
+            f"model must be a dict of the plume parameters and rules (a policy's env_config), got {type(model).__name__}"
+        )
     missing = [k for k in PLUME_FIELDS + RULE_FIELDS if k not in model]
     if missing:
         raise ValueError(f"model lacks {missing}: give the plume parameters and rules of the policy's env_config")
     for key in PLUME_FIELDS:
         value = model[key]
         positive = key in ("a_c", "a_r", "a_s")  # a plume that releases nothing gives no reading to reason with
-        if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
-                or (value <= 0 if positive else value < 0)):
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not math.isfinite(value)
+            or (value <= 0 if positive else value < 0)
+        ):
             raise ValueError(f"model field {key} must be a finite number {'> 0' if positive else '>= 0'}, got {value!r}")
     cell_m = model.get(CELL_FIELD, CELL_DEFAULT)
-    if isinstance(cell_m, bool) or not isinstance(cell_m, (int, float)) or not math.isfinite(cell_m) or cell_m <= 0:
-        raise ValueError(f"model field {CELL_FIELD} must be a finite number > 0 (metres per cell), got {cell_m!r}")
+    if isinstance(cell_m, bool) or not isinstance(cell_m, (int, float)) or not MIN_CELL_M <= cell_m <= MAX_CELL_M:
+        raise ValueError(
+            f"model field {CELL_FIELD} must be a cell size in metres in {MIN_CELL_M:g}..{MAX_CELL_M:g}, got {cell_m!r}"
+        )
     for key in RULE_FIELDS:
         value = model[key]
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:

@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from plumeseek_runtime.belief import MOVES, bfs_distances, walking_distances
+
 # The trajectory channel's mark of the robot's cell (docs/deploy.md): 1.0 in the paper's
 # encoding; -n on the n-th visit with visit counts.
 CURRENT_CELL = {"paper": lambda trajectory: trajectory > 0.75, "visits": lambda trajectory: trajectory < -0.5}
@@ -21,7 +22,12 @@ WALLS_CHANNEL, BELIEF_CHANNEL = 3, 4  # of the observation (docs/deploy.md)
 
 def check_revisit_penalty(value) -> float:
     """A finite number >= 0, or a ValueError naming it."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value) or value < 0:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float, np.integer, np.floating))
+        or not math.isfinite(value)
+        or value < 0
+    ):
         raise ValueError(f"revisit_penalty must be a finite number >= 0, got {value!r}")
     return float(value)
 
@@ -32,7 +38,9 @@ def check_escape_visits(value, observation: str = "belief") -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
         raise ValueError(f"escape_visits must be a whole number >= 0 (0: never escape), got {value!r}")
     if value > 0 and observation == "paper":
-        raise ValueError(f"escape_visits {int(value)} needs a belief policy: a model-free policy observes no posterior to walk towards")
+        raise ValueError(
+            f"escape_visits {int(value)} needs a belief policy: a model-free policy observes no posterior to walk towards"
+        )
     return int(value)
 
 
@@ -60,7 +68,10 @@ class RevisitPenalty:
         self.visits = np.zeros((batch, cells + 1), np.int64)
         self.shape = (batch, height, width)
         rows, cols = np.divmod(np.arange(cells), width)
-        target_rows, target_cols = rows[:, None] + np.array([dr for dr, _ in MOVES]), cols[:, None] + np.array([dc for _, dc in MOVES])
+        target_rows, target_cols = (
+            rows[:, None] + np.array([dr for dr, _ in MOVES]),
+            cols[:, None] + np.array([dc for _, dc in MOVES]),
+        )
         inside = (target_rows >= 0) & (target_rows < height) & (target_cols >= 0) & (target_cols < width)
         self._neighbours = np.where(inside, target_rows * width + target_cols, cells)  # (cells, actions)
         self._robots = np.arange(batch)
@@ -90,17 +101,23 @@ class RevisitPenalty:
             return  # greedy: nothing to count
         batch, channels, height, width = obs.shape
         if self.shape != (batch, height, width):
-            raise ValueError(f"obs of shape {obs.shape} does not fit the revisit counts of {self.shape[0]} robots on a "
-                             f"{self.shape[1]} x {self.shape[2]} grid: call reset(batch) first")
+            raise ValueError(
+                f"obs of shape {obs.shape} does not fit the revisit counts of {self.shape[0]} robots on a "
+                f"{self.shape[1]} x {self.shape[2]} grid: call reset(batch) first"
+            )
         if self.escape_visits and channels <= BELIEF_CHANNEL:
-            raise ValueError(f"obs of shape {obs.shape} has no belief channel {BELIEF_CHANNEL}: escape_visits needs the posterior")
+            raise ValueError(
+                f"obs of shape {obs.shape} has no belief channel {BELIEF_CHANNEL}: escape_visits needs the posterior"
+            )
         marks = self._current_cell(obs[:, 0].reshape(batch, -1))
         robots, cells = np.nonzero(marks)
         if robots.size != batch or (batch > 1 and (robots != self._robots).any()):
             counts = marks.sum(axis=1)
             robot = int(np.flatnonzero(counts != 1)[0])
-            raise ValueError(f"obs channel 0 (trajectory) of robot {robot} marks {int(counts[robot])} cells as the robot's; "
-                             "the revisit rule needs exactly one")
+            raise ValueError(
+                f"obs channel 0 (trajectory) of robot {robot} marks {int(counts[robot])} cells as the robot's; "
+                "the revisit rule needs exactly one"
+            )
         here = self._robot_offsets + cells
         self._flat_visits[here] += 1
         self._visits_here = self._flat_visits[here]

@@ -1,6 +1,7 @@
 """
 plumeseek's C++ gas-plume simulator
 """
+
 # Hand-kept from pybind11-stubgen's output (pip install pybind11-stubgen; pybind11-stubgen
 # plumeseek._core); tests/python/test_core_stub.py checks it against the compiled module.
 from __future__ import annotations
@@ -8,7 +9,39 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['ACTIONS', 'CHANNELS', 'Env', 'EnvConfig', 'MAX_GRID_SIZE', 'MAX_STREAM_SEED', 'MIN_GRID_SIZE', 'NUM_ACTIONS', 'OBSERVATIONS', 'PRESETS', 'Policy', 'RANDOMIZABLE_FIELDS', 'ReadingSearcher', 'SITE_PRESETS', 'SourceBelief', 'TRAJECTORY_CURRENT', 'TRAJECTORY_ENCODINGS', 'TRAJECTORY_VISITED', 'VecEnv', 'bfs_distances', 'evaluate_baseline', 'greedy_move', 'make_policy', 'policy_names', 'policy_seed', 'seed_stream_of', 'segment_blocked', 'stream_episode_seed', 'train_episode_seed']
+
+__all__: list[str] = [
+    "ACTIONS",
+    "CHANNELS",
+    "Env",
+    "EnvConfig",
+    "MAX_GRID_SIZE",
+    "MAX_STREAM_SEED",
+    "MIN_GRID_SIZE",
+    "NUM_ACTIONS",
+    "OBSERVATIONS",
+    "PRESETS",
+    "Policy",
+    "RANDOMIZABLE_FIELDS",
+    "ReadingSearcher",
+    "SITE_PRESETS",
+    "SourceBelief",
+    "TRAJECTORY_CURRENT",
+    "TRAJECTORY_ENCODINGS",
+    "TRAJECTORY_VISITED",
+    "VecEnv",
+    "bfs_distances",
+    "evaluate_baseline",
+    "greedy_move",
+    "make_policy",
+    "policy_names",
+    "policy_seed",
+    "seed_stream_of",
+    "segment_blocked",
+    "stream_episode_seed",
+    "train_episode_seed",
+]
+
 class EnvConfig:
     __hash__: typing.ClassVar[None] = None
     a_c: float
@@ -47,62 +80,58 @@ class EnvConfig:
     wind_noise_deg: float
     wind_offset_deg: float
     @staticmethod
-    def from_dict(arg0: dict) -> EnvConfig:
-        ...
-    def at_size(self, height: typing.SupportsInt | typing.SupportsIndex, width: typing.SupportsInt | typing.SupportsIndex, cell_m: typing.SupportsFloat | typing.SupportsIndex) -> EnvConfig:
+    def from_dict(arg0: dict) -> EnvConfig: ...
+    def at_size(
+        self,
+        height: typing.SupportsInt | typing.SupportsIndex,
+        width: typing.SupportsInt | typing.SupportsIndex,
+        cell_m: typing.SupportsFloat | typing.SupportsIndex,
+    ) -> EnvConfig:
         """
         This world as a site of height x width cells of cell_m metres: the same plume in metres, random walls as often and as long, never cutting a free cell off, the start and success distances in metres, and an episode length in proportion to height + width.
         """
     @staticmethod
-    def preset(name: str) -> EnvConfig:
-        ...
+    def preset(name: str) -> EnvConfig: ...
     @staticmethod
-    def preset_names() -> list[str]:
-        ...
-    def __copy__(self) -> EnvConfig:
-        ...
-    def __deepcopy__(self, arg0: dict) -> EnvConfig:
-        ...
-    def __eq__(self, arg0: EnvConfig) -> bool:
-        ...
-    def __getstate__(self) -> dict:
-        ...
-    def __init__(self, **kwargs) -> None:
-        ...
-    def __repr__(self) -> str:
-        ...
-    def __setstate__(self, arg0: dict) -> None:
-        ...
-    def replace(self, **kwargs) -> EnvConfig:
-        ...
-    def to_dict(self) -> dict:
-        ...
-    def validate(self) -> None:
-        ...
+    def preset_names() -> list[str]: ...
+    def __copy__(self) -> EnvConfig: ...
+    def __deepcopy__(self, arg0: dict) -> EnvConfig: ...
+    def __eq__(self, arg0: EnvConfig) -> bool: ...
+    def __getstate__(self) -> dict: ...
+    def __init__(self, **kwargs) -> None: ...
+    def __repr__(self) -> str: ...
+    def __setstate__(self, arg0: dict) -> None: ...
+    def replace(self, **kwargs) -> EnvConfig: ...
+    def to_dict(self) -> dict: ...
+    def validate(self) -> None: ...
     @property
     def channels(self) -> int:
         """
         Observation channels: 4, 5 with observation='belief', 6 with 'belief_distance'.
         """
     @property
-    def obs_shape(self) -> tuple[int, int, int]:
-        ...
+    def obs_shape(self) -> tuple[int, int, int]: ...
     @property
     def perturbed(self) -> bool:
         """
         Whether the world differs from the plume model the searchers reason with (a wind or sensor perturbation).
         """
+
 class Env:
-    def __init__(self, config: EnvConfig, model: EnvConfig | None = None, randomize: dict[str, tuple[typing.SupportsFloat, typing.SupportsFloat]] | None = None) -> None:
+    def __init__(
+        self,
+        config: EnvConfig,
+        model: EnvConfig | None = None,
+        randomize: dict[str, tuple[typing.SupportsFloat, typing.SupportsFloat]] | None = None,
+    ) -> None:
         """
         model: the EnvConfig the belief channel and the teachers reason with (default: config as given). randomize: {field: (low, high)} drawn uniformly per episode from its seed (RANDOMIZABLE_FIELDS).
         """
-    def expected_reading(self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex) -> float:
-        ...
-    def expected_reading_field(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]:
-        ...
-    def reset(self, episode_seed: typing.Any) -> None:
-        ...
+    def expected_reading(
+        self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex
+    ) -> float: ...
+    def expected_reading_field(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]: ...
+    def reset(self, episode_seed: typing.Any) -> None: ...
     def source_distance(self) -> int:
         """
         BFS moves from the robot to the source (for shaping and analysis).
@@ -117,202 +146,227 @@ class Env:
         This episode's world (its randomized fields drawn).
         """
     @property
-    def done(self) -> bool:
-        ...
+    def done(self) -> bool: ...
     @property
-    def episode_seed(self) -> int:
-        ...
+    def episode_seed(self) -> int: ...
     @property
-    def last_reading(self) -> int:
-        ...
+    def last_reading(self) -> int: ...
     @property
-    def obs(self) -> numpy.ndarray:
-        ...
+    def obs(self) -> numpy.ndarray: ...
     @property
-    def position(self) -> tuple[int, int]:
-        ...
+    def position(self) -> tuple[int, int]: ...
     @property
-    def source(self) -> tuple[int, int]:
-        ...
+    def source(self) -> tuple[int, int]: ...
     @property
-    def start(self) -> tuple[int, int]:
-        ...
+    def start(self) -> tuple[int, int]: ...
     @property
-    def steps(self) -> int:
-        ...
+    def steps(self) -> int: ...
     @property
-    def walls(self) -> numpy.typing.NDArray[numpy.bool]:
-        ...
+    def walls(self) -> numpy.typing.NDArray[numpy.bool]: ...
     @property
     def measured_wind_angle(self) -> float:
         """
         The wind direction measured at the latest reading (the true one unless perturbed).
         """
     @property
-    def model(self) -> EnvConfig:
-        ...
+    def model(self) -> EnvConfig: ...
     @property
-    def randomize(self) -> dict:
-        ...
+    def randomize(self) -> dict: ...
     @property
-    def wind_angle(self) -> float:
-        ...
+    def wind_angle(self) -> float: ...
+
 class VecEnv:
-    def __init__(self, config: EnvConfig, num_envs: typing.SupportsInt | typing.SupportsIndex, seed: typing.Any = 0, stream: str = 'train', obs_buffer: typing.Any = None, track_distances: bool = False, model: EnvConfig | None = None, randomize: dict[str, tuple[typing.SupportsFloat, typing.SupportsFloat]] | None = None) -> None:
-        ...
-    def env(self, index: typing.SupportsInt | typing.SupportsIndex) -> Env:
-        ...
-    def episode_seed_of(self, env_index: typing.SupportsInt | typing.SupportsIndex, episode: typing.Any) -> int:
-        ...
-    def reset(self) -> None:
-        ...
+    def __init__(
+        self,
+        config: EnvConfig,
+        num_envs: typing.SupportsInt | typing.SupportsIndex,
+        seed: typing.Any = 0,
+        stream: str = "train",
+        obs_buffer: typing.Any = None,
+        track_distances: bool = False,
+        model: EnvConfig | None = None,
+        randomize: dict[str, tuple[typing.SupportsFloat, typing.SupportsFloat]] | None = None,
+    ) -> None: ...
+    def env(self, index: typing.SupportsInt | typing.SupportsIndex) -> Env: ...
+    def episode_seed_of(self, env_index: typing.SupportsInt | typing.SupportsIndex, episode: typing.Any) -> int: ...
+    def reset(self) -> None: ...
     def resume(self, episodes_started: typing.Any) -> None:
         """
         After a restart: with each env(i) reset to its episode episodes_started[i] - 1 and replayed, sets the episode counters and refreshes the per-env arrays.
         """
-    def step(self, actions: typing.Any) -> None:
-        ...
+    def step(self, actions: typing.Any) -> None: ...
     @property
-    def config(self) -> EnvConfig:
-        ...
+    def config(self) -> EnvConfig: ...
     @property
-    def distances(self) -> numpy.ndarray:
-        ...
+    def distances(self) -> numpy.ndarray: ...
     @property
-    def episode_seeds(self) -> numpy.ndarray:
-        ...
+    def episode_seeds(self) -> numpy.ndarray: ...
     @property
-    def episode_steps(self) -> numpy.ndarray:
-        ...
+    def episode_steps(self) -> numpy.ndarray: ...
     @property
-    def episodes_started(self) -> numpy.ndarray:
-        ...
+    def episodes_started(self) -> numpy.ndarray: ...
     @property
-    def final_obs(self) -> numpy.ndarray:
-        ...
+    def final_obs(self) -> numpy.ndarray: ...
     @property
-    def num_envs(self) -> int:
-        ...
+    def num_envs(self) -> int: ...
     @property
-    def obs(self) -> numpy.ndarray:
-        ...
+    def obs(self) -> numpy.ndarray: ...
     @property
-    def rewards(self) -> numpy.ndarray:
-        ...
+    def rewards(self) -> numpy.ndarray: ...
     @property
-    def randomize(self) -> dict:
-        ...
+    def randomize(self) -> dict: ...
     @property
-    def seed(self) -> int:
-        ...
+    def seed(self) -> int: ...
     @property
-    def step_distances(self) -> numpy.ndarray:
-        ...
+    def step_distances(self) -> numpy.ndarray: ...
     @property
-    def stream(self) -> str:
-        ...
+    def stream(self) -> str: ...
     @property
-    def success(self) -> numpy.ndarray:
-        ...
+    def success(self) -> numpy.ndarray: ...
     @property
-    def terminated(self) -> numpy.ndarray:
-        ...
+    def terminated(self) -> numpy.ndarray: ...
     @property
-    def truncated(self) -> numpy.ndarray:
-        ...
+    def truncated(self) -> numpy.ndarray: ...
+
 class Policy:
     """
     A C++ baseline searcher: begin_episode(env, seed) after env.reset, then act(env).
     """
-    def act(self, env: Env) -> int:
-        ...
-    def begin_episode(self, env: Env, seed: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
+    def act(self, env: Env) -> int: ...
+    def begin_episode(self, env: Env, seed: typing.SupportsInt | typing.SupportsIndex) -> None: ...
+
 class ReadingSearcher:
     """
     Infotaxis or space-aware infotaxis driven by a robot's own map, wind and readings.
     """
-    def __init__(self, name: str) -> None:
-        ...
-    def begin(self, config: EnvConfig, walls: typing.Any, start: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex], wind_angle: typing.SupportsFloat | typing.SupportsIndex, hypotheses: list[tuple[typing.SupportsFloat, typing.SupportsFloat, typing.SupportsFloat]] | None = None) -> None:
+    def __init__(self, name: str) -> None: ...
+    def begin(
+        self,
+        config: EnvConfig,
+        walls: typing.Any,
+        start: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex],
+        wind_angle: typing.SupportsFloat | typing.SupportsIndex,
+        hypotheses: list[tuple[typing.SupportsFloat, typing.SupportsFloat, typing.SupportsFloat]] | None = None,
+    ) -> None:
         """
         A new search from `start` on the map `walls` (H x W, 1 a wall) with the measured wind angle (radians).
         """
-    def entropy_bits(self) -> float:
-        ...
-    def next_move(self, position: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex], reading: typing.SupportsFloat | typing.SupportsIndex) -> int:
+    def entropy_bits(self) -> float: ...
+    def next_move(
+        self,
+        position: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex],
+        reading: typing.SupportsFloat | typing.SupportsIndex,
+    ) -> int:
         """
         The reading measured at `position`: the next move (0 up, 1 down, 2 left, 3 right).
         """
     @property
-    def posterior(self) -> numpy.typing.NDArray[numpy.float64]:
-        ...
+    def posterior(self) -> numpy.typing.NDArray[numpy.float64]: ...
+
 class SourceBelief:
     """
     The infotaxis posterior over source cells.
     """
-    def __init__(self) -> None:
-        ...
-    def entropy_bits(self) -> float:
-        ...
-    def lambda_at(self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
-        ...
-    def observe(self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex, reading: typing.SupportsInt | typing.SupportsIndex) -> None:
-        ...
-    def reset(self, env: Env, hypotheses: list[tuple[typing.SupportsFloat, typing.SupportsFloat, typing.SupportsFloat]] | None = None) -> None:
+    def __init__(self) -> None: ...
+    def entropy_bits(self) -> float: ...
+    def lambda_at(
+        self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex
+    ) -> numpy.typing.NDArray[numpy.float64]: ...
+    def observe(
+        self,
+        row: typing.SupportsInt | typing.SupportsIndex,
+        col: typing.SupportsInt | typing.SupportsIndex,
+        reading: typing.SupportsInt | typing.SupportsIndex,
+    ) -> None: ...
+    def reset(
+        self, env: Env, hypotheses: list[tuple[typing.SupportsFloat, typing.SupportsFloat, typing.SupportsFloat]] | None = None
+    ) -> None:
         """
         The prior at the env's start (at any step of its episode), with its true wind; hypotheses: as make_policy's.
         """
-    def score_move(self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex) -> dict:
-        ...
-    def set_probabilities(self, probabilities: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> None:
-        ...
+    def score_move(
+        self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex
+    ) -> dict: ...
+    def set_probabilities(self, probabilities: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> None: ...
     @property
-    def hypothesis_probabilities(self) -> list[float]:
-        ...
+    def hypothesis_probabilities(self) -> list[float]: ...
     @property
-    def probabilities(self) -> numpy.typing.NDArray[numpy.float64]:
-        ...
-def bfs_distances(walls: typing.Any, from_cell: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex]) -> numpy.typing.NDArray[numpy.int32]:
+    def probabilities(self) -> numpy.typing.NDArray[numpy.float64]: ...
+
+def bfs_distances(
+    walls: typing.Any, from_cell: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex]
+) -> numpy.typing.NDArray[numpy.int32]:
     """
     BFS distances in moves; -1 where unreachable.
     """
-def evaluate_baseline(name: str, config: EnvConfig, episode_seeds: typing.Any, greedy_random_ties: bool = False, model: EnvConfig | None = None, randomize: dict[str, tuple[typing.SupportsFloat, typing.SupportsFloat]] | None = None, hypotheses: list[tuple[typing.SupportsFloat, typing.SupportsFloat, typing.SupportsFloat]] | None = None) -> dict:
+
+def evaluate_baseline(
+    name: str,
+    config: EnvConfig,
+    episode_seeds: typing.Any,
+    greedy_random_ties: bool = False,
+    model: EnvConfig | None = None,
+    randomize: dict[str, tuple[typing.SupportsFloat, typing.SupportsFloat]] | None = None,
+    hypotheses: list[tuple[typing.SupportsFloat, typing.SupportsFloat, typing.SupportsFloat]] | None = None,
+) -> dict:
     """
     Plays one episode per seed with a C++ baseline; returns per-episode reward, steps, success, crashed. randomize: as Env's; hypotheses: as make_policy's.
     """
-def greedy_move(walls: typing.Any, position: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex], readings: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(4)"]) -> int:
+
+def greedy_move(
+    walls: typing.Any,
+    position: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex],
+    readings: typing.Annotated[collections.abc.Sequence[typing.SupportsFloat | typing.SupportsIndex], "FixedSize(4)"],
+) -> int:
     """
     The paper's greedy from a robot's readings at its free neighbours (readings[a]: the count at the cell move a leads to; ignored where that is a wall or off the map): the move to the highest, ties to the first.
     """
-def make_policy(name: str, greedy_random_ties: bool = False, model: EnvConfig | None = None, hypotheses: list[tuple[typing.SupportsFloat, typing.SupportsFloat, typing.SupportsFloat]] | None = None) -> Policy:
+
+def make_policy(
+    name: str,
+    greedy_random_ties: bool = False,
+    model: EnvConfig | None = None,
+    hypotheses: list[tuple[typing.SupportsFloat, typing.SupportsFloat, typing.SupportsFloat]] | None = None,
+) -> Policy:
     """
     A baseline; model: the EnvConfig the infotaxis searchers reason with (default: the Env's model); hypotheses: [(release_scale, wind_offset_deg, background), ...], a prior their belief marginalises over (default: the model as it is).
     """
-def policy_names() -> list[str]:
-    ...
-def policy_seed(episode_seed: typing.SupportsInt | typing.SupportsIndex) -> int:
-    ...
-def seed_stream_of(episode_seed: typing.SupportsInt | typing.SupportsIndex) -> str:
-    ...
-def segment_blocked(walls: typing.Any, a: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex], b: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex]) -> bool:
-    ...
-def stream_episode_seed(stream: str, seed: typing.Any, index: typing.Any) -> int:
-    ...
-def train_episode_seed(seed: typing.Any, env_index: typing.Any, episode: typing.Any) -> int:
-    ...
-ACTIONS: tuple[str, ...] = ('up', 'down', 'left', 'right')
+
+def policy_names() -> list[str]: ...
+def policy_seed(episode_seed: typing.SupportsInt | typing.SupportsIndex) -> int: ...
+def seed_stream_of(episode_seed: typing.SupportsInt | typing.SupportsIndex) -> str: ...
+def segment_blocked(
+    walls: typing.Any,
+    a: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex],
+    b: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex],
+) -> bool: ...
+def stream_episode_seed(stream: str, seed: typing.Any, index: typing.Any) -> int: ...
+def train_episode_seed(seed: typing.Any, env_index: typing.Any, episode: typing.Any) -> int: ...
+
+ACTIONS: tuple[str, ...] = ("up", "down", "left", "right")
 BUILD_INFO: str  # what this build was compiled with, e.g. "Eigen 3.4.0, GCC 12.2.0"
-CHANNELS: tuple[str, ...] = ('trajectory', 'reading', 'wind_turns', 'walls', 'belief', 'expected_distance')
+CHANNELS: tuple[str, ...] = ("trajectory", "reading", "wind_turns", "walls", "belief", "expected_distance")
+MAX_CELL_M: float = 1000.0
 MAX_GRID_SIZE: int = 128
 MAX_STREAM_SEED: int = 1073741823
+MIN_CELL_M: float = 0.001
 MIN_GRID_SIZE: int = 3
 NUM_ACTIONS: int = 4
-OBSERVATIONS: tuple[str, ...] = ('belief', 'belief_distance', 'paper')
-PRESETS: tuple[str, ...] = ('all_random', 'no_walls', 'fixed_start')
-SITE_PRESETS: tuple[str, ...] = ('room', 'hall', 'warehouse')
-RANDOMIZABLE_FIELDS: tuple[str, ...] = ('a_w', 'a_d', 'a_s', 'wind_offset_deg', 'wind_noise_deg', 'wind_drift_deg', 'sensor_background', 'sensor_gain', 'sensor_dropout')
+OBSERVATIONS: tuple[str, ...] = ("belief", "belief_distance", "paper")
+PRESETS: tuple[str, ...] = ("all_random", "no_walls", "fixed_start")
+SITE_PRESETS: tuple[str, ...] = ("room", "hall", "warehouse")
+RANDOMIZABLE_FIELDS: tuple[str, ...] = (
+    "a_w",
+    "a_d",
+    "a_s",
+    "wind_offset_deg",
+    "wind_noise_deg",
+    "wind_drift_deg",
+    "sensor_background",
+    "sensor_gain",
+    "sensor_dropout",
+)
 TRAJECTORY_CURRENT: float = 1.0
-TRAJECTORY_ENCODINGS: tuple[str, ...] = ('paper', 'visits')
+TRAJECTORY_ENCODINGS: tuple[str, ...] = ("paper", "visits")
 TRAJECTORY_VISITED: float = 0.5
 __version__: str  # the compiled library's version, pyproject.toml's

@@ -9,7 +9,16 @@ import sys
 import time
 
 from plumeseek._core import OBSERVATIONS, PRESETS, SITE_PRESETS
-from plumeseek.evaluation import BASELINES, ESCAPE_VISITS, MARGINAL, MARGINALISING, REVISIT_PENALTIES, evaluate, marginal_prior, play_one
+from plumeseek.evaluation import (
+    BASELINES,
+    ESCAPE_VISITS,
+    MARGINAL,
+    MARGINALISING,
+    REVISIT_PENALTIES,
+    evaluate,
+    marginal_prior,
+    play_one,
+)
 from plumeseek.reproduce import MAKE_RUN_UPDATES
 from plumeseek.robustness import add_prior_options, add_robustness_parser
 from plumeseek.stats import paired_difference
@@ -45,11 +54,24 @@ def add_randomize_option(parser: argparse.ArgumentParser, help: str) -> None:
 
 def add_world_options(parser: argparse.ArgumentParser, config_help: str, repeat: bool = False) -> None:
     """--config PRESET (repeatable where a command runs several), or --world FILE.toml; then --set."""
-    parser.add_argument("--config", choices=PRESETS + SITE_PRESETS, action="append" if repeat else "store", default=None, help=config_help)
-    parser.add_argument("--world", dest="world_file", metavar="FILE.toml", default=None,
-                        help="a world file: a preset and the fields it changes, walls as text or a ROS map (docs/worlds.md)")
-    parser.add_argument("--set", dest="sets", metavar="FIELD=VALUE", action="append", default=None,
-                        help="set one EnvConfig field of the world (repeatable), e.g. --set a_s=2.0")
+    parser.add_argument(
+        "--config", choices=PRESETS + SITE_PRESETS, action="append" if repeat else "store", default=None, help=config_help
+    )
+    parser.add_argument(
+        "--world",
+        dest="world_file",
+        metavar="FILE.toml",
+        default=None,
+        help="a world file: a preset and the fields it changes, walls as text or a ROS map (docs/worlds.md)",
+    )
+    parser.add_argument(
+        "--set",
+        dest="sets",
+        metavar="FIELD=VALUE",
+        action="append",
+        default=None,
+        help="set one EnvConfig field of the world (repeatable), e.g. --set a_s=2.0",
+    )
 
 
 def worlds_of(args: argparse.Namespace, default: tuple = ("all_random",)) -> list[World]:
@@ -86,10 +108,20 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.policy in MARGINALISING:
         hypotheses = marginal_prior(world.env_config(), ranges_of(args.prior, "--prior"), args.prior_points)
     elif args.prior is not None or args.prior_points is not None:
-        raise ValueError(f"--prior and --prior-points: only a {MARGINAL} searcher ({', '.join(MARGINALISING)}) takes a prior, not {args.policy!r}")
-    result = evaluate(args.policy, world, episodes=args.episodes, seed=args.seed, other_world=args.other_world,
-                      randomize=ranges_of(args.randomize), hypotheses=hypotheses, revisit_penalty=args.revisit_penalty,
-                      escape_visits=args.escape_visits)
+        raise ValueError(
+            f"--prior and --prior-points: only a {MARGINAL} searcher ({', '.join(MARGINALISING)}) takes a prior, not {args.policy!r}"
+        )
+    result = evaluate(
+        args.policy,
+        world,
+        episodes=args.episodes,
+        seed=args.seed,
+        other_world=args.other_world,
+        randomize=ranges_of(args.randomize),
+        hypotheses=hypotheses,
+        revisit_penalty=args.revisit_penalty,
+        escape_visits=args.escape_visits,
+    )
     if args.json:
         print(json.dumps(result.summary()))
         return 0
@@ -107,12 +139,18 @@ def cmd_compare(args: argparse.Namespace) -> int:
     results = {}
     for world in worlds:
         for policy in args.policies:
-            results[(policy, world.name)] = evaluate(policy, world, episodes=args.episodes, seed=args.seed,
-                                                     other_world=args.other_world)
+            results[(policy, world.name)] = evaluate(
+                policy, world, episodes=args.episodes, seed=args.seed, other_world=args.other_world
+            )
     # Each policy's steps against the reference's on the same episodes of its world.
-    paired = {} if args.paired_with is None else {
-        (policy, world): paired_difference(result.steps, results[(args.paired_with, world)].steps)
-        for (policy, world), result in results.items()}
+    paired = (
+        {}
+        if args.paired_with is None
+        else {
+            (policy, world): paired_difference(result.steps, results[(args.paired_with, world)].steps)
+            for (policy, world), result in results.items()
+        }
+    )
     if args.json:
         rows = []
         for key, result in results.items():
@@ -144,7 +182,9 @@ def add_train_settings(parser: argparse.ArgumentParser) -> None:
         if isinstance(default, bool):
             group.add_argument(flag, dest=f.name, action=argparse.BooleanOptionalAction, default=None, help=text)
         else:
-            group.add_argument(flag, dest=f.name, type=type(default), default=None, metavar=type(default).__name__.upper(), help=text)
+            group.add_argument(
+                flag, dest=f.name, type=type(default), default=None, metavar=type(default).__name__.upper(), help=text
+            )
 
 
 def setting_help(name: str) -> str:
@@ -157,16 +197,23 @@ def cmd_train(args: argparse.Namespace) -> int:
     from plumeseek.train import TrainConfig, load_run_config, preset_config, train, world_settings
 
     args.randomize = ranges_of(args.randomize)
-    overrides = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig)
-                 if f.name not in ("config", "preset", "world") and getattr(args, f.name, None) is not None}
+    overrides = {
+        f.name: getattr(args, f.name)
+        for f in dataclasses.fields(TrainConfig)
+        if f.name not in ("config", "preset", "world") and getattr(args, f.name, None) is not None
+    }
     if args.resume:
         budget = {"updates", "minutes"}  # a resumed run may be given a longer budget or another cap
-        changed = sorted(set(overrides) - budget) + [option for dest, option in
-                                                     (("config", "config"), ("preset", "preset"), ("world_file", "world"), ("sets", "set"))
-                                                     if getattr(args, dest) is not None]
+        changed = sorted(set(overrides) - budget) + [
+            option
+            for dest, option in (("config", "config"), ("preset", "preset"), ("world_file", "world"), ("sets", "set"))
+            if getattr(args, dest) is not None
+        ]
         if changed or args.out:
-            raise ValueError("--resume continues a run with its saved settings; only --updates and --minutes may change, got "
-                             + ", ".join("--" + n.replace("_", "-") for n in changed + (["out"] if args.out else [])))
+            raise ValueError(
+                "--resume continues a run with its saved settings; only --updates and --minutes may change, got "
+                + ", ".join("--" + n.replace("_", "-") for n in changed + (["out"] if args.out else []))
+            )
         cfg = load_run_config(args.resume)
         cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if k in budget})
         out = train(cfg, args.resume, resume=True, progress=not args.quiet)
@@ -191,16 +238,27 @@ def cmd_revisit_penalty(args: argparse.Namespace) -> int:
     from plumeseek.export import set_revisit_penalty
 
     if args.set is None and args.escape_visits is not None:
-        raise ValueError(f"--escape-visits {args.escape_visits} is recorded with --set PENALTY; to choose one, give --escape-candidates")
-    entries = set_revisit_penalty(args.policy, args.set, episodes=args.episodes, candidates=tuple(args.candidates),
-                                  escape_visits=args.escape_visits or 0,
-                                  escapes=None if args.escape_candidates is None else tuple(args.escape_candidates))
+        raise ValueError(
+            f"--escape-visits {args.escape_visits} is recorded with --set PENALTY; to choose one, give --escape-candidates"
+        )
+    entries = set_revisit_penalty(
+        args.policy,
+        args.set,
+        episodes=args.episodes,
+        candidates=tuple(args.candidates),
+        escape_visits=args.escape_visits or 0,
+        escapes=None if args.escape_candidates is None else tuple(args.escape_candidates),
+    )
     if "revisit_penalty_validation" in entries:
-        print(f"{'penalty':>8} {'escape':>7} {'return':>8} {'gain (s.e.)':>16} {'success %':>10} {'steps':>7}   ({args.episodes} validation episodes)")
+        print(
+            f"{'penalty':>8} {'escape':>7} {'return':>8} {'gain (s.e.)':>16} {'success %':>10} {'steps':>7}   ({args.episodes} validation episodes)"
+        )
         for row in json.loads(entries["revisit_penalty_validation"]):
             gain = f"{row['gain']:+.3f} ({row['gain_standard_error']:.3f})"
-            print(f"{row['revisit_penalty']:>8g} {row['escape_visits']:>7} {row['reward_mean']:>8.2f} {gain:>16} "
-                  f"{100 * row['success_rate']:>10.1f} {row['steps_mean']:>7.2f}")
+            print(
+                f"{row['revisit_penalty']:>8g} {row['escape_visits']:>7} {row['reward_mean']:>8.2f} {gain:>16} "
+                f"{100 * row['success_rate']:>10.1f} {row['steps_mean']:>7.2f}"
+            )
     line = f"wrote revisit_penalty {entries['revisit_penalty']} and escape_visits {entries['escape_visits']} into {args.policy}"
     if "test_results" in entries:
         test = json.loads(entries["test_results"])
@@ -231,9 +289,18 @@ def setting_pair(text: str) -> tuple[str, str]:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from plumeseek.reproduce import reproduce
 
-    reproduce(args.out, updates=args.updates, skip_training=args.skip_training, episodes=args.episodes,
-              seed=args.seed, configs=tuple(worlds_of(args, default=PRESETS)), ship_to=args.ship, models=args.models,
-              training_seeds=tuple(args.seeds), overrides=reproduce_overrides(args))
+    reproduce(
+        args.out,
+        updates=args.updates,
+        skip_training=args.skip_training,
+        episodes=args.episodes,
+        seed=args.seed,
+        configs=tuple(worlds_of(args, default=PRESETS)),
+        ship_to=args.ship,
+        models=args.models,
+        training_seeds=tuple(args.seeds),
+        overrides=reproduce_overrides(args),
+    )
     return 0
 
 
@@ -254,15 +321,25 @@ def versions() -> str:
 
     from plumeseek import __version__, _core
 
-    return "\n".join([f"plumeseek {__version__}", f"compiled core {_core.__version__} ({_core.BUILD_INFO})", f"torch {torch.__version__}",
-                      f"numpy {numpy.__version__}", f"onnxruntime {onnxruntime.__version__}", f"python {sys.version.split()[0]}"])
+    return "\n".join(
+        [
+            f"plumeseek {__version__}",
+            f"compiled core {_core.__version__} ({_core.BUILD_INFO})",
+            f"torch {torch.__version__}",
+            f"numpy {numpy.__version__}",
+            f"onnxruntime {onnxruntime.__version__}",
+            f"python {sys.version.split()[0]}",
+        ]
+    )
 
 
 class VersionAction(argparse.Action):
     """--version: imports torch only when asked."""
 
     def __init__(self, option_strings, dest, **kwargs):
-        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, help="print the versions of plumeseek and its libraries")
+        super().__init__(
+            option_strings, dest, nargs=0, default=argparse.SUPPRESS, help="print the versions of plumeseek and its libraries"
+        )
 
     def __call__(self, parser, namespace, values, option_string=None):
         print(versions())
@@ -270,7 +347,9 @@ class VersionAction(argparse.Action):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="plumeseek", description="Robotic gas source localization: simulator, baselines, learner.")
+    parser = argparse.ArgumentParser(
+        prog="plumeseek", description="Robotic gas source localization: simulator, baselines, learner."
+    )
     parser.add_argument("--version", action=VersionAction)
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -282,33 +361,59 @@ def build_parser() -> argparse.ArgumentParser:
     demo.set_defaults(run=cmd_demo)
 
     ev = sub.add_parser("evaluate", help="evaluate a policy on seeded test episodes")
-    ev.add_argument("--policy", required=True, help=f"a baseline ({', '.join(BASELINES + MARGINALISING)}) or a policy file (.pt, .onnx)")
+    ev.add_argument(
+        "--policy", required=True, help=f"a baseline ({', '.join(BASELINES + MARGINALISING)}) or a policy file (.pt, .onnx)"
+    )
     add_world_options(ev, "an environment preset (default: all_random)")
-    ev.add_argument("--other-world", action="store_true", help="evaluate a policy file on a wall map other than its own, on purpose")
+    ev.add_argument(
+        "--other-world", action="store_true", help="evaluate a policy file on a wall map other than its own, on purpose"
+    )
     ev.add_argument("--episodes", type=positive_int, default=1000)
     ev.add_argument("--seed", type=seed_int, default=0)
     add_randomize_option(ev, "play test episodes whose world fields are drawn per episode (domain randomization, docs/worlds.md)")
     add_prior_options(ev)
-    ev.add_argument("--revisit-penalty", type=float, default=None,
-                    help="a policy file's Q-value penalty per earlier visit of a move's cell (default: the file's own, an .onnx "
-                         "file's metadata or a .pt file's training setting; docs/deploy.md)")
-    ev.add_argument("--escape-visits", type=int, default=None,
-                    help="a belief policy walks towards its posterior at a cell it stands on for this many times (0: never; "
-                         "default: the file's own, an .onnx file's metadata, else 0; docs/deploy.md)")
+    ev.add_argument(
+        "--revisit-penalty",
+        type=float,
+        default=None,
+        help="a policy file's Q-value penalty per earlier visit of a move's cell (default: the file's own, an .onnx "
+        "file's metadata or a .pt file's training setting; docs/deploy.md)",
+    )
+    ev.add_argument(
+        "--escape-visits",
+        type=int,
+        default=None,
+        help="a belief policy walks towards its posterior at a cell it stands on for this many times (0: never; "
+        "default: the file's own, an .onnx file's metadata, else 0; docs/deploy.md)",
+    )
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(run=cmd_evaluate)
 
     cmp_ = sub.add_parser("compare", help="Tables II-IV for the baselines beside the paper's")
     add_world_options(cmp_, "repeatable; default: all three presets", repeat=True)
-    cmp_.add_argument("--other-world", action="store_true", help="evaluate policy files on wall maps other than their own, on purpose")
+    cmp_.add_argument(
+        "--other-world", action="store_true", help="evaluate policy files on wall maps other than their own, on purpose"
+    )
     cmp_.add_argument("--episodes", type=positive_int, default=1000)
     cmp_.add_argument("--seed", type=seed_int, default=0)
-    cmp_.add_argument("--policies", nargs="+", default=list(BASELINES), help=f"baselines ({', '.join(BASELINES + MARGINALISING)}) or policy files")
-    cmp_.add_argument("--paired-with", metavar="POLICY", default=None,
-                      help="one of --policies: also print every policy's steps minus its steps, paired episode by episode, "
-                           "with the standard error of the mean difference")
-    cmp_.add_argument("--json", action="store_true",
-                      help="print a JSON list, one object per policy and world (with --paired-with, each holds paired_with)")
+    cmp_.add_argument(
+        "--policies",
+        nargs="+",
+        default=list(BASELINES),
+        help=f"baselines ({', '.join(BASELINES + MARGINALISING)}) or policy files",
+    )
+    cmp_.add_argument(
+        "--paired-with",
+        metavar="POLICY",
+        default=None,
+        help="one of --policies: also print every policy's steps minus its steps, paired episode by episode, "
+        "with the standard error of the mean difference",
+    )
+    cmp_.add_argument(
+        "--json",
+        action="store_true",
+        help="print a JSON list, one object per policy and world (with --paired-with, each holds paired_with)",
+    )
     cmp_.set_defaults(run=cmd_compare)
 
     tr = sub.add_parser("train", help="train the CNN-LSTM deep recurrent Q-network")
@@ -331,30 +436,52 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--seed", type=seed_int, default=0, help="test seed")
     ex.set_defaults(run=cmd_export)
 
-    rv = sub.add_parser("revisit-penalty", help="choose a policy.onnx's revisit rule (penalty and escape) on validation episodes and record it in the file")
+    rv = sub.add_parser(
+        "revisit-penalty",
+        help="choose a policy.onnx's revisit rule (penalty and escape) on validation episodes and record it in the file",
+    )
     rv.add_argument("policy", help="an exported .onnx file (rewritten in place: its metadata only)")
     rv.add_argument("--set", type=float, default=None, metavar="PENALTY", help="record this penalty instead of choosing one")
     rv.add_argument("--episodes", type=positive_int, default=1000, help="validation episodes per candidate")
     rv.add_argument("--candidates", type=float, nargs="+", default=list(REVISIT_PENALTIES), help="the penalties tried")
-    rv.add_argument("--escape-visits", type=int, default=None, metavar="VISITS", help="with --set: record this escape too (default: 0, never)")
-    rv.add_argument("--escape-candidates", type=int, nargs="+", default=None,
-                    help=f"the escape_visits tried beside each penalty (default: {' '.join(map(str, ESCAPE_VISITS))} for a belief policy, "
-                         "0 for a model-free one)")
+    rv.add_argument(
+        "--escape-visits", type=int, default=None, metavar="VISITS", help="with --set: record this escape too (default: 0, never)"
+    )
+    rv.add_argument(
+        "--escape-candidates",
+        type=int,
+        nargs="+",
+        default=None,
+        help=f"the escape_visits tried beside each penalty (default: {' '.join(map(str, ESCAPE_VISITS))} for a belief policy, "
+        "0 for a model-free one)",
+    )
     rv.set_defaults(run=cmd_revisit_penalty)
 
     rp = sub.add_parser("reproduce", help="train, export and evaluate every configuration; write the paper's tables and figures")
     rp.add_argument("--out", default="runs/latest")
-    rp.add_argument("--updates", type=positive_int, default=MAKE_RUN_UPDATES, help="training budget per configuration, in gradient updates")
+    rp.add_argument(
+        "--updates", type=positive_int, default=MAKE_RUN_UPDATES, help="training budget per configuration, in gradient updates"
+    )
     rp.add_argument("--skip-training", action="store_true", help="use the shipped models/*/policy.onnx")
     rp.add_argument("--episodes", type=positive_int, default=1000, help="test episodes per configuration")
     rp.add_argument("--seed", type=seed_int, default=0, help="seed of the test episodes")
-    rp.add_argument("--seeds", type=seed_int, nargs="+", default=[0],
-                    help="training seeds per configuration (default: 0); the one best on validation is shipped")
+    rp.add_argument(
+        "--seeds",
+        type=seed_int,
+        nargs="+",
+        default=[0],
+        help="training seeds per configuration (default: 0); the one best on validation is shipped",
+    )
     add_world_options(rp, "repeatable; default: all three presets", repeat=True)
     rp.add_argument("--observation", choices=OBSERVATIONS, default=None, help=setting_help("observation") + " (default: paper)")
     add_randomize_option(rp, setting_help("randomize") + "; the test episodes stay the world's own")
-    rp.add_argument("--train-set", nargs="+", metavar="FIELD=VALUE", default=None,
-                    help="any other training setting of plumeseek train --help, for every configuration and seed (e.g. td_target=expected n_step=1)")
+    rp.add_argument(
+        "--train-set",
+        nargs="+",
+        metavar="FIELD=VALUE",
+        default=None,
+        help="any other training setting of plumeseek train --help, for every configuration and seed (e.g. td_target=expected n_step=1)",
+    )
     rp.add_argument("--models", default="models", help="where --skip-training finds the shipped policies")
     rp.add_argument("--ship", metavar="DIR", default=None, help="copy the trained policies and their cards into DIR (models/)")
     rp.set_defaults(run=cmd_reproduce)

@@ -53,8 +53,9 @@ def play_episode(policy, config: EnvConfig, episode_seed: int, other_world: bool
             readings.append(env.last_reading)
 
     outcome = play_one(env, choose, record)
-    return EpisodeTrace(env.walls, env.source, env.wind_angle, positions, readings, outcome.success, outcome.reward,
-                        env.expected_reading_field())
+    return EpisodeTrace(
+        env.walls, env.source, env.wind_angle, positions, readings, outcome.success, outcome.reward, env.expected_reading_field()
+    )
 
 
 def draw_episode(ax, trace: EpisodeTrace, upto: int | None = None, title: str | None = None) -> None:
@@ -69,12 +70,18 @@ def draw_episode(ax, trace: EpisodeTrace, upto: int | None = None, title: str | 
     rows = [p[0] for p in positions]
     cols = [p[1] for p in positions]
     ax.plot(cols, rows, "-", color="tab:blue", lw=1.5, alpha=0.7)
-    points = ax.scatter(cols, rows, c=readings, cmap="Purples", vmin=0, vmax=max(3, max(readings)), s=60, edgecolors="k", zorder=3)
+    points = ax.scatter(
+        cols, rows, c=readings, cmap="Purples", vmin=0, vmax=max(3, max(readings)), s=60, edgecolors="k", zorder=3
+    )
     ax.scatter([cols[0]], [rows[0]], marker="s", s=90, facecolors="none", edgecolors="tab:blue", lw=2, zorder=4, label="start")
     ax.scatter([trace.source[1]], [trace.source[0]], marker="*", s=220, color="red", edgecolors="k", zorder=5, label="source")
     dx, dy = np.cos(trace.wind_angle), -np.sin(trace.wind_angle)
-    ax.annotate("", xy=(width - 1.2 + 0.6 * dx, 0.8 + 0.6 * dy), xytext=(width - 1.2, 0.8),
-                arrowprops=dict(arrowstyle="->", color="tab:orange", lw=2))
+    ax.annotate(
+        "",
+        xy=(width - 1.2 + 0.6 * dx, 0.8 + 0.6 * dy),
+        xytext=(width - 1.2, 0.8),
+        arrowprops=dict(arrowstyle="->", color="tab:orange", lw=2),
+    )
     ax.text(width - 1.2, 1.9, "wind", color="tab:orange", ha="center", fontsize=8)
     ax.set_xticks(range(width))
     ax.set_yticks(range(height))
@@ -83,7 +90,7 @@ def draw_episode(ax, trace: EpisodeTrace, upto: int | None = None, title: str | 
     ax.set_xlabel("column")
     ax.set_ylabel("row")
     ax.grid(color="0.85", lw=0.5)
-    ax.set_title(title or ("found in %d steps" % (len(trace.positions) - 1) if trace.success else "not found"), fontsize=10)
+    ax.set_title(title or (f"found in {len(trace.positions) - 1} steps" if trace.success else "not found"), fontsize=10)
     return points
 
 
@@ -110,7 +117,12 @@ def save_episode(policy, world: World | str, seed: int, index: int, out: str | o
     images = []
     for t in frames:
         fig, ax = plt.subplots(figsize=(5, 5))
-        draw_episode(ax, trace, upto=t, title=f"{name} on {world.name}, test episode {index}\nstep {t} of {len(trace.positions) - 1}: {outcome}")
+        draw_episode(
+            ax,
+            trace,
+            upto=t,
+            title=f"{name} on {world.name}, test episode {index}\nstep {t} of {len(trace.positions) - 1}: {outcome}",
+        )
         fig.tight_layout()
         fig.canvas.draw()
         images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())

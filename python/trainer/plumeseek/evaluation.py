@@ -12,7 +12,8 @@ import math
 import os
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 import numpy as np
 
@@ -76,8 +77,12 @@ def marginal_prior(model: EnvConfig, ranges: dict | None = None, points: int | N
         axes[name] = [low + (high - low) * (i + 0.5) / points for i in range(points)]
     if model.a_s <= 0:
         raise ValueError(f"prior: the model's a_s must be > 0 to scale, got {model.a_s!r}")
-    return [(a_s / model.a_s, offset, background) for a_s in axes["a_s"] for offset in axes["wind_offset_deg"]
-            for background in axes["sensor_background"]]
+    return [
+        (a_s / model.a_s, offset, background)
+        for a_s in axes["a_s"]
+        for offset in axes["wind_offset_deg"]
+        for background in axes["sensor_background"]
+    ]
 
 
 def check_episodes(episodes: Any) -> None:
@@ -200,8 +205,19 @@ def evaluate(
     for name, value in (("revisit_penalty", revisit_penalty), ("escape_visits", escape_visits)):
         if value is not None and not is_file:
             raise ValueError(f"{name}: only a policy file (.pt, .onnx) takes a revisit rule, not {policy!r}")
-    name, outcome = _play(searcher, env_config, seeds, seed, stream, greedy_random_ties, other_world, model, randomize, hypotheses,
-                          (revisit_penalty, escape_visits))
+    name, outcome = _play(
+        searcher,
+        env_config,
+        seeds,
+        seed,
+        stream,
+        greedy_random_ties,
+        other_world,
+        model,
+        randomize,
+        hypotheses,
+        (revisit_penalty, escape_visits),
+    )
     name = policy if searcher is not policy else name
     elapsed = time.perf_counter() - started
     return EvaluationResult(
@@ -220,8 +236,13 @@ def evaluate(
     )
 
 
-def revisit_penalty_on_validation(policy: str | os.PathLike, config: EnvConfig, episodes: int = 1000,
-                                  candidates: tuple = REVISIT_PENALTIES, escapes: tuple | None = None) -> tuple[dict, list[dict]]:
+def revisit_penalty_on_validation(
+    policy: str | os.PathLike,
+    config: EnvConfig,
+    episodes: int = 1000,
+    candidates: tuple = REVISIT_PENALTIES,
+    escapes: tuple | None = None,
+) -> tuple[dict, list[dict]]:
     """The revisit rule a policy file decides with: its revisit_penalty (of `candidates`) and
     escape_visits (of `escapes`; None: ESCAPE_VISITS for a belief policy, else 0), chosen on
     `episodes` validation episodes of `config`, and every pair's validation result. Each pair's
@@ -239,7 +260,9 @@ def revisit_penalty_on_validation(policy: str | os.PathLike, config: EnvConfig, 
     if not escapes:
         raise ValueError("escapes: give at least one escape_visits")
     rules = [{"revisit_penalty": p, "escape_visits": e} for e in sorted(escapes) for p in sorted(float(p) for p in candidates)]
-    return choose_revisit_rule(rules, [evaluate(policy, config, episodes=episodes, seed=0, stream="validation", **rule) for rule in rules])
+    return choose_revisit_rule(
+        rules, [evaluate(policy, config, episodes=episodes, seed=0, stream="validation", **rule) for rule in rules]
+    )
 
 
 def choose_revisit_rule(rules: list[dict], results: list[EvaluationResult]) -> tuple[dict, list[dict]]:
@@ -251,12 +274,21 @@ def choose_revisit_rule(rules: list[dict], results: list[EvaluationResult]) -> t
     for rule, result in zip(rules, results):
         difference = result.rewards - base
         error = float(difference.std(ddof=1) / math.sqrt(episodes)) if episodes > 1 else math.inf
-        table.append({**rule, "episodes": episodes, "reward_mean": result.reward_mean,
-                      "success_rate": result.success_rate, "steps_mean": result.steps_mean,
-                      "gain": float(difference.mean()), "gain_standard_error": error})
+        table.append(
+            {
+                **rule,
+                "episodes": episodes,
+                "reward_mean": result.reward_mean,
+                "success_rate": result.success_rate,
+                "steps_mean": result.steps_mean,
+                "gain": float(difference.mean()),
+                "gain_standard_error": error,
+            }
+        )
     paying = [row for row in table[1:] if row["gain"] > SIGNIFICANT_GAIN * row["gain_standard_error"]]
-    best = (max(paying, key=lambda row: (row["reward_mean"], -row["revisit_penalty"], -row["escape_visits"]))
-            if paying else table[0])
+    best = (
+        max(paying, key=lambda row: (row["reward_mean"], -row["revisit_penalty"], -row["escape_visits"])) if paying else table[0]
+    )
     return {key: best[key] for key in ("revisit_penalty", "escape_visits")}, table
 
 
@@ -272,7 +304,9 @@ def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world, 
         from plumeseek.policy_files import load_policy, observed_by
 
         loaded = load_policy(path, config, other_world, *rule)
-        return os.path.basename(path), _play_batched(loaded, observed_by(loaded, config), seed, stream, len(seeds), model, randomize)
+        return os.path.basename(path), _play_batched(
+            loaded, observed_by(loaded, config), seed, stream, len(seeds), model, randomize
+        )
     if hasattr(policy, "reset") and hasattr(policy, "act"):
         return type(policy).__name__, _play_batched(policy, config, seed, stream, len(seeds), model, randomize)
     if callable(policy):
@@ -329,19 +363,31 @@ def play_first_episodes(envs: VecEnv, act: Callable[[np.ndarray, np.ndarray], np
     return out
 
 
-def _play_single(policy: Callable, config: EnvConfig, seeds: np.ndarray, model: EnvConfig | None = None,
-                 randomize: dict | None = None) -> dict:
+def _play_single(
+    policy: Callable, config: EnvConfig, seeds: np.ndarray, model: EnvConfig | None = None, randomize: dict | None = None
+) -> dict:
     env = Env(config, model=model, randomize=randomize)
     outcomes = []
     for i, episode_seed in enumerate(seeds):
         env.reset(int(episode_seed))
-        outcomes.append(play_one(env, lambda: _checked_action(policy(env.obs), f"at step {env.steps} of episode {i}")))
-    return {"reward": [o.reward for o in outcomes], "steps": [o.steps for o in outcomes],
-            "success": [o.success for o in outcomes], "crashed": [o.crashed for o in outcomes]}
+        outcomes.append(play_one(env, lambda i=i: _checked_action(policy(env.obs), f"at step {env.steps} of episode {i}")))
+    return {
+        "reward": [o.reward for o in outcomes],
+        "steps": [o.steps for o in outcomes],
+        "success": [o.success for o in outcomes],
+        "crashed": [o.crashed for o in outcomes],
+    }
 
 
-def _play_batched(policy, config: EnvConfig, seed: int, stream: str, episodes: int, model: EnvConfig | None = None,
-                  randomize: dict | None = None) -> dict:
+def _play_batched(
+    policy,
+    config: EnvConfig,
+    seed: int,
+    stream: str,
+    episodes: int,
+    model: EnvConfig | None = None,
+    randomize: dict | None = None,
+) -> dict:
     """All episodes side by side in one VecEnv: env i plays episode i of the stream (the belief
     channel, if observed, reasons with `model`)."""
     envs = VecEnv(config, episodes, seed, stream, model=model, randomize=randomize)
@@ -351,7 +397,9 @@ def _play_batched(policy, config: EnvConfig, seed: int, stream: str, episodes: i
     def act(obs: np.ndarray, active: np.ndarray) -> np.ndarray:
         actions = np.asarray(policy.act(obs))
         if actions.shape != (episodes,) or actions.dtype.kind not in "iu":
-            raise ValueError(f"policy.act returned {actions.dtype} array of shape {actions.shape}; expected integer actions of shape ({episodes},)")
+            raise ValueError(
+                f"policy.act returned {actions.dtype} array of shape {actions.shape}; expected integer actions of shape ({episodes},)"
+            )
         illegal = (actions < 0) | (actions >= NUM_ACTIONS)
         if illegal.any():
             raise ValueError(f"policy returned {int(actions[illegal][0])}; expected {ACTION_RANGE}")

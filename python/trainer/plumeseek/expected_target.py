@@ -55,7 +55,11 @@ class BeliefOutlook:
         expected_reward (N,) and next_cell (N,), the replay's OUTLOOK_ARRAYS."""
         cfg = self.config
         n = len(self.envs)
-        lam, expected_reward, next_cell = np.zeros((n, cfg.height * cfg.width), np.float32), np.zeros(n, np.float32), np.zeros(n, np.int64)
+        lam, expected_reward, next_cell = (
+            np.zeros((n, cfg.height * cfg.width), np.float32),
+            np.zeros(n, np.float32),
+            np.zeros(n, np.int64),
+        )
         for i, (env, model) in enumerate(zip(self.envs, self.models)):
             row, col = env.position
             dr, dc = MOVES[int(actions[i])]
@@ -72,7 +76,9 @@ class BeliefOutlook:
             found = float(belief[near].sum())
             there = float(np.where(near, 0.0, belief) @ bfs_distances(walls, (nrow, ncol)).ravel())
             going_on = cfg.reward_failure if env.steps + 1 >= cfg.episode_length else cfg.reward_step
-            expected_reward[i] = found * cfg.reward_success + (1.0 - found) * going_on + self.shaping * (here - self.gamma * there)
+            expected_reward[i] = (
+                found * cfg.reward_success + (1.0 - found) * going_on + self.shaping * (here - self.gamma * there)
+            )
             lam[i] = model.lambda_at(nrow, ncol).ravel()
             next_cell[i] = nrow * cfg.width + ncol
         return {"lam": lam, "expected_reward": expected_reward, "next_cell": next_cell}
@@ -112,7 +118,11 @@ def next_observations(obs: torch.Tensor, lam: torch.Tensor, next_cell: torch.Ten
     lam = lam.double()
     top = float(torch.where(rest > 0, lam, torch.zeros_like(lam)).max()) if n else 0.0
     readings = torch.arange(int(top + 6.0 * math.sqrt(top) + 6.0) + 1, device=obs.device, dtype=torch.float64)
-    log_pmf = readings[None, :, None] * lam.clamp_min(1e-300).log()[:, None, :] - lam[:, None, :] - torch.lgamma(readings + 1.0)[None, :, None]
+    log_pmf = (
+        readings[None, :, None] * lam.clamp_min(1e-300).log()[:, None, :]
+        - lam[:, None, :]
+        - torch.lgamma(readings + 1.0)[None, :, None]
+    )
     joint = rest[:, None, :] * log_pmf.exp()  # (N, K, cells): P(source s, reading k, not found)
     mass = joint.sum(2)
     move, k = torch.nonzero(mass > TAIL_MASS, as_tuple=True)
@@ -123,8 +133,9 @@ def next_observations(obs: torch.Tensor, lam: torch.Tensor, next_cell: torch.Ten
     return move, k, kept, joint[move, k] / mass[move, k].unsqueeze(1), going_on
 
 
-def expected_targets(online, target, obs: torch.Tensor, batch: dict, loss_steps: torch.Tensor, states, gamma: float,
-                     success_distance: int, device) -> torch.Tensor:
+def expected_targets(
+    online, target, obs: torch.Tensor, batch: dict, loss_steps: torch.Tensor, states, gamma: float, success_distance: int, device
+) -> torch.Tensor:
     """The expected TD target of every loss step (B, T). obs: (B, T, C, H, W); loss_steps: (B, T)
     bool; states: the online and target networks' LSTM states after every step, from unrolled."""
     (h_on, c_on), (h_tg, c_tg) = states
@@ -142,7 +153,11 @@ def expected_targets(online, target, obs: torch.Tensor, batch: dict, loss_steps:
         frames[:, READING].view(len(move), -1)[torch.arange(len(move), device=device), cell] = k.float()
         frames[:, BELIEF] = posterior.float().view_as(frames[:, BELIEF])
         planes = online.encode(frames)
-        legal = online.legal_actions(frames) if online.config.mask_illegal else torch.ones((len(move), 4), dtype=torch.bool, device=device)
+        legal = (
+            online.legal_actions(frames)
+            if online.config.mask_illegal
+            else torch.ones((len(move), 4), dtype=torch.bool, device=device)
+        )
 
         def q_next(net, h, c):
             state = (h[tt[move], :, bb[move]].transpose(0, 1).contiguous(), c[tt[move], :, bb[move]].transpose(0, 1).contiguous())

@@ -38,10 +38,14 @@ TRAJECTORY_TEXT = {
 }
 
 
-BELIEF_TEXT = ("belief: P(source at cell) from the readings so far, under env_config's plume model "
-               "(plumeseek_runtime.BeliefTracker computes it from the robot's map, start, wind and readings)")
-DISTANCE_TEXT = ("expected_distance: the belief's mean walking distance in moves from each cell to the source, "
-                 "around the walls; H x W where no walk reaches a candidate (BeliefTracker.expected_distances())")
+BELIEF_TEXT = (
+    "belief: P(source at cell) from the readings so far, under env_config's plume model "
+    "(plumeseek_runtime.BeliefTracker computes it from the robot's map, start, wind and readings)"
+)
+DISTANCE_TEXT = (
+    "expected_distance: the belief's mean walking distance in moves from each cell to the source, "
+    "around the walls; H x W where no walk reaches a candidate (BeliefTracker.expected_distances())"
+)
 OBSERVATION_TEXTS = {"paper": [], "belief": [BELIEF_TEXT], "belief_distance": [BELIEF_TEXT, DISTANCE_TEXT]}
 
 
@@ -82,20 +86,36 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation and LSTM batch notes
         torch.onnx.export(
-            _StepGraph(model), (obs, h, c), tmp, dynamo=False, opset_version=OPSET,
-            input_names=["obs", "h", "c"], output_names=["q", "h_out", "c_out"],
-            dynamic_axes={"obs": {0: "batch"}, "h": {1: "batch"}, "c": {1: "batch"},
-                          "q": {0: "batch"}, "h_out": {1: "batch"}, "c_out": {1: "batch"}},
+            _StepGraph(model),
+            (obs, h, c),
+            tmp,
+            dynamo=False,
+            opset_version=OPSET,
+            input_names=["obs", "h", "c"],
+            output_names=["q", "h_out", "c_out"],
+            dynamic_axes={
+                "obs": {0: "batch"},
+                "h": {1: "batch"},
+                "c": {1: "batch"},
+                "q": {0: "batch"},
+                "h_out": {1: "batch"},
+                "c_out": {1: "batch"},
+            },
         )
     graph = onnx.load(tmp)
     metadata = {
         "plumeseek_version": plumeseek.__version__,
         "grid_height": str(net.height),
         "grid_width": str(net.width),
-        "channels": json.dumps([TRAJECTORY_TEXT[net.trajectory],
-                                "reading: latest Poisson count at each visited cell (raw)",
-                                "wind: direction at each visited cell in turns (angle / 2 pi, counter-clockwise from +column)",
-                                "walls: 1 wall, 0 free"] + OBSERVATION_TEXTS[net.observation]),
+        "channels": json.dumps(
+            [
+                TRAJECTORY_TEXT[net.trajectory],
+                "reading: latest Poisson count at each visited cell (raw)",
+                "wind: direction at each visited cell in turns (angle / 2 pi, counter-clockwise from +column)",
+                "walls: 1 wall, 0 free",
+            ]
+            + OBSERVATION_TEXTS[net.observation]
+        ),
         "actions": json.dumps(["up (row - 1)", "down (row + 1)", "left (col - 1)", "right (col + 1)"]),
         "masked_q": "-inf" if net.mask_illegal else "none (no mask)",
         "state": json.dumps({"layers": net.lstm_layers, "hidden": net.lstm_hidden, "reset": "zeros at each episode start"}),
@@ -134,8 +154,14 @@ def write_metadata(graph: onnx.ModelProto, entries: dict, path: Path) -> None:
     onnx.save(graph, path)
 
 
-def set_revisit_penalty(path: str | os.PathLike, penalty: float | None = None, episodes: int = 1000,
-                        candidates: tuple = REVISIT_PENALTIES, escape_visits: int = 0, escapes: tuple | None = None) -> dict:
+def set_revisit_penalty(
+    path: str | os.PathLike,
+    penalty: float | None = None,
+    episodes: int = 1000,
+    candidates: tuple = REVISIT_PENALTIES,
+    escape_visits: int = 0,
+    escapes: tuple | None = None,
+) -> dict:
     """Writes a policy.onnx's revisit rule into its metadata: `penalty` and `escape_visits`, or
     (penalty None) the pair best on `episodes` validation episodes of `candidates` and `escapes`
     (revisit_penalty_on_validation, whose table goes into `revisit_penalty_validation`). The
@@ -155,13 +181,18 @@ def set_revisit_penalty(path: str | os.PathLike, penalty: float | None = None, e
         rule, table = revisit_penalty_on_validation(path, config, episodes, candidates, escapes)
         entries["revisit_penalty_validation"] = json.dumps(table)
     else:
-        rule = {"revisit_penalty": check_revisit_penalty(penalty), "escape_visits": check_escape_visits(escape_visits, policy.observation)}
+        rule = {
+            "revisit_penalty": check_revisit_penalty(penalty),
+            "escape_visits": check_escape_visits(escape_visits, policy.observation),
+        }
     entries.update({key: repr(value) for key, value in rule.items()})
     if "test_results" in metadata:
         recorded = recorded_test_results(policy)
         if any(recorded.get(key, 0) != value for key, value in rule.items()):
-            recorded = {**evaluate(path, config, episodes=recorded["episodes"], seed=recorded["seed"], **rule).summary(),
-                        "config": recorded.get("config")}
+            recorded = {
+                **evaluate(path, config, episodes=recorded["episodes"], seed=recorded["seed"], **rule).summary(),
+                "config": recorded.get("config"),
+            }
         entries["test_results"] = json.dumps({**recorded, **rule})
     tmp = path.with_suffix(".onnx.tmp")
     write_metadata(onnx.load(path), entries, tmp)
@@ -172,10 +203,15 @@ def set_revisit_penalty(path: str | os.PathLike, penalty: float | None = None, e
 def recorded_test_results(policy) -> dict:
     """The metadata test_results: the test episodes (a count >= 1) and seed they were played on."""
     recorded = policy.metadata_entry("test_results", dict)
-    if not (all(type(recorded.get(key)) is int for key in ("episodes", "seed"))
-            and recorded["episodes"] >= 1 and 0 <= recorded["seed"] <= plumeseek.MAX_STREAM_SEED):
-        raise ValueError(f"{policy.path!r}: metadata test_results must say the episodes (>= 1) and seed of the test, "
-                         f"got {policy.metadata['test_results'][:80]!r}")
+    if not (
+        all(type(recorded.get(key)) is int for key in ("episodes", "seed"))
+        and recorded["episodes"] >= 1
+        and 0 <= recorded["seed"] <= plumeseek.MAX_STREAM_SEED
+    ):
+        raise ValueError(
+            f"{policy.path!r}: metadata test_results must say the episodes (>= 1) and seed of the test, "
+            f"got {policy.metadata['test_results'][:80]!r}"
+        )
     return recorded
 
 
@@ -206,8 +242,12 @@ def verify_equivalence(model: DRQN, onnx_path: str | os.PathLike, payload: dict,
         finite = np.isfinite(q_torch)
         if (finite != np.isfinite(q_onnx)).any() or not np.array_equal(q_torch.argmax(1), q_onnx.argmax(1)):
             raise RuntimeError("ONNX export disagrees with PyTorch on a masked move or a chosen action")
-        worst = max(worst, float32_difference(q_torch[finite], q_onnx[finite]),
-                    float32_difference(h_next, h_onnx), float32_difference(c_next, c_onnx))
+        worst = max(
+            worst,
+            float32_difference(q_torch[finite], q_onnx[finite]),
+            float32_difference(h_next, h_onnx),
+            float32_difference(c_next, c_onnx),
+        )
         h, c = torch.from_numpy(h_next), torch.from_numpy(c_next)
         actions = np.zeros(episodes, np.int64)
         actions[active] = q_torch.argmax(1)

@@ -16,7 +16,15 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from plumeseek._core import MAX_GRID_SIZE, NUM_ACTIONS, OBSERVATIONS, EnvConfig, TRAJECTORY_CURRENT, TRAJECTORY_ENCODINGS, TRAJECTORY_VISITED
+from plumeseek._core import (
+    MAX_GRID_SIZE,
+    NUM_ACTIONS,
+    OBSERVATIONS,
+    EnvConfig,
+    TRAJECTORY_CURRENT,
+    TRAJECTORY_ENCODINGS,
+    TRAJECTORY_VISITED,
+)
 
 CONV_MODES = ("valid", "padded")
 TRAJECTORIES = TRAJECTORY_ENCODINGS  # the simulator's EnvConfig.trajectory
@@ -26,8 +34,15 @@ CURRENT_ABOVE = (TRAJECTORY_VISITED + TRAJECTORY_CURRENT) / 2
 MASKED_Q = -math.inf  # Q-value of a move into a wall or off the grid when masking is on
 # Each size's largest value: far past any network trained here, and small enough that a file
 # asking for more is refused before a layer is built.
-LARGEST = {"height": MAX_GRID_SIZE, "width": MAX_GRID_SIZE, "channels": 1024, "pool": MAX_GRID_SIZE, "lstm_hidden": 4096,
-           "lstm_layers": 16, "padded_features": 65536}
+LARGEST = {
+    "height": MAX_GRID_SIZE,
+    "width": MAX_GRID_SIZE,
+    "channels": 1024,
+    "pool": MAX_GRID_SIZE,
+    "lstm_hidden": 4096,
+    "lstm_layers": 16,
+    "padded_features": 65536,
+}
 
 
 @dataclass(frozen=True)
@@ -68,10 +83,14 @@ class NetworkConfig:
         if self.crop:
             h, w = self.ringed_size
             if 2 * self.crop + 1 > min(2 * h - 1, 2 * w - 1):
-                raise ValueError(f"NetworkConfig.crop {self.crop} keeps {2 * self.crop + 1} x {2 * self.crop + 1} cells, more than the "
-                                 f"{2 * h - 1} x {2 * w - 1} centred map; give crop <= {min(h, w) - 1}")
+                raise ValueError(
+                    f"NetworkConfig.crop {self.crop} keeps {2 * self.crop + 1} x {2 * self.crop + 1} cells, more than the "
+                    f"{2 * h - 1} x {2 * w - 1} centred map; give crop <= {min(h, w) - 1}"
+                )
         if self.conv == "valid" and self.pool != 1:
-            raise ValueError(f"NetworkConfig.pool needs conv='padded' (valid convolutions shrink the map themselves), got pool={self.pool}")
+            raise ValueError(
+                f"NetworkConfig.pool needs conv='padded' (valid convolutions shrink the map themselves), got pool={self.pool}"
+            )
         if self.conv == "valid":
             side = min(self.input_size)
             if side < 9:

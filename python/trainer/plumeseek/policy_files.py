@@ -32,7 +32,9 @@ class TorchPolicy:
             torch.set_num_threads(threads)
         self.model, self.device = model.eval(), torch.device(device)
         self.observation, self.channels = model.config.observation, model.config.obs_channels
-        self.revisits = RevisitPenalty(revisit_penalty, model.config.trajectory, check_escape_visits(escape_visits, self.observation))
+        self.revisits = RevisitPenalty(
+            revisit_penalty, model.config.trajectory, check_escape_visits(escape_visits, self.observation)
+        )
         self.reset(1)
 
     def reset(self, batch: int = 1) -> None:
@@ -41,7 +43,9 @@ class TorchPolicy:
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         if obs.ndim != 4 or obs.shape[1] != self.channels:
-            raise ValueError(f"obs must have shape (batch, {self.channels}, H, W) for this {self.observation}-observation policy, got {obs.shape}")
+            raise ValueError(
+                f"obs must have shape (batch, {self.channels}, H, W) for this {self.observation}-observation policy, got {obs.shape}"
+            )
         with torch.inference_mode():
             q, self.h, self.c = self.model.step(torch.tensor(obs, device=self.device), self.h, self.c)
         return q.cpu().numpy()
@@ -89,7 +93,9 @@ def load_policy_file(path: str | os.PathLike) -> tuple[DRQN, dict]:
         with torch.device("meta"):  # the shapes the weights must have, allocating nothing
             expected = DRQN(network).state_dict()
     except RuntimeError as error:  # sizes past what a tensor can hold
-        raise fields.invalid("network_config", f"describes a network that cannot be built ({str(error).splitlines()[0]})") from None
+        raise fields.invalid(
+            "network_config", f"describes a network that cannot be built ({str(error).splitlines()[0]})"
+        ) from None
     weights = fields.state_dict("state_dict", expected, "the network that field 'network_config' describes")
     model = DRQN(network)
     model.load_state_dict(weights)
@@ -118,8 +124,10 @@ def checked_env(fields: Fields, key: str, network: NetworkConfig) -> EnvConfig:
         raise ValueError(f"{fields.where}: {fields.name(key)}: {error}") from None
     for name in ("height", "width", "observation", "trajectory"):
         if getattr(env, name) != getattr(network, name):
-            raise ValueError(f"{fields.where}: {fields.name(key + '.' + name)} is {getattr(env, name)!r}, but the network's "
-                             f"network_config.{name} is {getattr(network, name)!r}")
+            raise ValueError(
+                f"{fields.where}: {fields.name(key + '.' + name)} is {getattr(env, name)!r}, but the network's "
+                f"network_config.{name} is {getattr(network, name)!r}"
+            )
     return env
 
 
@@ -153,8 +161,10 @@ def onnx_env_config(policy) -> EnvConfig:
     except ValueError as error:
         raise ValueError(f"{policy.path!r}: metadata env_config is not a valid world: {error}") from None
     if (env.height, env.width) != (policy.height, policy.width):
-        raise ValueError(f"{policy.path!r}: metadata env_config's grid {env.height} x {env.width} is not the graph's "
-                         f"{policy.height} x {policy.width}")
+        raise ValueError(
+            f"{policy.path!r}: metadata env_config's grid {env.height} x {env.width} is not the graph's "
+            f"{policy.height} x {policy.width}"
+        )
     return env
 
 
@@ -187,8 +197,13 @@ def observed_by(policy, config: EnvConfig) -> EnvConfig:
     return config if observation in (None, config.observation) else config.replace(observation=observation)
 
 
-def load_policy(path: str | os.PathLike, config: EnvConfig, other_world: bool = False, revisit_penalty: float | None = None,
-                escape_visits: int | None = None):
+def load_policy(
+    path: str | os.PathLike,
+    config: EnvConfig,
+    other_world: bool = False,
+    revisit_penalty: float | None = None,
+    escape_visits: int | None = None,
+):
     """A batch policy (reset(batch), act(obs)) for `config`, from a .pt or .onnx file; its
     `observation` says which observation it takes (observed_by). revisit_penalty, escape_visits:
     None takes the file's own: an .onnx file's metadata; a .pt file's training setting (0 unless
@@ -203,6 +218,9 @@ def load_policy(path: str | os.PathLike, config: EnvConfig, other_world: bool = 
     if path.endswith(".pt"):
         model, payload = load_policy_file(path)
         check_world(path, payload["env_config"], config, other_world)
-        return TorchPolicy(model, revisit_penalty=trained_revisit_penalty(payload) if revisit_penalty is None else revisit_penalty,
-                           escape_visits=0 if escape_visits is None else escape_visits)
+        return TorchPolicy(
+            model,
+            revisit_penalty=trained_revisit_penalty(payload) if revisit_penalty is None else revisit_penalty,
+            escape_visits=0 if escape_visits is None else escape_visits,
+        )
     raise ValueError(f"policy file {path!r} must end in .pt (PyTorch) or .onnx (ONNX Runtime)")

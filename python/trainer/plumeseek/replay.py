@@ -19,8 +19,16 @@ class EpisodeReplay:
 
     SLOT_ARRAYS = ("obs", "action", "teacher_action", "ret", "discount", "boot", "start", "end", "state", *OUTLOOK_ARRAYS)
 
-    def __init__(self, capacity: int, obs_shape: tuple, gamma: float, n_step: int, state_shape: tuple | None, rng: np.random.Generator,
-                 outlook: bool = False):
+    def __init__(
+        self,
+        capacity: int,
+        obs_shape: tuple,
+        gamma: float,
+        n_step: int,
+        state_shape: tuple | None,
+        rng: np.random.Generator,
+        outlook: bool = False,
+    ):
         self.capacity = capacity
         self.gamma, self.n_step, self.rng = gamma, n_step, rng
         self.obs = np.zeros((capacity, *obs_shape), np.float32)
@@ -42,8 +50,16 @@ class EpisodeReplay:
         self.filled = 0  # slots [0, filled) have been written at least once
         self.transitions = 0
 
-    def add(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminated: bool, states: np.ndarray | None = None,
-            teacher_actions: np.ndarray | None = None, outlook: dict | None = None) -> None:
+    def add(
+        self,
+        obs: np.ndarray,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        terminated: bool,
+        states: np.ndarray | None = None,
+        teacher_actions: np.ndarray | None = None,
+        outlook: dict | None = None,
+    ) -> None:
         """obs: (T + 1, ...) observations; actions, rewards, teacher_actions: (T,) (rewards
         already shaped); outlook: OUTLOOK_ARRAYS, (T, ...) each, when the replay keeps them."""
         length = len(obs)
@@ -76,7 +92,11 @@ class EpisodeReplay:
     def state_dict(self) -> dict:
         """The stored episodes, for a checkpoint: the slots written so far, as tensors that share
         the arrays' memory (torch.save writes tensors about 10 x faster than numpy arrays)."""
-        arrays = {name: torch.from_numpy(getattr(self, name)[: self.filled]) for name in self.SLOT_ARRAYS if getattr(self, name) is not None}
+        arrays = {
+            name: torch.from_numpy(getattr(self, name)[: self.filled])
+            for name in self.SLOT_ARRAYS
+            if getattr(self, name) is not None
+        }
         counts = {name: int(getattr(self, name)) for name in ("capacity", "position", "filled", "transitions")}
         return {**counts, **arrays}
 

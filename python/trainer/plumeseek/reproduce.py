@@ -92,10 +92,15 @@ def check_same_recipe(run: Path, cfg) -> None:
     observation=belief` and `--observation belief` train the same run)."""
     saved = read_json(run / "config.json", "train")
     wanted = dataclasses.asdict(cfg)
-    differing = [f"{k}={saved.get(k)!r} there, {wanted[k]!r} here" for k in sorted(wanted)
-                 if k not in HOST_SETTINGS + ("world",) and saved.get(k, wanted[k]) != wanted[k]]
+    differing = [
+        f"{k}={saved.get(k)!r} there, {wanted[k]!r} here"
+        for k in sorted(wanted)
+        if k not in HOST_SETTINGS + ("world",) and saved.get(k, wanted[k]) != wanted[k]
+    ]
     env = read_json(run / "config.json", "env")
-    differing += [f"env.{k}={env.get(k)!r} there, {v!r} here" for k, v in cfg.env_config().to_dict().items() if env.get(k, v) != v]
+    differing += [
+        f"env.{k}={env.get(k)!r} there, {v!r} here" for k, v in cfg.env_config().to_dict().items() if env.get(k, v) != v
+    ]
     if differing:
         raise ValueError(f"{run} holds a run with other settings ({', '.join(differing)}): remove it or choose another --out")
 
@@ -162,8 +167,10 @@ def evaluate_stage(world: World, folder: Path, policy_path: Path, episodes: int,
         results[LEARNER]["pytorch_success_rate"] = via_torch["success_rate"]
         results[LEARNER]["pytorch_onnx_same_successes"] = same
         if not same:
-            raise RuntimeError(f"{world.name}: PyTorch and ONNX Runtime disagree on the test episodes "
-                               f"({via_torch['success_rate']:.3f} against {results[LEARNER]['success_rate']:.3f})")
+            raise RuntimeError(
+                f"{world.name}: PyTorch and ONNX Runtime disagree on the test episodes "
+                f"({via_torch['success_rate']:.3f} against {results[LEARNER]['success_rate']:.3f})"
+            )
     oracle_steps = results["oracle"]["steps_mean"]
     for summary in results.values():
         summary["steps_per_oracle"] = summary["steps_mean"] / oracle_steps
@@ -178,8 +185,11 @@ def seeds_stage(world: World, folder: Path, trainings: dict[int, dict], chosen: 
     policies = [folder / f"seed{s}" / "policy.pt" for s in trainings]
     if path.exists() and all(up_to_date(path, p) for p in policies):
         recorded = read_json(path)
-        if ([entry["seed"] for entry in recorded["per_seed"]] == list(trainings) and recorded["test_episodes"] == episodes
-                and all("escape_visits" in entry for entry in recorded["per_seed"])):
+        if (
+            [entry["seed"] for entry in recorded["per_seed"]] == list(trainings)
+            and recorded["test_episodes"] == episodes
+            and all("escape_visits" in entry for entry in recorded["per_seed"])
+        ):
             return recorded
     per_seed = []
     for s, training in trainings.items():
@@ -187,15 +197,29 @@ def seeds_stage(world: World, folder: Path, trainings: dict[int, dict], chosen: 
         test = evaluate(policy, world, episodes=episodes, seed=seed, revisit_penalty=0.0)
         rule, _ = revisit_penalty_on_validation(policy, world.env_config(), episodes)
         penalised = test if not any(rule.values()) else evaluate(policy, world, episodes=episodes, seed=seed, **rule)
-        per_seed.append({"seed": s, "threads": training["config"]["threads"], "updates": training["counters"]["updates"],
-                         "validation": training["counters"]["best"], "success_rate": test.success_rate, "steps_mean": test.steps_mean,
-                         **rule, "with_revisit_penalty": {"success_rate": penalised.success_rate,
-                                                                             "steps_mean": penalised.steps_mean}})
-    entry = {"per_seed": per_seed, "chosen": chosen, "test_episodes": episodes, "test_seed": seed,
-             "success_rate": bootstrap([e["success_rate"] for e in per_seed]),
-             "steps_mean": bootstrap([e["steps_mean"] for e in per_seed]),
-             "with_revisit_penalty": {key: bootstrap([e["with_revisit_penalty"][key] for e in per_seed])
-                                      for key in ("success_rate", "steps_mean")}}
+        per_seed.append(
+            {
+                "seed": s,
+                "threads": training["config"]["threads"],
+                "updates": training["counters"]["updates"],
+                "validation": training["counters"]["best"],
+                "success_rate": test.success_rate,
+                "steps_mean": test.steps_mean,
+                **rule,
+                "with_revisit_penalty": {"success_rate": penalised.success_rate, "steps_mean": penalised.steps_mean},
+            }
+        )
+    entry = {
+        "per_seed": per_seed,
+        "chosen": chosen,
+        "test_episodes": episodes,
+        "test_seed": seed,
+        "success_rate": bootstrap([e["success_rate"] for e in per_seed]),
+        "steps_mean": bootstrap([e["steps_mean"] for e in per_seed]),
+        "with_revisit_penalty": {
+            key: bootstrap([e["with_revisit_penalty"][key] for e in per_seed]) for key in ("success_rate", "steps_mean")
+        },
+    }
     path.write_text(json.dumps(entry, indent=2) + "\n")
     return entry
 
@@ -211,17 +235,33 @@ def improvement(ours: dict, base: dict) -> dict:
 
 def training_entry(training: dict) -> dict:
     c = training["counters"]
-    return {"wall_seconds": c["wall_seconds"], "env_steps": c["env_steps"], "updates": c["updates"],
-            "episodes": c["episodes"], "best_validation": c["best"], "paper_target_first_met": c["first_target_met"],
-            # a reused run may have been trained apart, with its own checks and threads
-            "seed": training["config"]["seed"], "threads": training["config"]["threads"],
-            "eval_episodes": training["config"]["eval_episodes"], "randomize": training["config"].get("randomize", {})}
+    return {
+        "wall_seconds": c["wall_seconds"],
+        "env_steps": c["env_steps"],
+        "updates": c["updates"],
+        "episodes": c["episodes"],
+        "best_validation": c["best"],
+        "paper_target_first_met": c["first_target_met"],
+        # a reused run may have been trained apart, with its own checks and threads
+        "seed": training["config"]["seed"],
+        "threads": training["config"]["threads"],
+        "eval_episodes": training["config"]["eval_episodes"],
+        "randomize": training["config"].get("randomize", {}),
+    }
 
 
-def reproduce(out: str | os.PathLike = "runs/latest", updates: int = MAKE_RUN_UPDATES, skip_training: bool = False,
-              episodes: int = 1000, seed: int = 0, configs: tuple = CONFIGS, overrides: dict | None = None,
-              ship_to: str | os.PathLike | None = None, models: str | os.PathLike = MODELS_DIR,
-              training_seeds: tuple = (0,)) -> Path:
+def reproduce(
+    out: str | os.PathLike = "runs/latest",
+    updates: int = MAKE_RUN_UPDATES,
+    skip_training: bool = False,
+    episodes: int = 1000,
+    seed: int = 0,
+    configs: tuple = CONFIGS,
+    overrides: dict | None = None,
+    ship_to: str | os.PathLike | None = None,
+    models: str | os.PathLike = MODELS_DIR,
+    training_seeds: tuple = (0,),
+) -> Path:
     """configs: preset names or Worlds. Trains each on every training seed, ships the seed best
     on validation, and plays the test episodes of `seed` with it, every baseline and every seed."""
     if ship_to is not None and skip_training:
@@ -232,21 +272,33 @@ def reproduce(out: str | os.PathLike = "runs/latest", updates: int = MAKE_RUN_UP
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    report = {"machine": machine_description(), "episodes": episodes, "seed": seed, "skip_training": skip_training,
-              "updates_per_config": None if skip_training else updates,
-              "training_seeds": None if skip_training else list(training_seeds), "configs": {}}
+    report = {
+        "machine": machine_description(),
+        "episodes": episodes,
+        "seed": seed,
+        "skip_training": skip_training,
+        "updates_per_config": None if skip_training else updates,
+        "training_seeds": None if skip_training else list(training_seeds),
+        "configs": {},
+    }
     for world in worlds:
         name = path_name(world.name)
         folder = out / name
         folder.mkdir(exist_ok=True)
-        trainings = {} if skip_training else {s: train_stage(world, folder / f"seed{s}", updates, s, overrides or {})
-                                              for s in training_seeds}
+        trainings = (
+            {}
+            if skip_training
+            else {s: train_stage(world, folder / f"seed{s}", updates, s, overrides or {}) for s in training_seeds}
+        )
         chosen = chosen_seed(trainings) if trainings else None
         policy_path = export_stage(world, folder, chosen, episodes, seed, Path(models))
         torch_policy = None if chosen is None else folder / f"seed{chosen}" / "policy.pt"
         results = evaluate_stage(world, folder, policy_path, episodes, seed, torch_policy)
-        entry = {"world": world.to_dict(), "results": results,
-                 "improvement": {b: improvement(results[LEARNER], results[b]) for b in ("random", "greedy", "infotaxis")}}
+        entry = {
+            "world": world.to_dict(),
+            "results": results,
+            "improvement": {b: improvement(results[LEARNER], results[b]) for b in ("random", "greedy", "infotaxis")},
+        }
         if trainings:
             entry["training"] = [training_entry(t) for t in trainings.values()]
             entry["seeds"] = seeds_stage(world, folder, trainings, chosen, episodes, seed)
@@ -262,8 +314,13 @@ def reproduce(out: str | os.PathLike = "runs/latest", updates: int = MAKE_RUN_UP
         seeds_text = " ".join(str(s) for s in training_seeds)
         world_options = " ".join(f"--world {w.source}" if w.source else f"--config {w.name}" for w in worlds)
         settings = settings_options(overrides or {})
-        ship(out, Path(ship_to), f"plumeseek reproduce {world_options}{settings} --updates {updates} --seeds {seeds_text} "
-                                 f"--episodes {episodes} --seed {seed} --ship {ship_to}", settings)
+        ship(
+            out,
+            Path(ship_to),
+            f"plumeseek reproduce {world_options}{settings} --updates {updates} --seeds {seeds_text} "
+            f"--episodes {episodes} --seed {seed} --ship {ship_to}",
+            settings,
+        )
     log(f"done: {out / 'report.md'}")
     return out
 
@@ -272,7 +329,11 @@ def settings_options(overrides: dict) -> str:
     """Training settings as the reproduce options that give them: --observation, --randomize and
     --train-set for the others."""
     options = "".join(setting_option(k, v) for k, v in overrides.items() if k in ("observation", "randomize"))
-    others = [f"{k}={str(v).lower() if isinstance(v, bool) else v}" for k, v in overrides.items() if k not in ("observation", "randomize")]
+    others = [
+        f"{k}={str(v).lower() if isinstance(v, bool) else v}"
+        for k, v in overrides.items()
+        if k not in ("observation", "randomize")
+    ]
     return options + (" --train-set " + " ".join(others) if others else "")
 
 
@@ -293,8 +354,10 @@ def ship(out: Path, models: Path, command: str, settings: str = "") -> None:
         folder.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(out / name / "policy.onnx", folder / "policy.onnx")
         single = dict(report, configs={name: entry})
-        card = render_report(single).replace("# plumeseek reproduction of Kulbaka et al., Tables II-IV",
-                                             f"# Shipped policy: {CONFIG_TITLES.get(name, name)} (`{name}`)")
+        card = render_report(single).replace(
+            "# plumeseek reproduction of Kulbaka et al., Tables II-IV",
+            f"# Shipped policy: {CONFIG_TITLES.get(name, name)} (`{name}`)",
+        )
         world = World.from_dict(entry["world"])
         where = f"--world {world.source}" if world.source else f"--config {name}"
         (folder / "report.md").write_text(
@@ -302,7 +365,8 @@ def ship(out: Path, models: Path, command: str, settings: str = "") -> None:
             "A seed's weights are bit-identical only with the same thread count (the threads column above): "
             f"`plumeseek train {where}{settings} --updates U --seed S --threads T --out OUT/{name}/seedS` retrains one seed, "
             "and reproduce uses a finished run it finds there.\n\nEvaluate in one line:\n\n"
-            f"    plumeseek evaluate --policy models/{name}/policy.onnx {where}\n")
+            f"    plumeseek evaluate --policy models/{name}/policy.onnx {where}\n"
+        )
     log(f"shipped {', '.join(report['configs'])} into {models}")
 
 
@@ -318,11 +382,19 @@ def draw_fig1(out: Path, worlds: list[World], seed: int) -> None:
     world = worlds[0]
     fig, axes = plt.subplots(2, 2, figsize=(10, 10), constrained_layout=True)
     for k, ax in enumerate(axes.flat):
-        trace = play_episode(out / path_name(world.name) / "policy.onnx", world.env_config(), stream_episode_seed("test", seed, k))
-        points = draw_episode(ax, trace, title=f"test episode {k}: " + (f"found in {len(trace.positions) - 1} steps" if trace.success else "not found"))
+        trace = play_episode(
+            out / path_name(world.name) / "policy.onnx", world.env_config(), stream_episode_seed("test", seed, k)
+        )
+        points = draw_episode(
+            ax,
+            trace,
+            title=f"test episode {k}: " + (f"found in {len(trace.positions) - 1} steps" if trace.success else "not found"),
+        )
     fig.colorbar(points, ax=axes, shrink=0.6, label="measured gas count")
-    caption = (f"Learned policy on {title(world.name)} test episodes: walls black, source red star, start blue square, "
-               "path blue with dots shaded by the measured count, green the expected reading")
+    caption = (
+        f"Learned policy on {title(world.name)} test episodes: walls black, source red star, start blue square, "
+        "path blue with dots shaded by the measured count, green the expected reading"
+    )
     fig.suptitle("\n".join(textwrap.wrap(caption, 80)))  # one line would run past the figure's edges
     fig.savefig(out / "fig1_episodes.png", dpi=90)
     plt.close(fig)
@@ -374,19 +446,29 @@ def render_report(report: dict) -> str:
     rows = ("random", "greedy", LEARNER, "infotaxis", "space_aware_infotaxis", "oracle")
     label = {LEARNER: "DRQN, ONNX Runtime", "space_aware_infotaxis": "space-aware infotaxis"}
     columns = " | ".join(title(c) for c in configs)
-    lines = ["# plumeseek reproduction of Kulbaka et al., Tables II-IV", "",
-             f"Machine: {report['machine']}. {report['episodes']} seeded test episodes per configuration (seed {report['seed']}), "
-             "the same episodes for every policy. Paper numbers from the published tables (Kulbaka, Dutta, Bölöni, Kreidl, Roy). "
-             "Mean ± population standard deviation.", ""]
+    lines = [
+        "# plumeseek reproduction of Kulbaka et al., Tables II-IV",
+        "",
+        f"Machine: {report['machine']}. {report['episodes']} seeded test episodes per configuration (seed {report['seed']}), "
+        "the same episodes for every policy. Paper numbers from the published tables (Kulbaka, Dutta, Bölöni, Kreidl, Roy). "
+        "Mean ± population standard deviation.",
+        "",
+    ]
     if report["skip_training"]:
         lines += ["Policies: the shipped `models/*/policy.onnx` (no training in this run).", ""]
     else:
-        lines += [f"The DRQN rows are the policy of the training seed that scored best on the validation episodes "
-                  f"(of seeds {', '.join(map(str, report['training_seeds']))}; chosen before the test episodes are played); "
-                  "every seed's test numbers follow the tables.", ""]
+        lines += [
+            f"The DRQN rows are the policy of the training seed that scored best on the validation episodes "
+            f"(of seeds {', '.join(map(str, report['training_seeds']))}; chosen before the test episodes are played); "
+            "every seed's test numbers follow the tables.",
+            "",
+        ]
     penalties = ", ".join(f"{title(c)} {rule_text(report['configs'][c]['results'][LEARNER])}" for c in configs)
-    lines += [f"The DRQN rows decide with the policy file's revisit rule, chosen on validation episodes ({penalties}; "
-              "penalty 0 without an escape is greedy on the Q-values).", ""]
+    lines += [
+        f"The DRQN rows decide with the policy file's revisit rule, chosen on validation episodes ({penalties}; "
+        "penalty 0 without an escape is greedy on the Q-values).",
+        "",
+    ]
     for number, table_title, metric in TABLES:
         lines += [f"## Table {number}: {table_title}", "", f"| policy | {columns} |", "|---|" + "---|" * len(configs)]
         for key, name in (("random", "Random (paper)"), ("greedy", "Greedy (paper)"), ("drqn", "Ours (paper's DRQN)")):
@@ -396,47 +478,98 @@ def render_report(report: dict) -> str:
             lines.append(f"| {label.get(row, row)} (plumeseek) | " + " | ".join(cells) + " |")
         lines.append("")
     if not report["skip_training"]:
-        lines += ["## The learner across training seeds", "",
-                  "Each seed's kept `policy.pt` on the same test episodes; mean with a 95 % bootstrap interval across the seeds. "
-                  "Greedy on its Q-values, then with the revisit rule that seed scored best with on as many "
-                  "validation episodes (docs/deploy.md), as the shipped `policy.onnx` decides.", "",
-                  "| configuration | seeds | success % | steps | per seed: success % / steps (threads) | with the revisit rule: success % | steps | per seed: rule: success % / steps | shipped: seed (validation return) |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+        lines += [
+            "## The learner across training seeds",
+            "",
+            "Each seed's kept `policy.pt` on the same test episodes; mean with a 95 % bootstrap interval across the seeds. "
+            "Greedy on its Q-values, then with the revisit rule that seed scored best with on as many "
+            "validation episodes (docs/deploy.md), as the shipped `policy.onnx` decides.",
+            "",
+            "| configuration | seeds | success % | steps | per seed: success % / steps (threads) | with the revisit rule: success % | steps | per seed: rule: success % / steps | shipped: seed (validation return) |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
         for c in configs:
             seeds = report["configs"][c]["seeds"]
-            per_seed = ", ".join(f"{e['seed']}: {100 * e['success_rate']:.1f} / {e['steps_mean']:.1f} ({e['threads']})" for e in seeds["per_seed"])
+            per_seed = ", ".join(
+                f"{e['seed']}: {100 * e['success_rate']:.1f} / {e['steps_mean']:.1f} ({e['threads']})" for e in seeds["per_seed"]
+            )
             shipped = next(e for e in seeds["per_seed"] if e["seed"] == seeds["chosen"])
             penalised = seeds["with_revisit_penalty"]
-            per_seed_penalised = ", ".join(f"{rule_text(e)}: {100 * e['with_revisit_penalty']['success_rate']:.1f} / "
-                                           f"{e['with_revisit_penalty']['steps_mean']:.1f}" for e in seeds["per_seed"])
-            lines.append(f"| {title(c)} | {len(seeds['per_seed'])} | {interval_text(seeds['success_rate'], 100)} | "
-                         f"{interval_text(seeds['steps_mean'])} | {per_seed} | {interval_text(penalised['success_rate'], 100)} | "
-                         f"{interval_text(penalised['steps_mean'])} | {per_seed_penalised} | "
-                         f"{seeds['chosen']} ({shipped['validation']['reward_mean']:.2f}) |")
+            per_seed_penalised = ", ".join(
+                f"{rule_text(e)}: {100 * e['with_revisit_penalty']['success_rate']:.1f} / "
+                f"{e['with_revisit_penalty']['steps_mean']:.1f}"
+                for e in seeds["per_seed"]
+            )
+            lines.append(
+                f"| {title(c)} | {len(seeds['per_seed'])} | {interval_text(seeds['success_rate'], 100)} | "
+                f"{interval_text(seeds['steps_mean'])} | {per_seed} | {interval_text(penalised['success_rate'], 100)} | "
+                f"{interval_text(penalised['steps_mean'])} | {per_seed_penalised} | "
+                f"{seeds['chosen']} ({shipped['validation']['reward_mean']:.2f}) |"
+            )
         lines.append("")
-    lines += ["## Mean steps as a ratio to the oracle's (shortest path)", "", f"| policy | {columns} |", "|---|" + "---|" * len(configs)]
+    lines += [
+        "## Mean steps as a ratio to the oracle's (shortest path)",
+        "",
+        f"| policy | {columns} |",
+        "|---|" + "---|" * len(configs),
+    ]
     for row in rows:
-        lines.append(f"| {label.get(row, row)} | " + " | ".join(f"{report['configs'][c]['results'][row]['steps_per_oracle']:.2f}" for c in configs) + " |")
-    lines += ["", "## Improvement of the learner over the baselines (%, the paper's Fig. 5)", "",
-              "| configuration | over | reward | steps | success |", "|---|---|---|---|---|"]
+        lines.append(
+            f"| {label.get(row, row)} | "
+            + " | ".join(f"{report['configs'][c]['results'][row]['steps_per_oracle']:.2f}" for c in configs)
+            + " |"
+        )
+    lines += [
+        "",
+        "## Improvement of the learner over the baselines (%, the paper's Fig. 5)",
+        "",
+        "| configuration | over | reward | steps | success |",
+        "|---|---|---|---|---|",
+    ]
     for c in configs:
         for base, imp in report["configs"][c]["improvement"].items():
             lines.append(f"| {title(c)} | {base} | {imp['reward']:+.1f} | {imp['steps']:+.1f} | {imp['success']:+.1f} |")
     if not report["skip_training"]:
-        lines += ["", "## Training (fast preset)", "", "| configuration | training seed | threads | wall clock (min) | env steps | updates | episodes | kept policy's validation: success / steps (when; episodes per check) | paper's success first met on validation |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+        lines += [
+            "",
+            "## Training (fast preset)",
+            "",
+            "| configuration | training seed | threads | wall clock (min) | env steps | updates | episodes | kept policy's validation: success / steps (when; episodes per check) | paper's success first met on validation |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
         for c in configs:
             for t in report["configs"][c]["training"]:
                 met = t["paper_target_first_met"]
-                met_text = f"update {met['updates']:,} ({met['wall_seconds'] / 60:.1f} min here)" if met else (
-                    "not met" if c in CONFIG_TITLES else "no paper target")
-                lines.append(f"| {title(c)} | {t['seed']} | {t['threads']} | {t['wall_seconds'] / 60:.1f} | {t['env_steps']:,} | {t['updates']:,} | {t['episodes']:,} | "
-                             f"{kept_text(t['best_validation'], t['eval_episodes'])} | {met_text} |")
-        randomized = sorted({setting_option("randomize", t["randomize"]) for c in configs for t in report["configs"][c]["training"] if t.get("randomize")})
+                met_text = (
+                    f"update {met['updates']:,} ({met['wall_seconds'] / 60:.1f} min here)"
+                    if met
+                    else ("not met" if c in CONFIG_TITLES else "no paper target")
+                )
+                lines.append(
+                    f"| {title(c)} | {t['seed']} | {t['threads']} | {t['wall_seconds'] / 60:.1f} | {t['env_steps']:,} | {t['updates']:,} | {t['episodes']:,} | "
+                    f"{kept_text(t['best_validation'], t['eval_episodes'])} | {met_text} |"
+                )
+        randomized = sorted(
+            {
+                setting_option("randomize", t["randomize"])
+                for c in configs
+                for t in report["configs"][c]["training"]
+                if t.get("randomize")
+            }
+        )
         if randomized:
-            lines += ["", "Trained with domain randomization (" + "; ".join(r.strip() for r in randomized) + "): its training and validation "
-                      "episodes drew those world fields per episode, so the validation columns are on randomized worlds; the test "
-                      "episodes above are the configuration's own."]
-    lines += ["", "Figures: `fig1_episodes.png` (test episodes, the paper's Fig. 1), `fig4_training_*.png` (training curves of the "
-              "shipped seed, Fig. 4), `fig5_improvement.png` (Fig. 5).", ""]
+            lines += [
+                "",
+                "Trained with domain randomization ("
+                + "; ".join(r.strip() for r in randomized)
+                + "): its training and validation "
+                "episodes drew those world fields per episode, so the validation columns are on randomized worlds; the test "
+                "episodes above are the configuration's own.",
+            ]
+    lines += [
+        "",
+        "Figures: `fig1_episodes.png` (test episodes, the paper's Fig. 1), `fig4_training_*.png` (training curves of the "
+        "shipped seed, Fig. 4), `fig5_improvement.png` (Fig. 5).",
+        "",
+    ]
     return "\n".join(lines)

@@ -18,7 +18,16 @@ import os
 from pathlib import Path
 
 from plumeseek._core import PRESETS, EnvConfig
-from plumeseek.evaluation import BASELINES, DEFAULT_PRIOR, MARGINAL, MARGINALISING, PRIOR_POINTS, check_episodes, evaluate, marginal_prior
+from plumeseek.evaluation import (
+    BASELINES,
+    DEFAULT_PRIOR,
+    MARGINAL,
+    MARGINALISING,
+    PRIOR_POINTS,
+    check_episodes,
+    evaluate,
+    marginal_prior,
+)
 from plumeseek.run_directory import write_json
 from plumeseek.stats import bootstrap, interval_text
 from plumeseek.worlds import field_range, ranges_of
@@ -34,7 +43,13 @@ AXES = {
 }
 COMBINED = {
     "mild": {"release_rate": 2.0, "wind_offset_deg": 15.0, "sensor_background": 0.1, "sensor_dropout": 0.1},
-    "hard": {"release_rate": 0.5, "wind_offset_deg": 30.0, "wind_drift_deg": 5.0, "sensor_background": 0.25, "sensor_dropout": 0.2},
+    "hard": {
+        "release_rate": 0.5,
+        "wind_offset_deg": 30.0,
+        "wind_drift_deg": 5.0,
+        "sensor_background": 0.25,
+        "sensor_dropout": 0.2,
+    },
 }
 
 
@@ -47,8 +62,15 @@ def perturbed(model: EnvConfig, settings: dict) -> EnvConfig:
     return model.replace(**fields)
 
 
-def robustness(config: str, policies: list[str], episodes: int = 1000, seed: int = 0, out: str | os.PathLike = "runs/robustness",
-               prior: dict | None = None, prior_points: int = PRIOR_POINTS) -> dict:
+def robustness(
+    config: str,
+    policies: list[str],
+    episodes: int = 1000,
+    seed: int = 0,
+    out: str | os.PathLike = "runs/robustness",
+    prior: dict | None = None,
+    prior_points: int = PRIOR_POINTS,
+) -> dict:
     """prior, prior_points: the marginalising searchers' prior (marginal_prior; default DEFAULT_PRIOR)."""
     if config not in PRESETS:
         raise ValueError(f"config must be one of {', '.join(PRESETS)}, got {config!r}")
@@ -61,12 +83,16 @@ def robustness(config: str, policies: list[str], episodes: int = 1000, seed: int
         if os.path.isdir(policy):
             members = sorted(str(p) for p in Path(policy).glob("seed*/policy.pt"))
             if not members:
-                raise ValueError(f"policy folder {policy!r} holds no seed*/policy.pt (a folder of `plumeseek reproduce --seeds ...`)")
+                raise ValueError(
+                    f"policy folder {policy!r} holds no seed*/policy.pt (a folder of `plumeseek reproduce --seeds ...`)"
+                )
             groups[policy] = members
             expanded += members
         elif policy not in BASELINES + MARGINALISING and not os.path.isfile(policy):
-            raise ValueError(f"policy {policy!r} is neither a baseline ({', '.join(BASELINES + MARGINALISING)}), a policy file "
-                             "nor a folder of training seeds")
+            raise ValueError(
+                f"policy {policy!r} is neither a baseline ({', '.join(BASELINES + MARGINALISING)}), a policy file "
+                "nor a folder of training seeds"
+            )
         else:
             expanded.append(policy)
     policies = expanded
@@ -82,7 +108,14 @@ def robustness(config: str, policies: list[str], episodes: int = 1000, seed: int
     def play(world: EnvConfig) -> dict:
         results = {}
         for policy, name in zip(policies, names):
-            r = evaluate(policy, world, episodes=episodes, seed=seed, model=model, hypotheses=hypotheses if policy in MARGINALISING else None)
+            r = evaluate(
+                policy,
+                world,
+                episodes=episodes,
+                seed=seed,
+                model=model,
+                hypotheses=hypotheses if policy in MARGINALISING else None,
+            )
             results[name] = {"success_rate": r.success_rate, "steps_mean": r.steps_mean}
         return results
 
@@ -107,11 +140,17 @@ def robustness(config: str, policies: list[str], episodes: int = 1000, seed: int
 def seed_statistics(report: dict, members: list[str]) -> dict:
     """Training seeds of one recipe: per cell, and for each seed's worst cell over the grid, the
     mean and a 95 % bootstrap interval across the seeds."""
-    def across(cells: list[dict]) -> dict:
-        return {"success_rate": bootstrap([c["success_rate"] for c in cells]), "steps_mean": bootstrap([c["steps_mean"] for c in cells])}
 
-    axes = {axis: [across([data["results"][m][i] for m in members]) for i in range(len(data["values"]))]
-            for axis, data in report["axes"].items()}
+    def across(cells: list[dict]) -> dict:
+        return {
+            "success_rate": bootstrap([c["success_rate"] for c in cells]),
+            "steps_mean": bootstrap([c["steps_mean"] for c in cells]),
+        }
+
+    axes = {
+        axis: [across([data["results"][m][i] for m in members]) for i in range(len(data["values"]))]
+        for axis, data in report["axes"].items()
+    }
     combined = {label: across([c["results"][m] for m in members]) for label, c in report["combined"].items()}
     worst = [min(cell["success_rate"] for cell in grid_cells(report, m)) for m in members]
     return {"members": members, "axes": axes, "combined": combined, "worst_success_rate": bootstrap(worst)}
@@ -119,45 +158,96 @@ def seed_statistics(report: dict, members: list[str]) -> dict:
 
 def grid_cells(report: dict, name: str) -> list[dict]:
     """Every cell of the grid for one policy: each axis's, then each combined setting's."""
-    return [cell for data in report["axes"].values() for cell in data["results"][name]] + \
-           [c["results"][name] for c in report["combined"].values()]
+    return [cell for data in report["axes"].values() for cell in data["results"][name]] + [
+        c["results"][name] for c in report["combined"].values()
+    ]
 
 
 def render(report: dict) -> str:
-    lines = [f"# Robustness on {report['config']}: the world apart from the model", "",
-             f"{report['episodes']} seeded test episodes per cell (seed {report['seed']}), the same episodes for every policy; "
-             "the model-based searchers reason with the unperturbed configuration. Success % / mean steps.", ""]
+    lines = [
+        f"# Robustness on {report['config']}: the world apart from the model",
+        "",
+        f"{report['episodes']} seeded test episodes per cell (seed {report['seed']}), the same episodes for every policy; "
+        "the model-based searchers reason with the unperturbed configuration. Success % / mean steps.",
+        "",
+    ]
     if "prior" in report:
         prior = report["prior"]
-        lines += [f"The `{MARGINAL}` searchers marginalise over a uniform prior on " + ", ".join(f"{f} {lo:g} to {hi:g}" for f, (lo, hi) in prior["ranges"].items())
-                  + f" ({prior['points']} points each, {prior['hypotheses']} hypotheses).", ""]
+        lines += [
+            f"The `{MARGINAL}` searchers marginalise over a uniform prior on "
+            + ", ".join(f"{f} {lo:g} to {hi:g}" for f, (lo, hi) in prior["ranges"].items())
+            + f" ({prior['points']} points each, {prior['hypotheses']} hypotheses).",
+            "",
+        ]
     for axis, (_, values, fmt) in AXES.items():
         data = report["axes"][axis]
-        lines += [f"## {axis}", "", "| policy | " + " | ".join(fmt.format(v) for v in values) + " | worst success % |",
-                  "|---|" + "---|" * (len(values) + 1)]
+        lines += [
+            f"## {axis}",
+            "",
+            "| policy | " + " | ".join(fmt.format(v) for v in values) + " | worst success % |",
+            "|---|" + "---|" * (len(values) + 1),
+        ]
         for name in report["policies"]:
             cells = data["results"][name]
-            lines.append(f"| {name} | " + " | ".join(f"{100 * c['success_rate']:.1f} / {c['steps_mean']:.1f}" for c in cells)
-                         + f" | {100 * min(c['success_rate'] for c in cells):.1f} |")
+            lines.append(
+                f"| {name} | "
+                + " | ".join(f"{100 * c['success_rate']:.1f} / {c['steps_mean']:.1f}" for c in cells)
+                + f" | {100 * min(c['success_rate'] for c in cells):.1f} |"
+            )
         lines.append("")
-    lines += ["## Combined", "", "| policy | " + " | ".join(report["combined"]) + " |", "|---|" + "---|" * len(report["combined"])]
+    lines += [
+        "## Combined",
+        "",
+        "| policy | " + " | ".join(report["combined"]) + " |",
+        "|---|" + "---|" * len(report["combined"]),
+    ]
     for name in report["policies"]:
-        lines.append(f"| {name} | " + " | ".join(f"{100 * c['results'][name]['success_rate']:.1f} / {c['results'][name]['steps_mean']:.1f}"
-                                                 for c in report["combined"].values()) + " |")
-    lines += ["", "Combined settings: " + "; ".join(f"{label}: " + ", ".join(f"{k} {v:g}" for k, v in c["settings"].items())
-                                                   for label, c in report["combined"].items()), ""]
+        lines.append(
+            f"| {name} | "
+            + " | ".join(
+                f"{100 * c['results'][name]['success_rate']:.1f} / {c['results'][name]['steps_mean']:.1f}"
+                for c in report["combined"].values()
+            )
+            + " |"
+        )
+    lines += [
+        "",
+        "Combined settings: "
+        + "; ".join(
+            f"{label}: " + ", ".join(f"{k} {v:g}" for k, v in c["settings"].items()) for label, c in report["combined"].items()
+        ),
+        "",
+    ]
     for folder, group in report.get("groups", {}).items():
-        lines += [f"## {folder}: {len(group['members'])} training seeds as one recipe", "",
-                  "Mean success % [95 % bootstrap interval across the seeds] / mean steps; worst cell over the grid, per seed, "
-                  f"then averaged: {interval_text(group['worst_success_rate'], 100)} %.", "",
-                  "| axis | " + " | ".join(f"value {i + 1}" for i in range(max(len(d['values']) for d in report['axes'].values()))) + " |",
-                  "|---|" + "---|" * max(len(d["values"]) for d in report["axes"].values())]
+        lines += [
+            f"## {folder}: {len(group['members'])} training seeds as one recipe",
+            "",
+            "Mean success % [95 % bootstrap interval across the seeds] / mean steps; worst cell over the grid, per seed, "
+            f"then averaged: {interval_text(group['worst_success_rate'], 100)} %.",
+            "",
+            "| axis | "
+            + " | ".join(f"value {i + 1}" for i in range(max(len(d["values"]) for d in report["axes"].values())))
+            + " |",
+            "|---|" + "---|" * max(len(d["values"]) for d in report["axes"].values()),
+        ]
         for axis, (_, values, fmt) in AXES.items():
             cells = group["axes"][axis]
-            lines.append(f"| {axis} | " + " | ".join(f"{fmt.format(v)}: {interval_text(c['success_rate'], 100)} / {c['steps_mean']['mean']:.1f}"
-                                                    for v, c in zip(values, cells)) + " |")
-        lines.append("| combined | " + " | ".join(f"{label}: {interval_text(c['success_rate'], 100)} / {c['steps_mean']['mean']:.1f}"
-                                                   for label, c in group["combined"].items()) + " |")
+            lines.append(
+                f"| {axis} | "
+                + " | ".join(
+                    f"{fmt.format(v)}: {interval_text(c['success_rate'], 100)} / {c['steps_mean']['mean']:.1f}"
+                    for v, c in zip(values, cells)
+                )
+                + " |"
+            )
+        lines.append(
+            "| combined | "
+            + " | ".join(
+                f"{label}: {interval_text(c['success_rate'], 100)} / {c['steps_mean']['mean']:.1f}"
+                for label, c in group["combined"].items()
+            )
+            + " |"
+        )
         lines.append("")
     return "\n".join(lines)
 
@@ -171,7 +261,12 @@ def draw(report: dict, path: Path) -> None:
     fig, axes = plt.subplots(1, len(AXES), figsize=(4 * len(AXES), 3.8), sharey=True)
     for ax, (axis, (_, values, fmt)) in zip(axes, AXES.items()):
         for name in report["policies"]:
-            ax.plot(range(len(values)), [100 * c["success_rate"] for c in report["axes"][axis]["results"][name]], marker="o", label=name)
+            ax.plot(
+                range(len(values)),
+                [100 * c["success_rate"] for c in report["axes"][axis]["results"][name]],
+                marker="o",
+                label=name,
+            )
         ax.set_xticks(range(len(values)), [fmt.format(v) for v in values], fontsize=8)
         ax.set_title(axis)
         ax.grid(alpha=0.3)
@@ -185,19 +280,36 @@ def draw(report: dict, path: Path) -> None:
 
 def add_prior_options(parser: argparse.ArgumentParser) -> None:
     """--prior and --prior-points of the MARGINAL searchers (marginal_prior)."""
-    parser.add_argument("--prior", nargs="+", type=field_range, metavar="FIELD=LOW:HIGH", default=None,
-                        help=f"the {MARGINAL} searchers' uniform prior (a_s, wind_offset_deg, sensor_background; default: "
-                             + " ".join(f"{f}={lo:g}:{hi:g}" for f, (lo, hi) in DEFAULT_PRIOR.items()) + ")")
-    parser.add_argument("--prior-points", type=int, default=None, help=f"points per prior field (midpoints of equal bins; default: {PRIOR_POINTS})")
+    parser.add_argument(
+        "--prior",
+        nargs="+",
+        type=field_range,
+        metavar="FIELD=LOW:HIGH",
+        default=None,
+        help=f"the {MARGINAL} searchers' uniform prior (a_s, wind_offset_deg, sensor_background; default: "
+        + " ".join(f"{f}={lo:g}:{hi:g}" for f, (lo, hi) in DEFAULT_PRIOR.items())
+        + ")",
+    )
+    parser.add_argument(
+        "--prior-points",
+        type=int,
+        default=None,
+        help=f"points per prior field (midpoints of equal bins; default: {PRIOR_POINTS})",
+    )
 
 
 def add_robustness_parser(subparsers) -> None:
-    parser = subparsers.add_parser("robustness", help="every policy on worlds that differ from the model, axis by axis",
-                                   description=__doc__.split("\n\n")[0])
+    parser = subparsers.add_parser(
+        "robustness", help="every policy on worlds that differ from the model, axis by axis", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("--config", choices=PRESETS, default="all_random")
-    parser.add_argument("--policies", nargs="+", default=list(BASELINES),
-                        help=f"baselines ({', '.join(BASELINES + MARGINALISING)}), policy files (.pt, .onnx) or folders of "
-                             "training seeds (reproduce's OUT/CONFIG: every seed*/policy.pt, and their mean and 95 %% interval)")
+    parser.add_argument(
+        "--policies",
+        nargs="+",
+        default=list(BASELINES),
+        help=f"baselines ({', '.join(BASELINES + MARGINALISING)}), policy files (.pt, .onnx) or folders of "
+        "training seeds (reproduce's OUT/CONFIG: every seed*/policy.pt, and their mean and 95 %% interval)",
+    )
     add_prior_options(parser)
     parser.add_argument("--episodes", type=int, default=1000, help="test episodes per cell")
     parser.add_argument("--seed", type=int, default=0, help="seed of the test episodes")
@@ -206,8 +318,15 @@ def add_robustness_parser(subparsers) -> None:
 
 
 def cmd_robustness(args: argparse.Namespace) -> int:
-    report = robustness(args.config, args.policies, episodes=args.episodes, seed=args.seed, out=args.out,
-                        prior=ranges_of(args.prior, "--prior"), prior_points=PRIOR_POINTS if args.prior_points is None else args.prior_points)
+    report = robustness(
+        args.config,
+        args.policies,
+        episodes=args.episodes,
+        seed=args.seed,
+        out=args.out,
+        prior=ranges_of(args.prior, "--prior"),
+        prior_points=PRIOR_POINTS if args.prior_points is None else args.prior_points,
+    )
     print(render(report))
     print(f"wrote {Path(args.out) / 'robustness.json'}, robustness.md and robustness.png")
     return 0

@@ -57,8 +57,11 @@ class EpisodesInProgress:
         """For a checkpoint: the buffers (as tensors sharing their memory: torch.save writes them at
         once), and which episode each env is playing."""
         arrays = {name: torch.from_numpy(getattr(self, name)) for name in self.ARRAYS if getattr(self, name) is not None}
-        return {**arrays, "episodes_started": torch.from_numpy(envs.episodes_started.astype(np.int64)),
-                "current_obs": torch.from_numpy(np.array(envs.obs))}
+        return {
+            **arrays,
+            "episodes_started": torch.from_numpy(envs.episodes_started.astype(np.int64)),
+            "current_obs": torch.from_numpy(np.array(envs.obs)),
+        }
 
     def check_state(self, saved: Fields, actions: int) -> None:
         """Refuses a checkpoint's episodes in progress that do not fit these buffers, or whose
@@ -96,5 +99,7 @@ class EpisodesInProgress:
                 env.step(int(self.actions[i, t]))
         envs.resume(started)
         if not np.array_equal(np.asarray(envs.obs), saved["current_obs"].numpy()):
-            raise ValueError("the checkpoint's episodes in progress do not replay to the saved observations "
-                             "(was it written by another version of the simulator?)")
+            raise ValueError(
+                "the checkpoint's episodes in progress do not replay to the saved observations "
+                "(was it written by another version of the simulator?)"
+            )

@@ -12,7 +12,18 @@ from pathlib import Path
 
 import numpy as np
 
-METRIC_FIELDS = ("episode", "env_steps", "updates", "wall_seconds", "steps", "reward", "success", "epsilon", "loss", "updates_per_s")
+METRIC_FIELDS = (
+    "episode",
+    "env_steps",
+    "updates",
+    "wall_seconds",
+    "steps",
+    "reward",
+    "success",
+    "epsilon",
+    "loss",
+    "updates_per_s",
+)
 EVAL_FIELDS = ("episode", "env_steps", "updates", "wall_seconds", "success_rate", "steps_mean", "reward_mean")
 # The columns that depend on the host's speed; every other column is the same for the same seed.
 WALL_CLOCK_FIELDS = ("wall_seconds", "updates_per_s")
@@ -51,7 +62,9 @@ class RunDirectory:
         over_unfinished_start: the directory holds a start of this very run that was killed
         before its first checkpoint, whose files are replaced (the same seed gives the same run)."""
         if not over_unfinished_start and self.path.exists() and any(self.path.iterdir()):
-            raise ValueError(f"output directory {str(self.path)!r} already holds files (a different run?): choose another --out, or --resume it")
+            raise ValueError(
+                f"output directory {str(self.path)!r} already holds files (a different run?): choose another --out, or --resume it"
+            )
         self.path.mkdir(parents=True, exist_ok=True)
         for name in ("policy.pt", "summary.json"):
             self.file(name).unlink(missing_ok=True)
@@ -139,4 +152,3 @@ def plot_training_curves(run_dir: str | os.PathLike) -> Path:
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
-

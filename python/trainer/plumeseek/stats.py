@@ -44,5 +44,9 @@ def paired_difference(values: np.ndarray, reference: np.ndarray) -> dict:
     if values.ndim != 1 or values.shape != reference.shape or len(values) < 2:
         raise ValueError(f"need two equal 1-D samples of at least 2 pairs, got shapes {values.shape} and {reference.shape}")
     differences = values - reference
-    return {"mean": float(differences.mean()), "standard_error": float(differences.std(ddof=1) / np.sqrt(len(differences))),
-            "differ": int(np.count_nonzero(differences)), "pairs": len(differences)}
+    return {
+        "mean": float(differences.mean()),
+        "standard_error": float(differences.std(ddof=1) / np.sqrt(len(differences))),
+        "differ": int(np.count_nonzero(differences)),
+        "pairs": len(differences),
+    }

@@ -121,7 +121,9 @@ def check_overrides(overrides: dict) -> dict:
 
 def settings_text(settings: dict, separator: str = ", ") -> str:
     """name=value pairs, bools written as on the command line (true, false)."""
-    return separator.join(f"{name}={str(value).lower() if isinstance(value, bool) else value}" for name, value in settings.items())
+    return separator.join(
+        f"{name}={str(value).lower() if isinstance(value, bool) else value}" for name, value in settings.items()
+    )
 
 
 def trial_name(config: str, settings: dict, seed: int) -> str:
@@ -165,7 +167,9 @@ def build_grid(configs, seeds, settings: dict, updates: int, out: Path, cpus_per
         name = trial_name(world.name, combination, seed)
         chosen = {**world_settings(world), **fixed, **combination}
         try:
-            train_config = preset_config(chosen.pop("preset", "fast"), **chosen, seed=seed, updates=updates, threads=cpus_per_trial)
+            train_config = preset_config(
+                chosen.pop("preset", "fast"), **chosen, seed=seed, updates=updates, threads=cpus_per_trial
+            )
         except ValueError as error:
             raise ValueError(f"trial {name}: {error}") from None
         trials.append(Trial(name, world.name, combination, seed, train_config, out / "trials" / name))
@@ -175,7 +179,11 @@ def build_grid(configs, seeds, settings: dict, updates: int, out: Path, cpus_per
 def check_resources(cpus_per_trial, gpus_per_trial, episodes, test_seed) -> None:
     if isinstance(cpus_per_trial, bool) or not isinstance(cpus_per_trial, int) or cpus_per_trial < 1:
         raise ValueError(f"cpus_per_trial must be an integer >= 1 (the trial's torch threads), got {cpus_per_trial!r}")
-    if isinstance(gpus_per_trial, bool) or not isinstance(gpus_per_trial, (int, float)) or not (math.isfinite(gpus_per_trial) and gpus_per_trial >= 0):
+    if (
+        isinstance(gpus_per_trial, bool)
+        or not isinstance(gpus_per_trial, (int, float))
+        or not (math.isfinite(gpus_per_trial) and gpus_per_trial >= 0)
+    ):
         raise ValueError(f"gpus_per_trial must be a number >= 0, got {gpus_per_trial!r}")
     check_episodes(episodes)
     if isinstance(test_seed, bool) or not isinstance(test_seed, int) or not 0 <= test_seed <= plumeseek.MAX_STREAM_SEED:
@@ -253,12 +261,15 @@ def require_tune() -> None:
     try:
         import ray.tune  # noqa: F401
     except ImportError:
-        raise ValueError("plumeseek sweep runs its trials on Ray Tune, which is not installed: "
-                         "pip install 'plumeseek[sweep]' (from a checkout: pip install '.[sweep]')") from None
+        raise ValueError(
+            "plumeseek sweep runs its trials on Ray Tune, which is not installed: "
+            "pip install 'plumeseek[sweep]' (from a checkout: pip install '.[sweep]')"
+        ) from None
 
 
-def run_on_ray(trials: list[Trial], out: Path, address: str | None, cpus_per_trial: int, gpus_per_trial: float,
-               episodes: int, test_seed: int) -> dict[str, str]:
+def run_on_ray(
+    trials: list[Trial], out: Path, address: str | None, cpus_per_trial: int, gpus_per_trial: float, episodes: int, test_seed: int
+) -> dict[str, str]:
     """Runs the trials as one Tune experiment on a local Ray (address None) or a cluster's;
     returns the error of each trial that failed."""
     os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
@@ -278,7 +289,9 @@ def run_on_ray(trials: list[Trial], out: Path, address: str | None, cpus_per_tri
         check_fits(ray.nodes(), cpus_per_trial, gpus_per_trial)
         storage = out / "ray"
         experiment = f"run-{len(list(storage.glob('run-*'))) + 1:03d}"  # Tune's records of each time the sweep ran
-        trainable = tune.with_parameters(tune_trial, trials={trial.name: trial for trial in trials}, episodes=episodes, test_seed=test_seed)
+        trainable = tune.with_parameters(
+            tune_trial, trials={trial.name: trial for trial in trials}, episodes=episodes, test_seed=test_seed
+        )
         tuner = tune.Tuner(
             tune.with_resources(trainable, {"cpu": cpus_per_trial, "gpu": gpus_per_trial}),
             param_space={"name": tune.grid_search([trial.name for trial in trials])},
@@ -296,8 +309,10 @@ def check_fits(nodes: list[dict], cpus_per_trial: int, gpus_per_trial: float) ->
     resources = [node["Resources"] for node in nodes if node["Alive"]]
     if not any(r.get("CPU", 0) >= cpus_per_trial and r.get("GPU", 0) >= gpus_per_trial for r in resources):
         held = ", ".join(f"{r.get('CPU', 0):g} CPUs and {r.get('GPU', 0):g} GPUs" for r in resources)
-        raise ValueError(f"cpus_per_trial={cpus_per_trial}, gpus_per_trial={gpus_per_trial}: no node of this Ray cluster "
-                         f"has as many (its nodes have {held})")
+        raise ValueError(
+            f"cpus_per_trial={cpus_per_trial}, gpus_per_trial={gpus_per_trial}: no node of this Ray cluster "
+            f"has as many (its nodes have {held})"
+        )
 
 
 def describe_error(error: BaseException) -> str:
@@ -307,8 +322,17 @@ def describe_error(error: BaseException) -> str:
 
 # --------------------------------------------------------------------------- the summary
 def trial_entry(trial: Trial, error: str | None) -> dict:
-    entry = {"name": trial.name, "config": trial.config, "settings": trial.settings, "seed": trial.seed,
-             "updates": None, "success_rate": None, "steps_mean": None, "run_dir": str(trial.run_dir), "error": error}
+    entry = {
+        "name": trial.name,
+        "config": trial.config,
+        "settings": trial.settings,
+        "seed": trial.seed,
+        "updates": None,
+        "success_rate": None,
+        "steps_mean": None,
+        "run_dir": str(trial.run_dir),
+        "error": error,
+    }
     if trial.finished:
         test = read_json(trial.run_dir / TEST_FILE)
         entry.update(updates=test["updates"], success_rate=test["success_rate"], steps_mean=test["steps_mean"], error=None)
@@ -331,11 +355,16 @@ def aggregate(trials: list[dict]) -> list[dict]:
     rows = []
     for (config, _), members in group_trials(trials).items():
         done = [trial for trial in members if trial["error"] is None]
-        rows.append({
-            "config": config, "settings": members[0]["settings"], "seeds": len(done), "failed": len(members) - len(done),
-            "success_rate": bootstrap([trial["success_rate"] for trial in done]),
-            "steps_mean": bootstrap([trial["steps_mean"] for trial in done]),
-        })
+        rows.append(
+            {
+                "config": config,
+                "settings": members[0]["settings"],
+                "seeds": len(done),
+                "failed": len(members) - len(done),
+                "success_rate": bootstrap([trial["success_rate"] for trial in done]),
+                "steps_mean": bootstrap([trial["steps_mean"] for trial in done]),
+            }
+        )
     return rows
 
 
@@ -353,8 +382,10 @@ def summary_markdown(summary: dict) -> str:
         "|---|---|---|---|---|---|",
     ]
     for row in summary["aggregate"]:
-        lines.append(f"| {row['config']} | {settings_text(row['settings']) or '(preset)'} | {row['seeds']} | {row['failed']} | "
-                     f"{interval_text(row['success_rate'], 100)} | {interval_text(row['steps_mean'])} |")
+        lines.append(
+            f"| {row['config']} | {settings_text(row['settings']) or '(preset)'} | {row['seeds']} | {row['failed']} | "
+            f"{interval_text(row['success_rate'], 100)} | {interval_text(row['steps_mean'])} |"
+        )
     lines += ["", "## Trials", "", "| trial | seed | updates | success % | steps | error |", "|---|---|---|---|---|---|"]
     for trial in summary["trials"]:
         if trial["error"] is None:
@@ -384,7 +415,7 @@ def plot_curves(path: Path, trials: list[dict]) -> None:
     columns = min(3, len(groups))
     rows = math.ceil(len(groups) / columns)
     fig, axes = plt.subplots(rows, columns, figsize=(5 * columns, 3.8 * rows), squeeze=False)
-    for ax in axes.flat[len(groups):]:
+    for ax in axes.flat[len(groups) :]:
         ax.set_visible(False)
     for ax, members in zip(axes.flat, groups):
         curves = [(trial["seed"], *read_validation(Path(trial["run_dir"]))) for trial in members if trial["error"] is None]
@@ -408,8 +439,19 @@ def plot_curves(path: Path, trials: list[dict]) -> None:
 
 
 # --------------------------------------------------------------------------- the sweep
-def sweep(configs, seeds, settings: dict[str, list], updates: int, out, address: str | None = None, cpus_per_trial: int = 1,
-          gpus_per_trial: float = 0, episodes: int = 1000, test_seed: int = 0, overrides: dict | None = None) -> dict:
+def sweep(
+    configs,
+    seeds,
+    settings: dict[str, list],
+    updates: int,
+    out,
+    address: str | None = None,
+    cpus_per_trial: int = 1,
+    gpus_per_trial: float = 0,
+    episodes: int = 1000,
+    test_seed: int = 0,
+    overrides: dict | None = None,
+) -> dict:
     """Trains and tests every trial not finished yet in `out`, then writes summary.json (also
     returned), summary.md and curves.png there. settings: field -> values to sweep (strings are
     parsed as the field's type); overrides: field -> one value for every trial."""
@@ -419,8 +461,18 @@ def sweep(configs, seeds, settings: dict[str, list], updates: int, out, address:
     fixed = check_overrides(overrides or {})
     trials = build_grid(list(configs), list(seeds), settings, updates, out, cpus_per_trial, fixed)
     check_address(address)
-    shared = json.loads(json.dumps({"updates": updates, "overrides": fixed, "cpus_per_trial": cpus_per_trial,
-                                    "gpus_per_trial": gpus_per_trial, "episodes": episodes, "test_seed": test_seed}))
+    shared = json.loads(
+        json.dumps(
+            {
+                "updates": updates,
+                "overrides": fixed,
+                "cpus_per_trial": cpus_per_trial,
+                "gpus_per_trial": gpus_per_trial,
+                "episodes": episodes,
+                "test_seed": test_seed,
+            }
+        )
+    )
     claim_directory(out, shared)
     pending = [trial for trial in trials if not trial.finished]
     errors = run_on_ray(pending, out, address, cpus_per_trial, gpus_per_trial, episodes, test_seed) if pending else {}
@@ -446,20 +498,42 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     from plumeseek._core import PRESETS, SITE_PRESETS
 
     parser = subparsers.add_parser(
-        "sweep", help="train every configuration x setting x seed on Ray Tune and test each (docs/sweeps.md)",
+        "sweep",
+        help="train every configuration x setting x seed on Ray Tune and test each (docs/sweeps.md)",
         description="One training run per trial (configs x combinations of --set values x seeds) on Ray Tune, each "
-                    "tested on seeded test episodes; writes DIR/summary.json, summary.md and curves.png. Run it "
-                    "again with the same --out to finish an interrupted sweep or to add trials.")
-    parser.add_argument("--config", nargs="+", default=[], choices=PRESETS + SITE_PRESETS, metavar="CONFIG",
-                        help=f"one or more of {', '.join(PRESETS + SITE_PRESETS)}")
-    parser.add_argument("--world", dest="world_files", nargs="+", default=[], metavar="FILE.toml",
-                        help="one or more world files (docs/worlds.md), each a configuration of the sweep")
+        "tested on seeded test episodes; writes DIR/summary.json, summary.md and curves.png. Run it "
+        "again with the same --out to finish an interrupted sweep or to add trials.",
+    )
+    parser.add_argument(
+        "--config",
+        nargs="+",
+        default=[],
+        choices=PRESETS + SITE_PRESETS,
+        metavar="CONFIG",
+        help=f"one or more of {', '.join(PRESETS + SITE_PRESETS)}",
+    )
+    parser.add_argument(
+        "--world",
+        dest="world_files",
+        nargs="+",
+        default=[],
+        metavar="FILE.toml",
+        help="one or more world files (docs/worlds.md), each a configuration of the sweep",
+    )
     parser.add_argument("--seeds", nargs="+", type=int, required=True, help="training seeds, each a trial")
-    parser.add_argument("--set", dest="settings", action="append", default=[], metavar="FIELD=V1,V2",
-                        help="sweep a training setting (a field of plumeseek train --help; bools as true/false); repeatable")
+    parser.add_argument(
+        "--set",
+        dest="settings",
+        action="append",
+        default=[],
+        metavar="FIELD=V1,V2",
+        help="sweep a training setting (a field of plumeseek train --help; bools as true/false); repeatable",
+    )
     parser.add_argument("--updates", type=int, required=True, help="gradient updates per trial")
     parser.add_argument("--out", required=True, metavar="DIR", help="the sweep directory (on a cluster: storage every node sees)")
-    parser.add_argument("--address", default=None, help="a running Ray cluster's head HOST:PORT, or auto (default: start Ray here)")
+    parser.add_argument(
+        "--address", default=None, help="a running Ray cluster's head HOST:PORT, or auto (default: start Ray here)"
+    )
     parser.add_argument("--cpus-per-trial", type=int, default=1, help="CPUs of each trial, also its torch threads")
     parser.add_argument("--gpus-per-trial", type=float, default=0, help="GPUs of each trial (a fraction shares one)")
     parser.add_argument("--episodes", type=int, default=1000, help="test episodes per trial")
@@ -478,15 +552,26 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     configs = args.config + [load_world(path) for path in args.world_files]
     if not configs:
         raise ValueError("give --config, --world or both: the configurations to sweep")
-    summary = sweep(configs, args.seeds, settings, args.updates, args.out, address=args.address,
-                    cpus_per_trial=args.cpus_per_trial, gpus_per_trial=args.gpus_per_trial, episodes=args.episodes,
-                    test_seed=args.test_seed)
+    summary = sweep(
+        configs,
+        args.seeds,
+        settings,
+        args.updates,
+        args.out,
+        address=args.address,
+        cpus_per_trial=args.cpus_per_trial,
+        gpus_per_trial=args.gpus_per_trial,
+        episodes=args.episodes,
+        test_seed=args.test_seed,
+    )
     print(summary_markdown(summary))
     unfinished = [trial["name"] for trial in summary["trials"] if trial["error"] is not None]
     out = Path(args.out)
     print(f"wrote {out / 'summary.json'}, {out / 'summary.md'} and {out / 'curves.png'}")
     if unfinished:
-        print(f"{len(unfinished)} of {len(summary['trials'])} trials have no test result (their errors are in the summary): "
-              f"{', '.join(unfinished)}")
+        print(
+            f"{len(unfinished)} of {len(summary['trials'])} trials have no test result (their errors are in the summary): "
+            f"{', '.join(unfinished)}"
+        )
         return 1
     return 0

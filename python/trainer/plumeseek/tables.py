@@ -26,7 +26,9 @@ def paper_tables() -> dict:
 def paper_cell(row: str, config: str, metric: str) -> str:
     """The paper's number for a row ('random', 'greedy', 'drqn'), or '' where it has none."""
     tables = paper_tables()
-    key = {"reward": "table_II_reward_mean_std", "steps": "table_III_steps_mean_std", "success": "table_IV_success_percent"}[metric]
+    key = {"reward": "table_II_reward_mean_std", "steps": "table_III_steps_mean_std", "success": "table_IV_success_percent"}[
+        metric
+    ]
     value = tables[key].get(row, {}).get(config)
     if value is None:
         return ""
@@ -47,10 +49,14 @@ def our_cell(summary: dict, metric: str) -> str:
 def aligned(header: list[str], rows: list[list[str]]) -> list[str]:
     """A text table's lines: the header, a rule, the rows, each column as wide as its widest cell."""
     widths = [max(len(r[i]) for r in [header] + rows) for i in range(len(header))]
-    return ["  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in [header, ["-" * w for w in widths]] + rows]
+    return [
+        "  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip() for row in [header, ["-" * w for w in widths]] + rows
+    ]
 
 
-def format_tables(results: dict[tuple[str, str], EvaluationResult], configs: list[str], policies: list[str], with_paper: bool = True) -> str:
+def format_tables(
+    results: dict[tuple[str, str], EvaluationResult], configs: list[str], policies: list[str], with_paper: bool = True
+) -> str:
     """Tables II, III and IV as aligned text: one column per configuration, paper rows first."""
     lines = []
     for number, title, metric in TABLES:
@@ -62,7 +68,10 @@ def format_tables(results: dict[tuple[str, str], EvaluationResult], configs: lis
                 if any(cells):
                     rows.append([f"{label} (paper)"] + cells)
         for policy in policies:
-            rows.append([f"{policy} (ours)"] + [our_cell(results[(policy, c)].summary(), metric) if (policy, c) in results else "" for c in configs])
+            rows.append(
+                [f"{policy} (ours)"]
+                + [our_cell(results[(policy, c)].summary(), metric) if (policy, c) in results else "" for c in configs]
+            )
         lines.append(f"TABLE {number}: {title}")
         lines.extend(aligned(header, rows))
         lines.append("")

@@ -23,10 +23,16 @@ try:
     from numpy._core.multiarray import _reconstruct
 except ImportError:  # numpy 1
     from numpy.core.multiarray import _reconstruct
-NUMPY_ARRAY_GLOBALS = [(np.ndarray, "numpy.ndarray"), (np.dtype, "numpy.dtype"),
-                       (_reconstruct, "numpy._core.multiarray._reconstruct"), (_reconstruct, "numpy.core.multiarray._reconstruct"),
-                       *(type(np.dtype(code)) for code in "?bBhHiIlLqQefd")]  # the numeric dtypes' classes (numpy.dtypes)
-ALLOWED_NAMES = {name for name in (g[1] if isinstance(g, tuple) else f"{g.__module__}.{g.__qualname__}" for g in NUMPY_ARRAY_GLOBALS)}
+NUMPY_ARRAY_GLOBALS = [
+    (np.ndarray, "numpy.ndarray"),
+    (np.dtype, "numpy.dtype"),
+    (_reconstruct, "numpy._core.multiarray._reconstruct"),
+    (_reconstruct, "numpy.core.multiarray._reconstruct"),
+    *(type(np.dtype(code)) for code in "?bBhHiIlLqQefd"),
+]  # the numeric dtypes' classes (numpy.dtypes)
+ALLOWED_NAMES = {
+    name for name in (g[1] if isinstance(g, tuple) else f"{g.__module__}.{g.__qualname__}" for g in NUMPY_ARRAY_GLOBALS)
+}
 
 
 def storable(value):
@@ -65,8 +71,10 @@ def load(path: str | os.PathLike, what: str):
         except Exception:
             names = []
         held = f" ({', '.join(names)})" if names else ""
-        raise ValueError(f"{path!r} is refused: it holds Python objects{held} beyond the tensors and plain data of a "
-                         f"{what}; nothing in it was run") from None
+        raise ValueError(
+            f"{path!r} is refused: it holds Python objects{held} beyond the tensors and plain data of a "
+            f"{what}; nothing in it was run"
+        ) from None
     except Exception as error:  # truncated, empty, or not a zip archive
         reason = str(error).split(". ")[0] or type(error).__name__
         raise ValueError(f"{path!r} is truncated or unreadable as a {what} ({reason})") from None
@@ -121,7 +129,9 @@ class Fields:
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.error(key, value, "must be an integer")
         if (low is not None and value < low) or (high is not None and value > high):
-            raise self.error(key, value, f"must be in {low if low is not None else '-inf'}..{high if high is not None else 'inf'}")
+            raise self.error(
+                key, value, f"must be in {low if low is not None else '-inf'}..{high if high is not None else 'inf'}"
+            )
         return value
 
     def number(self, key: str, low: float | None = None, default=MISSING, allow_nan: bool = False) -> float:
@@ -153,7 +163,9 @@ class Fields:
             raise self.error(key, value, "must be a tensor")
         if value.dtype != dtype or value.ndim != len(shape) or any(s is not None and s != d for s, d in zip(shape, value.shape)):
             want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
-            raise ValueError(f"{self.where}: {self.name(key)} must be a {dtype} tensor of shape {want}, got a {value.dtype} tensor of shape {tuple(value.shape)}")
+            raise ValueError(
+                f"{self.where}: {self.name(key)} must be a {dtype} tensor of shape {want}, got a {value.dtype} tensor of shape {tuple(value.shape)}"
+            )
         if finite and value.is_floating_point() and not bool(torch.isfinite(value).all()):
             raise ValueError(f"{self.where}: {self.name(key)} holds values that are not finite (NaN or infinite)")
         return value
@@ -179,8 +191,10 @@ class Fields:
         names = set(saved.data)
         if names != set(expected):
             missing, extra = sorted(set(expected) - names), sorted(map(str, names - set(expected)))
-            raise ValueError(f"{self.where}: {self.name(key)} does not hold the weights of {network} "
-                             f"(missing {missing[:3]}{'...' if len(missing) > 3 else ''}, unexpected {extra[:3]}{'...' if len(extra) > 3 else ''})")
+            raise ValueError(
+                f"{self.where}: {self.name(key)} does not hold the weights of {network} "
+                f"(missing {missing[:3]}{'...' if len(missing) > 3 else ''}, unexpected {extra[:3]}{'...' if len(extra) > 3 else ''})"
+            )
         try:
             return {name: saved.tensor(name, tuple(value.shape), value.dtype) for name, value in expected.items()}
         except ValueError as error:

@@ -65,9 +65,14 @@ class TrainConfig:
     config: str = setting("all_random", "environment preset the run trains on")
     height: int = setting(10, "grid rows, applied to the preset")
     width: int = setting(10, "grid columns, applied to the preset")
-    world: dict = setting(dict, "a world file's and --set's EnvConfig fields on top of the preset (a plumeseek.worlds.World as a dict); {}: the preset itself")
+    world: dict = setting(
+        dict,
+        "a world file's and --set's EnvConfig fields on top of the preset (a plumeseek.worlds.World as a dict); {}: the preset itself",
+    )
     preset: str = setting("fast", "the preset these settings start from: fast or paper")
-    seed: int = setting(0, "seed of the networks' initial weights, the training episodes, the replay sampling and the validation episodes")
+    seed: int = setting(
+        0, "seed of the networks' initial weights, the training episodes, the replay sampling and the validation episodes"
+    )
     # Counted in gradient updates, so the same seed gives the same run on any host.
     updates: int = setting(36_000, "the budget in gradient updates (fast: what 30 minutes made on a 2-core CPU, docs/results.md)")
     max_episodes: int = setting(0, "also stop after this many training episodes (0: no limit)")
@@ -76,19 +81,37 @@ class TrainConfig:
     # network
     conv: str = setting("padded", "convolutions: valid (the paper's 10 -> 6 -> 4 -> 2) or padded (H x W kept, then a projection)")
     edge_walls: bool = setting(False, "pad the wall channel with a ring of walls beyond the grid edge")
-    centred: bool = setting(False, "the convolutions see the planes centred on the robot: a (2H-1) x (2W-1) map, walls beyond the grid")
-    crop: int = setting(0, "with centred: the convolutions see only the (2 crop + 1) x (2 crop + 1) cells around the robot (0: the whole centred map)")
+    centred: bool = setting(
+        False, "the convolutions see the planes centred on the robot: a (2H-1) x (2W-1) map, walls beyond the grid"
+    )
+    crop: int = setting(
+        0,
+        "with centred: the convolutions see only the (2 crop + 1) x (2 crop + 1) cells around the robot (0: the whole centred map)",
+    )
     channels: int = setting(16, "channels of each of the three convolutions")
-    pool: int = setting(1, "max-pool the first convolution's output by this factor (conv padded): the later layers see a map 1/pool the size")
+    pool: int = setting(
+        1, "max-pool the first convolution's output by this factor (conv padded): the later layers see a map 1/pool the size"
+    )
     mask_illegal: bool = setting(True, "Q = -inf for moves into known walls or off the grid")
-    trajectory: str = setting("paper", "channel 0 encoding of the simulator: paper (1 current, 0.5 visited) or visits (visit counts)")
-    observation: str = setting("paper", "what the network sees: paper (the four raw channels), belief (and the posterior over source cells from the robot's readings) or belief_distance (and that posterior's expected walking distance to the source from each cell)")
-    randomize: dict = setting(dict, "domain randomization: {field: [low, high]} of world fields drawn uniformly per training and validation episode (--randomize FIELD=LOW:HIGH ...; docs/worlds.md); the teacher and the belief channel keep the world as given for their model; {}: none")
+    trajectory: str = setting(
+        "paper", "channel 0 encoding of the simulator: paper (1 current, 0.5 visited) or visits (visit counts)"
+    )
+    observation: str = setting(
+        "paper",
+        "what the network sees: paper (the four raw channels), belief (and the posterior over source cells from the robot's readings) or belief_distance (and that posterior's expected walking distance to the source from each cell)",
+    )
+    randomize: dict = setting(
+        dict,
+        "domain randomization: {field: [low, high]} of world fields drawn uniformly per training and validation episode (--randomize FIELD=LOW:HIGH ...; docs/worlds.md); the teacher and the belief channel keep the world as given for their model; {}: none",
+    )
     # learning
     lr: float = setting(1e-3, "Adam's learning rate")
     gamma: float = setting(0.9, "discount factor")
     n_step: int = setting(3, "steps of reward in each sampled TD target")
-    td_target: str = setting("sampled", "TD target: sampled (the n-step return of the readings the steps drew) or expected (one step, the expectation over every reading the belief's plume model predicts at the new cell, as Loisy and Eloy 2022; needs --observation belief, --n-step 1 and an unperturbed world)")
+    td_target: str = setting(
+        "sampled",
+        "TD target: sampled (the n-step return of the readings the steps drew) or expected (one step, the expectation over every reading the belief's plume model predicts at the new cell, as Loisy and Eloy 2022; needs --observation belief, --n-step 1 and an unperturbed world)",
+    )
     loss: str = setting("huber", "TD loss: mse or huber")
     batch_size: int = setting(32, "sequences per gradient update")
     trace: int = setting(6, "steps per sampled sequence that the loss sees")
@@ -103,25 +126,42 @@ class TrainConfig:
     shaping: float = setting(1.0, "potential-based reward shaping scale, Phi = -shaping x BFS distance to the source (0: off)")
     # Demonstrations (DQfD's large-margin loss): a baseline searcher labels every stored step with
     # its move and plays the warm-up episodes.
-    teacher: str = setting("space_aware_infotaxis", "searcher whose moves the margin loss teaches: none (the paper's learner, from rewards alone), infotaxis or space_aware_infotaxis")
+    teacher: str = setting(
+        "space_aware_infotaxis",
+        "searcher whose moves the margin loss teaches: none (the paper's learner, from rewards alone), infotaxis or space_aware_infotaxis",
+    )
     teacher_weight: float = setting(10.0, "weight of the margin loss beside the TD loss (docs/results.md)")
     # Annealing hands the policy over to the TD targets once the teacher is matched, so they can improve on it.
     teacher_weight_end: float = setting(0.0, "the margin loss's weight once the anneal is over")
-    teacher_anneal_start: int = setting(0, "update at which the margin loss's weight starts its linear decay to teacher_weight_end")
+    teacher_anneal_start: int = setting(
+        0, "update at which the margin loss's weight starts its linear decay to teacher_weight_end"
+    )
     teacher_anneal_updates: int = setting(0, "updates the decay takes (0: no anneal, teacher_weight throughout)")
     teacher_margin: float = setting(3.0, "Q(s, teacher's move) must beat every other legal move by this much")
-    teacher_temperature: float = setting(3.0, "0: DQfD's hard max over moves in the margin loss; > 0: a softmax (logsumexp) at this temperature")
+    teacher_temperature: float = setting(
+        3.0, "0: DQfD's hard max over moves in the margin loss; > 0: a softmax (logsumexp) at this temperature"
+    )
     # exploration
-    warmup_episodes: int = setting(50, "first training episodes (counted over all envs) played by the teacher (random moves without one)")
+    warmup_episodes: int = setting(
+        50, "first training episodes (counted over all envs) played by the teacher (random moves without one)"
+    )
     epsilon_start: float = setting(1.0, "exploration rate after the warm-up")
     epsilon_end: float = setting(0.02, "exploration rate at the end of its linear decay")
     epsilon_decay: float = setting(0.002, "exploration rate decrease per episode after the warm-up")
-    revisit_penalty: float = setting(0.0, "the revisit penalty (docs/deploy.md) of the moves the learner takes in training and in its validation checks: each move's Q-value less this times the earlier visits of its cell; 0: greedy")
+    revisit_penalty: float = setting(
+        0.0,
+        "the revisit penalty (docs/deploy.md) of the moves the learner takes in training and in its validation checks: each move's Q-value less this times the earlier visits of its cell; 0: greedy",
+    )
     # bookkeeping, on the same clock as the budget
     eval_updates: int = setting(1_500, "a validation check every this many updates; policy.pt keeps the best check")
-    eval_episodes: int = setting(2000, "validation episodes per check, never the test stream (on 300 the checks' noise hid their spread, docs/results.md)")
+    eval_episodes: int = setting(
+        2000, "validation episodes per check, never the test stream (on 300 the checks' noise hid their spread, docs/results.md)"
+    )
     checkpoint_updates: int = setting(1_000, "a checkpoint (for --resume) every this many updates")
-    threads: int = setting(0, "torch threads; 0: the cores free when training starts, at most 2 (beside a busy process 2 threads run 3-4 x slower than 1, docs/benchmarks.md); config.json records the count used")
+    threads: int = setting(
+        0,
+        "torch threads; 0: the cores free when training starts, at most 2 (beside a busy process 2 threads run 3-4 x slower than 1, docs/benchmarks.md); config.json records the count used",
+    )
     device: str = setting("auto", "auto (CUDA when present), cpu or cuda[:N]")
 
     def validate(self) -> None:
@@ -136,15 +176,21 @@ class TrainConfig:
         if self.td_target == "expected":
             # The expectation needs the posterior in the observation, and it is over one step.
             if self.observation != "belief":
-                raise ValueError(f"td_target 'expected' needs observation 'belief' (the posterior it takes the expectation under), got {self.observation!r}")
+                raise ValueError(
+                    f"td_target 'expected' needs observation 'belief' (the posterior it takes the expectation under), got {self.observation!r}"
+                )
             if self.n_step != 1:
                 raise ValueError(f"td_target 'expected' is a one-step target: n_step must be 1, got {self.n_step!r}")
             # The expectation is under the plume model the belief reasons with: the world must be that model.
             if self.randomize:
-                raise ValueError(f"td_target 'expected' needs worlds the belief's plume model describes: no randomize, got {self.randomize!r}")
+                raise ValueError(
+                    f"td_target 'expected' needs worlds the belief's plume model describes: no randomize, got {self.randomize!r}"
+                )
             if self.env_config().perturbed:
-                raise ValueError(f"td_target 'expected' needs worlds the belief's plume model describes: world {self.world_name!r} "
-                                 "perturbs the wind or the sensor")
+                raise ValueError(
+                    f"td_target 'expected' needs worlds the belief's plume model describes: world {self.world_name!r} "
+                    "perturbs the wind or the sensor"
+                )
         if self.loss not in LOSSES:
             raise ValueError(f"loss must be one of {LOSSES}, got {self.loss!r}")
         if self.sequence_state not in SEQUENCE_STATES:
@@ -153,16 +199,39 @@ class TrainConfig:
             value = getattr(self, name)
             if not plumeseek.MIN_GRID_SIZE <= value <= plumeseek.MAX_GRID_SIZE:
                 raise ValueError(f"{name} must be in {plumeseek.MIN_GRID_SIZE}..{plumeseek.MAX_GRID_SIZE}, got {value!r}")
-        positive = ("channels", "pool", "lr", "batch_size", "trace", "num_envs", "replay_size", "n_step", "replay_ratio", "eval_episodes",
-                    "updates", "eval_updates", "checkpoint_updates")
+        positive = (
+            "channels",
+            "pool",
+            "lr",
+            "batch_size",
+            "trace",
+            "num_envs",
+            "replay_size",
+            "n_step",
+            "replay_ratio",
+            "eval_episodes",
+            "updates",
+            "eval_updates",
+            "checkpoint_updates",
+        )
         for name in positive:
             value = getattr(self, name)
             if isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0, got {value!r}")
         if not (math.isfinite(self.minutes) and self.minutes >= 0):
             raise ValueError(f"minutes must be >= 0 (0: no cap), got {self.minutes!r}")
-        for name in ("threads", "crop", "max_episodes", "burn_in", "warmup_episodes", "learning_starts", "target_update_updates", "target_update_episodes",
-                     "teacher_anneal_start", "teacher_anneal_updates"):
+        for name in (
+            "threads",
+            "crop",
+            "max_episodes",
+            "burn_in",
+            "warmup_episodes",
+            "learning_starts",
+            "target_update_updates",
+            "target_update_episodes",
+            "teacher_anneal_start",
+            "teacher_anneal_updates",
+        ):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
         if self.target_update_updates == 0 and self.target_update_episodes == 0:
@@ -188,7 +257,9 @@ class TrainConfig:
                 raise ValueError(f"world {world.name!r} starts from preset {world.preset!r}, not config {self.config!r}")
             for name in WORLD_SETTINGS:
                 if name in world.fields and world.fields[name] != getattr(self, name):
-                    raise ValueError(f"{name} {getattr(self, name)!r} conflicts with world {world.name!r}, whose {name} is {world.fields[name]!r}")
+                    raise ValueError(
+                        f"{name} {getattr(self, name)!r} conflicts with world {world.name!r}, whose {name} is {world.fields[name]!r}"
+                    )
         if not isinstance(self.randomize, dict):
             raise ValueError(f"randomize must be a dict {{field: [low, high]}}, got {self.randomize!r}")
         if self.randomize:
@@ -205,9 +276,17 @@ class TrainConfig:
 
     def network(self, env: EnvConfig) -> NetworkConfig:
         return NetworkConfig(
-            height=env.height, width=env.width, conv=self.conv, channels=self.channels, pool=self.pool, edge_walls=self.edge_walls, centred=self.centred, crop=self.crop,
+            height=env.height,
+            width=env.width,
+            conv=self.conv,
+            channels=self.channels,
+            pool=self.pool,
+            edge_walls=self.edge_walls,
+            centred=self.centred,
+            crop=self.crop,
             mask_illegal=self.mask_illegal,
-            trajectory=env.trajectory, observation=env.observation,
+            trajectory=env.trajectory,
+            observation=env.observation,
         )
 
 
@@ -228,12 +307,35 @@ def preset_config(preset: str, **overrides) -> TrainConfig:
     if preset == "paper":
         base = TrainConfig(
             # Table I's 30,000 episodes; one update per env step, so at most 30,000 x 100 updates
-            preset="paper", updates=3_000_000, max_episodes=30_000, eval_updates=20_000, checkpoint_updates=20_000, num_envs=1, conv="padded", edge_walls=False,
-            mask_illegal=False, lr=1e-4, gamma=0.9, n_step=1, loss="mse", batch_size=32, trace=20, burn_in=0,
+            preset="paper",
+            updates=3_000_000,
+            max_episodes=30_000,
+            eval_updates=20_000,
+            checkpoint_updates=20_000,
+            num_envs=1,
+            conv="padded",
+            edge_walls=False,
+            mask_illegal=False,
+            lr=1e-4,
+            gamma=0.9,
+            n_step=1,
+            loss="mse",
+            batch_size=32,
+            trace=20,
+            burn_in=0,
             sequence_state="zeros",
-            replay_size=20_000, learning_starts=32 * 20, replay_ratio=1.0, target_update_updates=0,
-            target_update_episodes=20, shaping=0.0, warmup_episodes=500, epsilon_start=1.0, epsilon_end=0.001,
-            epsilon_decay=0.0002, grad_clip=0.0, teacher="none",
+            replay_size=20_000,
+            learning_starts=32 * 20,
+            replay_ratio=1.0,
+            target_update_updates=0,
+            target_update_episodes=20,
+            shaping=0.0,
+            warmup_episodes=500,
+            epsilon_start=1.0,
+            epsilon_end=0.001,
+            epsilon_decay=0.0002,
+            grad_clip=0.0,
+            teacher="none",
         )
     else:
         base = TrainConfig()
@@ -282,8 +384,17 @@ def q_loss(online: DRQN, target: DRQN, batch: dict, cfg: TrainConfig, device, te
         q, h_on, c_on = unrolled(online, planes, obs.shape[0], state)
         with torch.no_grad():
             _, h_tg, c_tg = unrolled(target, planes, obs.shape[0], state)
-            y = expected_targets(online, target, obs, batch, mask, ((h_on.detach(), c_on.detach()), (h_tg, c_tg)), cfg.gamma,
-                                 cfg.env_config().success_distance, device)
+            y = expected_targets(
+                online,
+                target,
+                obs,
+                batch,
+                mask,
+                ((h_on.detach(), c_on.detach()), (h_tg, c_tg)),
+                cfg.gamma,
+                cfg.env_config().success_distance,
+                device,
+            )
     else:
         q, _ = online.q_from_planes(planes, obs.shape[0], state)
     legal = online.legal_actions(obs.flatten(0, 1)).view(q.shape) if cfg.mask_illegal else torch.ones_like(q, dtype=torch.bool)
@@ -293,7 +404,9 @@ def q_loss(online: DRQN, target: DRQN, batch: dict, cfg: TrainConfig, device, te
             choice = q.detach().masked_fill(~legal, -math.inf)
             next_values = q_target.gather(-1, choice.argmax(-1, keepdim=True)).squeeze(-1)
             boot = torch.as_tensor(batch["boot"], device=device)
-            y = torch.as_tensor(batch["ret"], device=device) + torch.as_tensor(batch["discount"], device=device) * next_values.gather(1, boot)
+            y = torch.as_tensor(batch["ret"], device=device) + torch.as_tensor(
+                batch["discount"], device=device
+            ) * next_values.gather(1, boot)
     taken = q.gather(-1, torch.as_tensor(batch["action"], device=device).unsqueeze(-1)).squeeze(-1)
     mask = mask.float()
     error = F.huber_loss(taken, y, reduction="none") if cfg.loss == "huber" else (taken - y) ** 2
@@ -307,7 +420,9 @@ def q_loss(online: DRQN, target: DRQN, batch: dict, cfg: TrainConfig, device, te
     return loss
 
 
-def large_margin(q: torch.Tensor, labels: torch.Tensor, margin: float, legal: torch.Tensor, temperature: float = 0.0) -> torch.Tensor:
+def large_margin(
+    q: torch.Tensor, labels: torch.Tensor, margin: float, legal: torch.Tensor, temperature: float = 0.0
+) -> torch.Tensor:
     """DQfD's per-step max_a [Q(s, a) + margin * (a != label)] - Q(s, label), the max over the
     legal moves: zero once the labelled move leads every other by the margin. With a temperature
     t > 0 the max becomes t * logsumexp(. / t): every legal move gets a gradient, not only the
@@ -323,8 +438,21 @@ def large_margin(q: torch.Tensor, labels: torch.Tensor, margin: float, legal: to
 
 # --------------------------------------------------------------------------- training
 CHECKPOINT = "checkpoint.pt"
-CHECKPOINT_FIELDS = {"network_config", "online", "target", "optimizer", "replay", "counters", "numpy_rng", "torch_rng", "python_rng",
-                     "cuda_rng", "playing", "lstm", "loop"}
+CHECKPOINT_FIELDS = {
+    "network_config",
+    "online",
+    "target",
+    "optimizer",
+    "replay",
+    "counters",
+    "numpy_rng",
+    "torch_rng",
+    "python_rng",
+    "cuda_rng",
+    "playing",
+    "lstm",
+    "loop",
+}
 
 
 @dataclass
@@ -470,8 +598,14 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
             if outlook is not None:
                 outlook.start(range(n))
             h, c = (t.to(device) for t in checkpoint["lstm"])
-            update_debt, recent_loss, recent_success = checkpoint["loop"]["update_debt"], checkpoint["loop"]["recent_loss"], checkpoint["loop"]["recent_success"]
-            revisits.visits[:] = checkpoint["loop"]["visits"].numpy() if "visits" in checkpoint["loop"] else 0  # older checkpoints: greedy, no counts
+            update_debt, recent_loss, recent_success = (
+                checkpoint["loop"]["update_debt"],
+                checkpoint["loop"]["recent_loss"],
+                checkpoint["loop"]["recent_success"],
+            )
+            revisits.visits[:] = (
+                checkpoint["loop"]["visits"].numpy() if "visits" in checkpoint["loop"] else 0
+            )  # older checkpoints: greedy, no counts
         else:  # a checkpoint without the episodes in progress: fresh training episodes
             envs, teacher, outlook = start_envs(plumeseek.train_episode_seed(cfg.seed, 0, counters.resumes))
         run.truncate_csv("metrics.csv", "episode", counters.episodes)
@@ -480,8 +614,16 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         # summary.json marks a finished run: a resumed one is unfinished until it writes a new one.
         run.file("summary.json").unlink(missing_ok=True)
     else:
-        run.create({"train": dataclasses.asdict(cfg), "env": env_config.to_dict(), "network": network.to_dict(),
-                    "plumeseek_version": plumeseek.__version__, "libraries": library_versions()}, over_unfinished_start=restart)
+        run.create(
+            {
+                "train": dataclasses.asdict(cfg),
+                "env": env_config.to_dict(),
+                "network": network.to_dict(),
+                "plumeseek_version": plumeseek.__version__,
+                "libraries": library_versions(),
+            },
+            over_unfinished_start=restart,
+        )
 
     from torch.utils.tensorboard import SummaryWriter
 
@@ -505,7 +647,11 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
             q, (h, c) = online(obs_t.unsqueeze(1), (h, c))
             q = q.squeeze(1)
             # With no penalty the argmax stays on the device: no copy of the Q-values to the host.
-            greedy = torch.as_tensor(revisits.penalised(q.cpu().numpy()).argmax(1), device=device) if revisits.penalty > 0 else q.argmax(1)
+            greedy = (
+                torch.as_tensor(revisits.penalised(q.cpu().numpy()).argmax(1), device=device)
+                if revisits.penalty > 0
+                else q.argmax(1)
+            )
             legal = online.legal_actions(obs_t) if cfg.mask_illegal else torch.ones((n, 4), dtype=torch.bool, device=device)
             explore = torch.multinomial(legal.float(), 1).squeeze(1)
         pick_random = torch.as_tensor(np_rng.random(n) < epsilon, device=device)
@@ -545,15 +691,32 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         for i in ended:
             length = playing.length[i]
             playing.obs[i, length] = envs.final_obs[i]
-            replay.add(playing.obs[i, : length + 1], playing.actions[i, :length], playing.rewards[i, :length], bool(envs.terminated[i]),
-                       playing.states[i, : length + 1] if stored else None, playing.teacher_actions[i, :length] if teacher is not None else None,
-                       {name: getattr(playing, name)[i, :length] for name in OUTLOOK_ARRAYS} if outlook is not None else None)
+            replay.add(
+                playing.obs[i, : length + 1],
+                playing.actions[i, :length],
+                playing.rewards[i, :length],
+                bool(envs.terminated[i]),
+                playing.states[i, : length + 1] if stored else None,
+                playing.teacher_actions[i, :length] if teacher is not None else None,
+                {name: getattr(playing, name)[i, :length] for name in OUTLOOK_ARRAYS} if outlook is not None else None,
+            )
             counters.episodes += 1
             success = bool(envs.success[i])
             recent_success = (recent_success + [float(success)])[-200:]
-            metric_rows.append([counters.episodes, counters.env_steps, counters.updates, round(time.perf_counter() - started, 2),
-                                int(length), round(float(playing.returns[i]), 2), int(success), round(epsilon, 5),
-                                round(recent_loss, 5) if math.isfinite(recent_loss) else "", round(updates_per_s, 2)])
+            metric_rows.append(
+                [
+                    counters.episodes,
+                    counters.env_steps,
+                    counters.updates,
+                    round(time.perf_counter() - started, 2),
+                    int(length),
+                    round(float(playing.returns[i]), 2),
+                    int(success),
+                    round(epsilon, 5),
+                    round(recent_loss, 5) if math.isfinite(recent_loss) else "",
+                    round(updates_per_s, 2),
+                ]
+            )
             for key, value in (("reward", playing.returns[i]), ("steps", length), ("success", success), ("epsilon", epsilon)):
                 board.add_scalar(f"episode/{key}", value, counters.episodes)
             playing.length[i] = 0
@@ -598,12 +761,24 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     def validate() -> None:
         """A check on the validation episodes; policy.pt keeps the best by mean return."""
         counters.checked_at = counters.updates
-        result = evaluate(TorchPolicy(online, device, threads=None, revisit_penalty=cfg.revisit_penalty), env_config, episodes=cfg.eval_episodes, seed=cfg.seed, stream="validation",
-                          randomize=cfg.randomize or None)
+        result = evaluate(
+            TorchPolicy(online, device, threads=None, revisit_penalty=cfg.revisit_penalty),
+            env_config,
+            episodes=cfg.eval_episodes,
+            seed=cfg.seed,
+            stream="validation",
+            randomize=cfg.randomize or None,
+        )
         online.train()
-        summary = {"success_rate": result.success_rate, "steps_mean": result.steps_mean, "reward_mean": result.reward_mean,
-                   "episode": counters.episodes, "env_steps": counters.env_steps, "updates": counters.updates,
-                   "wall_seconds": time.perf_counter() - started}
+        summary = {
+            "success_rate": result.success_rate,
+            "steps_mean": result.steps_mean,
+            "reward_mean": result.reward_mean,
+            "episode": counters.episodes,
+            "env_steps": counters.env_steps,
+            "updates": counters.updates,
+            "wall_seconds": time.perf_counter() - started,
+        }
         run.append("validation.csv", [[summary[k] for k in EVAL_FIELDS]])
         for key in ("success_rate", "steps_mean", "reward_mean"):
             board.add_scalar(f"validation/{key}", summary[key], counters.updates)
@@ -618,8 +793,10 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         if not counters.first_target_met and summary["success_rate"] >= target_rate:
             counters.first_target_met = summary
         if bar is not None:
-            bar.write(f"validation: success {100 * summary['success_rate']:.1f}%  steps {summary['steps_mean']:.1f}  "
-                      f"(update {counters.updates:,}, episode {counters.episodes:,})")
+            bar.write(
+                f"validation: success {100 * summary['success_rate']:.1f}%  steps {summary['steps_mean']:.1f}  "
+                f"(update {counters.updates:,}, episode {counters.episodes:,})"
+            )
 
     def checkpoint() -> None:
         """Everything the loop needs to go on exactly from here, and the metrics so far."""
@@ -628,11 +805,23 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         metric_rows = []
         counters.wall_seconds = time.perf_counter() - started
         state = {
-            "network_config": network.to_dict(), "online": online.state_dict(), "target": target.state_dict(),
-            "optimizer": optimizer.state_dict(), "replay": replay.state_dict(), "counters": dataclasses.asdict(counters),
-            "numpy_rng": np_rng.bit_generator.state, "torch_rng": torch.get_rng_state(), "python_rng": random.getstate(),
-            "playing": playing.state_dict(envs), "lstm": (h.cpu(), c.cpu()),
-            "loop": {"update_debt": update_debt, "recent_loss": recent_loss, "recent_success": recent_success, "visits": revisits.visits.copy()},
+            "network_config": network.to_dict(),
+            "online": online.state_dict(),
+            "target": target.state_dict(),
+            "optimizer": optimizer.state_dict(),
+            "replay": replay.state_dict(),
+            "counters": dataclasses.asdict(counters),
+            "numpy_rng": np_rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+            "python_rng": random.getstate(),
+            "playing": playing.state_dict(envs),
+            "lstm": (h.cpu(), c.cpu()),
+            "loop": {
+                "update_debt": update_debt,
+                "recent_loss": recent_loss,
+                "recent_success": recent_success,
+                "visits": revisits.visits.copy(),
+            },
         }
         if device.type == "cuda":
             state["cuda_rng"] = torch.cuda.get_rng_state_all()
@@ -668,14 +857,21 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
                     updates_per_s = (counters.updates - rate_window[1]) / (now - rate_window[0])
                     rate_window = (now, counters.updates)
                 if bar is not None and counters.updates > bar.n:
-                    bar.set_postfix(episodes=counters.episodes, eps=f"{epsilon:.3f}",
-                                    success=f"{100 * np.mean(recent_success or [0]):.0f}%", upd_s=f"{updates_per_s:.0f}", refresh=False)
+                    bar.set_postfix(
+                        episodes=counters.episodes,
+                        eps=f"{epsilon:.3f}",
+                        success=f"{100 * np.mean(recent_success or [0]):.0f}%",
+                        upd_s=f"{updates_per_s:.0f}",
+                        refresh=False,
+                    )
                     bar.update(counters.updates - bar.n)
         finally:
             board.flush()
             if bar is not None:
                 if stopped_by in ("minutes", "interrupted"):
-                    bar.set_description(f"train {cfg.world_name}: stopped by " + ("the --minutes cap" if stopped_by == "minutes" else "Ctrl-C"))
+                    bar.set_description(
+                        f"train {cfg.world_name}: stopped by " + ("the --minutes cap" if stopped_by == "minutes" else "Ctrl-C")
+                    )
                 bar.close()
     if stopped_by == "interrupted":
         checkpoint()  # Ctrl-C loses nothing: the run resumes from exactly here
@@ -698,7 +894,9 @@ def load_run_config(path: str | os.PathLike) -> TrainConfig:
     return preset_config(settings.pop("preset"), **settings)
 
 
-def load_checkpoint(run: RunDirectory, network: NetworkConfig, online: DRQN, replay: EpisodeReplay, playing: EpisodesInProgress) -> dict:
+def load_checkpoint(
+    run: RunDirectory, network: NetworkConfig, online: DRQN, replay: EpisodeReplay, playing: EpisodesInProgress
+) -> dict:
     """The run's checkpoint.pt, loaded without running code, every field checked against this
     run's networks and buffers before any of it is restored."""
     path = run.file(CHECKPOINT)
@@ -708,8 +906,11 @@ def load_checkpoint(run: RunDirectory, network: NetworkConfig, online: DRQN, rep
     fields = Fields(checkpoint, f"--resume: {str(path)!r}", known=CHECKPOINT_FIELDS)
     saved = fields.raw("network_config")
     # A field newer than the checkpoint was trained at its default.
-    if not (isinstance(saved, dict) and all(type(v) in (str, int, bool) for v in saved.values())
-            and {**NetworkConfig().to_dict(), **saved} == network.to_dict()):
+    if not (
+        isinstance(saved, dict)
+        and all(type(v) in (str, int, bool) for v in saved.values())
+        and {**NetworkConfig().to_dict(), **saved} == network.to_dict()
+    ):
         raise fields.invalid("network_config", f"holds a network of another shape ({saved}), not {network.to_dict()}")
     weights = online.state_dict()
     fields.state_dict("online", weights)
@@ -724,15 +925,19 @@ def load_checkpoint(run: RunDirectory, network: NetworkConfig, online: DRQN, rep
     if counters.sub("best", default={}).data:
         counters.sub("best").number("reward_mean")
     counters.sub("first_target_met", default={})
-    for key, scratch in (("numpy_rng", lambda value: setattr(np.random.PCG64(), "state", value)),
-                         ("python_rng", lambda value: random.Random().setstate(value))):
+    for key, scratch in (
+        ("numpy_rng", lambda value: setattr(np.random.PCG64(), "state", value)),
+        ("python_rng", lambda value: random.Random().setstate(value)),
+    ):
         try:
             scratch(fields.raw(key))
         except (TypeError, ValueError, KeyError, OverflowError, IndexError, RuntimeError) as error:
             raise fields.invalid(key, f"is not a random generator's state ({error})") from None
     fields.tensor("torch_rng", tuple(torch.get_rng_state().shape), torch.uint8)
-    if "cuda_rng" in checkpoint and not (isinstance(checkpoint["cuda_rng"], (list, tuple))
-                                         and all(isinstance(t, torch.Tensor) and t.dtype == torch.uint8 for t in checkpoint["cuda_rng"])):
+    if "cuda_rng" in checkpoint and not (
+        isinstance(checkpoint["cuda_rng"], (list, tuple))
+        and all(isinstance(t, torch.Tensor) and t.dtype == torch.uint8 for t in checkpoint["cuda_rng"])
+    ):
         raise fields.invalid("cuda_rng", "must be a list of uint8 tensors, one per CUDA device")
     if "playing" in checkpoint:
         playing.check_state(fields.sub("playing"), NUM_ACTIONS)
@@ -777,7 +982,9 @@ def check_adam_state(saved: Fields, shapes: list) -> None:
     amsgrad = group.flag("amsgrad", default=False)
     state = saved.sub("state")
     if not set(state.data) <= set(range(len(shapes))):
-        raise state.invalid("", f"must be keyed by parameter indices 0..{len(shapes) - 1}, got {sorted(map(repr, state.data))[:5]}")
+        raise state.invalid(
+            "", f"must be keyed by parameter indices 0..{len(shapes) - 1}, got {sorted(map(repr, state.data))[:5]}"
+        )
     moments = ("exp_avg", "exp_avg_sq") + (("max_exp_avg_sq",) if amsgrad else ())
     for index in state.data:
         entry = Fields(state.data[index], saved.where, f"{state.prefix}{index}.", known={"step", *moments})

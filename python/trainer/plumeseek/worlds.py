@@ -50,10 +50,10 @@ class World:
         return {"name": self.name, "preset": self.preset, "fields": self.fields, "source": self.source, "map": self.map}
 
     @classmethod
-    def from_dict(cls, data: dict) -> "World":
+    def from_dict(cls, data: dict) -> World:
         return cls(data["name"], data["preset"], dict(data.get("fields", {})), data.get("source", ""), dict(data.get("map", {})))
 
-    def with_fields(self, **fields) -> "World":
+    def with_fields(self, **fields) -> World:
         """The same world with more fields set (validated), named as changed."""
         merged = {**self.fields, **fields}
         changed = ", ".join(f"{k}={v}" for k, v in fields.items())
@@ -142,15 +142,17 @@ def load_world(path: str | os.PathLike) -> World:
     where = _Locator(path, text)
     preset = data.pop("preset", None)
     if preset is None:
-        raise ValueError(f"{path}: names no preset to start from (add preset = \"all_random\", \"no_walls\" or \"fixed_start\")")
+        raise ValueError(f'{path}: names no preset to start from (add preset = "all_random", "no_walls" or "fixed_start")')
     if preset not in EnvConfig.preset_names():
         raise ValueError(f"{where('preset')}: preset must be one of {', '.join(EnvConfig.preset_names())}, got {preset!r}")
     walls_text, map_file = data.pop("walls", None), data.pop("map", None)
     fields = {}
     for name, value in data.items():
         if name not in FIELD_DEFAULTS:
-            raise ValueError(f"{where(name)}: unknown field {name!r} (a world file takes preset, walls, map and the EnvConfig "
-                             f"fields: {', '.join(FIELD_DEFAULTS)})")
+            raise ValueError(
+                f"{where(name)}: unknown field {name!r} (a world file takes preset, walls, map and the EnvConfig "
+                f"fields: {', '.join(FIELD_DEFAULTS)})"
+            )
         fields[name] = _checked_value(where(name), name, value)
     map_info = {}
     if walls_text is not None and map_file is not None:
@@ -177,19 +179,23 @@ def load_world(path: str | os.PathLike) -> World:
     return world
 
 
-def _map_cell_m(where: "_Locator", map_info: dict, fields: dict) -> float:
+def _map_cell_m(where: _Locator, map_info: dict, fields: dict) -> float:
     """The cell size a ROS map gives its world: square cells only, and the world file's cell_m,
     if it gives one, must agree with it."""
     tall, wide = map_info["cell_m"]
     rows, cols = map_info["pixels"]
     if not math.isclose(tall, wide, rel_tol=1e-6):
-        raise ValueError(f"{where('map')}: the map's cells would be {tall:g} m tall and {wide:g} m wide ({rows} x {cols} pixels "
-                         f"on a {fields['height']} x {fields['width']} grid): cells must be square, so give height and width "
-                         f"in the image's proportions")
+        raise ValueError(
+            f"{where('map')}: the map's cells would be {tall:g} m tall and {wide:g} m wide ({rows} x {cols} pixels "
+            f"on a {fields['height']} x {fields['width']} grid): cells must be square, so give height and width "
+            f"in the image's proportions"
+        )
     given = fields.get("cell_m")
     if given is not None and not math.isclose(given, tall, rel_tol=1e-6):
-        raise ValueError(f"{where('cell_m')}: cell_m = {given:g} disagrees with the map's cells of {tall:g} m "
-                         f"(resolution {map_info['resolution_m']:g} m, {rows / int(fields['height']):g} pixels per cell)")
+        raise ValueError(
+            f"{where('cell_m')}: cell_m = {given:g} disagrees with the map's cells of {tall:g} m "
+            f"(resolution {map_info['resolution_m']:g} m, {rows / int(fields['height']):g} pixels per cell)"
+        )
     return tall
 
 
@@ -212,10 +218,15 @@ def _checked_value(where: str, name: str, value):
     if name == "fixed_walls":
         return value  # fixed_walls as an array of 0/1 rows: EnvConfig checks it
     kind = type(FIELD_DEFAULTS[name])
-    ok = (isinstance(value, str) if kind is str else
-          isinstance(value, bool) if kind is bool else
-          isinstance(value, int) and not isinstance(value, bool) if kind is int else
-          isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value))
+    ok = (
+        isinstance(value, str)
+        if kind is str
+        else isinstance(value, bool)
+        if kind is bool
+        else isinstance(value, int) and not isinstance(value, bool)
+        if kind is int
+        else isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    )
     if not ok:
         expected = {str: "a string", bool: "true or false", int: "an integer", float: "a finite number"}[kind]
         raise ValueError(f"{where}: {name} must be {expected}, got {value!r}")
@@ -239,11 +250,15 @@ def _text_map(where: _Locator, text, fields: dict) -> dict:
     for r, row in enumerate(rows):
         line = where("walls", first_line + r)
         if len(row) != width:
-            raise ValueError(f"{line}: row {r} has {len(row)} cells, row 0 has {width}: every row of the map needs the same length")
+            raise ValueError(
+                f"{line}: row {r} has {len(row)} cells, row 0 has {width}: every row of the map needs the same length"
+            )
         for c, char in enumerate(row):
             if char not in MAP_CHARS:
-                raise ValueError(f"{line}: {char!r} at column {c} is not a map cell: use "
-                                 + ", ".join(f"'{k}' ({v})" for k, v in MAP_CHARS.items()))
+                raise ValueError(
+                    f"{line}: {char!r} at column {c} is not a map cell: use "
+                    + ", ".join(f"'{k}' ({v})" for k, v in MAP_CHARS.items())
+                )
             if char == "#":
                 walls[r, c] = 1
             elif char in "RG":
@@ -251,7 +266,10 @@ def _text_map(where: _Locator, text, fields: dict) -> dict:
                     raise ValueError(f"{line}: a second {char!r} at column {c}; the map may mark one {MAP_CHARS[char]}")
                 marks[char] = (r, c)
     out["fixed_walls"] = walls.tolist()
-    for char, (mode, row, col) in {"R": ("start_mode", "start_row", "start_col"), "G": ("source_mode", "source_row", "source_col")}.items():
+    for char, (mode, row, col) in {
+        "R": ("start_mode", "start_row", "start_col"),
+        "G": ("source_mode", "source_row", "source_col"),
+    }.items():
         if char in marks:
             for name in (mode, row, col):
                 if name in fields:
@@ -277,13 +295,17 @@ def read_ros_map(yaml_path: Path, fields: dict, where: _Locator) -> tuple[list, 
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
         raise ValueError(f"ROS map {str(yaml_path)!r} cannot be read: {error}") from None
     if not isinstance(meta, dict):
-        raise ValueError(f"{yaml_path}: not a ROS map YAML file (expected keys image, resolution, occupied_thresh, free_thresh, negate)")
+        raise ValueError(
+            f"{yaml_path}: not a ROS map YAML file (expected keys image, resolution, occupied_thresh, free_thresh, negate)"
+        )
     for key in ("image", "resolution", "occupied_thresh", "free_thresh"):
         if key not in meta:
             raise ValueError(f"{yaml_path}: missing {key!r}")
     mode = meta.get("mode", "trinary")
     if mode not in ROS_MODES:
-        raise ValueError(f"{yaml_path}: mode must be one of {', '.join(ROS_MODES)} (raw maps hold occupancy values, not an image), got {mode!r}")
+        raise ValueError(
+            f"{yaml_path}: mode must be one of {', '.join(ROS_MODES)} (raw maps hold occupancy values, not an image), got {mode!r}"
+        )
     for key in ("resolution", "occupied_thresh", "free_thresh"):
         value = meta[key]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):

@@ -1,12 +1,11 @@
 // The Bayesian posterior over source cells, from a robot's walls, start, measured wind and readings.
 #pragma once
 
-#include "plume/export.hpp"
-
 #include <cstdint>
 #include <vector>
 
 #include "plume/config.hpp"
+#include "plume/export.hpp"
 #include "plume/grid.hpp"
 #include "plume/plume_model.hpp"
 

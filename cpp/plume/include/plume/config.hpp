@@ -1,13 +1,13 @@
 // One struct holds every number of the simulated world: shapes, plume parameters, rewards.
 #pragma once
 
-#include "plume/export.hpp"
-
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
+
+#include "plume/export.hpp"
 
 namespace plume {
 
@@ -32,17 +32,21 @@ constexpr int kMinGridSize = 3;
 // gas sensor's count, and low enough that a Poisson draw always fits an int and a float exactly.
 constexpr double kMaxExpectedReading = 1e6;
 constexpr int kMaxGridSize = 128;
+// Cell sizes a world may have, in metres: a millimetre to a kilometre. Beyond them the plume's
+// distances squared would overflow or vanish, and no gas search measures its cells so.
+constexpr double kMinCellM = 1e-3;
+constexpr double kMaxCellM = 1e3;
 // The largest grid the expected_distance channel is computed for: its moves between every pair of
 // cells take cells^2 doubles (8 MiB here) per environment.
 constexpr int kMaxDistanceCells = 1024;
-constexpr int kNumActions = 4;    // 0 up (row-1), 1 down (row+1), 2 left (col-1), 3 right (col+1)
-constexpr int kPaperChannels = 4;  // trajectory, reading, wind (turns), walls
-constexpr int kBeliefChannels = 5; // ... and the posterior P(source at cell)
+constexpr int kNumActions = 4;              // 0 up (row-1), 1 down (row+1), 2 left (col-1), 3 right (col+1)
+constexpr int kPaperChannels = 4;           // trajectory, reading, wind (turns), walls
+constexpr int kBeliefChannels = 5;          // ... and the posterior P(source at cell)
 constexpr int kBeliefDistanceChannels = 6;  // ... and E[moves from the cell to the source]
 // The names of the contract, in index order; the binding exports them to Python.
 constexpr std::array<const char*, kNumActions> kActionNames = {"up", "down", "left", "right"};
-constexpr std::array<const char*, kBeliefDistanceChannels> kChannelNames = {"trajectory", "reading", "wind_turns", "walls",
-                                                                     "belief",     "expected_distance"};
+constexpr std::array<const char*, kBeliefDistanceChannels> kChannelNames = {"trajectory", "reading", "wind_turns",
+                                                                            "walls",      "belief",  "expected_distance"};
 // Channel 0 codes of the paper's trajectory encoding.
 constexpr float kCurrentCell = 1.0f;
 constexpr float kVisitedCell = 0.5f;
@@ -57,11 +61,11 @@ struct PLUME_API EnvConfig {
 
   // Plume model, the paper's Eq. 4-7 (calibrated defaults: docs/calibration.md), with x and y
   // the downwind and crosswind distances in metres.
-  double a_w = 1.0;  // plume width at the source (m)
-  double a_d = 0.4;  // plume widening per metre downwind
-  double a_c = 0.01; // decay along the wind: r_x = 1 - a_c x^2 (the plume ends a_c^(-1/2) m downwind)
-  double a_r = 1.5;  // random-walk (molecular) term: r_m = 1 / (a_r (x^2 + y^2 + 1))
-  double a_s = 1.0;  // release rate
+  double a_w = 1.0;   // plume width at the source (m)
+  double a_d = 0.4;   // plume widening per metre downwind
+  double a_c = 0.01;  // decay along the wind: r_x = 1 - a_c x^2 (the plume ends a_c^(-1/2) m downwind)
+  double a_r = 1.5;   // random-walk (molecular) term: r_m = 1 / (a_r (x^2 + y^2 + 1))
+  double a_s = 1.0;   // release rate
 
   WallMode wall_mode = WallMode::kRandom;
   int wall_segments_min = 1;
@@ -95,9 +99,9 @@ struct PLUME_API EnvConfig {
 
   // Where the world is not the model: what the robot measures differs from the plume model the
   // searchers reason with. All off by default, and then episodes are exactly the unperturbed ones.
-  double wind_offset_deg = 0.0;  // the measured wind direction is off by this much ...
-  double wind_noise_deg = 0.0;   // ... plus Gaussian noise of this standard deviation, drawn at every reading
-  double wind_drift_deg = 0.0;   // the true wind turns by a Gaussian random walk of this step, every step
+  double wind_offset_deg = 0.0;    // the measured wind direction is off by this much ...
+  double wind_noise_deg = 0.0;     // ... plus Gaussian noise of this standard deviation, drawn at every reading
+  double wind_drift_deg = 0.0;     // the true wind turns by a Gaussian random walk of this step, every step
   double sensor_background = 0.0;  // Poisson counts added to every reading (mean per reading)
   double sensor_gain = 1.0;        // the sensor's counts have mean gain x lambda
   double sensor_dropout = 0.0;     // probability that a reading comes back 0
@@ -124,9 +128,12 @@ struct PLUME_API EnvConfig {
   int cells() const { return height * width; }
   int channels() const {
     switch (observation) {
-      case Observation::kBelief: return kBeliefChannels;
-      case Observation::kBeliefDistance: return kBeliefDistanceChannels;
-      default: return kPaperChannels;
+      case Observation::kBelief:
+        return kBeliefChannels;
+      case Observation::kBeliefDistance:
+        return kBeliefDistanceChannels;
+      default:
+        return kPaperChannels;
     }
   }
   bool observes_belief() const { return observation != Observation::kPaper; }

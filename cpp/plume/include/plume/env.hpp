@@ -2,14 +2,13 @@
 // C x H x W observation (C = EnvConfig::channels()) written in place into a buffer that may belong to the caller.
 #pragma once
 
-#include "plume/export.hpp"
-
 #include <cstdint>
 #include <optional>
 #include <vector>
 
 #include "plume/belief.hpp"
 #include "plume/config.hpp"
+#include "plume/export.hpp"
 #include "plume/grid.hpp"
 #include "plume/plume_model.hpp"
 #include "plume/randomization.hpp"
@@ -116,18 +115,18 @@ class PLUME_API Env {
   double wind_angle_ = 0.0;
   float wind_turns_ = 0.0f;
   double measured_wind_angle_ = 0.0;
-  SourceBelief belief_;  // fed only with a belief observation
+  SourceBelief belief_;       // fed only with a belief observation
   WalkingDistances walking_;  // filled only with Observation::kBeliefDistance
-  Rng perturb_rng_;  // draws only for EnvConfig's perturbations, so unperturbed episodes never touch it
+  Rng perturb_rng_;           // draws only for EnvConfig's perturbations, so unperturbed episodes never touch it
   int steps_ = 0;
   int last_reading_ = 0;
   bool done_ = false;
   bool started_ = false;
   std::uint64_t episode_seed_ = 0;
-  std::vector<int> visited_;  // cells with non-zero trajectory/reading/wind entries
+  std::vector<int> visited_;           // cells with non-zero trajectory/reading/wind entries
   std::vector<std::uint32_t> visits_;  // per cell, this episode
   bool obs_initialised_ = false;
-  bool wall_channel_dirty_ = false;  // the wall channel holds the previous episode's walls
+  bool wall_channel_dirty_ = false;    // the wall channel holds the previous episode's walls
   std::vector<int> source_distances_;  // BFS map from the source, filled on first use per episode
   bool source_distances_ready_ = false;
   std::vector<Cell> bfs_queue_;

@@ -1,13 +1,12 @@
 // Cells, moves, walls: breadth-first distances and straight-line visibility on the grid.
 #pragma once
 
-#include "plume/export.hpp"
-
 #include <cstdint>
 #include <cstdlib>
 #include <vector>
 
 #include "plume/config.hpp"
+#include "plume/export.hpp"
 
 namespace plume {
 

@@ -1,12 +1,11 @@
 // The expected gas reading lambda of the paper's Eq. 4-7, for one episode's walls, source and wind.
 #pragma once
 
-#include "plume/export.hpp"
-
 #include <cstdint>
 #include <vector>
 
 #include "plume/config.hpp"
+#include "plume/export.hpp"
 #include "plume/grid.hpp"
 
 namespace plume {

@@ -2,8 +2,6 @@
 // would (its walls, wind, position and readings), except the oracle, which is told the source.
 #pragma once
 
-#include "plume/export.hpp"
-
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -13,6 +11,7 @@
 
 #include "plume/belief.hpp"
 #include "plume/env.hpp"
+#include "plume/export.hpp"
 #include "plume/rng.hpp"
 
 namespace plume {

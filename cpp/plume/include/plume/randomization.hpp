@@ -3,13 +3,12 @@
 // offset, the gas sensor's background ...).
 #pragma once
 
-#include "plume/export.hpp"
-
 #include <cstdint>
 #include <string>
 #include <vector>
 
 #include "plume/config.hpp"
+#include "plume/export.hpp"
 
 namespace plume {
 

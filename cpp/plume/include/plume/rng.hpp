@@ -103,8 +103,7 @@ class Rng {
       const double k = std::floor((2.0 * a / us + b) * u + lambda + 0.43);
       if (us >= 0.07 && v <= vr) return static_cast<int>(k);
       if (k < 0.0 || (us < 0.013 && v > us)) continue;
-      if (std::log(v) + std::log(inv_alpha) - std::log(a / (us * us) + b) <=
-          -lambda + k * loglam - std::lgamma(k + 1.0)) {
+      if (std::log(v) + std::log(inv_alpha) - std::log(a / (us * us) + b) <= -lambda + k * loglam - std::lgamma(k + 1.0)) {
         return static_cast<int>(k);
       }
     }

@@ -3,14 +3,13 @@
 // observation of every episode that just ended.
 #pragma once
 
-#include "plume/export.hpp"
-
 #include <cstdint>
 #include <memory>
 #include <optional>
 #include <vector>
 
 #include "plume/env.hpp"
+#include "plume/export.hpp"
 
 namespace plume {
 
@@ -23,8 +22,8 @@ class PLUME_API VecEnv {
   // track_distances fills distances() and step_distances() (BFS moves to the source), which
   // costs a BFS per episode with walls: meant for reward shaping in training. model and
   // randomization: as Env's (each episode's world is drawn from its seed).
-  VecEnv(const EnvConfig& config, int num_envs, std::uint64_t seed, SeedStream stream = SeedStream::kTrain,
-         float* obs = nullptr, bool track_distances = false, const std::optional<EnvConfig>& model = std::nullopt,
+  VecEnv(const EnvConfig& config, int num_envs, std::uint64_t seed, SeedStream stream = SeedStream::kTrain, float* obs = nullptr,
+         bool track_distances = false, const std::optional<EnvConfig>& model = std::nullopt,
          const Randomization& randomization = {});
 
   // Starts every env on its first episode (k = 0).
