@@ -74,7 +74,9 @@ class TrainConfig:
         0, "seed of the networks' initial weights, the training episodes, the replay sampling and the validation episodes"
     )
     # Counted in gradient updates, so the same seed gives the same run on any host.
-    updates: int = setting(36_000, "the budget in gradient updates (fast: what 30 minutes made on a 2-core CPU, docs/results.md)")
+    updates: int = setting(
+        36_000, "the budget in gradient updates (fast: what 30 minutes made on a 2-core CPU, research/learner-log.md)"
+    )
     max_episodes: int = setting(0, "also stop after this many training episodes (0: no limit)")
     minutes: float = setting(0.0, "a wall-clock cap on top of the budget; summary.json says when it stopped the run (0: none)")
     num_envs: int = setting(32, "environments stepped side by side")
@@ -130,7 +132,7 @@ class TrainConfig:
         "space_aware_infotaxis",
         "searcher whose moves the margin loss teaches: none (the paper's learner, from rewards alone), infotaxis or space_aware_infotaxis",
     )
-    teacher_weight: float = setting(10.0, "weight of the margin loss beside the TD loss (docs/results.md)")
+    teacher_weight: float = setting(10.0, "weight of the margin loss beside the TD loss (research/learner-log.md)")
     # Annealing hands the policy over to the TD targets once the teacher is matched, so they can improve on it.
     teacher_weight_end: float = setting(0.0, "the margin loss's weight once the anneal is over")
     teacher_anneal_start: int = setting(
@@ -155,7 +157,8 @@ class TrainConfig:
     # bookkeeping, on the same clock as the budget
     eval_updates: int = setting(1_500, "a validation check every this many updates; policy.pt keeps the best check")
     eval_episodes: int = setting(
-        2000, "validation episodes per check, never the test stream (on 300 the checks' noise hid their spread, docs/results.md)"
+        2000,
+        "validation episodes per check, never the test stream (on 300 the checks' noise hid their spread, research/learner-log.md)",
     )
     checkpoint_updates: int = setting(1_000, "a checkpoint (for --resume) every this many updates")
     threads: int = setting(
@@ -301,7 +304,7 @@ def world_settings(world: World) -> dict:
 
 
 def preset_config(preset: str, **overrides) -> TrainConfig:
-    """`fast`: tuned for a 2-core CPU (docs/results.md). `paper`: Table I as published."""
+    """`fast`: tuned for a 2-core CPU (docs/results.md, research/learner-log.md). `paper`: Table I as published."""
     if preset not in PRESETS:
         raise ValueError(f"preset must be one of {PRESETS}, got {preset!r}")
     if preset == "paper":
@@ -784,7 +787,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
             board.add_scalar(f"validation/{key}", summary[key], counters.updates)
         # Kept by the paper's mean return (Table II): Q-learning's own objective, which weighs success
         # and path length together (a timeout, -59.5, against a find in 13 steps, +14, weighs as 147
-        # steps). Ranking by success first kept lucky checks that took more steps (docs/results.md).
+        # steps). Ranking by success first kept lucky checks that took more steps (research/learner-log.md).
         if not counters.best or summary["reward_mean"] > counters.best["reward_mean"]:
             counters.best = summary
             save_policy(run.file("policy.pt"), online, env_config, dataclasses.asdict(cfg), summary)

@@ -1,6 +1,6 @@
 """Does handing moves to space-aware infotaxis beat the learner, or the teacher, on all_random?
 
-A diagnostic behind docs/results.md ("a revisit penalty at decision time"). The move of
+A diagnostic behind research/learner-log.md ("a revisit penalty at decision time"). The move of
 space-aware infotaxis (plumeseek.ReadingSearcher, fed every reading of the search, so that its
 posterior is the robot's) replaces the learner's in one of two ways:
 
@@ -15,8 +15,8 @@ It needs the compiled core, so it is a probe, not a robot policy. Prints success
 and the share of the first searches' moves handed over, on the validation and the test episodes,
 beside space-aware infotaxis alone.
 
-    python benchmarks/probe_fallback.py --policy models/all_random/policy.onnx --limit 1 2 --penalty 0
-    python benchmarks/probe_fallback.py --policy models/all_random/policy.onnx --gap 3 8 12 --episodes 10000
+    python research/probes/probe_fallback.py --policy models/all_random/policy.onnx --limit 1 2 --penalty 0
+    python research/probes/probe_fallback.py --policy models/all_random/policy.onnx --gap 3 8 12 --episodes 10000
 """
 
 from __future__ import annotations

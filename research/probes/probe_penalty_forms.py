@@ -1,6 +1,6 @@
 """Does the form of the revisit penalty matter? Forms of it on validation episodes, beside the shipped one.
 
-A diagnostic behind docs/results.md ("a revisit penalty at decision time"). The shipped rule
+A diagnostic behind research/learner-log.md ("a revisit penalty at decision time"). The shipped rule
 lowers a move's Q-value by `penalty` x the earlier visits of its cell. The forms tried here count
 those visits otherwise: only the visits within the last W decisions (`window`), only the visits
 past the first (`excess`), their square (`square`), or each visit weighed by decay^(its age in
@@ -8,7 +8,7 @@ decisions) (`decay`). Each form is played on the same validation episodes and co
 by episode, with greedy decisions: mean return, the paired gain over greedy and its standard
 error, success and steps. It reads only validation episodes: the choice it informs is made there.
 
-    python benchmarks/probe_penalty_forms.py --policy models/all_random/policy.onnx --config all_random
+    python research/probes/probe_penalty_forms.py --policy models/all_random/policy.onnx --config all_random
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Does a one-step search at decision time, with the learned value as its leaf, improve a belief policy?
 
-A diagnostic behind docs/results.md ("Decision-time search"). For every legal move the search
+A diagnostic behind research/learner-log.md ("Decision-time search"). For every legal move the search
 takes, from the belief channel, the probability that the move finds the source, and from the
 belief's plume model the distribution of the reading at the new cell (a Poisson mixture over the
 candidate sources, cut where the remaining mass is below 1e-5). For each possible reading it
@@ -16,7 +16,7 @@ episodes; the search's cost per decision is printed beside the greedy one's, and
 of readings it weighs per move: the next observations that a model-based TD target (Loisy and
 Eloy's expectation over readings) would put through the target network for every transition.
 
-    python benchmarks/probe_lookahead.py --policy runs/randomized/no_walls/seed0/policy.pt --config no_walls --episodes 1000
+    python research/probes/probe_lookahead.py --policy runs/randomized/no_walls/seed0/policy.pt --config no_walls --episodes 1000
 """
 
 from __future__ import annotations

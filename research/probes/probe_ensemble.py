@@ -1,6 +1,6 @@
 """Does averaging the Q-values of several trained seeds beat each seed, and does it pay for its cost?
 
-A diagnostic behind docs/results.md ("an ensemble of the recipe's seeds"). The ensemble steps
+A diagnostic behind research/learner-log.md ("an ensemble of the recipe's seeds"). The ensemble steps
 every member's network on the same observation (each with its own LSTM state) and decides on the
 mean of their Q-values, through the revisit rule (policy_files.TorchPolicy, as a policy.pt plays). The rule of
 the ensemble and of each member is chosen on the validation episodes, as `plumeseek
@@ -10,8 +10,8 @@ episode by episode. With --cost instead, the ensemble's step is exported to ONNX
 input encoding shared, their convolutions, LSTMs and heads side by side, the mean Q masked) and
 timed against one member's exported step, alternating calls, batch 1, one thread.
 
-    python benchmarks/probe_ensemble.py runs/crop6c8-ar/all_random/seed{0,1,2}/policy.pt --config all_random --test-episodes 10000
-    python benchmarks/probe_ensemble.py runs/crop6c8-ar/all_random/seed{0,1,2}/policy.pt --cost
+    python research/probes/probe_ensemble.py runs/crop6c8-ar/all_random/seed{0,1,2}/policy.pt --config all_random --test-episodes 10000
+    python research/probes/probe_ensemble.py runs/crop6c8-ar/all_random/seed{0,1,2}/policy.pt --cost
 """
 
 from __future__ import annotations

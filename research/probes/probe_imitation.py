@@ -1,6 +1,6 @@
 """How fast can a network learn the teacher's moves by supervised learning alone?
 
-A diagnostic behind the `fast` preset's choices (docs/results.md): it separates what the network
+A diagnostic behind the `fast` preset's choices (research/learner-log.md): it separates what the network
 can represent, and how fast, from everything Q-learning adds (targets, sequences, exploration).
 Space-aware infotaxis plays training episodes (with a share of random legal moves, so that states
 off its path are labelled too) and labels every observation with its move; each variant then
