@@ -52,9 +52,10 @@ $(VENV)/.stamp-venv:
 	touch $@
 
 # The package (its C++ module built by scikit-build-core) and its dependencies, reinstalled when
-# a source or pyproject.toml changes; pip skips dependencies that are already current.
-$(VENV)/.stamp-installed: $(VENV)/.stamp-venv pyproject.toml CMakeLists.txt $(SOURCES)
-	$(PY) -m pip install -q --no-build-isolation ".[test,sweep]"
+# a source or pyproject.toml changes; pip skips dependencies that are already current. torch,
+# numpy and onnxruntime come at the versions of constraints.txt, those the docs' numbers came from.
+$(VENV)/.stamp-installed: $(VENV)/.stamp-venv pyproject.toml constraints.txt CMakeLists.txt $(SOURCES)
+	$(PY) -m pip install -q --no-build-isolation -c constraints.txt ".[test,sweep]"
 	touch $@
 
 # Python lint and format (ruff, configured in pyproject.toml) and the C++ format (.clang-format).

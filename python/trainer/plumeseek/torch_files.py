@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import os
 import pickle
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -63,8 +64,9 @@ def load(path: str | os.PathLike, what: str):
     try:
         with torch.serialization.safe_globals(NUMPY_ARRAY_GLOBALS):
             return torch.load(path, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError as error:
-        if "not in the zipfile format" in str(error):
+    except pickle.UnpicklingError:
+        # torch.save writes a zip archive; torch releases word the error for other bytes differently.
+        if not zipfile.is_zipfile(path):
             raise ValueError(f"{path!r} is unreadable as a {what}: not a file written by torch.save") from None
         try:
             names = [name for name in torch.serialization.get_unsafe_globals_in_checkpoint(path) if name not in ALLOWED_NAMES]
