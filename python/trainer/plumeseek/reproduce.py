@@ -13,17 +13,16 @@ import json
 import os
 import platform
 import shutil
-import textwrap
 import time
 from pathlib import Path
 
-import numpy as np
 
-from plumeseek._core import PRESETS, stream_episode_seed
+from plumeseek._core import PRESETS
 from plumeseek.evaluation import evaluate, revisit_penalty_on_validation
 from plumeseek.run_directory import read_json
 from plumeseek.stats import bootstrap, interval_text
-from plumeseek.tables import CONFIG_TITLES, TABLES, our_cell, paper_cell
+from plumeseek.figures import draw_fig1, draw_fig5
+from plumeseek.tables import CONFIG_TITLES, TABLES, config_title, our_cell, paper_cell
 from plumeseek.worlds import World, path_name, preset_world
 
 CONFIGS = PRESETS  # the core's presets, the paper's three configurations
@@ -355,8 +354,7 @@ def ship(out: Path, models: Path, command: str, settings: str = "") -> None:
         shutil.copyfile(out / name / "policy.onnx", folder / "policy.onnx")
         single = dict(report, configs={name: entry})
         card = render_report(single).replace(
-            "# plumeseek reproduction of Kulbaka et al., Tables II-IV",
-            f"# Shipped policy: {CONFIG_TITLES.get(name, name)} (`{name}`)",
+            "# plumeseek reproduction of Kulbaka et al., Tables II-IV", f"# Shipped policy: {config_title(name)} (`{name}`)"
         )
         world = World.from_dict(entry["world"])
         where = f"--world {world.source}" if world.source else f"--config {name}"
@@ -370,69 +368,8 @@ def ship(out: Path, models: Path, command: str, settings: str = "") -> None:
     log(f"shipped {', '.join(report['configs'])} into {models}")
 
 
-def draw_fig1(out: Path, worlds: list[World], seed: int) -> None:
-    """2 x 2 test episodes of the learner on the first configuration (the paper's Fig. 1)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from plumeseek.episodes import draw_episode, play_episode
-
-    world = worlds[0]
-    fig, axes = plt.subplots(2, 2, figsize=(10, 10), constrained_layout=True)
-    for k, ax in enumerate(axes.flat):
-        trace = play_episode(
-            out / path_name(world.name) / "policy.onnx", world.env_config(), stream_episode_seed("test", seed, k)
-        )
-        points = draw_episode(
-            ax,
-            trace,
-            title=f"test episode {k}: " + (f"found in {len(trace.positions) - 1} steps" if trace.success else "not found"),
-        )
-    fig.colorbar(points, ax=axes, shrink=0.6, label="measured gas count")
-    caption = (
-        f"Learned policy on {title(world.name)} test episodes: walls black, source red star, start blue square, "
-        "path blue with dots shaded by the measured count, green the expected reading"
-    )
-    fig.suptitle("\n".join(textwrap.wrap(caption, 80)))  # one line would run past the figure's edges
-    fig.savefig(out / "fig1_episodes.png", dpi=90)
-    plt.close(fig)
-
-
-def draw_fig5(out: Path, report: dict) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    configs = list(report["configs"])
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
-    metrics = (("reward", "reward"), ("steps", "steps (fewer is better)"), ("success", "success rate"))
-    for ax, (metric, label) in zip(axes, metrics):
-        width = 0.25
-        for j, base in enumerate(("random", "greedy", "infotaxis")):
-            values = [report["configs"][c]["improvement"][base][metric] for c in configs]
-            bars = ax.bar(np.arange(len(configs)) + (j - 1) * width, values, width, label=f"over {base}")
-            ax.bar_label(bars, fmt="%.0f", fontsize=7)
-        ax.axhline(0, color="k", lw=0.8)
-        ax.set_xticks(np.arange(len(configs)), [title(c) for c in configs])
-        ax.set_ylabel("improvement (%)")
-        ax.set_title(f"Improvement in {label}")
-        ax.legend(fontsize=8)
-        ax.grid(axis="y", alpha=0.3)
-    fig.suptitle("Improvement of the learned policy over the baselines (the paper's Fig. 5)")
-    fig.tight_layout()
-    fig.savefig(out / "fig5_improvement.png", dpi=90)
-    plt.close(fig)
-
-
 def kept_text(check: dict, episodes: int) -> str:
     return f"{100 * check['success_rate']:.1f}% / {check['steps_mean']:.1f} (update {check['updates']:,}; {episodes:,})"
-
-
-def title(config: str) -> str:
-    return CONFIG_TITLES.get(config, config)
 
 
 def rule_text(entry: dict) -> str:
@@ -445,7 +382,7 @@ def render_report(report: dict) -> str:
     configs = list(report["configs"])
     rows = ("random", "greedy", LEARNER, "infotaxis", "space_aware_infotaxis", "oracle")
     label = {LEARNER: "DRQN, ONNX Runtime", "space_aware_infotaxis": "space-aware infotaxis"}
-    columns = " | ".join(title(c) for c in configs)
+    columns = " | ".join(config_title(c) for c in configs)
     lines = [
         "# plumeseek reproduction of Kulbaka et al., Tables II-IV",
         "",
@@ -463,7 +400,7 @@ def render_report(report: dict) -> str:
             "every seed's test numbers follow the tables.",
             "",
         ]
-    penalties = ", ".join(f"{title(c)} {rule_text(report['configs'][c]['results'][LEARNER])}" for c in configs)
+    penalties = ", ".join(f"{config_title(c)} {rule_text(report['configs'][c]['results'][LEARNER])}" for c in configs)
     lines += [
         f"The DRQN rows decide with the policy file's revisit rule, chosen on validation episodes ({penalties}; "
         "penalty 0 without an escape is greedy on the Q-values).",
@@ -501,7 +438,7 @@ def render_report(report: dict) -> str:
                 for e in seeds["per_seed"]
             )
             lines.append(
-                f"| {title(c)} | {len(seeds['per_seed'])} | {interval_text(seeds['success_rate'], 100)} | "
+                f"| {config_title(c)} | {len(seeds['per_seed'])} | {interval_text(seeds['success_rate'], 100)} | "
                 f"{interval_text(seeds['steps_mean'])} | {per_seed} | {interval_text(penalised['success_rate'], 100)} | "
                 f"{interval_text(penalised['steps_mean'])} | {per_seed_penalised} | "
                 f"{seeds['chosen']} ({shipped['validation']['reward_mean']:.2f}) |"
@@ -528,7 +465,7 @@ def render_report(report: dict) -> str:
     ]
     for c in configs:
         for base, imp in report["configs"][c]["improvement"].items():
-            lines.append(f"| {title(c)} | {base} | {imp['reward']:+.1f} | {imp['steps']:+.1f} | {imp['success']:+.1f} |")
+            lines.append(f"| {config_title(c)} | {base} | {imp['reward']:+.1f} | {imp['steps']:+.1f} | {imp['success']:+.1f} |")
     if not report["skip_training"]:
         lines += [
             "",
@@ -546,7 +483,7 @@ def render_report(report: dict) -> str:
                     else ("not met" if c in CONFIG_TITLES else "no paper target")
                 )
                 lines.append(
-                    f"| {title(c)} | {t['seed']} | {t['threads']} | {t['wall_seconds'] / 60:.1f} | {t['env_steps']:,} | {t['updates']:,} | {t['episodes']:,} | "
+                    f"| {config_title(c)} | {t['seed']} | {t['threads']} | {t['wall_seconds'] / 60:.1f} | {t['env_steps']:,} | {t['updates']:,} | {t['episodes']:,} | "
                     f"{kept_text(t['best_validation'], t['eval_episodes'])} | {met_text} |"
                 )
         randomized = sorted(

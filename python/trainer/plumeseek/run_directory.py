@@ -1,6 +1,6 @@
-"""A training run's directory: its settings (config.json), the per-episode and per-check CSV
-files, and the training curves drawn from them. The checkpoint and policy.pt are written by the
-trainer and policy_files."""
+"""A training run's directory: its settings (config.json) and the per-episode and per-check CSV
+files (plumeseek.figures draws its curves from them). The checkpoint and policy.pt are written
+by the trainer and policy_files."""
 
 from __future__ import annotations
 
@@ -10,7 +10,6 @@ import os
 import shutil
 from pathlib import Path
 
-import numpy as np
 
 METRIC_FIELDS = (
     "episode",
@@ -114,41 +113,3 @@ class RunDirectory:
         with open(tmp, "w", newline="") as f:
             csv.writer(f).writerows(rows)
         os.replace(tmp, self.file(name))
-
-
-def plot_training_curves(run_dir: str | os.PathLike) -> Path:
-    """training_curves.png: rolling-average reward and steps per episode (the paper's Fig. 4)
-    and the validation success rate."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    run_dir = Path(run_dir)
-    metrics = np.genfromtxt(run_dir / "metrics.csv", delimiter=",", names=True)
-    validation = np.genfromtxt(run_dir / "validation.csv", delimiter=",", names=True)
-    metrics, validation = np.atleast_1d(metrics), np.atleast_1d(validation)
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
-    if metrics.size:
-        window = max(1, min(1000, metrics.size // 10))
-        kernel = np.ones(window) / window
-        episodes = metrics["episode"][window - 1 :]
-        for ax, key, label in ((axes[0], "reward", "reward per episode"), (axes[1], "steps", "steps per episode")):
-            ax.plot(episodes, np.convolve(metrics[key], kernel, mode="valid"), color="C0", label=f"{window}-episode rolling mean")
-            ax.set_xlabel("training episode")
-            ax.set_ylabel(label)
-            ax.legend(loc="best")
-            ax.grid(alpha=0.3)
-    if validation.size:
-        axes[2].plot(validation["updates"], 100 * validation["success_rate"], "o-", color="C2")
-    axes[2].set_xlabel("gradient updates")
-    axes[2].set_ylabel("validation success (%)")
-    axes[2].set_ylim(0, 101)
-    axes[2].grid(alpha=0.3)
-    config = read_json(run_dir / "config.json", "train", "config")
-    fig.suptitle(f"DRQN training on {config}: reward, steps (paper's Fig. 4) and held-out success")
-    fig.tight_layout()
-    path = run_dir / "training_curves.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path

@@ -92,3 +92,8 @@ def format_paired(differences: dict[tuple[str, str], dict], configs: list[str], 
         rows.append([f"{policy} (ours)"] + cells)
     title = f"PAIRED WITH {reference}: each policy's steps minus {reference}'s on the same episodes, mean (standard error; episodes that differ)"
     return "\n".join([title] + aligned(header, rows)) + "\n"
+
+
+def config_title(config: str) -> str:
+    """The paper's name of a configuration (All Random, ...), or the name itself."""
+    return CONFIG_TITLES.get(config, config)

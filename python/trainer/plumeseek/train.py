@@ -33,7 +33,8 @@ from plumeseek.model import DRQN, NetworkConfig
 from plumeseek.policy_files import TorchPolicy, save_policy
 from plumeseek.replay import OUTLOOK_ARRAYS, EpisodeReplay
 from plumeseek.rollouts import EpisodesInProgress, Teacher
-from plumeseek.run_directory import EVAL_FIELDS, RunDirectory, plot_training_curves, write_json
+from plumeseek.figures import plot_training_curves
+from plumeseek.run_directory import EVAL_FIELDS, RunDirectory, write_json
 from plumeseek.tables import paper_tables
 from plumeseek.torch_files import Fields
 from plumeseek.worlds import World
@@ -535,144 +536,179 @@ def library_versions() -> dict:
     return {"torch": torch.__version__, "numpy": np.__version__}
 
 
-def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progress: bool = True) -> Path:
-    """Trains for cfg.updates gradient updates (or until max_episodes, the minutes cap or Ctrl-C);
-    returns the run directory. The same settings, seed and thread count give the same weights and
-    metrics on any host, and a resumed run ends where the uninterrupted one does."""
-    cfg.validate()
-    if cfg.threads == 0:
-        cfg = dataclasses.replace(cfg, threads=min(2, free_cores()))
-    run = RunDirectory(out)
-    env_config = cfg.env_config()
-    network = cfg.network(env_config)
-    device = pick_device(cfg.device)
-    torch.set_num_threads(cfg.threads)
-    np_rng = np.random.default_rng(cfg.seed)
-    torch.manual_seed(cfg.seed)  # before the networks: the seed decides their initial weights
-    random.seed(cfg.seed)
+class Training:
+    """A run's training state and its steps: the networks, the optimizer, the replay, the
+    environments with their episodes in progress, the random generators and the counters.
+    state_dict() and load_state_dict() are the checkpoint, saved and resumed by the same two
+    methods; act, step_envs, store_finished and learn are one pass of the paper's Algorithm 1."""
 
-    online = DRQN(network).to(device)
-    target = DRQN(network).to(device)
-    target.load_state_dict(online.state_dict())
-    optimizer = torch.optim.Adam(online.parameters(), lr=cfg.lr)
-    stored = cfg.sequence_state == "stored"
-    state_shape = (2, network.lstm_layers, network.lstm_hidden) if stored else None
-    expected = cfg.td_target == "expected"
-    replay = EpisodeReplay(cfg.replay_size, env_config.obs_shape, cfg.gamma, cfg.n_step, state_shape, np_rng, outlook=expected)
-    n = cfg.num_envs
-
-    def start_envs(seed: int) -> tuple[VecEnv, Teacher | None, BeliefOutlook | None]:
-        envs = VecEnv(env_config, n, seed=seed, stream="train", track_distances=cfg.shaping > 0, randomize=cfg.randomize or None)
-        envs.reset()
-        teacher = Teacher(cfg.teacher, envs) if cfg.teacher != "none" else None
-        if teacher is not None:
-            teacher.start(range(n))
-        outlook = BeliefOutlook(envs, env_config, cfg.gamma, cfg.shaping) if expected else None
-        if outlook is not None:
-            outlook.start(range(n))
-        return envs, teacher, outlook
-
-    envs, teacher, outlook = start_envs(plumeseek.train_episode_seed(cfg.seed, 0, 0))
-    playing = EpisodesInProgress(n, env_config.episode_length, env_config.obs_shape, state_shape, outlook=expected)
-    h, c = online.initial_state(n, device)
-    revisits = RevisitPenalty(cfg.revisit_penalty, env_config.trajectory)
-    revisits.reset(n, env_config.height, env_config.width)
-    counters = Counters()
-    update_debt, recent_loss, recent_success = 0.0, math.nan, []  # what the loop carries from step to step
-
-    # A run killed before its first checkpoint has nothing to go on from: it starts over.
-    restart = resume and run.path.is_dir() and not run.file(CHECKPOINT).exists()
-    if resume and not restart:
-        checkpoint = load_checkpoint(run, network, online, replay, playing)
-        online.load_state_dict(checkpoint["online"])
-        target.load_state_dict(checkpoint["target"])
-        optimizer.load_state_dict(checkpoint["optimizer"])
-        counters = Counters(**checkpoint["counters"])
-        counters.resumes += 1
-        np_rng.bit_generator.state = checkpoint["numpy_rng"]
-        torch.set_rng_state(checkpoint["torch_rng"])
-        random.setstate(checkpoint["python_rng"])
-        if "cuda_rng" in checkpoint and device.type == "cuda":
-            torch.cuda.set_rng_state_all(checkpoint["cuda_rng"])
-        if "replay" in checkpoint:
-            replay.load_state_dict(checkpoint["replay"])
-        if "playing" in checkpoint:
-            playing.restore(checkpoint["playing"], envs, teacher)
-            if outlook is not None:
-                outlook.start(range(n))
-            h, c = (t.to(device) for t in checkpoint["lstm"])
-            update_debt, recent_loss, recent_success = (
-                checkpoint["loop"]["update_debt"],
-                checkpoint["loop"]["recent_loss"],
-                checkpoint["loop"]["recent_success"],
-            )
-            revisits.visits[:] = (
-                checkpoint["loop"]["visits"].numpy() if "visits" in checkpoint["loop"] else 0
-            )  # older checkpoints: greedy, no counts
-        else:  # a checkpoint without the episodes in progress: fresh training episodes
-            envs, teacher, outlook = start_envs(plumeseek.train_episode_seed(cfg.seed, 0, counters.resumes))
-        run.truncate_csv("metrics.csv", "episode", counters.episodes)
-        run.truncate_csv("validation.csv", "updates", counters.updates)
-        run.record_budget(cfg.updates, cfg.minutes)
-        # summary.json marks a finished run: a resumed one is unfinished until it writes a new one.
-        run.file("summary.json").unlink(missing_ok=True)
-    else:
-        run.create(
-            {
-                "train": dataclasses.asdict(cfg),
-                "env": env_config.to_dict(),
-                "network": network.to_dict(),
-                "plumeseek_version": plumeseek.__version__,
-                "libraries": library_versions(),
-            },
-            over_unfinished_start=restart,
+    def __init__(self, cfg: TrainConfig, run: RunDirectory):
+        self.cfg, self.run = cfg, run
+        self.env_config = cfg.env_config()
+        self.network = cfg.network(self.env_config)
+        self.device = pick_device(cfg.device)
+        torch.set_num_threads(cfg.threads)
+        self.np_rng = np.random.default_rng(cfg.seed)
+        torch.manual_seed(cfg.seed)  # before the networks: the seed decides their initial weights
+        random.seed(cfg.seed)
+        self.online = DRQN(self.network).to(self.device)
+        self.target = DRQN(self.network).to(self.device)
+        self.target.load_state_dict(self.online.state_dict())
+        self.optimizer = torch.optim.Adam(self.online.parameters(), lr=cfg.lr)
+        self.stored = cfg.sequence_state == "stored"
+        state_shape = (2, self.network.lstm_layers, self.network.lstm_hidden) if self.stored else None
+        self.expected = cfg.td_target == "expected"
+        obs_shape = self.env_config.obs_shape
+        self.replay = EpisodeReplay(
+            cfg.replay_size, obs_shape, cfg.gamma, cfg.n_step, state_shape, self.np_rng, outlook=self.expected
         )
+        self.n = cfg.num_envs
+        self.start_envs(plumeseek.train_episode_seed(cfg.seed, 0, 0))
+        self.playing = EpisodesInProgress(self.n, self.env_config.episode_length, obs_shape, state_shape, outlook=self.expected)
+        self.h, self.c = self.online.initial_state(self.n, self.device)
+        self.revisits = RevisitPenalty(cfg.revisit_penalty, self.env_config.trajectory)
+        self.revisits.reset(self.n, self.env_config.height, self.env_config.width)
+        self.counters = Counters()
+        self.update_debt, self.recent_loss, self.recent_success = 0.0, math.nan, []  # carried from step to step
+        # What the logs see; not part of the state.
+        self.metric_rows, self.updates_per_s, self.board, self.bar = [], 0.0, None, None
+        self.started = self.rate_window = None
 
-    from torch.utils.tensorboard import SummaryWriter
+    def start_envs(self, seed: int) -> None:
+        """The training environments, their first episodes, and the teacher and outlook on them."""
+        cfg, n = self.cfg, self.n
+        self.envs = VecEnv(
+            self.env_config, n, seed=seed, stream="train", track_distances=cfg.shaping > 0, randomize=cfg.randomize or None
+        )
+        self.envs.reset()
+        self.teacher = Teacher(cfg.teacher, self.envs) if cfg.teacher != "none" else None
+        if self.teacher is not None:
+            self.teacher.start(range(n))
+        self.outlook = BeliefOutlook(self.envs, self.env_config, cfg.gamma, cfg.shaping) if self.expected else None
+        if self.outlook is not None:
+            self.outlook.start(range(n))
 
-    board = SummaryWriter(str(run.file("tensorboard")))  # the same numbers as the CSV files, for TensorBoard
-    started = time.perf_counter() - counters.wall_seconds
-    rate_window = (time.perf_counter(), counters.updates)
-    updates_per_s, metric_rows = 0.0, []
-    bar = make_progress(cfg, counters, progress)
+    # ------------------------------------------------------------------------- the checkpoint
+    def state_dict(self) -> dict:
+        """Everything the loop needs to go on exactly from here."""
+        state = {
+            "network_config": self.network.to_dict(),
+            "online": self.online.state_dict(),
+            "target": self.target.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "replay": self.replay.state_dict(),
+            "counters": dataclasses.asdict(self.counters),
+            "numpy_rng": self.np_rng.bit_generator.state,
+            "torch_rng": torch.get_rng_state(),
+            "python_rng": random.getstate(),
+            "playing": self.playing.state_dict(self.envs),
+            "lstm": (self.h.cpu(), self.c.cpu()),
+            "loop": {
+                "update_debt": self.update_debt,
+                "recent_loss": self.recent_loss,
+                "recent_success": self.recent_success,
+                "visits": self.revisits.visits.copy(),
+            },
+        }
+        if self.device.type == "cuda":
+            state["cuda_rng"] = torch.cuda.get_rng_state_all()
+        return state
 
-    def act(obs: np.ndarray, epsilon: float) -> np.ndarray:
+    def load_state_dict(self, state: dict) -> None:
+        """The state a checkpoint holds (checked by load_checkpoint). Older checkpoints without the
+        replay resume from an empty one; without the episodes in progress, from fresh episodes."""
+        self.online.load_state_dict(state["online"])
+        self.target.load_state_dict(state["target"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.counters = Counters(**state["counters"])
+        self.np_rng.bit_generator.state = state["numpy_rng"]
+        torch.set_rng_state(state["torch_rng"])
+        random.setstate(state["python_rng"])
+        if "cuda_rng" in state and self.device.type == "cuda":
+            torch.cuda.set_rng_state_all(state["cuda_rng"])
+        if "replay" in state:
+            self.replay.load_state_dict(state["replay"])
+        if "playing" not in state:
+            self.start_envs(plumeseek.train_episode_seed(self.cfg.seed, 0, self.counters.resumes + 1))
+            return
+        self.playing.restore(state["playing"], self.envs, self.teacher)
+        if self.outlook is not None:
+            self.outlook.start(range(self.n))
+        self.h, self.c = (t.to(self.device) for t in state["lstm"])
+        loop = state["loop"]
+        self.update_debt, self.recent_loss, self.recent_success = loop["update_debt"], loop["recent_loss"], loop["recent_success"]
+        self.revisits.visits[:] = loop["visits"].numpy() if "visits" in loop else 0  # older checkpoints: greedy, no counts
+
+    def checkpoint(self) -> None:
+        """The metrics so far, and the state to resume from."""
+        self.run.append("metrics.csv", self.metric_rows)
+        self.metric_rows = []
+        self.counters.wall_seconds = time.perf_counter() - self.started
+        torch_files.save(self.state_dict(), self.run.file(CHECKPOINT))
+
+    # ------------------------------------------------------------------------- logs
+    def open_logs(self, progress: bool) -> None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.board = SummaryWriter(str(self.run.file("tensorboard")))  # the CSV files' numbers, for TensorBoard
+        self.started = time.perf_counter() - self.counters.wall_seconds
+        self.rate_window = (time.perf_counter(), self.counters.updates)
+        self.bar = make_progress(self.cfg, self.counters, progress)
+
+    def show_progress(self, epsilon: float) -> None:
+        now = time.perf_counter()
+        if now - self.rate_window[0] >= 5.0:  # for the progress bar and the metrics' wall-clock column only
+            self.updates_per_s = (self.counters.updates - self.rate_window[1]) / (now - self.rate_window[0])
+            self.rate_window = (now, self.counters.updates)
+        if self.bar is not None and self.counters.updates > self.bar.n:
+            self.bar.set_postfix(
+                episodes=self.counters.episodes,
+                eps=f"{epsilon:.3f}",
+                success=f"{100 * np.mean(self.recent_success or [0]):.0f}%",
+                upd_s=f"{self.updates_per_s:.0f}",
+                refresh=False,
+            )
+            self.bar.update(self.counters.updates - self.bar.n)
+
+    # ------------------------------------------------------------------------- one step
+    def act(self, obs: np.ndarray, epsilon: float) -> np.ndarray:
         """Epsilon-greedy (on the Q-values less the revisit penalty) over the legal moves, the
         teacher's moves in the warm-up; labels every step with the teacher's move and keeps the
         LSTM state the step started from."""
-        nonlocal h, c
+        cfg, playing, device, n = self.cfg, self.playing, self.device, self.n
         obs_t = torch.tensor(obs, device=device)
-        if stored:
-            playing.states[playing.rows, playing.length, 0] = h.transpose(0, 1).cpu().numpy()
-            playing.states[playing.rows, playing.length, 1] = c.transpose(0, 1).cpu().numpy()
-        revisits.visit(obs)
+        if self.stored:
+            playing.states[playing.rows, playing.length, 0] = self.h.transpose(0, 1).cpu().numpy()
+            playing.states[playing.rows, playing.length, 1] = self.c.transpose(0, 1).cpu().numpy()
+        self.revisits.visit(obs)
         with torch.inference_mode():
-            q, (h, c) = online(obs_t.unsqueeze(1), (h, c))
+            q, (self.h, self.c) = self.online(obs_t.unsqueeze(1), (self.h, self.c))
             q = q.squeeze(1)
             # With no penalty the argmax stays on the device: no copy of the Q-values to the host.
             greedy = (
-                torch.as_tensor(revisits.penalised(q.cpu().numpy()).argmax(1), device=device)
-                if revisits.penalty > 0
+                torch.as_tensor(self.revisits.penalised(q.cpu().numpy()).argmax(1), device=device)
+                if self.revisits.penalty > 0
                 else q.argmax(1)
             )
-            legal = online.legal_actions(obs_t) if cfg.mask_illegal else torch.ones((n, 4), dtype=torch.bool, device=device)
+            legal = self.online.legal_actions(obs_t) if cfg.mask_illegal else torch.ones((n, 4), dtype=torch.bool, device=device)
             explore = torch.multinomial(legal.float(), 1).squeeze(1)
-        pick_random = torch.as_tensor(np_rng.random(n) < epsilon, device=device)
+        pick_random = torch.as_tensor(self.np_rng.random(n) < epsilon, device=device)
         actions = torch.where(pick_random, explore, greedy).cpu().numpy().astype(np.int64)
-        if teacher is not None:
-            moves = teacher.moves()
+        if self.teacher is not None:
+            moves = self.teacher.moves()
             playing.teacher_actions[playing.rows, playing.length] = moves
-            if counters.episodes < cfg.warmup_episodes:
+            if self.counters.episodes < cfg.warmup_episodes:
                 actions = moves.copy()  # the warm-up is demonstrations, not random moves
         playing.obs[playing.rows, playing.length] = obs
         playing.actions[playing.rows, playing.length] = actions
-        if outlook is not None:
-            for name, values in outlook.record(obs, actions).items():
+        if self.outlook is not None:
+            for name, values in self.outlook.record(obs, actions).items():
                 getattr(playing, name)[playing.rows, playing.length] = values
         return actions
 
-    def step_envs(actions: np.ndarray) -> None:
+    def step_envs(self, actions: np.ndarray) -> None:
         """One step of every env; the reward stored is shaped by the walking distance."""
+        cfg, envs, playing = self.cfg, self.envs, self.playing
         before = envs.distances.copy() if cfg.shaping > 0 else None
         envs.step(actions)
         rewards = envs.rewards.astype(np.float64)
@@ -684,95 +720,97 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         playing.rewards[playing.rows, playing.length] = shaped
         playing.returns += rewards
         playing.length += 1
-        counters.env_steps += n
+        self.counters.env_steps += self.n
 
-    def store_finished(epsilon: float) -> None:
+    def store_finished(self, epsilon: float) -> None:
         """Every episode that just ended goes to the replay and the metrics; its env has already
         started the next one, from the zero LSTM state."""
-        nonlocal recent_success
+        cfg, envs, playing, counters = self.cfg, self.envs, self.playing, self.counters
         ended = np.flatnonzero(envs.terminated | envs.truncated)
         for i in ended:
             length = playing.length[i]
             playing.obs[i, length] = envs.final_obs[i]
-            replay.add(
+            self.replay.add(
                 playing.obs[i, : length + 1],
                 playing.actions[i, :length],
                 playing.rewards[i, :length],
                 bool(envs.terminated[i]),
-                playing.states[i, : length + 1] if stored else None,
-                playing.teacher_actions[i, :length] if teacher is not None else None,
-                {name: getattr(playing, name)[i, :length] for name in OUTLOOK_ARRAYS} if outlook is not None else None,
+                playing.states[i, : length + 1] if self.stored else None,
+                playing.teacher_actions[i, :length] if self.teacher is not None else None,
+                {name: getattr(playing, name)[i, :length] for name in OUTLOOK_ARRAYS} if self.outlook is not None else None,
             )
             counters.episodes += 1
             success = bool(envs.success[i])
-            recent_success = (recent_success + [float(success)])[-200:]
-            metric_rows.append(
+            self.recent_success = (self.recent_success + [float(success)])[-200:]
+            self.metric_rows.append(
                 [
                     counters.episodes,
                     counters.env_steps,
                     counters.updates,
-                    round(time.perf_counter() - started, 2),
+                    round(time.perf_counter() - self.started, 2),
                     int(length),
                     round(float(playing.returns[i]), 2),
                     int(success),
                     round(epsilon, 5),
-                    round(recent_loss, 5) if math.isfinite(recent_loss) else "",
-                    round(updates_per_s, 2),
+                    round(self.recent_loss, 5) if math.isfinite(self.recent_loss) else "",
+                    round(self.updates_per_s, 2),
                 ]
             )
             for key, value in (("reward", playing.returns[i]), ("steps", length), ("success", success), ("epsilon", epsilon)):
-                board.add_scalar(f"episode/{key}", value, counters.episodes)
+                self.board.add_scalar(f"episode/{key}", value, counters.episodes)
             playing.length[i] = 0
             playing.returns[i] = 0.0
             if cfg.target_update_episodes and counters.episodes % cfg.target_update_episodes == 0:
-                target.load_state_dict(online.state_dict())
+                self.target.load_state_dict(self.online.state_dict())
         if len(ended):
-            if teacher is not None:
-                teacher.start(ended)
-            if outlook is not None:
-                outlook.start(ended)
-            revisits.restart(ended)
+            if self.teacher is not None:
+                self.teacher.start(ended)
+            if self.outlook is not None:
+                self.outlook.start(ended)
+            self.revisits.restart(ended)
             with torch.inference_mode():
-                h[:, ended] = 0.0
-                c[:, ended] = 0.0
+                self.h[:, ended] = 0.0
+                self.c[:, ended] = 0.0
 
-    def learn() -> None:
+    def learn(self) -> None:
         """replay_ratio gradient steps per env step once the replay holds learning_starts
         transitions, never past the budget."""
-        nonlocal update_debt, recent_loss
-        if replay.transitions < cfg.learning_starts:
+        cfg, counters = self.cfg, self.counters
+        if self.replay.transitions < cfg.learning_starts:
             return
-        update_debt += cfg.replay_ratio * n
-        while update_debt >= 1.0 and counters.updates < cfg.updates:
-            update_debt -= 1.0
+        self.update_debt += cfg.replay_ratio * self.n
+        while self.update_debt >= 1.0 and counters.updates < cfg.updates:
+            self.update_debt -= 1.0
             teacher_weight = teacher_weight_at(cfg, counters.updates)
-            loss = q_loss(online, target, replay.sample(cfg.batch_size, cfg.trace, cfg.burn_in), cfg, device, teacher_weight)
-            optimizer.zero_grad(set_to_none=True)
+            batch = self.replay.sample(cfg.batch_size, cfg.trace, cfg.burn_in)
+            loss = q_loss(self.online, self.target, batch, cfg, self.device, teacher_weight)
+            self.optimizer.zero_grad(set_to_none=True)
             loss.backward()
             if cfg.grad_clip > 0:
-                torch.nn.utils.clip_grad_norm_(online.parameters(), cfg.grad_clip)
-            optimizer.step()
+                torch.nn.utils.clip_grad_norm_(self.online.parameters(), cfg.grad_clip)
+            self.optimizer.step()
             counters.updates += 1
-            recent_loss = loss.item()
+            self.recent_loss = loss.item()
             if counters.updates % 100 == 0:
-                board.add_scalar("train/loss", recent_loss, counters.updates)
-                board.add_scalar("train/teacher_weight", teacher_weight, counters.updates)
-                board.add_scalar("train/updates_per_s", updates_per_s, counters.updates)
+                self.board.add_scalar("train/loss", self.recent_loss, counters.updates)
+                self.board.add_scalar("train/teacher_weight", teacher_weight, counters.updates)
+                self.board.add_scalar("train/updates_per_s", self.updates_per_s, counters.updates)
             if cfg.target_update_updates and counters.updates % cfg.target_update_updates == 0:
-                target.load_state_dict(online.state_dict())
+                self.target.load_state_dict(self.online.state_dict())
 
-    def validate() -> None:
+    def check_on_validation(self) -> None:
         """A check on the validation episodes; policy.pt keeps the best by mean return."""
+        cfg, counters = self.cfg, self.counters
         counters.checked_at = counters.updates
         result = evaluate(
-            TorchPolicy(online, device, threads=None, revisit_penalty=cfg.revisit_penalty),
-            env_config,
+            TorchPolicy(self.online, self.device, threads=None, revisit_penalty=cfg.revisit_penalty),
+            self.env_config,
             episodes=cfg.eval_episodes,
             seed=cfg.seed,
             stream="validation",
             randomize=cfg.randomize or None,
         )
-        online.train()
+        self.online.train()
         summary = {
             "success_rate": result.success_rate,
             "steps_mean": result.steps_mean,
@@ -780,111 +818,98 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
             "episode": counters.episodes,
             "env_steps": counters.env_steps,
             "updates": counters.updates,
-            "wall_seconds": time.perf_counter() - started,
+            "wall_seconds": time.perf_counter() - self.started,
         }
-        run.append("validation.csv", [[summary[k] for k in EVAL_FIELDS]])
+        self.run.append("validation.csv", [[summary[k] for k in EVAL_FIELDS]])
         for key in ("success_rate", "steps_mean", "reward_mean"):
-            board.add_scalar(f"validation/{key}", summary[key], counters.updates)
+            self.board.add_scalar(f"validation/{key}", summary[key], counters.updates)
         # Kept by the paper's mean return (Table II): Q-learning's own objective, which weighs success
         # and path length together (a timeout, -59.5, against a find in 13 steps, +14, weighs as 147
         # steps). Ranking by success first kept lucky checks that took more steps (research/learner-log.md).
         if not counters.best or summary["reward_mean"] > counters.best["reward_mean"]:
             counters.best = summary
-            save_policy(run.file("policy.pt"), online, env_config, dataclasses.asdict(cfg), summary)
+            save_policy(self.run.file("policy.pt"), self.online, self.env_config, dataclasses.asdict(cfg), summary)
         # The paper's success is a target on its own worlds only.
         target_rate = math.inf if cfg.world else paper_tables()["table_IV_success_percent"]["drqn"][cfg.config] / 100
         if not counters.first_target_met and summary["success_rate"] >= target_rate:
             counters.first_target_met = summary
-        if bar is not None:
-            bar.write(
+        if self.bar is not None:
+            self.bar.write(
                 f"validation: success {100 * summary['success_rate']:.1f}%  steps {summary['steps_mean']:.1f}  "
                 f"(update {counters.updates:,}, episode {counters.episodes:,})"
             )
 
-    def checkpoint() -> None:
-        """Everything the loop needs to go on exactly from here, and the metrics so far."""
-        nonlocal metric_rows
-        run.append("metrics.csv", metric_rows)
-        metric_rows = []
-        counters.wall_seconds = time.perf_counter() - started
-        state = {
-            "network_config": network.to_dict(),
-            "online": online.state_dict(),
-            "target": target.state_dict(),
-            "optimizer": optimizer.state_dict(),
-            "replay": replay.state_dict(),
-            "counters": dataclasses.asdict(counters),
-            "numpy_rng": np_rng.bit_generator.state,
-            "torch_rng": torch.get_rng_state(),
-            "python_rng": random.getstate(),
-            "playing": playing.state_dict(envs),
-            "lstm": (h.cpu(), c.cpu()),
-            "loop": {
-                "update_debt": update_debt,
-                "recent_loss": recent_loss,
-                "recent_success": recent_success,
-                "visits": revisits.visits.copy(),
-            },
-        }
-        if device.type == "cuda":
-            state["cuda_rng"] = torch.cuda.get_rng_state_all()
-        torch_files.save(state, run.file(CHECKPOINT))
-
-    def stop_reason(stop: StopRequest) -> str:
+    def stop_reason(self, stop: StopRequest) -> str:
+        cfg, counters = self.cfg, self.counters
         if counters.updates >= cfg.updates:
             return "updates"
         if cfg.max_episodes and counters.episodes >= cfg.max_episodes:
             return "max_episodes"
         if stop.requested:
             return "interrupted"
-        if cfg.minutes and time.perf_counter() - started >= cfg.minutes * 60:
+        if cfg.minutes and time.perf_counter() - self.started >= cfg.minutes * 60:
             return "minutes"
         return ""
 
-    online.train()
+
+def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progress: bool = True) -> Path:
+    """Trains for cfg.updates gradient updates (or until max_episodes, the minutes cap or Ctrl-C);
+    returns the run directory. The same settings, seed and thread count give the same weights and
+    metrics on any host, and a resumed run ends where the uninterrupted one does."""
+    cfg.validate()
+    if cfg.threads == 0:
+        cfg = dataclasses.replace(cfg, threads=min(2, free_cores()))
+    run = RunDirectory(out)
+    training = Training(cfg, run)
+    # A run killed before its first checkpoint has nothing to go on from: it starts over.
+    restart = resume and run.path.is_dir() and not run.file(CHECKPOINT).exists()
+    if resume and not restart:
+        training.load_state_dict(load_checkpoint(run, training.network, training.online, training.replay, training.playing))
+        training.counters.resumes += 1
+        run.truncate_csv("metrics.csv", "episode", training.counters.episodes)
+        run.truncate_csv("validation.csv", "updates", training.counters.updates)
+        run.record_budget(cfg.updates, cfg.minutes)
+        run.file("summary.json").unlink(missing_ok=True)  # a resumed run is unfinished until it writes a new one
+    else:
+        settings = {"train": dataclasses.asdict(cfg), "env": training.env_config.to_dict(), "network": training.network.to_dict()}
+        run.create(
+            {**settings, "plumeseek_version": plumeseek.__version__, "libraries": library_versions()},
+            over_unfinished_start=restart,
+        )
+    training.open_logs(progress)
+    counters = training.counters
+
+    training.online.train()
     with StopRequest() as stop:
         try:
-            while not (stopped_by := stop_reason(stop)):
+            while not (stopped_by := training.stop_reason(stop)):
                 epsilon = epsilon_at(cfg, counters.episodes)
-                actions = act(envs.obs, epsilon)
-                step_envs(actions)
-                store_finished(epsilon)
+                actions = training.act(training.envs.obs, epsilon)
+                training.step_envs(actions)
+                training.store_finished(epsilon)
                 updates_before = counters.updates
-                learn()
+                training.learn()
                 if crossed(updates_before, counters.updates, cfg.eval_updates):
-                    validate()
+                    training.check_on_validation()
                 if crossed(updates_before, counters.updates, cfg.checkpoint_updates):
-                    checkpoint()
-                now = time.perf_counter()
-                if now - rate_window[0] >= 5.0:  # for the progress bar and the metrics' wall-clock column only
-                    updates_per_s = (counters.updates - rate_window[1]) / (now - rate_window[0])
-                    rate_window = (now, counters.updates)
-                if bar is not None and counters.updates > bar.n:
-                    bar.set_postfix(
-                        episodes=counters.episodes,
-                        eps=f"{epsilon:.3f}",
-                        success=f"{100 * np.mean(recent_success or [0]):.0f}%",
-                        upd_s=f"{updates_per_s:.0f}",
-                        refresh=False,
-                    )
-                    bar.update(counters.updates - bar.n)
+                    training.checkpoint()
+                training.show_progress(epsilon)
         finally:
-            board.flush()
-            if bar is not None:
+            training.board.flush()
+            if training.bar is not None:
                 if stopped_by in ("minutes", "interrupted"):
-                    bar.set_description(
-                        f"train {cfg.world_name}: stopped by " + ("the --minutes cap" if stopped_by == "minutes" else "Ctrl-C")
-                    )
-                bar.close()
+                    cap = "the --minutes cap" if stopped_by == "minutes" else "Ctrl-C"
+                    training.bar.set_description(f"train {cfg.world_name}: stopped by {cap}")
+                training.bar.close()
     if stopped_by == "interrupted":
-        checkpoint()  # Ctrl-C loses nothing: the run resumes from exactly here
-        board.close()
+        training.checkpoint()  # Ctrl-C loses nothing: the run resumes from exactly here
+        training.board.close()
         print(f"\ninterrupted at update {counters.updates:,}: continue with  plumeseek train --resume {run.path}")
         raise KeyboardInterrupt
     if not counters.best or counters.updates > counters.checked_at:
-        validate()  # the final network is always checked, and every run ends with a policy.pt
-    board.close()
-    checkpoint()
+        training.check_on_validation()  # the final network is always checked, and every run ends with a policy.pt
+    training.board.close()
+    training.checkpoint()
     summary = {"stopped_by": stopped_by, "counters": dataclasses.asdict(counters), "config": dataclasses.asdict(cfg)}
     write_json(run.file("summary.json"), summary)
     plot_training_curves(run.path)
