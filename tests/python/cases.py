@@ -86,3 +86,26 @@ def export_random_policy(
         model.head.weight.mul_(head_scale)
     save_policy(folder / "policy.pt", model, env, dataclasses.asdict(cfg), validation or {"success_rate": 0.0})
     return folder, export_onnx(folder, folder / "policy.onnx", test_episodes=test_episodes), model.eval()
+
+
+# A training run of a few seconds, for tests of what a run writes (CLI options, no world).
+TINY_TRAIN_SETTINGS = [
+    "--updates",
+    "40",
+    "--eval-updates",
+    "20",
+    "--checkpoint-updates",
+    "20",
+    "--eval-episodes",
+    "20",
+    "--learning-starts",
+    "150",
+    "--num-envs",
+    "8",
+    "--batch-size",
+    "8",
+    "--threads",
+    "1",
+    "--quiet",
+]
+TINY_TRAIN = ["--config", "no_walls", *TINY_TRAIN_SETTINGS]

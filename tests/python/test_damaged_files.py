@@ -10,28 +10,8 @@ from pathlib import Path
 import pytest
 
 from plumeseek.cli import main
+from cases import TINY_TRAIN
 
-TINY_TRAIN = [
-    "--config",
-    "no_walls",
-    "--updates",
-    "40",
-    "--eval-updates",
-    "20",
-    "--checkpoint-updates",
-    "20",
-    "--eval-episodes",
-    "20",
-    "--learning-starts",
-    "150",
-    "--num-envs",
-    "8",
-    "--batch-size",
-    "8",
-    "--threads",
-    "1",
-    "--quiet",
-]
 DAMAGES = ("truncated", "random", "empty", "wrong_kind")
 # Each file, and the commands that read it (D: the run directory).
 READERS = {

@@ -13,28 +13,8 @@ from plumeseek import torch_files
 from plumeseek.cli import main
 from plumeseek.policy_files import POLICY_FORMAT
 from plumeseek.train import CHECKPOINT, load_run_config, train
+from cases import TINY_TRAIN
 
-TINY_TRAIN = [
-    "--config",
-    "no_walls",
-    "--updates",
-    "40",
-    "--eval-updates",
-    "20",
-    "--checkpoint-updates",
-    "20",
-    "--eval-episodes",
-    "20",
-    "--learning-starts",
-    "150",
-    "--num-envs",
-    "8",
-    "--batch-size",
-    "8",
-    "--threads",
-    "1",
-    "--quiet",
-]
 PACKAGE = Path(torch_files.__file__).resolve().parent
 
 

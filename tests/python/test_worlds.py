@@ -12,27 +12,9 @@ import plumeseek
 from plumeseek.cli import main
 from plumeseek.evaluation import evaluate
 from plumeseek.worlds import load_world, parse_set, world_from_args
+from cases import TINY_TRAIN_SETTINGS
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
-TINY_TRAIN = [
-    "--updates",
-    "40",
-    "--eval-updates",
-    "20",
-    "--checkpoint-updates",
-    "20",
-    "--eval-episodes",
-    "20",
-    "--learning-starts",
-    "150",
-    "--num-envs",
-    "8",
-    "--batch-size",
-    "8",
-    "--threads",
-    "1",
-    "--quiet",
-]
 
 
 def write(tmp_path: Path, text: str, name: str = "world.toml") -> Path:
@@ -216,7 +198,7 @@ def test_evaluation_json_shows_the_world(capsys):
 
 def test_a_policy_records_its_world_and_refuses_another_map(tmp_path, capsys):
     run = tmp_path / "run"
-    assert main(["train", "--world", str(EXAMPLES / "room.toml"), *TINY_TRAIN, "--out", str(run)]) == 0
+    assert main(["train", "--world", str(EXAMPLES / "room.toml"), *TINY_TRAIN_SETTINGS, "--out", str(run)]) == 0
     saved = json.loads((run / "config.json").read_text())
     assert saved["train"]["world"]["name"] == "room" and (saved["train"]["height"], saved["train"]["width"]) == (6, 8)
     assert saved["env"]["source_mode"] == "fixed" and saved["env"]["a_s"] == 2.0
