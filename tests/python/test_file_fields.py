@@ -25,30 +25,10 @@ from plumeseek.replay import EpisodeReplay
 from plumeseek.rollouts import EpisodesInProgress
 from plumeseek.run_directory import RunDirectory
 from plumeseek.train import CHECKPOINT, load_checkpoint, load_run_config
+from cases import TINY_TRAIN
 
-TINY_TRAIN = [
-    "--config",
-    "no_walls",
-    "--updates",
-    "40",
-    "--eval-updates",
-    "20",
-    "--checkpoint-updates",
-    "20",
-    "--eval-episodes",
-    "20",
-    "--learning-starts",
-    "150",
-    "--num-envs",
-    "4",
-    "--batch-size",
-    "8",
-    "--threads",
-    "1",
-    "--replay-size",
-    "2000",
-    "--quiet",
-]
+# The tiny run with 4 envs and a 2,000-transition replay (a later option overrides an earlier one).
+SMALL_RUN = [*TINY_TRAIN, "--num-envs", "4", "--replay-size", "2000"]
 # What a mutation puts in place of a field.
 VALUES = [
     None,
@@ -78,7 +58,7 @@ def runs(tmp_path_factory) -> dict:
     out = {}
     for observation in ("paper", "belief"):
         run = base / observation
-        assert main(["train", *TINY_TRAIN, "--observation", observation, "--out", str(run)]) == 0
+        assert main(["train", *SMALL_RUN, "--observation", observation, "--out", str(run)]) == 0
         assert main(["export", str(run), "-o", str(run / "policy.onnx"), "--test-episodes", "5"]) == 0
         out[observation] = run
     out["scratch"] = base / "scratch"
