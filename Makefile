@@ -53,7 +53,7 @@ $(VENV)/.stamp-venv:
 
 # The package (its C++ module built by scikit-build-core) and its dependencies, reinstalled when
 # a source or pyproject.toml changes; pip skips dependencies that are already current. torch,
-# numpy and onnxruntime come at the versions of constraints.txt, those the docs' numbers came from.
+# numpy, onnx and onnxruntime come at the versions of constraints.txt, those the docs' numbers came from.
 $(VENV)/.stamp-installed: $(VENV)/.stamp-venv pyproject.toml constraints.txt CMakeLists.txt $(SOURCES)
 	$(PY) -m pip install -q --no-build-isolation -c constraints.txt ".[test,sweep]"
 	touch $@

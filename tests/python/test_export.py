@@ -11,7 +11,7 @@ import torch
 
 import plumeseek
 from plumeseek.evaluation import evaluate
-from plumeseek.export import export_onnx, float32_difference
+from plumeseek.export import OPSET, export_onnx, float32_difference
 from plumeseek.policy_files import TorchPolicy
 
 from cases import export_random_policy
@@ -150,7 +150,10 @@ def test_bad_files_and_observations_raise_clear_value_errors(exported, tmp_path)
     # a valid ONNX model with another contract
     x = onnx.helper.make_tensor_value_info("x", onnx.TensorProto.FLOAT, [1, 3])
     y = onnx.helper.make_tensor_value_info("y", onnx.TensorProto.FLOAT, [1, 3])
-    other = onnx.helper.make_model(onnx.helper.make_graph([onnx.helper.make_node("Relu", ["x"], ["y"])], "g", [x], [y]))
+    # stamped with the export's opset: make_model's default is the installed onnx's newest, which
+    # an older ONNX Runtime refuses before it reads the inputs
+    graph = onnx.helper.make_graph([onnx.helper.make_node("Relu", ["x"], ["y"])], "g", [x], [y])
+    other = onnx.helper.make_model(graph, opset_imports=[onnx.helper.make_opsetid("", OPSET)])
     onnx.save(other, tmp_path / "other.onnx")
     with pytest.raises(ValueError, match="inputs must be obs"):
         OnnxPolicy(tmp_path / "other.onnx")
