@@ -45,15 +45,15 @@ system-deps:
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libfuzzer-$$major-dev libclang-rt-$$major-dev; \
 	fi
 
-# The virtual environment with the build tools; made once, then reused.
-$(VENV)/.stamp-venv:
+# The virtual environment with the build tools at the versions of constraints.txt.
+$(VENV)/.stamp-venv: constraints.txt
 	@[ -x $(PY) ] || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip "scikit-build-core>=0.10" "pybind11>=3"
+	$(PY) -m pip install -q --upgrade pip -c constraints.txt scikit-build-core pybind11
 	touch $@
 
 # The package (its C++ module built by scikit-build-core) and its dependencies, reinstalled when
-# a source or pyproject.toml changes; pip skips dependencies that are already current. torch,
-# numpy, onnx and onnxruntime come at the versions of constraints.txt, those the docs' numbers came from.
+# a source or pyproject.toml changes; pip skips dependencies that are already current. Every
+# dependency comes at its version in constraints.txt, those the docs' numbers came from.
 $(VENV)/.stamp-installed: $(VENV)/.stamp-venv pyproject.toml constraints.txt CMakeLists.txt $(SOURCES)
 	$(PY) -m pip install -q --no-build-isolation -c constraints.txt ".[test,sweep]"
 	touch $@
