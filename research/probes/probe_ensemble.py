@@ -4,7 +4,7 @@ A diagnostic behind research/learner-log.md ("an ensemble of the recipe's seeds"
 every member's network on the same observation (each with its own LSTM state) and decides on the
 mean of their Q-values, through the revisit rule (policy_files.TorchPolicy, as a policy.pt plays). The rule of
 the ensemble and of each member is chosen on the validation episodes, as `plumeseek
-revisit-penalty` chooses a file's (plumeseek.evaluation.choose_revisit_rule); then all of them and
+revisit-penalty` chooses a file's (plumeseek.revisit_rule.choose_revisit_rule); then all of them and
 the reference baseline play the same seeded test episodes, and each is paired with the baseline
 episode by episode. With --cost instead, the ensemble's step is exported to ONNX (the members'
 input encoding shared, their convolutions, LSTMs and heads side by side, the mean Q masked) and
@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from plumeseek.evaluation import ESCAPE_VISITS, REVISIT_PENALTIES, choose_revisit_rule, evaluate
+from plumeseek.evaluation import evaluate
+from plumeseek.revisit_rule import ESCAPE_VISITS, REVISIT_PENALTIES, choose_revisit_rule
 from plumeseek.export import OPSET
 from plumeseek.policy_files import TorchPolicy, load_policy_file
 from plumeseek.stats import paired_difference

@@ -19,12 +19,9 @@ from hypothesis import strategies as st
 import plumeseek
 from plumeseek import torch_files
 from plumeseek.cli import main
-from plumeseek.model import DRQN
 from plumeseek.policy_files import load_policy, load_policy_file
-from plumeseek.replay import EpisodeReplay
-from plumeseek.rollouts import EpisodesInProgress
 from plumeseek.run_directory import RunDirectory
-from plumeseek.train import CHECKPOINT, load_checkpoint, load_run_config
+from plumeseek.train import CHECKPOINT, Training, load_checkpoint, load_run_config
 from cases import TINY_TRAIN
 
 # The tiny run with 4 envs and a 2,000-transition replay (a later option overrides an earlier one).
@@ -150,15 +147,9 @@ def test_a_mutated_policy_file_loads_and_plays_or_is_refused_by_name(runs, data)
     assert policy.act(np.asarray(env.obs, np.float32)[None]).shape == (1,)
 
 
-def restore_targets(run: Path):
-    """The networks and buffers a resumed run checks its checkpoint against, built as train() builds them."""
-    cfg = load_run_config(run)
-    env = cfg.env_config()
-    network = cfg.network(env)
-    state_shape = (2, network.lstm_layers, network.lstm_hidden) if cfg.sequence_state == "stored" else None
-    replay = EpisodeReplay(cfg.replay_size, env.obs_shape, cfg.gamma, cfg.n_step, state_shape, np.random.default_rng(0))
-    playing = EpisodesInProgress(cfg.num_envs, env.episode_length, env.obs_shape, state_shape)
-    return network, DRQN(network), replay, playing
+def resumed_training(run: Path, folder: Path) -> Training:
+    """The training that a resume of `run` from `folder` checks the checkpoint there against."""
+    return Training(load_run_config(run), RunDirectory(folder))
 
 
 @settings(max_examples=150)
@@ -171,7 +162,7 @@ def test_a_mutated_checkpoint_is_checked_before_anything_is_restored(runs, data)
     path = folder / CHECKPOINT
     torch.save(mutated(original, mutation), path)
     try:
-        load_checkpoint(RunDirectory(folder), *restore_targets(runs["paper"]))
+        load_checkpoint(resumed_training(runs["paper"], folder))
     except ValueError as error:
         check_refusal(error, path, mutation)
 

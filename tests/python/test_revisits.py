@@ -10,8 +10,15 @@ import pytest
 from plumeseek import torch_files
 import plumeseek
 from plumeseek.cli import main
-from plumeseek.evaluation import ESCAPE_VISITS, REVISIT_PENALTIES, SIGNIFICANT_GAIN, evaluate, revisit_penalty_on_validation
-from plumeseek.export import set_revisit_penalty, write_metadata
+from plumeseek.evaluation import evaluate
+from plumeseek.revisit_rule import (
+    ESCAPE_VISITS,
+    REVISIT_PENALTIES,
+    SIGNIFICANT_GAIN,
+    revisit_rule_on_validation,
+    set_revisit_rule,
+)
+from plumeseek.export import write_metadata
 from plumeseek_runtime import OnnxPolicy, RevisitPenalty
 
 from cases import export_random_policy
@@ -160,7 +167,7 @@ def test_no_penalty_leaves_the_q_values_as_they_are_and_checks_nothing():
     ],
 )
 def test_a_penalty_is_chosen_only_for_a_significant_gain_in_validation_return(monkeypatch, gains, chosen):
-    import plumeseek.evaluation as evaluation
+    import plumeseek.revisit_rule as revisit_rule
 
     noise = np.random.default_rng(0).normal(0.0, 1.0, size=(4, 200))
 
@@ -170,8 +177,8 @@ def test_a_penalty_is_chosen_only_for_a_significant_gain_in_validation_return(mo
             self.rewards = 10.0 + gains.get(penalty, 0.0) + noise[3] * 3.0 + noise[{0.0: 0, 1.0: 1, 3.0: 2}[penalty]] * 0.1
             self.reward_mean, self.success_rate, self.steps_mean = float(self.rewards.mean()), 1.0, 10.0
 
-    monkeypatch.setattr(evaluation, "evaluate", lambda policy, config, revisit_penalty, **_: Played(revisit_penalty))
-    rule, table = revisit_penalty_on_validation("p.onnx", None, episodes=200, candidates=(3.0, 0.0, 1.0), escapes=(0,))
+    monkeypatch.setattr(revisit_rule, "evaluate", lambda policy, config, revisit_penalty, **_: Played(revisit_penalty))
+    rule, table = revisit_rule_on_validation("p.onnx", None, episodes=200, candidates=(3.0, 0.0, 1.0), escapes=(0,))
     assert rule == {"revisit_penalty": chosen, "escape_visits": 0} and [row["revisit_penalty"] for row in table] == [
         0.0,
         1.0,
@@ -203,9 +210,9 @@ def test_the_penalty_is_chosen_on_validation_and_recorded_with_the_test_results(
     path = tmp_path / "policy.onnx"
     path.write_bytes(source.read_bytes())
     assert OnnxPolicy(path).revisits.penalty == 0.0  # an export decides greedily until a penalty is recorded
-    rule, table = revisit_penalty_on_validation(path, plumeseek.EnvConfig.preset("all_random"), episodes=50)
+    rule, table = revisit_rule_on_validation(path, plumeseek.EnvConfig.preset("all_random"), episodes=50)
     chosen = rule["revisit_penalty"]
-    entries = set_revisit_penalty(path, episodes=50)
+    entries = set_revisit_rule(path, episodes=50)
     recorded = json.loads(entries["revisit_penalty_validation"])
     # A model-free policy has no posterior to escape by: only the penalties are tried.
     assert recorded == table and [(row["revisit_penalty"], row["escape_visits"]) for row in table] == [
@@ -391,7 +398,7 @@ def test_a_belief_policys_escape_is_chosen_with_the_penalty_and_recorded(exporte
     _, source = exported_belief
     path = tmp_path / "policy.onnx"
     path.write_bytes(source.read_bytes())
-    entries = set_revisit_penalty(path, episodes=30, candidates=(0.0, 3.0))
+    entries = set_revisit_rule(path, episodes=30, candidates=(0.0, 3.0))
     table = json.loads(entries["revisit_penalty_validation"])
     assert [(row["revisit_penalty"], row["escape_visits"]) for row in table] == [
         (p, e) for e in ESCAPE_VISITS for p in (0.0, 3.0)

@@ -9,17 +9,9 @@ import sys
 import time
 
 from plumeseek._core import OBSERVATIONS, PRESETS, SITE_PRESETS
-from plumeseek.evaluation import (
-    BASELINES,
-    ESCAPE_VISITS,
-    MARGINAL,
-    MARGINALISING,
-    REVISIT_PENALTIES,
-    evaluate,
-    marginal_prior,
-    play_one,
-)
+from plumeseek.evaluation import BASELINES, MARGINAL, MARGINALISING, evaluate, marginal_prior, play_one
 from plumeseek.reproduce import MAKE_RUN_UPDATES
+from plumeseek.revisit_rule import ESCAPE_VISITS, REVISIT_PENALTIES
 from plumeseek.robustness import add_prior_options, add_robustness_parser
 from plumeseek.stats import paired_difference
 from plumeseek.sweep import add_sweep_parser
@@ -235,13 +227,13 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_revisit_penalty(args: argparse.Namespace) -> int:
-    from plumeseek.export import set_revisit_penalty
+    from plumeseek.revisit_rule import set_revisit_rule
 
     if args.set is None and args.escape_visits is not None:
         raise ValueError(
             f"--escape-visits {args.escape_visits} is recorded with --set PENALTY; to choose one, give --escape-candidates"
         )
-    entries = set_revisit_penalty(
+    entries = set_revisit_rule(
         args.policy,
         args.set,
         episodes=args.episodes,

@@ -21,14 +21,6 @@ from plumeseek._core import ACTIONS, NUM_ACTIONS, EnvConfig, Env, VecEnv, evalua
 from plumeseek.gym_env import resolve_config
 from plumeseek.worlds import World, preset_world
 
-# The revisit penalties (OnnxPolicy's decision rule) tried on validation episodes: none, and
-# Q-value costs of a third, one and three times the teacher's margin per earlier visit.
-REVISIT_PENALTIES = (0.0, 1.0, 3.0, 10.0)
-# The escapes tried beside them for a belief policy: never, and at a cell's third visit (the first
-# that a two-cell loop makes).
-ESCAPE_VISITS = (0, 3)
-SIGNIFICANT_GAIN = 2.0  # standard errors of the paired gain in validation return a decision rule must beat
-
 BASELINES = tuple(policy_names())
 # The baselines that keep a belief, which `hypotheses` can make marginalise.
 BELIEF_SEARCHERS = ("infotaxis", "space_aware_infotaxis")
@@ -234,62 +226,6 @@ def evaluate(
         world=world.to_dict() if world is not None else None,
         extra={"randomize": {k: list(v) for k, v in randomize.items()}} if randomize else {},
     )
-
-
-def revisit_penalty_on_validation(
-    policy: str | os.PathLike,
-    config: EnvConfig,
-    episodes: int = 1000,
-    candidates: tuple = REVISIT_PENALTIES,
-    escapes: tuple | None = None,
-) -> tuple[dict, list[dict]]:
-    """The revisit rule a policy file decides with: its revisit_penalty (of `candidates`) and
-    escape_visits (of `escapes`; None: ESCAPE_VISITS for a belief policy, else 0), chosen on
-    `episodes` validation episodes of `config`, and every pair's validation result. Each pair's
-    return is compared, episode by episode, with the smallest pair's (0 and 0: greedy); the
-    chosen one is the pair with the highest mean return among those whose mean gain exceeds
-    SIGNIFICANT_GAIN standard errors of that paired difference, else the smallest: a decision
-    rule changes the trained policy only where the validation episodes show that it pays.
-    Returns ({"revisit_penalty": ..., "escape_visits": ...}, the table)."""
-    if not candidates:
-        raise ValueError("candidates: give at least one revisit penalty")
-    if escapes is None:
-        from plumeseek.policy_files import load_policy
-
-        escapes = ESCAPE_VISITS if load_policy(policy, config, other_world=True).observation != "paper" else (0,)
-    if not escapes:
-        raise ValueError("escapes: give at least one escape_visits")
-    rules = [{"revisit_penalty": p, "escape_visits": e} for e in sorted(escapes) for p in sorted(float(p) for p in candidates)]
-    return choose_revisit_rule(
-        rules, [evaluate(policy, config, episodes=episodes, seed=0, stream="validation", **rule) for rule in rules]
-    )
-
-
-def choose_revisit_rule(rules: list[dict], results: list[EvaluationResult]) -> tuple[dict, list[dict]]:
-    """revisit_penalty_on_validation's choice among `rules` from their validation `results`, the
-    first rule the baseline the others' paired gains are measured against."""
-    base = results[0].rewards
-    episodes = len(base)
-    table = []
-    for rule, result in zip(rules, results):
-        difference = result.rewards - base
-        error = float(difference.std(ddof=1) / math.sqrt(episodes)) if episodes > 1 else math.inf
-        table.append(
-            {
-                **rule,
-                "episodes": episodes,
-                "reward_mean": result.reward_mean,
-                "success_rate": result.success_rate,
-                "steps_mean": result.steps_mean,
-                "gain": float(difference.mean()),
-                "gain_standard_error": error,
-            }
-        )
-    paying = [row for row in table[1:] if row["gain"] > SIGNIFICANT_GAIN * row["gain_standard_error"]]
-    best = (
-        max(paying, key=lambda row: (row["reward_mean"], -row["revisit_penalty"], -row["escape_visits"])) if paying else table[0]
-    )
-    return {key: best[key] for key in ("revisit_penalty", "escape_visits")}, table
 
 
 def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world, model, randomize, hypotheses, rule):

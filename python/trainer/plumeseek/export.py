@@ -18,9 +18,9 @@ import onnx
 import torch
 
 import plumeseek
-from plumeseek.evaluation import REVISIT_PENALTIES, evaluate, play_first_episodes, revisit_penalty_on_validation
+from plumeseek.evaluation import play_first_episodes
 from plumeseek.model import DRQN
-from plumeseek.policy_files import load_policy_file, onnx_env_config, trained_revisit_penalty
+from plumeseek.policy_files import load_policy_file, trained_revisit_penalty
 
 OPSET = 17
 EQUIVALENCE_TOLERANCE = 1e-4
@@ -124,7 +124,7 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
         "train_config": json.dumps(payload["train_config"]),
         "validation": json.dumps(payload["validation"]),
         "revisit_penalty": repr(revisit_penalty),
-        "escape_visits": "0",  # set_revisit_penalty may choose an escape on validation episodes
+        "escape_visits": "0",  # set_revisit_rule may choose an escape on validation episodes
     }
     graph.producer_name = "plumeseek"
     graph.doc_string = "plumeseek CNN-LSTM DRQN policy: one call per sensor reading; feed h_out, c_out back as h, c."
@@ -152,52 +152,6 @@ def write_metadata(graph: onnx.ModelProto, entries: dict, path: Path) -> None:
         entry.key, entry.value = key, value
     onnx.checker.check_model(graph, full_check=True)
     onnx.save(graph, path)
-
-
-def set_revisit_penalty(
-    path: str | os.PathLike,
-    penalty: float | None = None,
-    episodes: int = 1000,
-    candidates: tuple = REVISIT_PENALTIES,
-    escape_visits: int = 0,
-    escapes: tuple | None = None,
-) -> dict:
-    """Writes a policy.onnx's revisit rule into its metadata: `penalty` and `escape_visits`, or
-    (penalty None) the pair best on `episodes` validation episodes of `candidates` and `escapes`
-    (revisit_penalty_on_validation, whose table goes into `revisit_penalty_validation`). The
-    `test_results` it carries are played again with it, on the same test episodes. Returns the
-    entries written."""
-    from plumeseek_runtime import OnnxPolicy
-    from plumeseek_runtime.revisits import check_escape_visits, check_revisit_penalty
-
-    path = Path(path)
-    if path.suffix != ".onnx":
-        raise ValueError(f"policy {os.fspath(path)!r}: the revisit penalty is recorded in an exported .onnx file")
-    policy = OnnxPolicy(path)
-    metadata = policy.metadata
-    config = onnx_env_config(policy)
-    entries = {}
-    if penalty is None:
-        rule, table = revisit_penalty_on_validation(path, config, episodes, candidates, escapes)
-        entries["revisit_penalty_validation"] = json.dumps(table)
-    else:
-        rule = {
-            "revisit_penalty": check_revisit_penalty(penalty),
-            "escape_visits": check_escape_visits(escape_visits, policy.observation),
-        }
-    entries.update({key: repr(value) for key, value in rule.items()})
-    if "test_results" in metadata:
-        recorded = recorded_test_results(policy)
-        if any(recorded.get(key, 0) != value for key, value in rule.items()):
-            recorded = {
-                **evaluate(path, config, episodes=recorded["episodes"], seed=recorded["seed"], **rule).summary(),
-                "config": recorded.get("config"),
-            }
-        entries["test_results"] = json.dumps({**recorded, **rule})
-    tmp = path.with_suffix(".onnx.tmp")
-    write_metadata(onnx.load(path), entries, tmp)
-    os.replace(tmp, path)
-    return entries
 
 
 def recorded_test_results(policy) -> dict:

@@ -18,7 +18,8 @@ from pathlib import Path
 
 
 from plumeseek._core import PRESETS
-from plumeseek.evaluation import evaluate, revisit_penalty_on_validation
+from plumeseek.evaluation import evaluate
+from plumeseek.revisit_rule import revisit_rule_on_validation
 from plumeseek.run_directory import read_json
 from plumeseek.stats import bootstrap, interval_text
 from plumeseek.figures import draw_fig1, draw_fig5
@@ -129,7 +130,8 @@ def export_stage(world: World, folder: Path, chosen: int | None, episodes: int, 
         log(f"{world.name}: using the shipped {shipped}")
         return target
     source = folder / f"seed{chosen}"
-    from plumeseek.export import export_onnx, set_revisit_penalty
+    from plumeseek.export import export_onnx
+    from plumeseek.revisit_rule import set_revisit_rule
 
     exported = OnnxPolicy(target).describe() if target.exists() else {}
     if not (up_to_date(target, source / "policy.pt") and exported["train_config"]["seed"] == chosen):
@@ -138,7 +140,7 @@ def export_stage(world: World, folder: Path, chosen: int | None, episodes: int, 
         exported = {}
     if "escape_visits" not in exported.get("revisit_penalty_validation", [{}])[0]:
         log(f"{world.name}: choosing the revisit rule on {episodes} validation episodes")
-        set_revisit_penalty(target, episodes=episodes)
+        set_revisit_rule(target, episodes=episodes)
     return target
 
 
@@ -194,7 +196,7 @@ def seeds_stage(world: World, folder: Path, trainings: dict[int, dict], chosen: 
     for s, training in trainings.items():
         policy = folder / f"seed{s}" / "policy.pt"
         test = evaluate(policy, world, episodes=episodes, seed=seed, revisit_penalty=0.0)
-        rule, _ = revisit_penalty_on_validation(policy, world.env_config(), episodes)
+        rule, _ = revisit_rule_on_validation(policy, world.env_config(), episodes)
         penalised = test if not any(rule.values()) else evaluate(policy, world, episodes=episodes, seed=seed, **rule)
         per_seed.append(
             {

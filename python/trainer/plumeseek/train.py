@@ -442,21 +442,6 @@ def large_margin(
 
 # --------------------------------------------------------------------------- training
 CHECKPOINT = "checkpoint.pt"
-CHECKPOINT_FIELDS = {
-    "network_config",
-    "online",
-    "target",
-    "optimizer",
-    "replay",
-    "counters",
-    "numpy_rng",
-    "torch_rng",
-    "python_rng",
-    "cuda_rng",
-    "playing",
-    "lstm",
-    "loop",
-}
 
 
 @dataclass
@@ -864,7 +849,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
     # A run killed before its first checkpoint has nothing to go on from: it starts over.
     restart = resume and run.path.is_dir() and not run.file(CHECKPOINT).exists()
     if resume and not restart:
-        training.load_state_dict(load_checkpoint(run, training.network, training.online, training.replay, training.playing))
+        training.load_state_dict(load_checkpoint(training))
         training.counters.resumes += 1
         run.truncate_csv("metrics.csv", "episode", training.counters.episodes)
         run.truncate_csv("validation.csv", "updates", training.counters.updates)
@@ -922,16 +907,16 @@ def load_run_config(path: str | os.PathLike) -> TrainConfig:
     return preset_config(settings.pop("preset"), **settings)
 
 
-def load_checkpoint(
-    run: RunDirectory, network: NetworkConfig, online: DRQN, replay: EpisodeReplay, playing: EpisodesInProgress
-) -> dict:
-    """The run's checkpoint.pt, loaded without running code, every field checked against this
-    run's networks and buffers before any of it is restored."""
+def load_checkpoint(training: Training) -> dict:
+    """The run's checkpoint.pt, loaded without running code, every field checked against the
+    networks and buffers of `training` before any of it is restored."""
+    run, network, online, replay, playing = training.run, training.network, training.online, training.replay, training.playing
     path = run.file(CHECKPOINT)
     if not run.path.is_dir():
         raise ValueError(f"--resume {str(run.path)!r}: no such run directory")
     checkpoint = torch_files.load(path, "plumeseek checkpoint")
-    fields = Fields(checkpoint, f"--resume: {str(path)!r}", known=CHECKPOINT_FIELDS)
+    # The fields are those Training.state_dict writes; cuda_rng only where it trained on a GPU.
+    fields = Fields(checkpoint, f"--resume: {str(path)!r}", known={*training.state_dict(), "cuda_rng"})
     saved = fields.raw("network_config")
     # A field newer than the checkpoint was trained at its default.
     if not (
