@@ -8,7 +8,8 @@ import pytest
 
 from plumeseek._core import RANDOMIZABLE_FIELDS, Env, EnvConfig, VecEnv, make_policy
 from plumeseek.cli import main
-from plumeseek.evaluation import evaluate, marginal_prior
+from plumeseek.evaluation import evaluate
+from plumeseek.prior import marginal_prior
 from plumeseek.robustness import robustness
 from plumeseek.train import preset_config, train
 from test_train import REPRODUCIBLE, assert_same_run, small_settings

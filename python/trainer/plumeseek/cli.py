@@ -9,7 +9,8 @@ import sys
 import time
 
 from plumeseek._core import OBSERVATIONS, PRESETS, SITE_PRESETS
-from plumeseek.evaluation import BASELINES, MARGINAL, MARGINALISING, evaluate, marginal_prior, play_one
+from plumeseek.evaluation import BASELINES, MARGINAL, MARGINALISING, evaluate, play_one
+from plumeseek.prior import marginal_prior
 from plumeseek.reproduce import MAKE_RUN_UPDATES
 from plumeseek.revisit_rule import ESCAPE_VISITS, REVISIT_PENALTIES
 from plumeseek.robustness import add_prior_options, add_robustness_parser

@@ -18,16 +18,8 @@ import os
 from pathlib import Path
 
 from plumeseek._core import PRESETS, EnvConfig
-from plumeseek.evaluation import (
-    BASELINES,
-    DEFAULT_PRIOR,
-    MARGINAL,
-    MARGINALISING,
-    PRIOR_POINTS,
-    check_episodes,
-    evaluate,
-    marginal_prior,
-)
+from plumeseek.evaluation import BASELINES, MARGINAL, MARGINALISING, check_episodes, evaluate
+from plumeseek.prior import DEFAULT_PRIOR, PRIOR_POINTS, marginal_prior
 from plumeseek.run_directory import write_json
 from plumeseek.stats import bootstrap, interval_text
 from plumeseek.worlds import field_range, ranges_of
