@@ -2,7 +2,6 @@
 rerun that keeps the finished trials, a failed trial reported beside a finished one, and bad
 input refused before Ray starts."""
 
-import argparse
 import json
 import shutil
 import socket
@@ -13,7 +12,8 @@ import pytest
 import ray
 
 from plumeseek.evaluation import evaluate
-from plumeseek.sweep import add_sweep_parser, aggregate, build_grid, check_fits, sweep, trial_name
+from plumeseek.cli import build_parser
+from plumeseek.sweep import aggregate, build_grid, check_fits, sweep, trial_name
 from plumeseek.train import preset_config
 
 # A few seconds of training per trial; threads come from cpus_per_trial (1).
@@ -151,8 +151,7 @@ def test_a_rerun_with_other_shared_settings_is_refused(finished, no_ray):
 
 
 def test_the_command_line_parses_set_values_with_the_fields_types(tmp_path, no_ray):
-    parser = argparse.ArgumentParser(prog="plumeseek")
-    add_sweep_parser(parser.add_subparsers(dest="command"))
+    parser = build_parser()
     base = ["sweep", "--config", "no_walls", "--seeds", "0", "--updates", "10", "--out", str(tmp_path / "never")]
     for setting, message in (("lr=fast", r"lr.*'fast'"), ("lr", r"FIELD=V1,V2"), ("edge-walls=maybe", r"edge_walls.*'maybe'")):
         args = parser.parse_args(base + ["--set", setting])

@@ -7,15 +7,14 @@ import dataclasses
 import json
 import sys
 import time
+from pathlib import Path
 
 from plumeseek._core import OBSERVATIONS, PRESETS, SITE_PRESETS
 from plumeseek.evaluation import BASELINES, MARGINAL, MARGINALISING, evaluate, play_one
-from plumeseek.prior import marginal_prior
+from plumeseek.prior import DEFAULT_PRIOR, PRIOR_POINTS, marginal_prior
 from plumeseek.reproduce import MAKE_RUN_UPDATES
 from plumeseek.revisit_rule import ESCAPE_VISITS, REVISIT_PENALTIES
-from plumeseek.robustness import add_prior_options, add_robustness_parser
 from plumeseek.stats import paired_difference
-from plumeseek.sweep import add_sweep_parser
 from plumeseek.gym_env import GasSourceEnv
 from plumeseek.tables import format_paired, format_tables
 from plumeseek.worlds import World, field_range, path_name, ranges_of, world_from_args
@@ -64,6 +63,26 @@ def add_world_options(parser: argparse.ArgumentParser, config_help: str, repeat:
         action="append",
         default=None,
         help="set one EnvConfig field of the world (repeatable), e.g. --set a_s=2.0",
+    )
+
+
+def add_prior_options(parser: argparse.ArgumentParser) -> None:
+    """--prior and --prior-points of the MARGINAL searchers (marginal_prior)."""
+    parser.add_argument(
+        "--prior",
+        nargs="+",
+        type=field_range,
+        metavar="FIELD=LOW:HIGH",
+        default=None,
+        help=f"the {MARGINAL} searchers' uniform prior (a_s, wind_offset_deg, sensor_background; default: "
+        + " ".join(f"{f}={lo:g}:{hi:g}" for f, (lo, hi) in DEFAULT_PRIOR.items())
+        + ")",
+    )
+    parser.add_argument(
+        "--prior-points",
+        type=positive_int,
+        default=None,
+        help=f"points per prior field (midpoints of equal bins; default: {PRIOR_POINTS})",
     )
 
 
@@ -297,6 +316,61 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from plumeseek.sweep import parse_set_option, summary_markdown, sweep
+    from plumeseek.worlds import load_world
+
+    settings = {}
+    for text in args.settings:
+        name, values = parse_set_option(text)
+        if name in settings:
+            raise ValueError(f"--set {name} is given twice")
+        settings[name] = values
+    configs = args.config + [load_world(path) for path in args.world_files]
+    if not configs:
+        raise ValueError("give --config, --world or both: the configurations to sweep")
+    summary = sweep(
+        configs,
+        args.seeds,
+        settings,
+        args.updates,
+        args.out,
+        address=args.address,
+        cpus_per_trial=args.cpus_per_trial,
+        gpus_per_trial=args.gpus_per_trial,
+        episodes=args.episodes,
+        test_seed=args.test_seed,
+    )
+    print(summary_markdown(summary))
+    unfinished = [trial["name"] for trial in summary["trials"] if trial["error"] is not None]
+    out = Path(args.out)
+    print(f"wrote {out / 'summary.json'}, {out / 'summary.md'} and {out / 'curves.png'}")
+    if unfinished:
+        print(
+            f"{len(unfinished)} of {len(summary['trials'])} trials have no test result (their errors are in the summary): "
+            f"{', '.join(unfinished)}"
+        )
+        return 1
+    return 0
+
+
+def cmd_robustness(args: argparse.Namespace) -> int:
+    from plumeseek.robustness import render, robustness
+
+    report = robustness(
+        args.config,
+        args.policies,
+        episodes=args.episodes,
+        seed=args.seed,
+        out=args.out,
+        prior=ranges_of(args.prior, "--prior"),
+        prior_points=PRIOR_POINTS if args.prior_points is None else args.prior_points,
+    )
+    print(render(report))
+    print(f"wrote {Path(args.out) / 'robustness.json'}, robustness.md and robustness.png")
+    return 0
+
+
 def cmd_render(args: argparse.Namespace) -> int:
     from plumeseek.episodes import save_episode
 
@@ -479,8 +553,66 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--ship", metavar="DIR", default=None, help="copy the trained policies and their cards into DIR (models/)")
     rp.set_defaults(run=cmd_reproduce)
 
-    add_sweep_parser(sub)
-    add_robustness_parser(sub)
+    sw = sub.add_parser(
+        "sweep",
+        help="train every configuration x setting x seed on Ray Tune and test each (docs/sweeps.md)",
+        description="One training run per trial (configs x combinations of --set values x seeds) on Ray Tune, each "
+        "tested on seeded test episodes; writes DIR/summary.json, summary.md and curves.png. Run it "
+        "again with the same --out to finish an interrupted sweep or to add trials.",
+    )
+    sw.add_argument(
+        "--config",
+        nargs="+",
+        default=[],
+        choices=PRESETS + SITE_PRESETS,
+        metavar="CONFIG",
+        help=f"one or more of {', '.join(PRESETS + SITE_PRESETS)}",
+    )
+    sw.add_argument(
+        "--world",
+        dest="world_files",
+        nargs="+",
+        default=[],
+        metavar="FILE.toml",
+        help="one or more world files (docs/worlds.md), each a configuration of the sweep",
+    )
+    sw.add_argument("--seeds", nargs="+", type=seed_int, required=True, help="training seeds, each a trial")
+    sw.add_argument(
+        "--set",
+        dest="settings",
+        action="append",
+        default=[],
+        metavar="FIELD=V1,V2",
+        help="sweep a training setting (a field of plumeseek train --help; bools as true/false); repeatable",
+    )
+    sw.add_argument("--updates", type=positive_int, required=True, help="gradient updates per trial")
+    sw.add_argument("--out", required=True, metavar="DIR", help="the sweep directory (on a cluster: storage every node sees)")
+    sw.add_argument("--address", default=None, help="a running Ray cluster's head HOST:PORT, or auto (default: start Ray here)")
+    sw.add_argument("--cpus-per-trial", type=positive_int, default=1, help="CPUs of each trial, also its torch threads")
+    sw.add_argument("--gpus-per-trial", type=float, default=0, help="GPUs of each trial (a fraction shares one)")
+    sw.add_argument("--episodes", type=positive_int, default=1000, help="test episodes per trial")
+    sw.add_argument("--test-seed", type=seed_int, default=0)
+    sw.set_defaults(run=cmd_sweep)
+
+    rb = sub.add_parser(
+        "robustness",
+        help="every policy on worlds that differ from the model, axis by axis",
+        description="Every policy on the same seeded test episodes of worlds that differ from the model, one "
+        "perturbation axis at a time from none to strong, plus a few combined (docs/robustness.md).",
+    )
+    rb.add_argument("--config", choices=PRESETS, default="all_random")
+    rb.add_argument(
+        "--policies",
+        nargs="+",
+        default=list(BASELINES),
+        help=f"baselines ({', '.join(BASELINES + MARGINALISING)}), policy files (.pt, .onnx) or folders of "
+        "training seeds (reproduce's OUT/CONFIG: every seed*/policy.pt, and their mean and 95 %% interval)",
+    )
+    add_prior_options(rb)
+    rb.add_argument("--episodes", type=positive_int, default=1000, help="test episodes per cell")
+    rb.add_argument("--seed", type=seed_int, default=0, help="seed of the test episodes")
+    rb.add_argument("--out", default="runs/robustness")
+    rb.set_defaults(run=cmd_robustness)
 
     rd = sub.add_parser("render", help="draw one test episode step by step (.gif) or its whole path (.png)")
     rd.add_argument("--policy", required=True, help="a baseline name or a policy file (.pt, .onnx)")

@@ -13,7 +13,6 @@ one line per policy, one panel per axis).
 
 from __future__ import annotations
 
-import argparse
 import os
 from pathlib import Path
 
@@ -22,7 +21,6 @@ from plumeseek.evaluation import BASELINES, MARGINAL, MARGINALISING, check_episo
 from plumeseek.prior import DEFAULT_PRIOR, PRIOR_POINTS, marginal_prior
 from plumeseek.run_directory import write_json
 from plumeseek.stats import bootstrap, interval_text
-from plumeseek.worlds import field_range, ranges_of
 
 # Each axis: the EnvConfig field it sets, its values from none to strong, and how a value reads.
 # release_rate scales the world's a_s; the others set the field itself.
@@ -268,57 +266,3 @@ def draw(report: dict, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
-
-
-def add_prior_options(parser: argparse.ArgumentParser) -> None:
-    """--prior and --prior-points of the MARGINAL searchers (marginal_prior)."""
-    parser.add_argument(
-        "--prior",
-        nargs="+",
-        type=field_range,
-        metavar="FIELD=LOW:HIGH",
-        default=None,
-        help=f"the {MARGINAL} searchers' uniform prior (a_s, wind_offset_deg, sensor_background; default: "
-        + " ".join(f"{f}={lo:g}:{hi:g}" for f, (lo, hi) in DEFAULT_PRIOR.items())
-        + ")",
-    )
-    parser.add_argument(
-        "--prior-points",
-        type=int,
-        default=None,
-        help=f"points per prior field (midpoints of equal bins; default: {PRIOR_POINTS})",
-    )
-
-
-def add_robustness_parser(subparsers) -> None:
-    parser = subparsers.add_parser(
-        "robustness", help="every policy on worlds that differ from the model, axis by axis", description=__doc__.split("\n\n")[0]
-    )
-    parser.add_argument("--config", choices=PRESETS, default="all_random")
-    parser.add_argument(
-        "--policies",
-        nargs="+",
-        default=list(BASELINES),
-        help=f"baselines ({', '.join(BASELINES + MARGINALISING)}), policy files (.pt, .onnx) or folders of "
-        "training seeds (reproduce's OUT/CONFIG: every seed*/policy.pt, and their mean and 95 %% interval)",
-    )
-    add_prior_options(parser)
-    parser.add_argument("--episodes", type=int, default=1000, help="test episodes per cell")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the test episodes")
-    parser.add_argument("--out", default="runs/robustness")
-    parser.set_defaults(run=cmd_robustness)
-
-
-def cmd_robustness(args: argparse.Namespace) -> int:
-    report = robustness(
-        args.config,
-        args.policies,
-        episodes=args.episodes,
-        seed=args.seed,
-        out=args.out,
-        prior=ranges_of(args.prior, "--prior"),
-        prior_points=PRIOR_POINTS if args.prior_points is None else args.prior_points,
-    )
-    print(render(report))
-    print(f"wrote {Path(args.out) / 'robustness.json'}, robustness.md and robustness.png")
-    return 0

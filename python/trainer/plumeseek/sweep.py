@@ -15,7 +15,6 @@ torch and Ray are imported where they are used, so that building the command lin
 
 from __future__ import annotations
 
-import argparse
 import csv
 import itertools
 import json
@@ -35,7 +34,7 @@ import plumeseek
 from plumeseek.evaluation import check_episodes
 from plumeseek.run_directory import read_json, write_json
 from plumeseek.stats import bootstrap, interval_text
-from plumeseek.worlds import load_world, preset_world
+from plumeseek.worlds import preset_world
 
 if typing.TYPE_CHECKING:
     from plumeseek.train import TrainConfig
@@ -492,86 +491,3 @@ def parse_set_option(text: str) -> tuple[str, list[str]]:
     if not name.strip() or not values:
         raise ValueError(f"--set takes FIELD=V1,V2,..., got {text!r}")
     return name.strip().replace("-", "_"), values.split(",")
-
-
-def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
-    from plumeseek._core import PRESETS, SITE_PRESETS
-
-    parser = subparsers.add_parser(
-        "sweep",
-        help="train every configuration x setting x seed on Ray Tune and test each (docs/sweeps.md)",
-        description="One training run per trial (configs x combinations of --set values x seeds) on Ray Tune, each "
-        "tested on seeded test episodes; writes DIR/summary.json, summary.md and curves.png. Run it "
-        "again with the same --out to finish an interrupted sweep or to add trials.",
-    )
-    parser.add_argument(
-        "--config",
-        nargs="+",
-        default=[],
-        choices=PRESETS + SITE_PRESETS,
-        metavar="CONFIG",
-        help=f"one or more of {', '.join(PRESETS + SITE_PRESETS)}",
-    )
-    parser.add_argument(
-        "--world",
-        dest="world_files",
-        nargs="+",
-        default=[],
-        metavar="FILE.toml",
-        help="one or more world files (docs/worlds.md), each a configuration of the sweep",
-    )
-    parser.add_argument("--seeds", nargs="+", type=int, required=True, help="training seeds, each a trial")
-    parser.add_argument(
-        "--set",
-        dest="settings",
-        action="append",
-        default=[],
-        metavar="FIELD=V1,V2",
-        help="sweep a training setting (a field of plumeseek train --help; bools as true/false); repeatable",
-    )
-    parser.add_argument("--updates", type=int, required=True, help="gradient updates per trial")
-    parser.add_argument("--out", required=True, metavar="DIR", help="the sweep directory (on a cluster: storage every node sees)")
-    parser.add_argument(
-        "--address", default=None, help="a running Ray cluster's head HOST:PORT, or auto (default: start Ray here)"
-    )
-    parser.add_argument("--cpus-per-trial", type=int, default=1, help="CPUs of each trial, also its torch threads")
-    parser.add_argument("--gpus-per-trial", type=float, default=0, help="GPUs of each trial (a fraction shares one)")
-    parser.add_argument("--episodes", type=int, default=1000, help="test episodes per trial")
-    parser.add_argument("--test-seed", type=int, default=0)
-    parser.set_defaults(run=cmd_sweep)
-    return parser
-
-
-def cmd_sweep(args: argparse.Namespace) -> int:
-    settings = {}
-    for text in args.settings:
-        name, values = parse_set_option(text)
-        if name in settings:
-            raise ValueError(f"--set {name} is given twice")
-        settings[name] = values
-    configs = args.config + [load_world(path) for path in args.world_files]
-    if not configs:
-        raise ValueError("give --config, --world or both: the configurations to sweep")
-    summary = sweep(
-        configs,
-        args.seeds,
-        settings,
-        args.updates,
-        args.out,
-        address=args.address,
-        cpus_per_trial=args.cpus_per_trial,
-        gpus_per_trial=args.gpus_per_trial,
-        episodes=args.episodes,
-        test_seed=args.test_seed,
-    )
-    print(summary_markdown(summary))
-    unfinished = [trial["name"] for trial in summary["trials"] if trial["error"] is not None]
-    out = Path(args.out)
-    print(f"wrote {out / 'summary.json'}, {out / 'summary.md'} and {out / 'curves.png'}")
-    if unfinished:
-        print(
-            f"{len(unfinished)} of {len(summary['trials'])} trials have no test result (their errors are in the summary): "
-            f"{', '.join(unfinished)}"
-        )
-        return 1
-    return 0
