@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 import plumeseek
-from plumeseek.expected_target import BeliefOutlook
+from plumeseek.expected_target import ExpectedTargetInputs
 from plumeseek.replay import EpisodeReplay
 from plumeseek.train import TrainConfig, preset_config, q_loss
 from plumeseek.model import DRQN
@@ -51,15 +51,15 @@ def filled_replay(cfg: TrainConfig, env_config, rng, capacity: int = 20_000, epi
     return replay
 
 
-def outlook_replay(cfg: TrainConfig, env_config, rng, capacity: int = 20_000, episodes: int = 400) -> EpisodeReplay:
+def expected_target_replay(cfg: TrainConfig, env_config, rng, capacity: int = 20_000, episodes: int = 400) -> EpisodeReplay:
     """As filled_replay, with what the expected target needs recorded for every move."""
-    replay = EpisodeReplay(capacity, env_config.obs_shape, cfg.gamma, cfg.n_step, (2, 2, 128), rng, outlook=True)
+    replay = EpisodeReplay(capacity, env_config.obs_shape, cfg.gamma, cfg.n_step, (2, 2, 128), rng, target_inputs=True)
     envs = plumeseek.VecEnv(env_config, 1, seed=1, stream="train")
     envs.reset()
-    outlook = BeliefOutlook(envs, env_config, cfg.gamma, cfg.shaping)
+    target_inputs = ExpectedTargetInputs(envs, env_config, cfg.gamma, cfg.shaping)
     env = envs.env(0)
     for _ in range(episodes):
-        outlook.start([0])
+        target_inputs.start([0])
         obs, actions, rewards, recorded = [np.array(envs.obs[0])], [], [], []
         while True:
             legal = [
@@ -70,7 +70,7 @@ def outlook_replay(cfg: TrainConfig, env_config, rng, capacity: int = 20_000, ep
                 and not env.walls[env.position[0] + dr, env.position[1] + dc]
             ]
             a = np.array([rng.choice(legal)])
-            recorded.append(outlook.record(np.array(envs.obs), a))
+            recorded.append(target_inputs.record(np.array(envs.obs), a))
             envs.step(a)
             ended = bool(envs.terminated[0] or envs.truncated[0])
             obs.append(np.array(envs.final_obs[0] if ended else envs.obs[0]))
@@ -78,7 +78,7 @@ def outlook_replay(cfg: TrainConfig, env_config, rng, capacity: int = 20_000, ep
             rewards.append(float(envs.rewards[0]))
             if ended:
                 break
-        outlook_arrays = {name: np.concatenate([r[name] for r in recorded]) for name in recorded[0]}
+        target_input_arrays = {name: np.concatenate([r[name] for r in recorded]) for name in recorded[0]}
         replay.add(
             np.array(obs),
             np.array(actions),
@@ -86,7 +86,7 @@ def outlook_replay(cfg: TrainConfig, env_config, rng, capacity: int = 20_000, ep
             bool(envs.terminated[0]),
             np.zeros((len(obs), 2, 2, 128), np.float32),
             None,
-            outlook_arrays,
+            target_input_arrays,
         )
     return replay
 
@@ -152,7 +152,7 @@ def compare_targets(seconds: float, rounds: int = 4) -> None:
         "sampled, centred": preset_config("fast", observation="belief", centred=True, device="cpu"),
     }
     updates = {
-        name: update_function(cfg, env_config, outlook_replay(cfg, env_config, np.random.default_rng(0)), "cpu")
+        name: update_function(cfg, env_config, expected_target_replay(cfg, env_config, np.random.default_rng(0)), "cpu")
         for name, cfg in recipes.items()
     }
     counts, spent = dict.fromkeys(recipes, 0), dict.fromkeys(recipes, 0.0)

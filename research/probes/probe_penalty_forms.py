@@ -21,7 +21,7 @@ import numpy as np
 import plumeseek
 from plumeseek.evaluation import evaluate
 from plumeseek.policy_files import observed_by
-from plumeseek_runtime import OnnxPolicy, RevisitPenalty
+from plumeseek_runtime import OnnxPolicy, RevisitRule
 
 # (form, its parameter, penalty): the shipped form first, greedy (penalty 0) as the reference.
 FORMS = (
@@ -33,8 +33,8 @@ FORMS = (
 )
 
 
-class PenaltyForm(RevisitPenalty):
-    """RevisitPenalty with the earlier visits of each move's cell counted as `form` says."""
+class PenaltyForm(RevisitRule):
+    """RevisitRule with the earlier visits of each move's cell counted as `form` says."""
 
     def __init__(self, penalty: float, form: str, parameter, trajectory: str):
         super().__init__(penalty, trajectory)

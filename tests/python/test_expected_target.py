@@ -15,7 +15,15 @@ import torch
 
 from plumeseek import torch_files
 from plumeseek._core import EnvConfig, SourceBelief, VecEnv, bfs_distances
-from plumeseek.expected_target import BELIEF, CRASHED, READING, BeliefOutlook, expected_targets, next_observations, unrolled
+from plumeseek.expected_target import (
+    BELIEF,
+    CRASHED,
+    READING,
+    ExpectedTargetInputs,
+    expected_targets,
+    next_observations,
+    unrolled,
+)
 from plumeseek.model import DRQN, NetworkConfig
 from plumeseek.replay import EpisodeReplay
 from plumeseek.train import CHECKPOINT, preset_config
@@ -26,11 +34,11 @@ GAMMA, SHAPING = 0.9, 1.0
 
 def record_transitions(config: EnvConfig, steps: int, seed: int = 3, crashes: bool = False):
     """Random moves (legal ones unless crashes) in a VecEnv of 4: per move the observation it
-    starts from, the one it leads to, the outlook recorded for it and what the simulator did."""
+    starts from, the one it leads to, the expected target's inputs recorded for it and what the simulator did."""
     envs = VecEnv(config, 4, seed=seed, stream="train")
     envs.reset()
-    outlook = BeliefOutlook(envs, config, GAMMA, SHAPING)
-    outlook.start(range(4))
+    target_inputs = ExpectedTargetInputs(envs, config, GAMMA, SHAPING)
+    target_inputs.start(range(4))
     rng = np.random.default_rng(seed)
     moves = []
     for _ in range(steps):
@@ -49,7 +57,7 @@ def record_transitions(config: EnvConfig, steps: int, seed: int = 3, crashes: bo
             for i, p in enumerate(positions)
         ]
         actions = np.array([rng.integers(4) if crashes else rng.choice(legal[i]) for i in range(4)], np.int64)
-        recorded = outlook.record(obs, actions)
+        recorded = target_inputs.record(obs, actions)
         cpp = [cpp_posteriors(envs.env(i), obs[i], recorded["next_cell"][i]) for i in range(4)]
         envs.step(actions)
         ended = np.flatnonzero(np.asarray(envs.terminated) | np.asarray(envs.truncated))
@@ -70,7 +78,7 @@ def record_transitions(config: EnvConfig, steps: int, seed: int = 3, crashes: bo
                     **{name: values[i] for name, values in recorded.items()},
                 }
             )
-        outlook.start(ended)
+        target_inputs.start(ended)
     return moves
 
 
@@ -166,7 +174,7 @@ def test_the_targets_are_the_networks_values_at_every_next_observation(transitio
     torch.manual_seed(0)
     network = NetworkConfig(height=10, width=10, conv="padded", edge_walls=False, observation="belief")
     online, target = DRQN(network), DRQN(network)
-    replay = EpisodeReplay(2000, config.obs_shape, GAMMA, 1, None, np.random.default_rng(0), outlook=True)
+    replay = EpisodeReplay(2000, config.obs_shape, GAMMA, 1, None, np.random.default_rng(0), target_inputs=True)
     for i in range(4):  # whole episodes of each env, in order
         episode = []
         for move in (m for m in transitions if m["env"] == i):

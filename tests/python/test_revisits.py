@@ -19,7 +19,7 @@ from plumeseek.revisit_rule import (
     set_revisit_rule,
 )
 from plumeseek.export import write_metadata
-from plumeseek_runtime import OnnxPolicy, RevisitPenalty
+from plumeseek_runtime import OnnxPolicy, RevisitRule
 
 from cases import export_random_policy
 
@@ -42,7 +42,7 @@ def observation(row: int, col: int, visited=(), walls=(), belief=None) -> np.nda
 
 
 def test_a_move_costs_the_penalty_times_the_earlier_visits_of_its_cell():
-    rule = RevisitPenalty(2.0)
+    rule = RevisitRule(2.0)
     rule.reset(1, H, W)
     q = np.array([[0.0, 0.0, 0.0, 0.0]])
     for cell in [(2, 3), (2, 2), (2, 3), (2, 2)]:  # (2, 3) twice, (2, 2) twice with this decision
@@ -53,7 +53,7 @@ def test_a_move_costs_the_penalty_times_the_earlier_visits_of_its_cell():
 
 
 def test_masked_moves_stay_masked_and_off_grid_moves_cost_nothing_extra():
-    rule = RevisitPenalty(5.0)
+    rule = RevisitRule(5.0)
     rule.reset(1, H, W)
     q = np.array([[-np.inf, 1.0, -np.inf, 2.0]])  # at the top-left corner: up and left are off the grid
     rule.visit(observation(0, 0))
@@ -70,7 +70,7 @@ def test_the_penalty_ends_a_back_and_forth_loop_that_greedy_decisions_keep():
     moves = {UP: (-1, 0), DOWN: (1, 0), LEFT: (0, -1), RIGHT: (0, 1)}
 
     def walk(penalty: float, steps: int = 6) -> list:
-        rule = RevisitPenalty(penalty)
+        rule = RevisitRule(penalty)
         rule.reset(1, H, W)
         cell, path = a, [a]
         for _ in range(steps):
@@ -90,7 +90,7 @@ def test_the_penalty_ends_a_back_and_forth_loop_that_greedy_decisions_keep():
 
 
 def test_each_robot_of_a_batch_counts_its_own_visits():
-    rule = RevisitPenalty(1.0)
+    rule = RevisitRule(1.0)
     rule.reset(2, H, W)
     q = np.zeros((2, 4))
     rule.visit(np.concatenate([observation(1, 1), observation(3, 3)]))
@@ -99,7 +99,7 @@ def test_each_robot_of_a_batch_counts_its_own_visits():
 
 
 def test_the_visit_count_encoding_marks_the_robot_with_a_negative_count():
-    rule = RevisitPenalty(1.0, trajectory="visits")
+    rule = RevisitRule(1.0, trajectory="visits")
     rule.reset(1, H, W)
     obs = np.zeros((1, 4, H, W), np.float32)
     obs[0, 0, 2, 2] = -1.0
@@ -135,11 +135,11 @@ def test_the_runtime_finds_the_robot_where_the_network_does(trajectory):
 @pytest.mark.parametrize("value", [-1.0, math.nan, math.inf, True, "3", None])
 def test_a_penalty_that_is_not_a_finite_number_at_least_zero_is_refused(value):
     with pytest.raises(ValueError, match="revisit_penalty must be a finite number >= 0"):
-        RevisitPenalty(value)
+        RevisitRule(value)
 
 
 def test_an_observation_without_exactly_one_robot_cell_is_refused():
-    rule = RevisitPenalty(1.0)
+    rule = RevisitRule(1.0)
     rule.reset(1, H, W)
     with pytest.raises(ValueError, match=r"channel 0 \(trajectory\) of robot 0 marks 0 cells"):
         rule.visit(np.zeros((1, 4, H, W), np.float32))
@@ -148,11 +148,11 @@ def test_an_observation_without_exactly_one_robot_cell_is_refused():
     with pytest.raises(ValueError, match="call reset"):
         rule.visit(np.concatenate([observation(1, 1)] * 2))
     with pytest.raises(ValueError, match="trajectory must be one of"):
-        RevisitPenalty(1.0, trajectory="breadcrumbs")
+        RevisitRule(1.0, trajectory="breadcrumbs")
 
 
 def test_no_penalty_leaves_the_q_values_as_they_are_and_checks_nothing():
-    rule = RevisitPenalty(0.0)
+    rule = RevisitRule(0.0)
     q = np.array([[1.0, 2.0, 3.0, 4.0]])
     rule.visit(np.zeros((1, 4, H, W), np.float32))
     assert rule.penalised(q) is q
@@ -316,7 +316,7 @@ def test_an_escape_walks_towards_the_posterior_around_the_walls():
     """The source's posterior all at (2, 4) behind a wall at (2, 3): from (2, 2) the walk goes up
     or down around it (3 moves either way; the tie goes to the higher Q-value), never left, where
     the Q-values point, and only from the cell's escape_visits-th visit."""
-    rule = RevisitPenalty(0.0, escape_visits=3)
+    rule = RevisitRule(0.0, escape_visits=3)
     rule.reset(1, H, W)
     belief = {(2, 4): 1.0}
     q_at = {
@@ -333,7 +333,7 @@ def test_an_escape_walks_towards_the_posterior_around_the_walls():
 
 
 def test_the_escape_leaves_the_penalised_q_values_elsewhere_and_each_robot_its_own_map():
-    rule = RevisitPenalty(1.0, escape_visits=2)
+    rule = RevisitRule(1.0, escape_visits=2)
     rule.reset(2, H, W)
     q = np.array([[0.0, 0.0, 0.3, 0.2], [0.0, 0.0, 0.3, 0.2]])
     belief = {(0, 0): 1.0}
@@ -358,11 +358,11 @@ def test_the_escape_leaves_the_penalised_q_values_elsewhere_and_each_robot_its_o
 @pytest.mark.parametrize("value", [-1, True, 2.5, "3", None])
 def test_an_escape_that_is_not_a_whole_number_at_least_zero_is_refused(value):
     with pytest.raises(ValueError, match="escape_visits must be a whole number >= 0"):
-        RevisitPenalty(0.0, escape_visits=value)
+        RevisitRule(0.0, escape_visits=value)
 
 
 def test_an_escape_needs_the_posterior(exported, capsys):
-    rule = RevisitPenalty(0.0, escape_visits=3)
+    rule = RevisitRule(0.0, escape_visits=3)
     rule.reset(1, H, W)
     with pytest.raises(ValueError, match="no belief channel 4: escape_visits needs the posterior"):
         rule.visit(observation(2, 2))
@@ -421,3 +421,10 @@ def test_a_belief_policys_escape_is_chosen_with_the_penalty_and_recorded(exporte
     with pytest.raises(ValueError, match="metadata escape_visits '3.5' is not a whole number"):
         OnnxPolicy(damaged)
     assert path.read_bytes() == before
+
+
+def test_the_rule_s_former_name_still_imports_with_a_warning():
+    import plumeseek_runtime
+
+    with pytest.warns(DeprecationWarning, match="RevisitRule"):
+        assert plumeseek_runtime.RevisitPenalty is RevisitRule

@@ -23,15 +23,26 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 
 import numpy as np
 import onnxruntime as ort
 
 from plumeseek_runtime.belief import BeliefTracker, check_model
-from plumeseek_runtime.revisits import RevisitPenalty, check_escape_visits, check_revisit_penalty
+from plumeseek_runtime.revisits import RevisitRule, check_escape_visits, check_revisit_penalty
 
 __version__ = "0.1.0"
-__all__ = ["BeliefTracker", "OnnxPolicy", "RevisitPenalty"]
+__all__ = ["BeliefTracker", "OnnxPolicy", "RevisitRule"]
+
+
+def __getattr__(name: str):
+    # RevisitPenalty, the rule's name in plumeseek_runtime 0.1.0: robot code written against it
+    # still imports, with a warning.
+    if name == "RevisitPenalty":
+        warnings.warn("plumeseek_runtime.RevisitPenalty is named RevisitRule", DeprecationWarning, stacklevel=2)
+        return RevisitRule
+    raise AttributeError(f"module 'plumeseek_runtime' has no attribute {name!r}")
+
 
 INPUTS = {"obs": 4, "h": 3, "c": 3}  # name -> rank
 TRAJECTORIES = ("paper", "visits")  # the simulator's channel 0 encodings
@@ -44,7 +55,7 @@ class OnnxPolicy:
     an episode, then ``act(obs)`` once per sensor reading; (h, c) are kept between calls.
 
     revisit_penalty: act() lowers each move's Q-value by this much per earlier visit of the cell
-    it leads to (``RevisitPenalty``); escape_visits: at a cell the robot stands on for this many
+    it leads to (``RevisitRule``); escape_visits: at a cell the robot stands on for this many
     times, a belief policy walks towards its posterior instead (0: never). None takes the
     file's metadata ``revisit_penalty`` and ``escape_visits`` (chosen on validation episodes by
     ``plumeseek revisit-penalty``; 0, greedy, where it has none)."""
@@ -78,7 +89,7 @@ class OnnxPolicy:
                 f"{self.path!r}: metadata network_config's trajectory must be one of {TRAJECTORIES}, got {trajectory!r}"
             )
         try:
-            self.revisits = RevisitPenalty(
+            self.revisits = RevisitRule(
                 check_revisit_penalty(revisit_penalty), trajectory, check_escape_visits(escape_visits, self.observation)
             )
         except ValueError as error:
@@ -269,7 +280,7 @@ class OnnxPolicy:
         return self._q.copy()
 
     def act(self, obs: np.ndarray):
-        """The move(s) of the file's decision rule (``RevisitPenalty``): an int for one (C, H, W)
+        """The move(s) of the file's decision rule (``RevisitRule``): an int for one (C, H, W)
         observation, else an int64 array (batch,)."""
         batched, single = self._batched(obs)
         self.revisits.visit(batched)  # checks the trajectory channel before the LSTM state advances

@@ -44,7 +44,7 @@ def check_escape_visits(value, observation: str = "belief") -> int:
     return int(value)
 
 
-class RevisitPenalty:
+class RevisitRule:
     """Per-robot visit counts over one search, reset(batch, height, width) at its start; at each
     decision visit(obs) counts the robots' cells, then actions(q) gives the moves (penalised(q)
     the Q-values they are chosen on).

@@ -14,7 +14,7 @@ observation had the reading at x' been k: the real next observation (its path, w
 not depend on the reading) with that reading and the posterior it leaves. The reading's
 probability P(k, not found) = sum_s b(s) [s not near x'] Poisson(k; lambda_s(x')).
 
-At acting time `BeliefOutlook` records, per move, lambda_s(x') for every candidate source s and
+At acting time `ExpectedTargetInputs` records, per move, lambda_s(x') for every candidate source s and
 the expected immediate reward; at update time `expected_targets` builds the o'_k and asks the
 networks, from the LSTM state the sequence left at x.
 """
@@ -35,7 +35,7 @@ TAIL_MASS = 1e-5  # readings less likely than this (jointly with not finding the
 CRASHED = -1  # next_cell of a move into a wall or off the grid: the episode ends there
 
 
-class BeliefOutlook:
+class ExpectedTargetInputs:
     """Per env of a VecEnv, the plume model the belief channel reasons with (reset at each episode's
     start, or at any step of it), and for the move each env is about to make: lambda at the new cell
     for every candidate source, the belief's expected immediate reward, and the new cell."""
@@ -52,7 +52,7 @@ class BeliefOutlook:
 
     def record(self, obs: np.ndarray, actions: np.ndarray) -> dict:
         """For the move actions[i] from the observation obs[i] of every env i: lam (N, cells),
-        expected_reward (N,) and next_cell (N,), the replay's OUTLOOK_ARRAYS."""
+        expected_reward (N,) and next_cell (N,), the replay's TARGET_INPUT_ARRAYS."""
         cfg = self.config
         n = len(self.envs)
         lam, expected_reward, next_cell = (

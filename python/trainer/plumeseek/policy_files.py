@@ -15,7 +15,7 @@ from plumeseek._core import EnvConfig
 from plumeseek import torch_files
 from plumeseek.model import DRQN, NetworkConfig
 from plumeseek.torch_files import Fields
-from plumeseek_runtime.revisits import RevisitPenalty, check_escape_visits
+from plumeseek_runtime.revisits import RevisitRule, check_escape_visits
 
 POLICY_FORMAT = "plumeseek-policy-v1"
 POLICY_FIELDS = {"format", "plumeseek_version", "network_config", "state_dict", "env_config", "train_config", "validation"}
@@ -23,7 +23,7 @@ POLICY_FIELDS = {"format", "plumeseek_version", "network_config", "state_dict", 
 
 class TorchPolicy:
     """Recurrent policy over a batch: reset(batch), then act(obs) once per step; greedy on the
-    Q-values less the revisit penalty, escaping after escape_visits (plumeseek_runtime.RevisitPenalty;
+    Q-values less the revisit penalty, escaping after escape_visits (plumeseek_runtime.RevisitRule;
     0 and 0: greedy)."""
 
     def __init__(self, model: DRQN, device="cpu", threads: int | None = 1, revisit_penalty: float = 0.0, escape_visits: int = 0):
@@ -32,7 +32,7 @@ class TorchPolicy:
             torch.set_num_threads(threads)
         self.model, self.device = model.eval(), torch.device(device)
         self.observation, self.channels = model.config.observation, model.config.obs_channels
-        self.revisits = RevisitPenalty(
+        self.revisits = RevisitRule(
             revisit_penalty, model.config.trajectory, check_escape_visits(escape_visits, self.observation)
         )
         self.reset(1)

@@ -9,7 +9,7 @@ import torch
 from plumeseek.torch_files import Fields
 
 
-OUTLOOK_ARRAYS = ("lam", "expected_reward", "next_cell")
+TARGET_INPUT_ARRAYS = ("lam", "expected_reward", "next_cell")
 
 
 class EpisodeReplay:
@@ -17,7 +17,7 @@ class EpisodeReplay:
     consecutive slots (its observations s_0 .. s_T); slot k < T also holds the move made there.
     n-step returns are computed once, when the episode arrives."""
 
-    SLOT_ARRAYS = ("obs", "action", "teacher_action", "ret", "discount", "boot", "start", "end", "state", *OUTLOOK_ARRAYS)
+    SLOT_ARRAYS = ("obs", "action", "teacher_action", "ret", "discount", "boot", "start", "end", "state", *TARGET_INPUT_ARRAYS)
 
     def __init__(
         self,
@@ -27,7 +27,7 @@ class EpisodeReplay:
         n_step: int,
         state_shape: tuple | None,
         rng: np.random.Generator,
-        outlook: bool = False,
+        target_inputs: bool = False,
     ):
         self.capacity = capacity
         self.gamma, self.n_step, self.rng = gamma, n_step, rng
@@ -43,9 +43,9 @@ class EpisodeReplay:
         # For the expected TD target (plumeseek.expected_target): per move, lambda at the new cell for
         # every candidate source, the belief's expected immediate reward and the new cell.
         cells = obs_shape[1] * obs_shape[2]
-        self.lam = np.zeros((capacity, cells), np.float32) if outlook else None
-        self.expected_reward = np.zeros(capacity, np.float32) if outlook else None
-        self.next_cell = np.zeros(capacity, np.int64) if outlook else None
+        self.lam = np.zeros((capacity, cells), np.float32) if target_inputs else None
+        self.expected_reward = np.zeros(capacity, np.float32) if target_inputs else None
+        self.next_cell = np.zeros(capacity, np.int64) if target_inputs else None
         self.position = 0
         self.filled = 0  # slots [0, filled) have been written at least once
         self.transitions = 0
@@ -58,10 +58,10 @@ class EpisodeReplay:
         terminated: bool,
         states: np.ndarray | None = None,
         teacher_actions: np.ndarray | None = None,
-        outlook: dict | None = None,
+        target_inputs: dict | None = None,
     ) -> None:
         """obs: (T + 1, ...) observations; actions, rewards, teacher_actions: (T,) (rewards
-        already shaped); outlook: OUTLOOK_ARRAYS, (T, ...) each, when the replay keeps them."""
+        already shaped); target_inputs: TARGET_INPUT_ARRAYS, (T, ...) each, when the replay keeps them."""
         length = len(obs)
         if length > self.capacity:
             raise ValueError(f"an episode of {length} observations does not fit a replay of {self.capacity}")
@@ -82,8 +82,8 @@ class EpisodeReplay:
         if self.state is not None:
             self.state[lo:hi] = states
         if self.lam is not None:
-            for name in OUTLOOK_ARRAYS:
-                getattr(self, name)[lo : hi - 1] = outlook[name]
+            for name in TARGET_INPUT_ARRAYS:
+                getattr(self, name)[lo : hi - 1] = target_inputs[name]
         self.start[lo:hi] = lo  # last: a Ctrl-C checkpoint taken mid-add sees the slots as empty
         self.transitions += moves
         self.position = hi
@@ -168,7 +168,7 @@ class EpisodeReplay:
             "boot": np.minimum(steps + self.boot[idx], width - 1),
             "mask": loss_mask,
             "state": self.state[first] if self.state is not None else None,
-            **{name: getattr(self, name)[idx] for name in OUTLOOK_ARRAYS if getattr(self, name) is not None},
+            **{name: getattr(self, name)[idx] for name in TARGET_INPUT_ARRAYS if getattr(self, name) is not None},
         }
 
     def _sample_move_slots(self, batch: int) -> np.ndarray:

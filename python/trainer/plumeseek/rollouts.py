@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from plumeseek._core import VecEnv, make_policy, policy_seed
-from plumeseek.replay import OUTLOOK_ARRAYS
+from plumeseek.replay import TARGET_INPUT_ARRAYS
 from plumeseek.torch_files import Fields
 
 
@@ -36,9 +36,9 @@ class EpisodesInProgress:
     """Per env of a VecEnv, the current episode so far: observations s_0 .. s_t, moves, shaped
     rewards, the teacher's labels, the LSTM state before each observation, and the raw return."""
 
-    ARRAYS = ("obs", "actions", "rewards", "teacher_actions", "states", "length", "returns", *OUTLOOK_ARRAYS)
+    ARRAYS = ("obs", "actions", "rewards", "teacher_actions", "states", "length", "returns", *TARGET_INPUT_ARRAYS)
 
-    def __init__(self, num_envs: int, horizon: int, obs_shape: tuple, state_shape: tuple | None, outlook: bool = False):
+    def __init__(self, num_envs: int, horizon: int, obs_shape: tuple, state_shape: tuple | None, target_inputs: bool = False):
         n = num_envs
         self.obs = np.zeros((n, horizon + 1, *obs_shape), np.float32)
         self.actions = np.zeros((n, horizon), np.int64)
@@ -46,9 +46,11 @@ class EpisodesInProgress:
         self.teacher_actions = np.zeros((n, horizon), np.int64)
         self.states = np.zeros((n, horizon + 1, *state_shape), np.float32) if state_shape else None
         cells = obs_shape[1] * obs_shape[2]
-        self.lam = np.zeros((n, horizon, cells), np.float32) if outlook else None  # the expected target's, as in EpisodeReplay
-        self.expected_reward = np.zeros((n, horizon), np.float32) if outlook else None
-        self.next_cell = np.zeros((n, horizon), np.int64) if outlook else None
+        self.lam = (
+            np.zeros((n, horizon, cells), np.float32) if target_inputs else None
+        )  # the expected target's, as in EpisodeReplay
+        self.expected_reward = np.zeros((n, horizon), np.float32) if target_inputs else None
+        self.next_cell = np.zeros((n, horizon), np.int64) if target_inputs else None
         self.length = np.zeros(n, np.int64)
         self.returns = np.zeros(n, np.float64)
         self.rows = np.arange(n)

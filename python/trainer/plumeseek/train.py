@@ -28,17 +28,17 @@ import plumeseek
 from plumeseek import torch_files
 from plumeseek._core import NUM_ACTIONS, Env, EnvConfig, VecEnv
 from plumeseek.evaluation import evaluate
-from plumeseek.expected_target import BeliefOutlook, expected_targets, unrolled
+from plumeseek.expected_target import ExpectedTargetInputs, expected_targets, unrolled
 from plumeseek.model import DRQN, NetworkConfig
 from plumeseek.policy_files import TorchPolicy, save_policy
-from plumeseek.replay import OUTLOOK_ARRAYS, EpisodeReplay
+from plumeseek.replay import TARGET_INPUT_ARRAYS, EpisodeReplay
 from plumeseek.rollouts import EpisodesInProgress, Teacher
 from plumeseek.figures import plot_training_curves
 from plumeseek.run_directory import EVAL_FIELDS, RunDirectory, write_json
 from plumeseek.tables import paper_tables
 from plumeseek.torch_files import Fields
 from plumeseek.worlds import World
-from plumeseek_runtime.revisits import RevisitPenalty, check_revisit_penalty
+from plumeseek_runtime.revisits import RevisitRule, check_revisit_penalty
 
 PRESETS = ("fast", "paper")
 LOSSES = ("mse", "huber")
@@ -545,13 +545,15 @@ class Training:
         self.expected = cfg.td_target == "expected"
         obs_shape = self.env_config.obs_shape
         self.replay = EpisodeReplay(
-            cfg.replay_size, obs_shape, cfg.gamma, cfg.n_step, state_shape, self.np_rng, outlook=self.expected
+            cfg.replay_size, obs_shape, cfg.gamma, cfg.n_step, state_shape, self.np_rng, target_inputs=self.expected
         )
         self.n = cfg.num_envs
         self.start_envs(plumeseek.train_episode_seed(cfg.seed, 0, 0))
-        self.playing = EpisodesInProgress(self.n, self.env_config.episode_length, obs_shape, state_shape, outlook=self.expected)
+        self.playing = EpisodesInProgress(
+            self.n, self.env_config.episode_length, obs_shape, state_shape, target_inputs=self.expected
+        )
         self.h, self.c = self.online.initial_state(self.n, self.device)
-        self.revisits = RevisitPenalty(cfg.revisit_penalty, self.env_config.trajectory)
+        self.revisits = RevisitRule(cfg.revisit_penalty, self.env_config.trajectory)
         self.revisits.reset(self.n, self.env_config.height, self.env_config.width)
         self.counters = Counters()
         self.update_debt, self.recent_loss, self.recent_success = 0.0, math.nan, []  # carried from step to step
@@ -560,7 +562,7 @@ class Training:
         self.started = self.rate_window = None
 
     def start_envs(self, seed: int) -> None:
-        """The training environments, their first episodes, and the teacher and outlook on them."""
+        """The training environments, their first episodes, and the teacher and the expected target's inputs on them."""
         cfg, n = self.cfg, self.n
         self.envs = VecEnv(
             self.env_config, n, seed=seed, stream="train", track_distances=cfg.shaping > 0, randomize=cfg.randomize or None
@@ -569,9 +571,9 @@ class Training:
         self.teacher = Teacher(cfg.teacher, self.envs) if cfg.teacher != "none" else None
         if self.teacher is not None:
             self.teacher.start(range(n))
-        self.outlook = BeliefOutlook(self.envs, self.env_config, cfg.gamma, cfg.shaping) if self.expected else None
-        if self.outlook is not None:
-            self.outlook.start(range(n))
+        self.target_inputs = ExpectedTargetInputs(self.envs, self.env_config, cfg.gamma, cfg.shaping) if self.expected else None
+        if self.target_inputs is not None:
+            self.target_inputs.start(range(n))
 
     # ------------------------------------------------------------------------- the checkpoint
     def state_dict(self) -> dict:
@@ -617,8 +619,8 @@ class Training:
             self.start_envs(plumeseek.train_episode_seed(self.cfg.seed, 0, self.counters.resumes + 1))
             return
         self.playing.restore(state["playing"], self.envs, self.teacher)
-        if self.outlook is not None:
-            self.outlook.start(range(self.n))
+        if self.target_inputs is not None:
+            self.target_inputs.start(range(self.n))
         self.h, self.c = (t.to(self.device) for t in state["lstm"])
         loop = state["loop"]
         self.update_debt, self.recent_loss, self.recent_success = loop["update_debt"], loop["recent_loss"], loop["recent_success"]
@@ -686,8 +688,8 @@ class Training:
                 actions = moves.copy()  # the warm-up is demonstrations, not random moves
         playing.obs[playing.rows, playing.length] = obs
         playing.actions[playing.rows, playing.length] = actions
-        if self.outlook is not None:
-            for name, values in self.outlook.record(obs, actions).items():
+        if self.target_inputs is not None:
+            for name, values in self.target_inputs.record(obs, actions).items():
                 getattr(playing, name)[playing.rows, playing.length] = values
         return actions
 
@@ -722,7 +724,9 @@ class Training:
                 bool(envs.terminated[i]),
                 playing.states[i, : length + 1] if self.stored else None,
                 playing.teacher_actions[i, :length] if self.teacher is not None else None,
-                {name: getattr(playing, name)[i, :length] for name in OUTLOOK_ARRAYS} if self.outlook is not None else None,
+                {name: getattr(playing, name)[i, :length] for name in TARGET_INPUT_ARRAYS}
+                if self.target_inputs is not None
+                else None,
             )
             counters.episodes += 1
             success = bool(envs.success[i])
@@ -750,8 +754,8 @@ class Training:
         if len(ended):
             if self.teacher is not None:
                 self.teacher.start(ended)
-            if self.outlook is not None:
-                self.outlook.start(ended)
+            if self.target_inputs is not None:
+                self.target_inputs.start(ended)
             self.revisits.restart(ended)
             with torch.inference_mode():
                 self.h[:, ended] = 0.0
