@@ -16,7 +16,7 @@ import numpy as np
 import plumeseek
 from plumeseek import torch_files
 from plumeseek.replay import EpisodeReplay
-from plumeseek.train import preset_config
+from plumeseek.train import recipe_config
 
 from bench_train_step import filled_replay
 
@@ -32,7 +32,7 @@ def main() -> None:
         help="the training loop's rate, to express the write as a share of the checkpoint interval",
     )
     args = parser.parse_args()
-    cfg = preset_config("fast", config=args.config)
+    cfg = recipe_config("fast", config=args.config)
     env_config = cfg.env_config()
     started = time.perf_counter()
     replay = filled_replay(cfg, env_config, np.random.default_rng(0), capacity=cfg.replay_size, episodes=cfg.replay_size // 4)

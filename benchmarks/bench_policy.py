@@ -17,7 +17,7 @@ from plumeseek_runtime import OnnxPolicy
 from plumeseek.export import export_onnx
 from plumeseek.model import DRQN
 from plumeseek.policy_files import TorchPolicy, save_policy
-from plumeseek.train import preset_config
+from plumeseek.train import recipe_config
 
 
 def observations(batch: int) -> np.ndarray:
@@ -61,7 +61,7 @@ def main() -> None:
         folder = Path(folder)
         source = Path(args.policy) if args.policy else folder / "policy.pt"
         if not args.policy:
-            cfg = preset_config("fast")
+            cfg = recipe_config("fast")
             save_policy(source, DRQN(cfg.network(cfg.env_config())), cfg.env_config(), dataclasses.asdict(cfg), {})
         from plumeseek.policy_files import load_policy_file
 

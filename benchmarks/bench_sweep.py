@@ -24,9 +24,9 @@ import plumeseek
 BARE = """
 import json, sys
 from plumeseek.evaluation import evaluate
-from plumeseek.train import preset_config, train
+from plumeseek.train import recipe_config, train
 a = json.loads(sys.argv[1])
-cfg = preset_config("fast", config=a["config"], seed=0, updates=a["updates"], threads=a["threads"])
+cfg = recipe_config("fast", config=a["config"], seed=0, updates=a["updates"], threads=a["threads"])
 run = train(cfg, a["out"], progress=False)
 evaluate(run / "policy.pt", cfg.env_config(), episodes=a["episodes"], seed=0)
 """

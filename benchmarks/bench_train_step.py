@@ -18,7 +18,7 @@ import torch
 import plumeseek
 from plumeseek.expected_target import ExpectedTargetInputs
 from plumeseek.replay import EpisodeReplay
-from plumeseek.train import TrainConfig, preset_config, q_loss
+from plumeseek.train import TrainConfig, recipe_config, q_loss
 from plumeseek.model import DRQN
 from plumeseek_runtime.belief import MOVES
 
@@ -109,7 +109,7 @@ def update_function(cfg: TrainConfig, env_config, replay: EpisodeReplay, device:
 
 def time_updates(conv: str, shape: str, device: str, threads: int, seconds: float) -> float:
     torch.set_num_threads(threads)
-    cfg = preset_config("fast", conv=conv, device=device, **SHAPES[shape])
+    cfg = recipe_config("fast", conv=conv, device=device, **SHAPES[shape])
     env_config = plumeseek.EnvConfig.preset("no_walls")
     update = update_function(cfg, env_config, filled_replay(cfg, env_config, np.random.default_rng(0)), device)
     for _ in range(5):
@@ -147,9 +147,9 @@ def compare_targets(seconds: float, rounds: int = 4) -> None:
     torch.set_num_threads(1)
     env_config = plumeseek.EnvConfig.preset("all_random").replace(observation="belief")
     recipes = {
-        "sampled, 3-step": preset_config("fast", observation="belief", device="cpu"),
-        "expected, 1-step": preset_config("fast", observation="belief", td_target="expected", n_step=1, device="cpu"),
-        "sampled, centred": preset_config("fast", observation="belief", centred=True, device="cpu"),
+        "sampled, 3-step": recipe_config("fast", observation="belief", device="cpu"),
+        "expected, 1-step": recipe_config("fast", observation="belief", td_target="expected", n_step=1, device="cpu"),
+        "sampled, centred": recipe_config("fast", observation="belief", centred=True, device="cpu"),
     }
     updates = {
         name: update_function(cfg, env_config, expected_target_replay(cfg, env_config, np.random.default_rng(0)), "cpu")

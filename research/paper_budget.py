@@ -24,7 +24,7 @@ TRAIN = [
     "train",
     "--config",
     "no_walls",
-    "--preset",
+    "--recipe",
     "paper",
     "--teacher",
     "none",
@@ -99,7 +99,7 @@ def plot() -> None:
     left.axhline(99, color="C3", linestyle="--", linewidth=1)
     left.text(300, 96, "paper: 99 %", color="C3")
     left.set_ylim(0, 101)
-    fig.suptitle("--preset paper on no_walls from rewards alone, seed 0, one thread")
+    fig.suptitle("--recipe paper on no_walls from rewards alone, seed 0, one thread")
     fig.tight_layout()
     fig.savefig(HERE / "curve.png", dpi=90)
     plt.close(fig)

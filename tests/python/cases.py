@@ -76,10 +76,10 @@ def export_random_policy(
     from plumeseek.export import export_onnx
     from plumeseek.model import DRQN
     from plumeseek.policy_files import save_policy
-    from plumeseek.train import preset_config
+    from plumeseek.train import recipe_config
 
     torch.manual_seed(seed)
-    cfg = preset_config("fast", config="all_random", observation=observation, **network)
+    cfg = recipe_config("fast", config="all_random", observation=observation, **network)
     env = cfg.env_config()
     model = DRQN(cfg.network(env))
     with torch.no_grad():

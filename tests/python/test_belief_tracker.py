@@ -13,7 +13,7 @@ from plumeseek.evaluation import evaluate
 from plumeseek.export import export_onnx
 from plumeseek.model import DRQN
 from plumeseek.policy_files import load_policy, save_policy
-from plumeseek.train import preset_config
+from plumeseek.train import recipe_config
 from plumeseek_runtime import BeliefTracker, OnnxPolicy
 from plumeseek_runtime.belief import bfs_distances, line_of_sight_blocked
 
@@ -281,7 +281,7 @@ def test_the_tracker_refuses_a_model_free_policy_and_a_map_of_another_size(belie
     policy = OnnxPolicy(onnx_path)
     with pytest.raises(ValueError, match=r"walls of shape \(8, 10\) do not fit policy .* 10 x 10 grid"):
         policy.belief_tracker(np.zeros((8, 10), np.uint8), (0, 0), 0.0)
-    cfg = preset_config("fast", config="no_walls")
+    cfg = recipe_config("fast", config="no_walls")
     env = cfg.env_config()
     save_policy(tmp_path / "policy.pt", DRQN(cfg.network(env)), env, dataclasses.asdict(cfg), {"success_rate": 0.0})
     model_free = OnnxPolicy(export_onnx(tmp_path, tmp_path / "policy.onnx", test_episodes=0))

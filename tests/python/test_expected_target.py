@@ -26,7 +26,7 @@ from plumeseek.expected_target import (
 )
 from plumeseek.model import DRQN, NetworkConfig
 from plumeseek.replay import EpisodeReplay
-from plumeseek.train import CHECKPOINT, preset_config
+from plumeseek.train import CHECKPOINT, recipe_config
 from plumeseek_runtime.belief import MOVES
 
 GAMMA, SHAPING = 0.9, 1.0
@@ -232,13 +232,13 @@ def test_the_targets_are_the_networks_values_at_every_next_observation(transitio
 )
 def test_the_expected_target_refuses_what_it_cannot_take_the_expectation_over(overrides, named):
     with pytest.raises(ValueError, match=named):
-        preset_config("fast", **overrides)
+        recipe_config("fast", **overrides)
 
 
 def test_a_perturbed_world_is_refused_for_the_expected_target():
     world = {"name": "gusty", "preset": "no_walls", "fields": {"wind_noise_deg": 10.0}, "source": "", "map": {}}
     with pytest.raises(ValueError, match="world 'gusty' perturbs the wind or the sensor"):
-        preset_config("fast", config="no_walls", world=world, td_target="expected", observation="belief", n_step=1)
+        recipe_config("fast", config="no_walls", world=world, td_target="expected", observation="belief", n_step=1)
 
 
 EXPECTED = [

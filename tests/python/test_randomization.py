@@ -11,7 +11,7 @@ from plumeseek.cli import main
 from plumeseek.evaluation import evaluate
 from plumeseek.prior import marginal_prior
 from plumeseek.robustness import robustness
-from plumeseek.train import preset_config, train
+from plumeseek.train import recipe_config, train
 from test_train import REPRODUCIBLE, assert_same_run, small_settings
 
 GRID_RANGES = {"a_s": (0.25, 4.0), "wind_offset_deg": (-90.0, 90.0), "sensor_background": (0.0, 1.0)}
@@ -31,7 +31,7 @@ GRID_RANGES = {"a_s": (0.25, 4.0), "wind_offset_deg": (-90.0, 90.0), "sensor_bac
 )
 def test_bad_ranges_are_refused_naming_the_field(ranges, message):
     with pytest.raises(ValueError) as error:
-        preset_config("fast", config="no_walls", randomize=ranges)
+        recipe_config("fast", config="no_walls", randomize=ranges)
     assert message in str(error.value)
 
 

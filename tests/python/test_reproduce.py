@@ -190,20 +190,20 @@ def test_a_belief_run_is_the_same_recipe_whether_its_world_or_its_settings_asked
     setting: the same environment and settings, so reproduce reuses either for the other, and
     refuses it for the model-free recipe."""
     from plumeseek.reproduce import check_same_recipe, train_stage
-    from plumeseek.train import preset_config
+    from plumeseek.train import recipe_config
     from plumeseek.worlds import preset_world
 
     world = preset_world("no_walls")
     named = world.__class__(name="no_walls (observation=belief)", preset="no_walls", fields={"observation": "belief"})
     run = tmp_path / "seed0"
     train_stage(named, run, TINY_UPDATES, 0, TINY)
-    belief = preset_config("fast", config="no_walls", observation="belief", updates=TINY_UPDATES, seed=0, **TINY)
+    belief = recipe_config("fast", config="no_walls", observation="belief", updates=TINY_UPDATES, seed=0, **TINY)
     check_same_recipe(run, belief)
     with pytest.raises(
         ValueError,
         match=r"other settings \(observation='belief' there, 'paper' here, env.observation='belief' there, 'paper' here\)",
     ):
-        check_same_recipe(run, preset_config("fast", config="no_walls", updates=TINY_UPDATES, seed=0, **TINY))
+        check_same_recipe(run, recipe_config("fast", config="no_walls", updates=TINY_UPDATES, seed=0, **TINY))
 
 
 def test_any_training_setting_reaches_reproduce_and_its_card_gives_it_back():

@@ -116,10 +116,10 @@ def test_the_runtime_finds_the_robot_where_the_network_does(trajectory):
     import torch
 
     from plumeseek.model import DRQN
-    from plumeseek.train import preset_config
+    from plumeseek.train import recipe_config
     from plumeseek_runtime.revisits import CURRENT_CELL
 
-    cfg = preset_config("fast", config="all_random", trajectory=trajectory)
+    cfg = recipe_config("fast", config="all_random", trajectory=trajectory)
     env_config = cfg.env_config()
     network = DRQN(cfg.network(env_config))
     env, rng = plumeseek.Env(env_config), np.random.default_rng(0)

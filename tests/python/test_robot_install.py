@@ -121,10 +121,10 @@ def model_free_export(tmp_path_factory) -> Path:
     from plumeseek.export import export_onnx
     from plumeseek.model import DRQN
     from plumeseek.policy_files import save_policy
-    from plumeseek.train import preset_config
+    from plumeseek.train import recipe_config
 
     torch.manual_seed(11)
-    cfg = preset_config("fast", config="no_walls")
+    cfg = recipe_config("fast", config="no_walls")
     folder = tmp_path_factory.mktemp("model_free")
     save_policy(folder / "policy.pt", DRQN(cfg.network(cfg.env_config())), cfg.env_config(), dataclasses.asdict(cfg), {})
     return export_onnx(folder, folder / "policy.onnx", test_episodes=0)

@@ -14,7 +14,7 @@ import ray
 from plumeseek.evaluation import evaluate
 from plumeseek.cli import build_parser
 from plumeseek.sweep import aggregate, build_grid, check_fits, sweep, trial_name
-from plumeseek.train import preset_config
+from plumeseek.train import recipe_config
 
 # A few seconds of training per trial; threads come from cpus_per_trial (1).
 TINY = dict(
@@ -69,7 +69,7 @@ def test_a_sweep_writes_its_summary_and_each_trial_matches_a_fresh_evaluation(fi
     assert [(t["seed"], t["error"]) for t in summary["trials"]] == [(0, None), (1, None)]
     for trial in summary["trials"]:
         assert trial["updates"] >= UPDATES
-        env = preset_config("fast", config="no_walls", seed=trial["seed"], updates=UPDATES, **TINY).env_config()
+        env = recipe_config("fast", config="no_walls", seed=trial["seed"], updates=UPDATES, **TINY).env_config()
         fresh = evaluate(f"{trial['run_dir']}/policy.pt", env, episodes=EPISODES, seed=0)
         assert (trial["success_rate"], trial["steps_mean"]) == (fresh.success_rate, fresh.steps_mean)
     assert aggregate(summary["trials"]) == summary["aggregate"]  # the intervals recompute exactly

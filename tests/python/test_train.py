@@ -22,7 +22,7 @@ from plumeseek.replay import EpisodeReplay, nstep_targets
 from plumeseek.rollouts import Teacher
 from plumeseek.run_directory import WALL_CLOCK_FIELDS
 from plumeseek.torch_files import Fields
-from plumeseek.train import CHECKPOINT, LogProgress, preset_config, q_loss, teacher_weight_at, train
+from plumeseek.train import CHECKPOINT, LogProgress, recipe_config, q_loss, teacher_weight_at, train
 
 
 def save_to_buffer(obj) -> io.BytesIO:
@@ -163,7 +163,7 @@ def test_teacher_labels_random_walks_with_legal_moves():
     teacher = Teacher("infotaxis", envs)
     teacher.start(range(8))
     rng = np.random.default_rng(0)
-    model = DRQN(preset_config("fast").network(config))
+    model = DRQN(recipe_config("fast").network(config))
     for _ in range(200):
         labels = teacher.moves()
         legal = model.legal_actions(torch.tensor(envs.obs)).numpy()
@@ -173,7 +173,7 @@ def test_teacher_labels_random_walks_with_legal_moves():
 
 
 def test_the_teacher_weight_holds_then_decays_linearly_to_its_end_value():
-    cfg = preset_config("fast", teacher_weight=10.0, teacher_weight_end=2.0, teacher_anneal_start=100, teacher_anneal_updates=50)
+    cfg = recipe_config("fast", teacher_weight=10.0, teacher_weight_end=2.0, teacher_anneal_start=100, teacher_anneal_updates=50)
     assert [teacher_weight_at(cfg, u) for u in (0, 100, 125, 150, 10_000)] == [10.0, 10.0, 6.0, 2.0, 2.0]
     assert teacher_weight_at(dataclasses.replace(cfg, teacher_anneal_updates=0), 10_000) == 10.0
     assert teacher_weight_at(dataclasses.replace(cfg, teacher="none"), 0) == 0.0
@@ -181,7 +181,7 @@ def test_the_teacher_weight_holds_then_decays_linearly_to_its_end_value():
 
 @pytest.mark.parametrize("temperature", [0.0, 0.5])
 def test_margin_loss_is_dqfd_large_margin_over_legal_moves(temperature):
-    cfg = preset_config(
+    cfg = recipe_config(
         "fast",
         config="no_walls",
         teacher="space_aware_infotaxis",
@@ -246,7 +246,7 @@ def small_settings(**overrides):
         threads=1,
     )  # the suite may share the cores with other work
     settings.update(overrides)
-    return preset_config("fast", **settings)
+    return recipe_config("fast", **settings)
 
 
 @pytest.fixture(scope="module")
@@ -347,15 +347,15 @@ def test_resume_of_a_checkpoint_without_a_replay_refills_it(smoke_run, tmp_path)
 def test_channels_pool_and_crop_set_the_shape_of_the_convolutions():
     from plumeseek.model import DRQN
 
-    cfg = preset_config("fast", observation="belief", centred=True, channels=8)
+    cfg = recipe_config("fast", observation="belief", centred=True, channels=8)
     net = DRQN(cfg.network(cfg.env_config()))
     assert [conv.out_channels for conv in net.convs] == [8, 8, 8]
     assert net.project.in_features == 8 * 19 * 19
-    pooled = DRQN(preset_config("fast", observation="belief", centred=True, channels=8, pool=2).network(cfg.env_config()))
+    pooled = DRQN(recipe_config("fast", observation="belief", centred=True, channels=8, pool=2).network(cfg.env_config()))
     assert pooled.project.in_features == 8 * 10 * 10  # ceil(19 / 2) = 10
     with pytest.raises(ValueError, match=r"pool needs conv='padded'.*pool=2"):
-        preset_config("fast", conv="valid", pool=2)
-    cropped = DRQN(preset_config("fast", observation="belief", centred=True, channels=8, crop=5).network(cfg.env_config()))
+        recipe_config("fast", conv="valid", pool=2)
+    cropped = DRQN(recipe_config("fast", observation="belief", centred=True, channels=8, crop=5).network(cfg.env_config()))
     assert cropped.project.in_features == 8 * 11 * 11
 
 
@@ -363,7 +363,7 @@ def test_channels_pool_and_crop_set_the_shape_of_the_convolutions():
     "field,value",
     [
         ("config", "maze"),
-        ("preset", "slow"),
+        ("recipe", "slow"),
         ("lr", 0.0),
         ("lr", -1e-3),
         ("batch_size", 0),
@@ -393,14 +393,14 @@ def test_channels_pool_and_crop_set_the_shape_of_the_convolutions():
 )
 def test_bad_settings_are_refused_by_name(field, value):
     with pytest.raises(ValueError, match=field):
-        preset_config("fast", **{field: value}) if field != "preset" else preset_config(value)
+        recipe_config("fast", **{field: value}) if field != "recipe" else recipe_config(value)
 
 
 def test_unknown_setting_and_small_valid_grid_are_refused():
     with pytest.raises(ValueError, match="learning_rate"):
-        preset_config("fast", learning_rate=1e-3)
+        recipe_config("fast", learning_rate=1e-3)
     with pytest.raises(ValueError, match="conv='valid'"):
-        preset_config("fast", height=5, width=5, conv="valid", edge_walls=False)
+        recipe_config("fast", height=5, width=5, conv="valid", edge_walls=False)
 
 
 def test_resume_refuses_missing_truncated_and_mismatched_runs(smoke_run, tmp_path):
@@ -629,9 +629,9 @@ def test_every_setting_parses_from_the_command_line():
     from plumeseek.worlds import ranges_of
 
     defaults = TrainConfig()
-    # config, preset and world come from --config, --preset and --world / --set (test_worlds.py);
+    # config, recipe and world come from --config, --recipe and --world / --set (test_worlds.py);
     # randomize from --randomize FIELD=LOW:HIGH ... (test_randomization.py)
-    names = [f.name for f in dataclasses.fields(TrainConfig) if f.name not in ("config", "preset", "world", "randomize")]
+    names = [f.name for f in dataclasses.fields(TrainConfig) if f.name not in ("config", "recipe", "world", "randomize")]
     argv = ["train", "--randomize", "a_s=0.5:2", "sensor_background=0:1"]
     for name in names:
         value, flag = getattr(defaults, name), name.replace("_", "-")
@@ -762,3 +762,16 @@ def test_the_default_thread_count_is_the_free_cores_and_is_recorded(tmp_path):
     recorded = json.loads((run / "config.json").read_text())["train"]["threads"]
     assert recorded in (1, 2) and recorded <= (os.cpu_count() or 1)
     assert json.loads((run / "summary.json").read_text())["config"]["threads"] == recorded
+
+
+def test_a_run_directory_of_plumeseek_0_1_0_names_its_recipe_preset(tmp_path):
+    from plumeseek.cli import build_parser
+    from plumeseek.train import load_run_config
+
+    run = tmp_path / "old"
+    run.mkdir()
+    settings = dataclasses.asdict(recipe_config("paper", config="no_walls"))
+    settings["preset"] = settings.pop("recipe")
+    (run / "config.json").write_text(json.dumps({"train": settings}))
+    assert load_run_config(run).recipe == "paper"
+    assert build_parser().parse_args(["train", "--preset", "paper"]).recipe == "paper"

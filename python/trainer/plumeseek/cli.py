@@ -183,8 +183,8 @@ def add_train_settings(parser: argparse.ArgumentParser) -> None:
     """One --option per TrainConfig field, so every setting is overridable."""
     from plumeseek.train import TrainConfig
 
-    shown = {"config", "preset", "updates", "minutes", "seed", "world", "randomize"}
-    group = parser.add_argument_group("training settings (defaults from the preset)")
+    shown = {"config", "recipe", "updates", "minutes", "seed", "world", "randomize"}
+    group = parser.add_argument_group("training settings (defaults from the recipe)")
     for f in dataclasses.fields(TrainConfig):
         if f.name in shown:
             continue
@@ -206,19 +206,19 @@ def setting_help(name: str) -> str:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from plumeseek.train import TrainConfig, load_run_config, preset_config, train, world_settings
+    from plumeseek.train import TrainConfig, load_run_config, recipe_config, train, world_settings
 
     args.randomize = ranges_of(args.randomize)
     overrides = {
         f.name: getattr(args, f.name)
         for f in dataclasses.fields(TrainConfig)
-        if f.name not in ("config", "preset", "world") and getattr(args, f.name, None) is not None
+        if f.name not in ("config", "recipe", "world") and getattr(args, f.name, None) is not None
     }
     if args.resume:
         budget = {"updates", "minutes"}  # a resumed run may be given a longer budget or another cap
         changed = sorted(set(overrides) - budget) + [
             option
-            for dest, option in (("config", "config"), ("preset", "preset"), ("world_file", "world"), ("sets", "set"))
+            for dest, option in (("config", "config"), ("recipe", "recipe"), ("world_file", "world"), ("sets", "set"))
             if getattr(args, dest) is not None
         ]
         if changed or args.out:
@@ -231,8 +231,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         out = train(cfg, args.resume, resume=True, progress=not args.quiet)
     else:
         [world] = worlds_of(args)
-        cfg = preset_config(args.preset or "fast", **{**world_settings(world), **overrides})
-        out = args.out or f"runs/{path_name(cfg.world_name)}-{cfg.preset}-seed{cfg.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
+        cfg = recipe_config(args.recipe or "fast", **{**world_settings(world), **overrides})
+        out = args.out or f"runs/{path_name(cfg.world_name)}-{cfg.recipe}-seed{cfg.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
         out = train(cfg, out, progress=not args.quiet)
     print(f"run directory: {out}  (policy: {out}/policy.pt)")
     return 0
@@ -485,8 +485,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr = sub.add_parser("train", help="train the CNN-LSTM deep recurrent Q-network")
     add_world_options(tr, "an environment preset (default: all_random)")
-    tr.add_argument("--preset", choices=("fast", "paper"), default=None, help=setting_help("preset") + " (default: fast)")
-    tr.add_argument("--updates", type=positive_int, default=None, help=setting_help("updates") + " (default: the preset's)")
+    # --preset: the option's name in plumeseek 0.1.0, still accepted; recipe_config checks the name
+    tr.add_argument("--recipe", "--preset", dest="recipe", default=None, help=setting_help("recipe") + " (default: fast)")
+    tr.add_argument("--updates", type=positive_int, default=None, help=setting_help("updates") + " (default: the recipe's)")
     tr.add_argument("--minutes", type=float, default=None, help=setting_help("minutes") + " (default: 0)")
     tr.add_argument("--seed", type=seed_int, default=None, help=setting_help("seed") + " (default: 0)")
     tr.add_argument("--out", default=None, help="run directory (default: runs/CONFIG-PRESET-seedS-TIME)")

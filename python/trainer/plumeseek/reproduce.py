@@ -56,9 +56,9 @@ def machine_description() -> str:
 def train_stage(world: World, run: Path, updates: int, seed: int, overrides: dict) -> dict:
     """One training seed of a world in `run`: reused when finished with the same settings,
     resumed from its checkpoint when interrupted or trained on a smaller budget, started otherwise."""
-    from plumeseek.train import load_run_config, preset_config, train, world_settings
+    from plumeseek.train import load_run_config, recipe_config, train, world_settings
 
-    cfg = preset_config("fast", **{**world_settings(world), **overrides, "updates": updates, "seed": seed})
+    cfg = recipe_config("fast", **{**world_settings(world), **overrides, "updates": updates, "seed": seed})
     label = f"{world.name} seed {seed}"
     trained = read_json(run / "config.json", "train")["updates"] if (run / "config.json").exists() else updates
     if trained < updates and (run / "checkpoint.pt").exists():
@@ -77,7 +77,7 @@ def train_stage(world: World, run: Path, updates: int, seed: int, overrides: dic
     else:
         if run.exists():
             shutil.rmtree(run)  # started but never checkpointed: nothing to keep
-        log(f"{label}: no finished or checkpointed run in {run}: training from scratch for {updates:,} updates (fast preset)")
+        log(f"{label}: no finished or checkpointed run in {run}: training from scratch for {updates:,} updates (fast recipe)")
         train(cfg, run)
     return read_json(run / "summary.json")
 
@@ -471,7 +471,7 @@ def render_report(report: dict) -> str:
     if not report["skip_training"]:
         lines += [
             "",
-            "## Training (fast preset)",
+            "## Training (fast recipe)",
             "",
             "| configuration | training seed | threads | wall clock (min) | env steps | updates | episodes | kept policy's validation: success / steps (when; episodes per check) | paper's success first met on validation |",
             "|---|---|---|---|---|---|---|---|---|",

@@ -82,6 +82,8 @@ class RunDirectory:
         settings = read_json(path, "train")
         if not isinstance(settings, dict):
             raise ValueError(f"{str(path)!r}: its 'train' entry is not a dict of training settings")
+        if "preset" in settings and "recipe" not in settings:  # written by plumeseek 0.1.0
+            settings["recipe"] = settings.pop("preset")
         return settings
 
     def record_budget(self, updates: int, minutes: float) -> None:

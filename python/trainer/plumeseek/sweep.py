@@ -135,7 +135,7 @@ def build_grid(configs, seeds, settings: dict, updates: int, out: Path, cpus_per
     """Every trial (configs x combinations of the settings' values x seeds), each one's
     TrainConfig built and validated, so bad input is refused before Ray starts. fixed: the
     settings of every trial, as check_overrides returns them."""
-    from plumeseek.train import preset_config, world_settings
+    from plumeseek.train import recipe_config, world_settings
 
     if not configs:
         raise ValueError("configs: give at least one configuration")
@@ -166,8 +166,8 @@ def build_grid(configs, seeds, settings: dict, updates: int, out: Path, cpus_per
         name = trial_name(world.name, combination, seed)
         chosen = {**world_settings(world), **fixed, **combination}
         try:
-            train_config = preset_config(
-                chosen.pop("preset", "fast"), **chosen, seed=seed, updates=updates, threads=cpus_per_trial
+            train_config = recipe_config(
+                chosen.pop("recipe", "fast"), **chosen, seed=seed, updates=updates, threads=cpus_per_trial
             )
         except ValueError as error:
             raise ValueError(f"trial {name}: {error}") from None

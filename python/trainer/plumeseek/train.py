@@ -1,6 +1,6 @@
 """Deep recurrent Q-learning for gas source search (the paper's Algorithm 1), in one file.
 
-Read top to bottom: the settings (TrainConfig and its two presets), the update (Double DQN on
+Read top to bottom: the settings (TrainConfig and its two recipes), the update (Double DQN on
 sequences, with DQfD's margin loss towards a teacher at a weight that may anneal), then train():
 a loop of named steps (act, step the envs, store what finished, learn, check, checkpoint) on a
 clock of gradient updates, so a seed reproduces a run on any host. The replay, the episodes in
@@ -40,7 +40,7 @@ from plumeseek.torch_files import Fields
 from plumeseek.worlds import World
 from plumeseek_runtime.revisits import RevisitRule, check_revisit_penalty
 
-PRESETS = ("fast", "paper")
+RECIPES = ("fast", "paper")
 LOSSES = ("mse", "huber")
 SEQUENCE_STATES = ("zeros", "stored")
 TD_TARGETS = ("sampled", "expected")
@@ -70,7 +70,7 @@ class TrainConfig:
         dict,
         "a world file's and --set's EnvConfig fields on top of the preset (a plumeseek.worlds.World as a dict); {}: the preset itself",
     )
-    preset: str = setting("fast", "the preset these settings start from: fast or paper")
+    recipe: str = setting("fast", "the recipe these settings start from: fast (tuned for a 2-core CPU) or paper (Table I)")
     seed: int = setting(
         0, "seed of the networks' initial weights, the training episodes, the replay sampling and the validation episodes"
     )
@@ -171,8 +171,8 @@ class TrainConfig:
     def validate(self) -> None:
         if self.config not in EnvConfig.preset_names():
             raise ValueError(f"config must be one of {EnvConfig.preset_names()}, got {self.config!r}")
-        if self.preset not in PRESETS:
-            raise ValueError(f"preset must be one of {PRESETS}, got {self.preset!r}")
+        if self.recipe not in RECIPES:
+            raise ValueError(f"recipe must be one of {RECIPES}, got {self.recipe!r}")
         if self.observation not in plumeseek.OBSERVATIONS:
             raise ValueError(f"observation must be one of {plumeseek.OBSERVATIONS}, got {self.observation!r}")
         if self.td_target not in TD_TARGETS:
@@ -304,14 +304,14 @@ def world_settings(world: World) -> dict:
     return settings
 
 
-def preset_config(preset: str, **overrides) -> TrainConfig:
+def recipe_config(recipe: str, **overrides) -> TrainConfig:
     """`fast`: tuned for a 2-core CPU (docs/results.md, research/learner-log.md). `paper`: Table I as published."""
-    if preset not in PRESETS:
-        raise ValueError(f"preset must be one of {PRESETS}, got {preset!r}")
-    if preset == "paper":
+    if recipe not in RECIPES:
+        raise ValueError(f"recipe must be one of {RECIPES}, got {recipe!r}")
+    if recipe == "paper":
         base = TrainConfig(
             # Table I's 30,000 episodes; one update per env step, so at most 30,000 x 100 updates
-            preset="paper",
+            recipe="paper",
             updates=3_000_000,
             max_episodes=30_000,
             eval_updates=20_000,
@@ -908,7 +908,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
 def load_run_config(path: str | os.PathLike) -> TrainConfig:
     """The settings a run directory was started with (its config.json)."""
     settings = RunDirectory(path).saved_settings()
-    return preset_config(settings.pop("preset"), **settings)
+    return recipe_config(settings.pop("recipe"), **settings)
 
 
 def load_checkpoint(training: Training) -> dict:
