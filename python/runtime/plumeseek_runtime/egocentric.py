@@ -1,0 +1,150 @@
+"""The size-free view of a belief observation: the grid seen from the robot at three scales.
+
+Each scale is a WINDOW x WINDOW map of view cells centred on the robot; a view cell of scale s
+covers s x s grid cells. At scale 1 the view is the robot's neighbourhood cell by cell; at the
+coarsest (15) it spans 165 cells a side, so from any cell of a grid up to MAX_SIDE a side it
+holds the whole grid. A network that reads these planes has one input shape on every grid, an
+8 x 8 room or an 80 x 80 warehouse, and its cost per decision does not grow with the map.
+
+Every plane is an average over the grid cells a view cell covers, so it means the same at each
+scale and on each grid size. Per scale, in this order (PLANES):
+
+  visits     the fraction of those cells visited (trajectory "paper"), or their mean log1p(visit
+             count) (trajectory "visits")
+  reading    the mean log1p(latest reading) over the visited cells among them (0 where none)
+  wind_cos,  the mean wind direction measured there (cos and sin of its angle), over the visited
+  wind_sin   cells among them
+  walls      the fraction that are walls, a cell beyond the grid counted as a wall
+  belief     log1p of the posterior's mass there over the mass a uniform posterior over the
+             grid would give it (log 2 where the source is as likely as on average)
+  mass       the posterior's mass there (it sums to 1 over the grid)
+  nearness   (observation "belief_distance" only) the mean of 1 / (1 + the expected walking
+             distance to the source)
+
+The views are computed from summed-area tables, four lookups per view cell, so a decision costs
+one cumulative sum over the grid and a fixed amount beyond it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+WINDOW = 11  # view cells a side at every scale
+SCALES = (1, 4, 15)  # grid cells a side of one view cell, finest first
+CENTRE = WINDOW // 2  # the robot's view cell
+# The sides a view holds: the coarsest scale sees the whole grid from any cell up to MAX_SIDE,
+# and MIN_SIDE keeps the robot's neighbourhood on the grid for most of the finest view.
+MIN_SIDE, MAX_SIDE = 8, (WINDOW * SCALES[-1] + 1) // 2
+PLANES = ("visits", "reading", "wind_cos", "wind_sin", "walls", "belief", "mass")
+DISTANCE_PLANES = PLANES + ("nearness",)
+# The raw observation's channels (docs/deploy.md) and how many a belief policy's has.
+TRAJECTORY, READING, WIND, WALLS, BELIEF, DISTANCE = range(6)
+RAW_CHANNELS = {"belief": 5, "belief_distance": 6}
+# The trajectory channel's mark of the robot's cell, as plumeseek_runtime.revisits reads it.
+CURRENT_CELL = {"paper": lambda trajectory: trajectory > 0.75, "visits": lambda trajectory: trajectory < -0.5}
+
+
+def plane_names(observation: str) -> tuple[str, ...]:
+    """The names of the view's channels for a policy that observes `observation`, scale by scale."""
+    check_observation(observation)
+    planes = DISTANCE_PLANES if observation == "belief_distance" else PLANES
+    return tuple(f"{name}@{scale}" for scale in SCALES for name in planes)
+
+
+def view_channels(observation: str) -> int:
+    return len(plane_names(observation))
+
+
+def check_observation(observation: str) -> None:
+    if observation not in RAW_CHANNELS:
+        raise ValueError(
+            f"observation must be one of {tuple(RAW_CHANNELS)} for the egocentric view (it reads the posterior), "
+            f"got {observation!r}"
+        )
+
+
+def check_grid(height: int, width: int) -> None:
+    """A grid the view holds, or a ValueError naming its size and the sizes the view supports."""
+    if not (MIN_SIDE <= height <= MAX_SIDE and MIN_SIDE <= width <= MAX_SIDE):
+        raise ValueError(f"the egocentric view runs on grids of {MIN_SIDE} to {MAX_SIDE} cells a side, got {height} x {width}")
+
+
+def robot_cells(trajectory: np.ndarray, encoding: str) -> tuple[np.ndarray, np.ndarray]:
+    """(N, H, W) trajectory channels -> the robot's row and column in each, or a ValueError for
+    an observation that does not mark exactly one robot cell."""
+    if encoding not in CURRENT_CELL:
+        raise ValueError(f"trajectory must be one of {tuple(CURRENT_CELL)}, got {encoding!r}")
+    current = CURRENT_CELL[encoding](trajectory).reshape(len(trajectory), -1)
+    marked = current.sum(axis=1)
+    if (marked != 1).any():
+        index = int(np.flatnonzero(marked != 1)[0])
+        raise ValueError(
+            f"observation {index}: the trajectory channel must mark exactly one robot cell, it marks {int(marked[index])}"
+        )
+    return np.divmod(current.argmax(axis=1), trajectory.shape[2])
+
+
+def egocentric_view(obs: np.ndarray, observation: str, trajectory: str) -> np.ndarray:
+    """(N, C, H, W) raw belief observations (C = 5, or 6 with the expected distance) -> the
+    view, (N, view_channels(observation), WINDOW, WINDOW) float32: PLANES at each of SCALES."""
+    check_observation(observation)
+    obs = np.asarray(obs, dtype=np.float32)
+    if obs.ndim != 4 or obs.shape[1] != RAW_CHANNELS[observation]:
+        raise ValueError(
+            f"obs must be (batch, {RAW_CHANNELS[observation]}, H, W) for observation {observation!r}, got shape {obs.shape}"
+        )
+    n, _, height, width = obs.shape
+    check_grid(height, width)
+    rows, cols = robot_cells(obs[:, TRAJECTORY], trajectory)
+
+    path = obs[:, TRAJECTORY]
+    visited = (path != 0).astype(np.float64)
+    visits = visited if trajectory == "paper" else np.log1p(np.abs(path))
+    angle = obs[:, WIND] * (2 * math.pi)
+    cell_values = [
+        visited,
+        visits,
+        np.log1p(np.maximum(obs[:, READING], 0.0)) * visited,
+        np.cos(angle) * visited,
+        np.sin(angle) * visited,
+        obs[:, WALLS],
+        obs[:, BELIEF],
+    ]
+    if observation == "belief_distance":
+        cell_values.append(1.0 / (1.0 + np.maximum(obs[:, DISTANCE], 0.0)))
+    values = np.stack(cell_values, axis=-1).astype(np.float64)  # (N, H, W, K)
+    table = np.zeros((n, height + 1, width + 1, values.shape[-1]))
+    table[:, 1:, 1:] = values.cumsum(axis=1).cumsum(axis=2)
+
+    batch = np.arange(n)[:, None, None]
+    steps = np.arange(WINDOW + 1)
+    views = []
+    for scale in SCALES:
+        # Edges of the view cells in grid indices, clipped to the grid: the sums below then cover
+        # only the grid cells inside each view cell.
+        top = rows - CENTRE * scale - scale // 2
+        left = cols - CENTRE * scale - scale // 2
+        row_edges = np.clip(top[:, None] + scale * steps, 0, height)  # (N, WINDOW + 1)
+        col_edges = np.clip(left[:, None] + scale * steps, 0, width)
+        corners = table[batch, row_edges[:, :, None], col_edges[:, None, :]]  # (N, WINDOW + 1, WINDOW + 1, K)
+        sums = corners[:, 1:, 1:] - corners[:, :-1, 1:] - corners[:, 1:, :-1] + corners[:, :-1, :-1]
+        inside = (np.diff(row_edges, axis=1)[:, :, None] * np.diff(col_edges, axis=1)[:, None, :]).astype(np.float64)
+        seen = sums[..., 0]
+        per_cell = 1.0 / np.maximum(inside, 1.0)
+        per_seen = 1.0 / np.maximum(seen, 1.0)
+        mass = np.maximum(sums[..., 6], 0.0)
+        planes = [
+            sums[..., 1] * per_cell,
+            sums[..., 2] * per_seen,
+            sums[..., 3] * per_seen,
+            sums[..., 4] * per_seen,
+            (sums[..., 5] + scale * scale - inside) / (scale * scale),
+            np.log1p(mass * per_cell * (height * width)),
+            mass,
+        ]
+        if observation == "belief_distance":
+            planes.append(sums[..., 7] * per_cell)
+        views.append(np.stack(planes, axis=1))
+    return np.concatenate(views, axis=1).astype(np.float32)
