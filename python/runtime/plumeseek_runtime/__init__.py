@@ -28,6 +28,7 @@ import warnings
 import numpy as np
 import onnxruntime as ort
 
+from plumeseek_runtime import egocentric
 from plumeseek_runtime.belief import BeliefTracker, check_model
 from plumeseek_runtime.revisits import RevisitRule, check_escape_visits, check_revisit_penalty
 
@@ -83,7 +84,7 @@ class OnnxPolicy:
             revisit_penalty = self._recorded("revisit_penalty", float)
         if escape_visits is None:
             escape_visits = self._recorded("escape_visits", int)
-        trajectory = self.metadata_entry("network_config", dict, default={}).get("trajectory", "paper")
+        self.trajectory = trajectory = self.metadata_entry("network_config", dict, default={}).get("trajectory", "paper")
         if trajectory not in TRAJECTORIES:
             raise ValueError(
                 f"{self.path!r}: metadata network_config's trajectory must be one of {TRAJECTORIES}, got {trajectory!r}"
@@ -140,11 +141,19 @@ class OnnxPolicy:
             raise ValueError(f"{self.path!r}: metadata channels and actions must be lists of strings")
         self._channel_names = [text.split(":")[0] for text in channel_texts]
         channels = len(self._channel_names)
-        if obs_shape[1] != channels or obs_shape[2:] != [self.height, self.width]:
+        # A size-free policy's graph takes the egocentric view of the observation the robot feeds.
+        view = self.metadata_entry("view", dict, default={"name": "grid"})
+        self.size_free = view.get("name") == "egocentric"
+        if self.size_free:
+            self._check_view(view, obs_shape)
+            self._input_shape = tuple(obs_shape[1:])
+        elif obs_shape[1] != channels or obs_shape[2:] != [self.height, self.width]:
             raise ValueError(
                 f"{self.path!r}: obs shape {obs_shape} disagrees with the metadata's {channels} channels and grid "
                 f"{self.height} x {self.width}"
             )
+        else:
+            self._input_shape = (channels, self.height, self.width)
         actions = len(action_names)
         if len(q_shape) != 2 or q_shape[1] != actions:
             raise ValueError(f"{self.path!r}: q shape {q_shape} disagrees with the metadata's {actions} actions")
@@ -168,10 +177,32 @@ class OnnxPolicy:
                 check_model(self.metadata_entry("env_config", dict))
             except ValueError as error:
                 raise ValueError(f"{self.path!r}: metadata env_config: {error}") from None
+        if self.size_free and self.observation == "paper":
+            raise ValueError(
+                f"{self.path!r}: a size-free policy reads the posterior, but its channels {self._channel_names} hold none"
+            )
         h_shape = inputs["h"].shape
         if not all(isinstance(d, int) for d in (h_shape[0], h_shape[2])):
             raise ValueError(f"{self.path!r}: h must have static layers and hidden sizes, got {h_shape}")
         self._state_shape = (h_shape[0], h_shape[2])
+
+    def _check_view(self, view: dict, obs_shape: list) -> None:
+        """A size-free file's view must be the one this runtime computes: its window, scales and
+        planes, which the graph's input counts."""
+        observation = "belief_distance" if "expected_distance" in self._channel_names else "belief"
+        ours = {
+            "window": egocentric.WINDOW,
+            "scales": list(egocentric.SCALES),
+            "planes": list(egocentric.plane_names(observation)),
+        }
+        differing = [key for key, value in ours.items() if view.get(key) != value]
+        if differing:
+            raise ValueError(
+                f"{self.path!r}: metadata view's {', '.join(differing)} differ from this runtime's egocentric view "
+                f"({', '.join(f'{k} {ours[k]}' for k in differing)}): the file needs the plumeseek_runtime it was exported with"
+            )
+        if obs_shape[1:] != [len(ours["planes"]), egocentric.WINDOW, egocentric.WINDOW]:
+            raise ValueError(f"{self.path!r}: obs shape {obs_shape} disagrees with the metadata's egocentric view")
 
     def belief_tracker(self, walls, start, wind_angle: float, other_world: bool = False) -> BeliefTracker:
         """The belief channels' tracker for one search on the robot's map, with the plume model
@@ -181,7 +212,12 @@ class OnnxPolicy:
             raise ValueError(f"{self.path!r} is a model-free policy (channels {self._channel_names}): it takes no belief channel")
         model = self.metadata_entry("env_config", dict)
         shape = np.shape(walls)
-        if shape != (self.height, self.width):
+        if self.size_free and len(shape) == 2:
+            try:
+                egocentric.check_grid(*shape)
+            except ValueError as error:
+                raise ValueError(f"walls of shape {shape} do not fit policy {self.path!r}: {error}") from None
+        elif shape != (self.height, self.width):
             raise ValueError(
                 f"walls of shape {shape} do not fit policy {self.path!r}, trained on a {self.height} x {self.width} grid"
             )
@@ -217,10 +253,13 @@ class OnnxPolicy:
         if isinstance(batch, bool) or not isinstance(batch, (int, np.integer)) or batch < 1:
             raise ValueError(f"batch must be an integer >= 1, got {batch!r}")
         batch = int(batch)
-        self.revisits.reset(batch, self.height, self.width)
+        # A size-free policy takes the search's grid from its first observation.
+        self._grid = None if self.size_free else (self.height, self.width)
+        if self._grid is not None:
+            self.revisits.reset(batch, *self._grid)
         # A step allocates nothing: ORT reads and writes these arrays in place (IOBinding; they
         # live as long as the bindings). Two (h, c) pairs alternate: a step reads one, writes the other.
-        self._obs = np.zeros((batch, self.channels, self.height, self.width), np.float32)
+        self._obs = np.zeros((batch, *self._input_shape), np.float32)
         self._q = np.zeros((batch, self.num_actions), np.float32)
         self._states = [tuple(np.zeros((self.layers, batch, self.hidden), np.float32) for _ in "hc") for _ in range(2)]
         wrap = ort.OrtValue.ortvalue_from_numpy
@@ -245,15 +284,24 @@ class OnnxPolicy:
             raise ValueError(f"obs must have dtype float32, got {obs.dtype}")
         single = obs.ndim == 3
         batched = obs[None] if single else obs
-        if batched.shape != self._obs.shape:
-            expected = self._obs.shape
+        grid = self._grid
+        if self.size_free and grid is None and batched.ndim == 4:
+            try:
+                egocentric.check_grid(*batched.shape[2:])
+            except ValueError as error:
+                raise ValueError(f"obs of shape {obs.shape} do not fit policy {self.path!r}: {error}") from None
+            grid = batched.shape[2:]
+        if batched.shape != (self.batch, self.channels, *(grid or batched.shape[2:])):
+            expected = f"({self.batch}, {self.channels}, {', '.join(map(str, grid or ('H', 'W')))})"
+            expected_single = expected.replace(f"({self.batch}, ", "(", 1)
             hint = {
                 "belief": "; channel 4 of a belief policy is the posterior from belief_tracker()",
                 "belief_distance": "; channels 4 and 5 of a belief_distance policy are the posterior and its "
                 "expected_distances() from belief_tracker()",
             }.get(self.observation, "")
             hint = hint if batched.ndim == 4 and batched.shape[1] < self.channels else ""
-            raise ValueError(f"obs must have shape {expected} (or {expected[1:]} with batch 1), got {obs.shape}{hint}")
+            within = " (the grid of this search, since reset())" if self.size_free and self._grid is not None else ""
+            raise ValueError(f"obs must have shape {expected}{within} (or {expected_single} with batch 1), got {obs.shape}{hint}")
         # A sensor fault must never become a move: refuse it, naming where it is.
         if not (np.isfinite(batched).all() and (batched[:, self._reading_channel] >= 0).all()):
             broken = ~np.isfinite(batched)
@@ -273,7 +321,16 @@ class OnnxPolicy:
         q = self._step(batched)
         return q[0] if single else q
 
+    def _start_search(self, batched: np.ndarray) -> None:
+        """A size-free policy's first observation of a search sets its grid."""
+        if self._grid is None:
+            self._grid = batched.shape[2:]
+            self.revisits.reset(self.batch, *self._grid)
+
     def _step(self, batched: np.ndarray) -> np.ndarray:
+        if self.size_free:
+            self._start_search(batched)
+            batched = egocentric.egocentric_view(batched, self.observation, self.trajectory)
         np.copyto(self._obs, batched)
         self.session.run_with_iobinding(self._bindings[self._turn])
         self._turn ^= 1
@@ -283,6 +340,7 @@ class OnnxPolicy:
         """The move(s) of the file's decision rule (``RevisitRule``): an int for one (C, H, W)
         observation, else an int64 array (batch,)."""
         batched, single = self._batched(obs)
+        self._start_search(batched)
         self.revisits.visit(batched)  # checks the trajectory channel before the LSTM state advances
         moves = self.revisits.actions(self._step(batched))
         return int(moves[0]) if single else moves

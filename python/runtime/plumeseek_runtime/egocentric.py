@@ -31,6 +31,8 @@ import math
 
 import numpy as np
 
+from plumeseek_runtime.revisits import CURRENT_CELL
+
 WINDOW = 11  # view cells a side at every scale
 SCALES = (1, 4, 15)  # grid cells a side of one view cell, finest first
 CENTRE = WINDOW // 2  # the robot's view cell
@@ -42,8 +44,6 @@ DISTANCE_PLANES = PLANES + ("nearness",)
 # The raw observation's channels (docs/deploy.md) and how many a belief policy's has.
 TRAJECTORY, READING, WIND, WALLS, BELIEF, DISTANCE = range(6)
 RAW_CHANNELS = {"belief": 5, "belief_distance": 6}
-# The trajectory channel's mark of the robot's cell, as plumeseek_runtime.revisits reads it.
-CURRENT_CELL = {"paper": lambda trajectory: trajectory > 0.75, "visits": lambda trajectory: trajectory < -0.5}
 
 
 def plane_names(observation: str) -> tuple[str, ...]:

@@ -20,6 +20,7 @@ import torch
 import plumeseek
 from plumeseek.evaluation import play_first_episodes
 from plumeseek.model import DRQN
+from plumeseek_runtime import egocentric
 from plumeseek.policy_files import load_policy_file, trained_revisit_penalty
 
 OPSET = 17
@@ -103,10 +104,12 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
             },
         )
     graph = onnx.load(tmp)
+    trained = payload["env_config"]
     metadata = {
         "plumeseek_version": plumeseek.__version__,
-        "grid_height": str(net.height),
-        "grid_width": str(net.width),
+        # the grid the policy trained on; a size-free policy's graph takes its view of any grid
+        "grid_height": str(trained["height"]),
+        "grid_width": str(trained["width"]),
         "channels": json.dumps(
             [
                 TRAJECTORY_TEXT[net.trajectory],
@@ -126,6 +129,17 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
         "revisit_penalty": repr(revisit_penalty),
         "escape_visits": "0",  # set_revisit_rule may choose an escape on validation episodes
     }
+    if net.view == "egocentric":
+        metadata["view"] = json.dumps(
+            {
+                "name": "egocentric",
+                "window": egocentric.WINDOW,
+                "scales": list(egocentric.SCALES),
+                "planes": list(egocentric.plane_names(net.observation)),
+                "grid_sides": [egocentric.MIN_SIDE, egocentric.MAX_SIDE],
+                "trained_grids": [[trained["height"], trained["width"]]],
+            }
+        )
     graph.producer_name = "plumeseek"
     graph.doc_string = "plumeseek CNN-LSTM DRQN policy: one call per sensor reading; feed h_out, c_out back as h, c."
     write_metadata(graph, metadata, tmp)
@@ -169,17 +183,21 @@ def recorded_test_results(policy) -> dict:
     return recorded
 
 
-def verify_equivalence(model: DRQN, onnx_path: str | os.PathLike, payload: dict, episodes: int = 20) -> float:
+def verify_equivalence(
+    model: DRQN, onnx_path: str | os.PathLike, payload: dict, episodes: int = 20, config: plumeseek.EnvConfig | None = None
+) -> float:
     """Plays the first episode of each of `episodes` validation envs with the PyTorch policy and,
     on every step, runs the ONNX graph on the same observation and the same LSTM state; raises if
     q, h_out or c_out differ by more than 1e-4 (relative where |value| > 1: `float32_difference`)
     or a chosen action differs. Returns the largest difference. (Two float32 runtimes left to run
     free drift apart slowly through the recurrence, by a few 1e-4 after 100 steps: the graph is
     checked step by step, the end result by comparing whole evaluations, as `plumeseek reproduce`
-    does.)"""
+    does.) config: the world to play (default: the one it trained on), for a size-free policy
+    any grid its view holds."""
     import onnxruntime as ort
 
-    config = plumeseek.EnvConfig.from_dict(payload["env_config"])
+    config = config or plumeseek.EnvConfig.from_dict(payload["env_config"])
+    network = model.config
     envs = plumeseek.VecEnv(config, episodes, seed=0, stream="validation")
     envs.reset()
     session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
@@ -189,6 +207,8 @@ def verify_equivalence(model: DRQN, onnx_path: str | os.PathLike, payload: dict,
     def act(obs_view: np.ndarray, active: np.ndarray) -> np.ndarray:
         nonlocal h, c, worst
         obs = np.array(obs_view)
+        if network.view == "egocentric":
+            obs = egocentric.egocentric_view(obs, network.observation, network.trajectory)
         with torch.inference_mode():
             q_torch, h_next, c_next = (t.numpy() for t in model.step(torch.from_numpy(obs), h, c))
         q_onnx, h_onnx, c_onnx = session.run(None, {"obs": obs, "h": h.numpy(), "c": c.numpy()})

@@ -1,10 +1,14 @@
-"""The paper's CNN-LSTM deep recurrent Q-network (Section IV-A), taking raw observations.
+"""The paper's CNN-LSTM deep recurrent Q-network (Section IV-A), taking raw observations, or
+the size-free egocentric view of them.
 
 Everything between the simulator's raw (C, H, W) observation and the Q-values lives in the
 graph (input encoding, the grid-edge walls, the mask of moves into walls or off the grid), so an
 exported policy takes exactly what the robot measures: the paper's four channels, and with
 observation="belief" a fifth, the posterior over source cells that the robot's own readings give,
 and with "belief_distance" a sixth, that posterior's expected walking distance to the source.
+With view="egocentric" the network instead takes plumeseek_runtime.egocentric's view of a belief
+observation, the same shape on every grid, which the policy computes with numpy before each
+step: one network then runs on any grid that view holds.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from plumeseek_runtime import egocentric
 from plumeseek._core import (
     MAX_GRID_SIZE,
     NUM_ACTIONS,
@@ -27,6 +32,7 @@ from plumeseek._core import (
 )
 
 CONV_MODES = ("valid", "padded")
+VIEWS = ("grid", "egocentric")
 TRAJECTORIES = TRAJECTORY_ENCODINGS  # the simulator's EnvConfig.trajectory
 # The paper's trajectory codes, read back half-way between them (and 0 for a cell never visited).
 VISITED_ABOVE = TRAJECTORY_VISITED / 2
@@ -61,6 +67,7 @@ class NetworkConfig:
     mask_illegal: bool = True  # Q = -inf for moves into known walls or off the grid
     trajectory: str = "paper"  # how channel 0 encodes the path: must match the simulator's
     observation: str = "paper"  # the simulator's EnvConfig.observation: "belief" adds the posterior channel, "belief_distance" also its expected distance
+    view: str = "grid"  # "grid": the raw H x W observation; "egocentric": its view (plumeseek_runtime.egocentric), height = width = its WINDOW
 
     def __post_init__(self):
         if self.conv not in CONV_MODES:
@@ -69,6 +76,10 @@ class NetworkConfig:
             raise ValueError(f"trajectory must be one of {TRAJECTORIES}, got {self.trajectory!r}")
         if self.observation not in OBSERVATIONS:
             raise ValueError(f"observation must be one of {OBSERVATIONS}, got {self.observation!r}")
+        if self.view not in VIEWS:
+            raise ValueError(f"NetworkConfig.view must be one of {VIEWS}, got {self.view!r}")
+        if self.view == "egocentric":
+            self._check_egocentric()
         for name, largest in LARGEST.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= largest:
@@ -99,9 +110,34 @@ class NetworkConfig:
                     f"got {self.height} x {self.width}; use conv='padded'"
                 )
 
+    def _check_egocentric(self) -> None:
+        """The view is already robot-centred, padded and of a fixed size: the grid network's
+        options for those do not apply."""
+        if self.observation == "paper":
+            raise ValueError(
+                "NetworkConfig.view 'egocentric' reads the posterior: it needs observation belief or belief_distance"
+            )
+        if (self.height, self.width) != (egocentric.WINDOW, egocentric.WINDOW):
+            raise ValueError(
+                f"NetworkConfig.view 'egocentric' takes the {egocentric.WINDOW} x {egocentric.WINDOW} view: height and width must be "
+                f"{egocentric.WINDOW}, got {self.height} x {self.width}"
+            )
+        fixed = {"conv": "padded", "pool": 1, "edge_walls": False, "centred": False, "crop": 0}
+        for name, value in fixed.items():
+            if getattr(self, name) != value:
+                raise ValueError(f"NetworkConfig.view 'egocentric' needs {name}={value!r}, got {getattr(self, name)!r}")
+
     @property
     def obs_channels(self) -> int:
-        """Raw observation channels the network takes: the simulator's for this observation."""
+        """Channels of the observation the network takes: the simulator's for this observation,
+        or the egocentric view's."""
+        if self.view == "egocentric":
+            return egocentric.view_channels(self.observation)
+        return EnvConfig(observation=self.observation).channels
+
+    @property
+    def raw_channels(self) -> int:
+        """Channels of the simulator's observation, which the policy reads."""
         return EnvConfig(observation=self.observation).channels
 
     @property
@@ -156,7 +192,7 @@ class DRQN(nn.Module):
         # posterior as a density (H W P, 1 where uniform over the grid) when it is observed; and
         # the nearness 1 / (1 + expected walking distance) when that is: one plane per raw channel,
         # two for the trajectory and two for the wind
-        in_channels = config.obs_channels + 2
+        in_channels = config.obs_channels + 2 if config.view == "grid" else config.obs_channels
         self.convs = nn.ModuleList(
             nn.Conv2d(c_in, config.channels, kernel, stride=1, padding=p)
             for c_in, kernel, p in zip((in_channels, config.channels, config.channels), (5, 3, 3), padding)
@@ -191,7 +227,9 @@ class DRQN(nn.Module):
     def encode(self, obs: torch.Tensor) -> torch.Tensor:
         """(N, C, H, W) raw observations -> (N, 6, 7 or 8, H', W') network inputs, (H', W') the
         config's input_size. Channel slices keep their dimension, so the exported graph stays a
-        handful of nodes."""
+        handful of nodes. The egocentric view is already the network's input."""
+        if self.config.view == "egocentric":
+            return obs
         trajectory, reading, wind, walls = obs[:, 0:1], obs[:, 1:2], obs[:, 2:3], obs[:, 3:4]
         current = self.current_cell(trajectory)
         if self.config.trajectory == "paper":
@@ -230,6 +268,12 @@ class DRQN(nn.Module):
     def legal_actions(self, obs: torch.Tensor) -> torch.Tensor:
         """(N, C, H, W) -> (N, 4) bool: the move from the current cell stays on the grid and off
         walls. An observation with no current cell (padding past an episode's end) allows all."""
+        if self.config.view == "egocentric":
+            # The finest scale's walls plane around the robot's view cell: 1 for a wall or beyond the grid.
+            walls = obs[:, egocentric.plane_names(self.config.observation).index("walls@1")]
+            centre = egocentric.CENTRE
+            neighbours = torch.stack([walls[:, centre + dr, centre + dc] for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))], 1)
+            return neighbours < 0.5
         current = self.current_cell(obs[:, 0:1])
         # Cells beyond the edge count as walls; a fixed 3 x 3 convolution reads the wall state of
         # each cell's up, down, left and right neighbour into four planes.

@@ -15,6 +15,7 @@ from plumeseek._core import EnvConfig
 from plumeseek import torch_files
 from plumeseek.model import DRQN, NetworkConfig
 from plumeseek.torch_files import Fields
+from plumeseek_runtime import egocentric
 from plumeseek_runtime.revisits import RevisitRule, check_escape_visits
 
 POLICY_FORMAT = "plumeseek-policy-v1"
@@ -31,26 +32,38 @@ class TorchPolicy:
         if threads is not None:
             torch.set_num_threads(threads)
         self.model, self.device = model.eval(), torch.device(device)
-        self.observation, self.channels = model.config.observation, model.config.obs_channels
-        self.revisits = RevisitRule(
-            revisit_penalty, model.config.trajectory, check_escape_visits(escape_visits, self.observation)
-        )
+        network = model.config
+        self.observation, self.channels, self.egocentric = network.observation, network.raw_channels, network.view == "egocentric"
+        self.revisits = RevisitRule(revisit_penalty, network.trajectory, check_escape_visits(escape_visits, self.observation))
         self.reset(1)
 
     def reset(self, batch: int = 1) -> None:
+        """Zero LSTM state for `batch` searches; a size-free policy takes its grid from the
+        search's first observation."""
         self.h, self.c = self.model.initial_state(batch, self.device)
-        self.revisits.reset(batch, self.model.config.height, self.model.config.width)
+        self.batch, self.grid = batch, None if self.egocentric else (self.model.config.height, self.model.config.width)
+        if self.grid is not None:
+            self.revisits.reset(batch, *self.grid)
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         if obs.ndim != 4 or obs.shape[1] != self.channels:
             raise ValueError(
                 f"obs must have shape (batch, {self.channels}, H, W) for this {self.observation}-observation policy, got {obs.shape}"
             )
+        if self.egocentric:
+            obs = egocentric.egocentric_view(obs, self.observation, self.model.config.trajectory)
         with torch.inference_mode():
             q, self.h, self.c = self.model.step(torch.tensor(obs, device=self.device), self.h, self.c)
         return q.cpu().numpy()
 
     def act(self, obs: np.ndarray) -> np.ndarray:
+        if self.grid is None:
+            self.grid = obs.shape[2:]
+            self.revisits.reset(self.batch, *self.grid)
+        elif obs.shape[2:] != self.grid:
+            raise ValueError(
+                f"obs of a {obs.shape[2]} x {obs.shape[3]} grid within a search on a {self.grid[0]} x {self.grid[1]} grid"
+            )
         self.revisits.visit(obs)
         return self.revisits.actions(self.q_values(obs))
 
@@ -122,7 +135,9 @@ def checked_env(fields: Fields, key: str, network: NetworkConfig) -> EnvConfig:
         env = EnvConfig.from_dict(fields.sub(key).data)
     except ValueError as error:
         raise ValueError(f"{fields.where}: {fields.name(key)}: {error}") from None
-    for name in ("height", "width", "observation", "trajectory"):
+    # A size-free network's height and width are its view's, not the grid's.
+    names = ("observation", "trajectory") if network.view == "egocentric" else ("height", "width", "observation", "trajectory")
+    for name in names:
         if getattr(env, name) != getattr(network, name):
             raise ValueError(
                 f"{fields.where}: {fields.name(key + '.' + name)} is {getattr(env, name)!r}, but the network's "
@@ -172,10 +187,16 @@ def describe_walls(env: dict) -> str:
     return {"random": "random walls", "none": "no walls"}.get(env["wall_mode"], "a fixed wall map")
 
 
-def check_world(path: str, trained: dict, config: EnvConfig, other_world: bool = False) -> None:
-    """Refuses a grid size other than the policy's (its network's input), and another wall map
-    unless `other_world`: a policy's results hold on the world it learned."""
-    if (trained["height"], trained["width"]) != (config.height, config.width):
+def check_world(path: str, trained: dict, config: EnvConfig, other_world: bool = False, size_free: bool = False) -> None:
+    """Refuses a grid size other than the policy's (its network's input; for a size_free one,
+    a size its view does not hold), and another wall map unless `other_world`: a policy's results
+    hold on the world it learned."""
+    if size_free:
+        try:
+            egocentric.check_grid(config.height, config.width)
+        except ValueError as error:
+            raise ValueError(f"policy {path!r}: {error}") from None
+    elif (trained["height"], trained["width"]) != (config.height, config.width):
         raise ValueError(
             f"policy {path!r} was trained on a {trained['height']} x {trained['width']} grid, not the "
             f"{config.height} x {config.width} grid asked for"
@@ -213,11 +234,11 @@ def load_policy(
         from plumeseek_runtime import OnnxPolicy
 
         policy = OnnxPolicy(path, revisit_penalty=revisit_penalty, escape_visits=escape_visits)
-        check_world(path, onnx_env_config(policy).to_dict(), config, other_world)
+        check_world(path, onnx_env_config(policy).to_dict(), config, other_world, policy.size_free)
         return policy
     if path.endswith(".pt"):
         model, payload = load_policy_file(path)
-        check_world(path, payload["env_config"], config, other_world)
+        check_world(path, payload["env_config"], config, other_world, model.config.view == "egocentric")
         return TorchPolicy(
             model,
             revisit_penalty=trained_revisit_penalty(payload) if revisit_penalty is None else revisit_penalty,

@@ -65,12 +65,12 @@ class EpisodesInProgress:
             "current_obs": torch.from_numpy(np.array(envs.obs)),
         }
 
-    def check_state(self, saved: Fields, actions: int) -> None:
-        """Refuses a checkpoint's episodes in progress that do not fit these buffers, or whose
-        lengths or moves could not have been played."""
+    def check_state(self, saved: Fields, actions: int, env_obs_shape: tuple) -> None:
+        """Refuses a checkpoint's episodes in progress that do not fit these buffers (and the
+        envs' observations of env_obs_shape), or whose lengths or moves could not have been played."""
         n, horizon = self.actions.shape
         arrays = saved.buffers({name: getattr(self, name) for name in self.ARRAYS}, "this run's episodes in progress")
-        saved.tensor("current_obs", (n, *self.obs.shape[2:]), torch.float32)
+        saved.tensor("current_obs", (n, *env_obs_shape), torch.float32)
         if (saved.tensor("episodes_started", (n,), torch.int64) < 1).any():
             raise saved.invalid("episodes_started", "must count at least the episode each env is playing (>= 1)")
         lengths = arrays["length"]

@@ -29,7 +29,7 @@ from plumeseek import torch_files
 from plumeseek._core import NUM_ACTIONS, Env, EnvConfig, VecEnv
 from plumeseek.evaluation import evaluate
 from plumeseek.expected_target import ExpectedTargetInputs, expected_targets, unrolled
-from plumeseek.model import DRQN, NetworkConfig
+from plumeseek.model import DRQN, VIEWS, NetworkConfig
 from plumeseek.policy_files import TorchPolicy, save_policy
 from plumeseek.replay import TARGET_INPUT_ARRAYS, EpisodeReplay
 from plumeseek.rollouts import EpisodesInProgress, Teacher
@@ -38,6 +38,7 @@ from plumeseek.run_directory import EVAL_FIELDS, RunDirectory, write_json
 from plumeseek.tables import paper_tables
 from plumeseek.torch_files import Fields
 from plumeseek.worlds import World
+from plumeseek_runtime import egocentric
 from plumeseek_runtime.revisits import RevisitRule, check_revisit_penalty
 
 RECIPES = ("fast", "paper")
@@ -102,6 +103,10 @@ class TrainConfig:
     observation: str = setting(
         "paper",
         "what the network sees: paper (the four raw channels), belief (and the posterior over source cells from the robot's readings) or belief_distance (and that posterior's expected walking distance to the source from each cell)",
+    )
+    view: str = setting(
+        "grid",
+        "what the network reads: grid (the observation, cell by cell: one network per grid size) or egocentric (the robot-centred view at three scales of plumeseek_runtime.egocentric: one network for grids of 8 to 83 cells a side; needs observation belief or belief_distance)",
     )
     randomize: dict = setting(
         dict,
@@ -177,6 +182,14 @@ class TrainConfig:
             raise ValueError(f"observation must be one of {plumeseek.OBSERVATIONS}, got {self.observation!r}")
         if self.td_target not in TD_TARGETS:
             raise ValueError(f"td_target must be one of {TD_TARGETS}, got {self.td_target!r}")
+        if self.view not in VIEWS:
+            raise ValueError(f"view must be one of {VIEWS}, got {self.view!r}")
+        if self.view == "egocentric":
+            if self.td_target != "sampled":
+                raise ValueError("view 'egocentric' trains on sampled TD targets: td_target must be 'sampled'")
+            egocentric.check_observation(self.observation)
+            env = self.env_config()
+            egocentric.check_grid(env.height, env.width)
         if self.td_target == "expected":
             # The expectation needs the posterior in the observation, and it is over one step.
             if self.observation != "belief":
@@ -279,9 +292,11 @@ class TrainConfig:
         return EnvConfig.preset(self.config).replace(**fields)
 
     def network(self, env: EnvConfig) -> NetworkConfig:
+        # The egocentric view is one size on every grid: the network's input is that window.
+        side = egocentric.WINDOW if self.view == "egocentric" else None
         return NetworkConfig(
-            height=env.height,
-            width=env.width,
+            height=side or env.height,
+            width=side or env.width,
             conv=self.conv,
             channels=self.channels,
             pool=self.pool,
@@ -291,6 +306,7 @@ class TrainConfig:
             mask_illegal=self.mask_illegal,
             trajectory=env.trajectory,
             observation=env.observation,
+            view=self.view,
         )
 
 
@@ -543,7 +559,8 @@ class Training:
         self.stored = cfg.sequence_state == "stored"
         state_shape = (2, self.network.lstm_layers, self.network.lstm_hidden) if self.stored else None
         self.expected = cfg.td_target == "expected"
-        obs_shape = self.env_config.obs_shape
+        # What the network reads, stored as it reads it: the observation, or its egocentric view.
+        obs_shape = self.env_config.obs_shape if cfg.view == "grid" else (self.network.obs_channels, *self.network.input_size)
         self.replay = EpisodeReplay(
             cfg.replay_size, obs_shape, cfg.gamma, cfg.n_step, state_shape, self.np_rng, target_inputs=self.expected
         )
@@ -663,7 +680,8 @@ class Training:
         teacher's moves in the warm-up; labels every step with the teacher's move and keeps the
         LSTM state the step started from."""
         cfg, playing, device, n = self.cfg, self.playing, self.device, self.n
-        obs_t = torch.tensor(obs, device=device)
+        seen = self.seen(obs)
+        obs_t = torch.tensor(seen, device=device)
         if self.stored:
             playing.states[playing.rows, playing.length, 0] = self.h.transpose(0, 1).cpu().numpy()
             playing.states[playing.rows, playing.length, 1] = self.c.transpose(0, 1).cpu().numpy()
@@ -686,12 +704,18 @@ class Training:
             playing.teacher_actions[playing.rows, playing.length] = moves
             if self.counters.episodes < cfg.warmup_episodes:
                 actions = moves.copy()  # the warm-up is demonstrations, not random moves
-        playing.obs[playing.rows, playing.length] = obs
+        playing.obs[playing.rows, playing.length] = seen
         playing.actions[playing.rows, playing.length] = actions
         if self.target_inputs is not None:
             for name, values in self.target_inputs.record(obs, actions).items():
                 getattr(playing, name)[playing.rows, playing.length] = values
         return actions
+
+    def seen(self, obs: np.ndarray) -> np.ndarray:
+        """(N, C, H, W) observations as the network reads them."""
+        if self.cfg.view == "egocentric":
+            return egocentric.egocentric_view(obs, self.network.observation, self.network.trajectory)
+        return obs
 
     def step_envs(self, actions: np.ndarray) -> None:
         """One step of every env; the reward stored is shaped by the walking distance."""
@@ -716,7 +740,7 @@ class Training:
         ended = np.flatnonzero(envs.terminated | envs.truncated)
         for i in ended:
             length = playing.length[i]
-            playing.obs[i, length] = envs.final_obs[i]
+            playing.obs[i, length] = self.seen(envs.final_obs[i][None])[0]
             self.replay.add(
                 playing.obs[i, : length + 1],
                 playing.actions[i, :length],
@@ -957,7 +981,7 @@ def load_checkpoint(training: Training) -> dict:
     ):
         raise fields.invalid("cuda_rng", "must be a list of uint8 tensors, one per CUDA device")
     if "playing" in checkpoint:
-        playing.check_state(fields.sub("playing"), NUM_ACTIONS)
+        playing.check_state(fields.sub("playing"), NUM_ACTIONS, training.env_config.obs_shape)
         state_shape = (network.lstm_layers, playing.length.size, network.lstm_hidden)
         lstm = fields.raw("lstm")
         if not (isinstance(lstm, (list, tuple)) and len(lstm) == 2):
@@ -974,7 +998,7 @@ def load_checkpoint(training: Training) -> dict:
             visits = loop.data["visits"]
             # Checkpoints of plumeseek 0.1.0 hold the counts as a numpy array.
             loop.data["visits"] = torch.from_numpy(visits) if isinstance(visits, np.ndarray) else visits
-            cells = network.height * network.width
+            cells = training.env_config.height * training.env_config.width
             if (loop.tensor("visits", (playing.length.size, cells + 1), torch.int64) < 0).any():
                 raise loop.invalid("visits", "must count visits (>= 0)")
     return checkpoint
