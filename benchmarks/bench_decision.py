@@ -1,7 +1,8 @@
 """What one decision costs on a robot, per policy and runtime: the time from a reading to the
-next move, on the decisions of the same seeded test episodes of all_random.
+next move, on the decisions of the same seeded test episodes of a world (default all_random).
 
     python benchmarks/bench_decision.py --episodes 100
+    python benchmarks/bench_decision.py --config hall --onnx SIZE_FREE.onnx   # 40 x 40
 
 - space-aware infotaxis and infotaxis: plumeseek.ReadingSearcher (C++, through the binding; the
   same code a C++ robot links from the installed package);
@@ -10,7 +11,8 @@ next move, on the decisions of the same seeded test episodes of all_random.
   it has one); for a belief policy, with BeliefTracker's update from the reading before it (its
   start, the map's lines of sight and, for belief_distance, its walking distances, counted in
   the first decision of each episode), and that update alone. The belief policies' rows take
-  turns decision by decision on the same readings, so they compare within a run;
+  turns decision by decision on the same readings, so they compare within a run. A size-free
+  policy (view egocentric) runs on any world; a file of another grid is left out, with a note;
 - TorchPolicy (PyTorch, one thread) on a policy.pt (--policy-pt; skipped without one).
 Prints a markdown table of the median (p50) and mean decision (docs/deploy.md records it).
 """
@@ -31,9 +33,8 @@ from plumeseek_runtime import OnnxPolicy
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def recorded_episodes(episodes: int) -> list[dict]:
+def recorded_episodes(config: plumeseek.EnvConfig, episodes: int) -> list[dict]:
     """The simulator's space-aware infotaxis on test episodes: each step's observation, cell and reading."""
-    config = plumeseek.EnvConfig.preset("all_random")
     env, out = plumeseek.Env(config), []
     for k in range(episodes):
         env.reset(plumeseek.stream_episode_seed("test", 0, k))
@@ -47,9 +48,8 @@ def recorded_episodes(episodes: int) -> list[dict]:
     return out
 
 
-def time_searcher(name: str, episodes: list[dict]) -> np.ndarray:
+def time_searcher(name: str, config: plumeseek.EnvConfig, episodes: list[dict]) -> np.ndarray:
     """Seconds per decision."""
-    config = plumeseek.EnvConfig.preset("all_random")
     searcher, times = plumeseek.ReadingSearcher(name), []
     for episode in episodes:
         searcher.begin(config, episode["walls"], episode["start"], episode["wind"])
@@ -81,7 +81,7 @@ def time_belief_policies(policies: list[OnnxPolicy], episodes: list[dict]) -> li
         robots = []
         for policy in policies:
             policy.reset(1)
-            robots.append({"obs": np.zeros((policy.channels, policy.height, policy.width), np.float32)})
+            robots.append({"obs": np.zeros((policy.channels, *episode["walls"].shape), np.float32)})
         for k, (paper_obs, cell, reading) in enumerate(episode["steps"]):
             for policy, robot, out in zip(policies, robots, times):
                 started = time.perf_counter()
@@ -112,18 +112,31 @@ def time_tracker(policy: OnnxPolicy, episodes: list[dict]) -> np.ndarray:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument(
+        "--config", default="all_random", help="the world's preset (default all_random; hall and warehouse: 40 x 40)"
+    )
     parser.add_argument("--onnx", nargs="+", default=[str(ROOT / "models" / "all_random" / "policy.onnx")])
     parser.add_argument("--policy-pt", default=None, help="a model-free policy.pt for the PyTorch row")
     args = parser.parse_args()
-    episodes = recorded_episodes(args.episodes)
+    config = plumeseek.EnvConfig.preset(args.config)
+    episodes = recorded_episodes(config, args.episodes)
     rows = [
-        ("space-aware infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("space_aware_infotaxis", episodes)),
-        ("infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("infotaxis", episodes)),
+        (
+            "space-aware infotaxis",
+            "C++ (ReadingSearcher, via the binding)",
+            time_searcher("space_aware_infotaxis", config, episodes),
+        ),
+        ("infotaxis", "C++ (ReadingSearcher, via the binding)", time_searcher("infotaxis", config, episodes)),
     ]
     believers = []  # (row index, policy): timed together, taking turns
     for path in args.onnx:
         # The file's own decision rule, and greedy beside it when the file has a revisit rule.
         own = OnnxPolicy(path)
+        if not own.size_free and (own.height, own.width) != (config.height, config.width):
+            print(
+                f"left out: {path} runs on {own.height} x {own.width} grids, not {args.config}'s {config.height} x {config.width}"
+            )
+            continue
         if own.observation != "paper":
             rows.append((f"its belief update alone (`{path}`)", "BeliefTracker (numpy)", time_tracker(own, episodes)))
         greedy = (
@@ -159,7 +172,8 @@ def main() -> None:
         model, _ = load_policy_file(args.policy_pt)
         rows.append(("DRQN", "PyTorch (TorchPolicy, 1 thread)", time_recurrent(TorchPolicy(model), episodes)))
     print(
-        f"{args.episodes} all_random test episodes (space-aware infotaxis's decisions), {platform.processor() or platform.machine()}\n"
+        f"{args.episodes} {args.config} test episodes ({config.height} x {config.width}; space-aware infotaxis's decisions), "
+        f"{platform.processor() or platform.machine()}\n"
     )
     print("| policy | runtime | decisions | p50 (ms) | mean (ms) |\n|---|---|---|---|---|")
     for policy, runtime, times in rows:
