@@ -113,11 +113,12 @@ def test_a_search_keeps_its_grid_until_reset(size_free):
 def test_a_tiny_size_free_run_trains_resumes_and_plays_another_size(tmp_path):
     run = tmp_path / "run"
     common = ["--observation", "belief", "--view", "egocentric", "--trajectory", "visits"]
-    assert main(["train", "--config", "all_random", *common, *TINY_TRAIN_SETTINGS, "--out", str(run)]) == 0
+    # on a site preset, which the paper's tables do not name
+    assert main(["train", "--config", "room", *common, *TINY_TRAIN_SETTINGS, "--out", str(run)]) == 0
     assert json.loads((run / "config.json").read_text())["network"]["view"] == "egocentric"
     assert main(["train", "--resume", str(run), "--updates", "60", "--quiet"]) == 0
     assert json.loads((run / "summary.json").read_text())["counters"]["updates"] == 60
-    result = evaluate(run / "policy.pt", world_at(20, 20).replace(trajectory="visits"), episodes=5)
+    result = evaluate(run / "policy.pt", plumeseek.EnvConfig.preset("warehouse").replace(trajectory="visits"), episodes=5)
     assert result.episodes == 5
     onnx_path = tmp_path / "policy.onnx"
     assert main(["export", str(run), "-o", str(onnx_path), "--test-episodes", "5"]) == 0

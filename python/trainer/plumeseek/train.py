@@ -842,8 +842,9 @@ class Training:
         if not counters.best or summary["reward_mean"] > counters.best["reward_mean"]:
             counters.best = summary
             save_policy(self.run.file("policy.pt"), self.online, self.env_config, dataclasses.asdict(cfg), summary)
-        # The paper's success is a target on its own worlds only.
-        target_rate = math.inf if cfg.world else paper_tables()["table_IV_success_percent"]["drqn"][cfg.config] / 100
+        # The paper's success is a target on its own worlds only (not on a world file's or a site preset's).
+        paper_success = paper_tables()["table_IV_success_percent"]["drqn"]
+        target_rate = math.inf if cfg.world or cfg.config not in paper_success else paper_success[cfg.config] / 100
         if not counters.first_target_met and summary["success_rate"] >= target_rate:
             counters.first_target_met = summary
         if self.bar is not None:
