@@ -144,3 +144,18 @@ def test_a_size_free_network_refuses_the_grid_network_s_options():
         NetworkConfig(height=10, width=10, observation="belief", view="egocentric")
     with pytest.raises(ValueError, match="needs centred=False"):
         NetworkConfig(height=11, width=11, conv="padded", edge_walls=False, centred=True, observation="belief", view="egocentric")
+
+
+def test_a_file_whose_view_this_runtime_does_not_compute_is_refused(size_free, tmp_path):
+    import onnx
+
+    from plumeseek.export import write_metadata
+
+    _, path, _ = size_free
+    view = OnnxPolicy(path).describe()["view"]
+    other = tmp_path / "other_view.onnx"
+    write_metadata(onnx.load(path), {"view": json.dumps({**view, "scales": [1, 3, 9]})}, other)
+    with pytest.raises(
+        ValueError, match=r"metadata view's scales differ from this runtime's egocentric view \(scales \[1, 4, 15\]\)"
+    ):
+        OnnxPolicy(other)

@@ -144,16 +144,12 @@ class OnnxPolicy:
         # A size-free policy's graph takes the egocentric view of the observation the robot feeds.
         view = self.metadata_entry("view", dict, default={"name": "grid"})
         self.size_free = view.get("name") == "egocentric"
-        if self.size_free:
-            self._check_view(view, obs_shape)
-            self._input_shape = tuple(obs_shape[1:])
-        elif obs_shape[1] != channels or obs_shape[2:] != [self.height, self.width]:
+        if not self.size_free and (obs_shape[1] != channels or obs_shape[2:] != [self.height, self.width]):
             raise ValueError(
                 f"{self.path!r}: obs shape {obs_shape} disagrees with the metadata's {channels} channels and grid "
                 f"{self.height} x {self.width}"
             )
-        else:
-            self._input_shape = (channels, self.height, self.width)
+        self._input_shape = tuple(obs_shape[1:])
         actions = len(action_names)
         if len(q_shape) != 2 or q_shape[1] != actions:
             raise ValueError(f"{self.path!r}: q shape {q_shape} disagrees with the metadata's {actions} actions")
@@ -177,10 +173,8 @@ class OnnxPolicy:
                 check_model(self.metadata_entry("env_config", dict))
             except ValueError as error:
                 raise ValueError(f"{self.path!r}: metadata env_config: {error}") from None
-        if self.size_free and self.observation == "paper":
-            raise ValueError(
-                f"{self.path!r}: a size-free policy reads the posterior, but its channels {self._channel_names} hold none"
-            )
+        if self.size_free:
+            self._check_view(view, obs_shape)
         h_shape = inputs["h"].shape
         if not all(isinstance(d, int) for d in (h_shape[0], h_shape[2])):
             raise ValueError(f"{self.path!r}: h must have static layers and hidden sizes, got {h_shape}")
@@ -189,11 +183,14 @@ class OnnxPolicy:
     def _check_view(self, view: dict, obs_shape: list) -> None:
         """A size-free file's view must be the one this runtime computes: its window, scales and
         planes, which the graph's input counts."""
-        observation = "belief_distance" if "expected_distance" in self._channel_names else "belief"
+        if self.observation == "paper":
+            raise ValueError(
+                f"{self.path!r}: a size-free policy reads the posterior, but its channels {self._channel_names} hold none"
+            )
         ours = {
             "window": egocentric.WINDOW,
             "scales": list(egocentric.SCALES),
-            "planes": list(egocentric.plane_names(observation)),
+            "planes": list(egocentric.plane_names(self.observation)),
         }
         differing = [key for key, value in ours.items() if view.get(key) != value]
         if differing:
