@@ -17,7 +17,7 @@ from plumeseek.revisit_rule import ESCAPE_VISITS, REVISIT_PENALTIES
 from plumeseek.stats import paired_difference
 from plumeseek.gym_env import GasSourceEnv
 from plumeseek.tables import format_paired, format_tables
-from plumeseek.worlds import World, field_range, path_name, ranges_of, world_from_args
+from plumeseek.worlds import World, field_range, load_world, path_name, ranges_of, world_from_args
 
 
 def positive_int(text: str) -> int:
@@ -318,7 +318,6 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from plumeseek.sweep import parse_set_option, summary_markdown, sweep
-    from plumeseek.worlds import load_world
 
     settings = {}
     for text in args.settings:
