@@ -13,7 +13,7 @@ from plumeseek.evaluation import evaluate
 from plumeseek.export import verify_equivalence
 from plumeseek.model import NetworkConfig
 from plumeseek.policy_files import load_policy_file
-from plumeseek.train import recipe_config
+from plumeseek.train import recipe_config, train
 from plumeseek_runtime import OnnxPolicy
 from plumeseek_runtime.egocentric import MAX_SIDE, MIN_SIDE, SCALES, WINDOW, plane_names
 
@@ -125,9 +125,65 @@ def test_a_tiny_size_free_run_trains_resumes_and_plays_another_size(tmp_path):
     assert OnnxPolicy(onnx_path).size_free
 
 
+def mixed_settings(**overrides):
+    """A size-free run on two grids (10 x 10, and 12 x 9 at 0.5 m cells), with a teacher and the
+    revisit rule; one update per step, so a run stopped at its budget resumes on the same step."""
+    settings = dict(
+        config="all_random",
+        mix=["room@12x9"],
+        observation="belief",
+        view="egocentric",
+        trajectory="visits",
+        num_envs=8,
+        batch_size=8,
+        learning_starts=150,
+        replay_ratio=0.125,
+        warmup_episodes=4,
+        eval_episodes=6,
+        eval_updates=30,
+        checkpoint_updates=30,
+        replay_size=5000,
+        revisit_penalty=1.0,
+        threads=1,
+    )
+    return recipe_config("fast", **{**settings, **overrides})
+
+
+def test_a_run_on_two_grid_sizes_checks_each_and_resumes_to_the_uninterrupted_weights(tmp_path):
+    from test_train import assert_same_run
+
+    straight = train(mixed_settings(updates=60), tmp_path / "straight", progress=False)
+    stopped = train(mixed_settings(updates=30), tmp_path / "stopped", progress=False)
+    train(mixed_settings(updates=60), stopped, resume=True, progress=False)
+    assert_same_run(straight, stopped)
+    config = json.loads((straight / "config.json").read_text())
+    assert config["train"]["mix"] == ["room@12x9"] and config["env"]["height"] == 10
+    rows = (straight / "validation_worlds.csv").read_text().splitlines()
+    assert rows[0] == "updates,world,success_rate,steps_mean,reward_mean"
+    assert [row.split(",")[:2] for row in rows[1:]] == [["30", "all_random"], ["30", "room@12x9"], ["60", "all_random"], ["60", "room@12x9"]]
+    onnx_path = tmp_path / "policy.onnx"
+    assert main(["export", str(straight), "-o", str(onnx_path), "--test-episodes", "4"]) == 0
+    assert OnnxPolicy(onnx_path).describe()["view"]["trained_grids"] == [[10, 10], [12, 9]]
+
+
+def test_a_preset_trains_on_its_own_grid():
+    assert recipe_config("fast", config="hall").env_config().height == 40
+    assert recipe_config("fast", config="hall", height=20).env_config().height == 20
+
+
 @pytest.mark.parametrize(
     "settings,message",
     [
+        ({"mix": ["hall@12"]}, r"view 'grid' reads one grid size; .* \[\(10, 10\), \(12, 12\)\]"),
+        ({"mix": ["attic"]}, r"world 'attic' must be a preset \(all_random, .*\), PRESET@N or PRESET@HxW"),
+        ({"mix": ["room@2x2"]}, "height"),
+        ({"mix": ["room", "hall"], "num_envs": 2}, "num_envs 2 is fewer than the 3 worlds"),
+        ({"mix": "room"}, "mix must be a list of worlds"),
+        (
+            {"mix": ["no_walls"], "observation": "belief", "td_target": "expected", "n_step": 1},
+            r"td_target 'expected' trains on one world: no mix, got \['no_walls'\]",
+        ),
+        ({"view": "egocentric", "observation": "belief", "mix": ["hall@90"]}, r"8 to 83 cells a side, got 90 x 90"),
         ({"view": "egocentric"}, "observation must be one of .* for the egocentric view"),
         ({"view": "egocentric", "observation": "belief", "td_target": "expected", "n_step": 1}, "td_target must be 'sampled'"),
         ({"view": "sideways"}, "view must be one of"),

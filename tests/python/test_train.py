@@ -468,7 +468,7 @@ def assert_same_run(a, b) -> None:
             assert torch.equal(value, check_b[net][key]), f"{net}: {key}"
     for state_a, state_b in zip(check_a["optimizer"]["state"].values(), check_b["optimizer"]["state"].values()):
         assert all(torch.equal(state_a[k], state_b[k]) for k in state_a)
-    for name in ("metrics.csv", "validation.csv"):
+    for name in ("metrics.csv", "validation.csv", "validation_worlds.csv"):
         rows_a, rows_b = without_wall_clock(read_rows(a / name)), without_wall_clock(read_rows(b / name))
         assert rows_a == rows_b, name
     summary_a, summary_b = (json.loads((r / "summary.json").read_text())["counters"] for r in (a, b))
@@ -630,9 +630,9 @@ def test_every_setting_parses_from_the_command_line():
 
     defaults = TrainConfig()
     # config, recipe and world come from --config, --recipe and --world / --set (test_worlds.py);
-    # randomize from --randomize FIELD=LOW:HIGH ... (test_randomization.py)
-    names = [f.name for f in dataclasses.fields(TrainConfig) if f.name not in ("config", "recipe", "world", "randomize")]
-    argv = ["train", "--randomize", "a_s=0.5:2", "sensor_background=0:1"]
+    # randomize from --randomize FIELD=LOW:HIGH ... (test_randomization.py), mix from --mix WORLD ...
+    names = [f.name for f in dataclasses.fields(TrainConfig) if f.name not in ("config", "recipe", "world", "randomize", "mix")]
+    argv = ["train", "--randomize", "a_s=0.5:2", "sensor_background=0:1", "--mix", "room", "hall@80x60"]
     for name in names:
         value, flag = getattr(defaults, name), name.replace("_", "-")
         if isinstance(value, bool):
@@ -643,6 +643,7 @@ def test_every_setting_parses_from_the_command_line():
     for name in names:
         assert getattr(args, name) == getattr(defaults, name), name
     assert ranges_of(args.randomize) == {"a_s": [0.5, 2.0], "sensor_background": [0.0, 1.0]}
+    assert args.mix == ["room", "hall@80x60"]
 
 
 def test_every_train_option_has_a_one_line_help():

@@ -183,7 +183,7 @@ def add_train_settings(parser: argparse.ArgumentParser) -> None:
     """One --option per TrainConfig field, so every setting is overridable."""
     from plumeseek.train import TrainConfig
 
-    shown = {"config", "recipe", "updates", "minutes", "seed", "world", "randomize"}
+    shown = {"config", "recipe", "updates", "minutes", "seed", "world", "randomize", "mix"}
     group = parser.add_argument_group("training settings (defaults from the recipe)")
     for f in dataclasses.fields(TrainConfig):
         if f.name in shown:
@@ -493,6 +493,7 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--resume", metavar="DIR", default=None, help="continue the run in DIR from its last checkpoint")
     tr.add_argument("--quiet", action="store_true", help="no progress bar")
     add_randomize_option(tr, setting_help("randomize"))
+    tr.add_argument("--mix", nargs="+", metavar="WORLD", default=None, help=setting_help("mix"))
     add_train_settings(tr)
     tr.set_defaults(run=cmd_train)
 

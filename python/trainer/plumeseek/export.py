@@ -22,6 +22,7 @@ from plumeseek.evaluation import play_first_episodes
 from plumeseek.model import DRQN
 from plumeseek_runtime import egocentric
 from plumeseek.policy_files import load_policy_file, trained_revisit_penalty
+from plumeseek.worlds import sized_preset
 
 OPSET = 17
 EQUIVALENCE_TOLERANCE = 1e-4
@@ -137,7 +138,8 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
                 "scales": list(egocentric.SCALES),
                 "planes": list(egocentric.plane_names(net.observation)),
                 "grid_sides": [egocentric.MIN_SIDE, egocentric.MAX_SIDE],
-                "trained_grids": [[trained["height"], trained["width"]]],
+                "trained_grids": [[trained["height"], trained["width"]]]
+                + [[world.height, world.width] for world in map(sized_preset, payload["train_config"].get("mix", []))],
             }
         )
     graph.producer_name = "plumeseek"

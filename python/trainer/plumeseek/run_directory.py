@@ -24,6 +24,9 @@ METRIC_FIELDS = (
     "updates_per_s",
 )
 EVAL_FIELDS = ("episode", "env_steps", "updates", "wall_seconds", "success_rate", "steps_mean", "reward_mean")
+# A check's result on each world the run trains on (validation.csv holds their mean).
+WORLD_EVAL_FIELDS = ("updates", "world", "success_rate", "steps_mean", "reward_mean")
+CSV_HEADERS = {"metrics.csv": METRIC_FIELDS, "validation.csv": EVAL_FIELDS, "validation_worlds.csv": WORLD_EVAL_FIELDS}
 # The columns that depend on the host's speed; every other column is the same for the same seed.
 WALL_CLOCK_FIELDS = ("wall_seconds", "updates_per_s")
 
@@ -69,7 +72,7 @@ class RunDirectory:
             self.file(name).unlink(missing_ok=True)
         shutil.rmtree(self.file("tensorboard"), ignore_errors=True)
         write_json(self.file("config.json"), description)
-        for name, fields in (("metrics.csv", METRIC_FIELDS), ("validation.csv", EVAL_FIELDS)):
+        for name, fields in CSV_HEADERS.items():
             self._write_csv(name, [fields])
 
     def saved_settings(self) -> dict:
@@ -96,6 +99,8 @@ class RunDirectory:
     def truncate_csv(self, name: str, column: str, keep_up_to: int) -> None:
         """Drops the rows whose `column` exceeds keep_up_to: what was written after the
         checkpoint, the part of the run a resume redoes."""
+        if not self.file(name).exists():  # a run started before the file was written
+            return
         with open(self.file(name), newline="") as f:
             rows = list(csv.reader(f))
         index = rows[0].index(column)
@@ -105,7 +110,10 @@ class RunDirectory:
     def append(self, name: str, rows: list) -> None:
         """Adds rows to a CSV file through a copy, so a kill mid-write leaves the old file whole."""
         tmp = self.file(name + ".tmp")
-        shutil.copyfile(self.file(name), tmp)
+        if self.file(name).exists():
+            shutil.copyfile(self.file(name), tmp)
+        else:  # a run started before the file was written
+            self._write_csv(name + ".tmp", [CSV_HEADERS[name]])
         with open(tmp, "a", newline="") as f:
             csv.writer(f).writerows(rows)
         os.replace(tmp, self.file(name))

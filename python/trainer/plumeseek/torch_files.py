@@ -172,6 +172,17 @@ class Fields:
             raise ValueError(f"{self.where}: {self.name(key)} holds values that are not finite (NaN or infinite)")
         return value
 
+    def tensors(self, key: str, shapes: list, dtype: torch.dtype) -> list:
+        """One tensor per shape, as WorldMixture.joined_state writes them: the tensor itself for
+        one shape, a list of as many tensors for several."""
+        if len(shapes) == 1:
+            return [self.tensor(key, shapes[0], dtype)]
+        value = self.raw(key)
+        if not (isinstance(value, (list, tuple)) and len(value) == len(shapes)):
+            raise self.error(key, value, f"must be a list of {len(shapes)} tensors, one per world")
+        items = Fields({str(i): v for i, v in enumerate(value)}, self.where, f"{self.prefix}{key}.")
+        return [items.tensor(str(i), shape, dtype) for i, shape in enumerate(shapes)]
+
     def buffers(self, mine: dict, owner: str, rows: int | None = None) -> dict:
         """The numpy buffers `mine` ({name: array, or None where the owner keeps none}) as this
         dict holds them: each a tensor of the buffer's dtype and shape (its first axis `rows`

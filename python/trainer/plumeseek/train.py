@@ -26,20 +26,20 @@ from torch.nn import functional as F
 
 import plumeseek
 from plumeseek import torch_files
-from plumeseek._core import NUM_ACTIONS, Env, EnvConfig, VecEnv
+from plumeseek._core import NUM_ACTIONS, Env, EnvConfig
 from plumeseek.evaluation import evaluate
 from plumeseek.expected_target import ExpectedTargetInputs, expected_targets, unrolled
 from plumeseek.model import DRQN, VIEWS, NetworkConfig
 from plumeseek.policy_files import TorchPolicy, save_policy
 from plumeseek.replay import TARGET_INPUT_ARRAYS, EpisodeReplay
-from plumeseek.rollouts import EpisodesInProgress, Teacher
+from plumeseek.rollouts import EpisodesInProgress, RevisitRules, Teacher, WorldMixture
 from plumeseek.figures import plot_training_curves
-from plumeseek.run_directory import EVAL_FIELDS, RunDirectory, write_json
+from plumeseek.run_directory import EVAL_FIELDS, WORLD_EVAL_FIELDS, RunDirectory, write_json
 from plumeseek.tables import paper_tables
 from plumeseek.torch_files import Fields
-from plumeseek.worlds import World
+from plumeseek.worlds import World, sized_preset
 from plumeseek_runtime import egocentric
-from plumeseek_runtime.revisits import RevisitRule, check_revisit_penalty
+from plumeseek_runtime.revisits import check_revisit_penalty
 
 RECIPES = ("fast", "paper")
 LOSSES = ("mse", "huber")
@@ -65,11 +65,15 @@ class TrainConfig:
     """Every setting of a run; saved as config.json and overridable from the command line."""
 
     config: str = setting("all_random", "environment preset the run trains on")
-    height: int = setting(10, "grid rows, applied to the preset")
-    width: int = setting(10, "grid columns, applied to the preset")
+    height: int = setting(0, "grid rows, applied to the preset (0: the preset's own)")
+    width: int = setting(0, "grid columns, applied to the preset (0: the preset's own)")
     world: dict = setting(
         dict,
         "a world file's and --set's EnvConfig fields on top of the preset (a plumeseek.worlds.World as a dict); {}: the preset itself",
+    )
+    mix: list = setting(
+        list,
+        "more worlds to train on beside config's, each a preset or PRESET@N / PRESET@HxW (that preset as a site of N x N cells, EnvConfig.at_size), with the run's trajectory and observation; the envs are shared out evenly and a validation check plays each world (the kept check: the best mean return over them); []: config's world alone",
     )
     recipe: str = setting("fast", "the recipe these settings start from: fast (tuned for a 2-core CPU) or paper (Table I)")
     seed: int = setting(
@@ -184,18 +188,30 @@ class TrainConfig:
             raise ValueError(f"td_target must be one of {TD_TARGETS}, got {self.td_target!r}")
         if self.view not in VIEWS:
             raise ValueError(f"view must be one of {VIEWS}, got {self.view!r}")
+        if not (isinstance(self.mix, list) and all(isinstance(entry, str) for entry in self.mix)):
+            raise ValueError(f"mix must be a list of worlds (PRESET, PRESET@N or PRESET@HxW), got {self.mix!r}")
+        worlds = self.env_configs()
+        if self.num_envs < len(worlds):
+            raise ValueError(f"num_envs {self.num_envs!r} is fewer than the {len(worlds)} worlds of config and mix")
         if self.view == "egocentric":
             if self.td_target != "sampled":
                 raise ValueError("view 'egocentric' trains on sampled TD targets: td_target must be 'sampled'")
             egocentric.check_observation(self.observation)
-            env = self.env_config()
-            egocentric.check_grid(env.height, env.width)
+            for env in worlds:
+                egocentric.check_grid(env.height, env.width)
+        elif len({env.obs_shape for env in worlds}) > 1:
+            raise ValueError(
+                f"view 'grid' reads one grid size; the worlds of config and mix {self.mix!r} have "
+                f"{sorted({(env.height, env.width) for env in worlds})}: train them with view 'egocentric'"
+            )
         if self.td_target == "expected":
             # The expectation needs the posterior in the observation, and it is over one step.
             if self.observation != "belief":
                 raise ValueError(
                     f"td_target 'expected' needs observation 'belief' (the posterior it takes the expectation under), got {self.observation!r}"
                 )
+            if self.mix:
+                raise ValueError(f"td_target 'expected' trains on one world: no mix, got {self.mix!r}")
             if self.n_step != 1:
                 raise ValueError(f"td_target 'expected' is a one-step target: n_step must be 1, got {self.n_step!r}")
             # The expectation is under the plume model the belief reasons with: the world must be that model.
@@ -214,8 +230,10 @@ class TrainConfig:
             raise ValueError(f"sequence_state must be one of {SEQUENCE_STATES}, got {self.sequence_state!r}")
         for name in ("height", "width"):
             value = getattr(self, name)
-            if not plumeseek.MIN_GRID_SIZE <= value <= plumeseek.MAX_GRID_SIZE:
-                raise ValueError(f"{name} must be in {plumeseek.MIN_GRID_SIZE}..{plumeseek.MAX_GRID_SIZE}, got {value!r}")
+            if value != 0 and not plumeseek.MIN_GRID_SIZE <= value <= plumeseek.MAX_GRID_SIZE:
+                raise ValueError(
+                    f"{name} must be in {plumeseek.MIN_GRID_SIZE}..{plumeseek.MAX_GRID_SIZE} (0: the preset's), got {value!r}"
+                )
         positive = (
             "channels",
             "pool",
@@ -280,7 +298,8 @@ class TrainConfig:
         if not isinstance(self.randomize, dict):
             raise ValueError(f"randomize must be a dict {{field: [low, high]}}, got {self.randomize!r}")
         if self.randomize:
-            Env(self.env_config(), randomize=self.randomize)  # refuses unknown fields, LOW > HIGH and invalid ends by name
+            for env in worlds:
+                Env(env, randomize=self.randomize)  # refuses unknown fields, LOW > HIGH and invalid ends by name
         self.network(self.env_config())  # refuses grids too small for conv="valid"
 
     @property
@@ -288,8 +307,24 @@ class TrainConfig:
         return self.world["name"] if self.world else self.config
 
     def env_config(self) -> EnvConfig:
-        fields = {name: getattr(self, name) for name in WORLD_SETTINGS} | self.world.get("fields", {})
+        """config's world (the first the run trains on, and the one its policy files name)."""
+        fields = {name: getattr(self, name) for name in WORLD_SETTINGS if getattr(self, name)} | self.world.get("fields", {})
         return EnvConfig.preset(self.config).replace(**fields)
+
+    def world_names(self) -> list[str]:
+        return [self.world_name, *self.mix]
+
+    def env_configs(self) -> list[EnvConfig]:
+        """Every world the run trains on: config's, then mix's with the run's trajectory and observation."""
+        first = self.env_config()
+        return [first] + [
+            sized_preset(entry).replace(trajectory=first.trajectory, observation=first.observation) for entry in self.mix
+        ]
+
+    def env_counts(self) -> list[int]:
+        """num_envs shared out over the worlds, the first ones one more where it does not divide."""
+        worlds = len(self.mix) + 1
+        return [self.num_envs // worlds + (g < self.num_envs % worlds) for g in range(worlds)]
 
     def network(self, env: EnvConfig) -> NetworkConfig:
         # The egocentric view is one size on every grid: the network's input is that window.
@@ -545,7 +580,8 @@ class Training:
 
     def __init__(self, cfg: TrainConfig, run: RunDirectory):
         self.cfg, self.run = cfg, run
-        self.env_config = cfg.env_config()
+        self.env_configs = cfg.env_configs()
+        self.env_config = self.env_configs[0]
         self.network = cfg.network(self.env_config)
         self.device = pick_device(cfg.device)
         torch.set_num_threads(cfg.threads)
@@ -566,12 +602,10 @@ class Training:
         )
         self.n = cfg.num_envs
         self.start_envs(plumeseek.train_episode_seed(cfg.seed, 0, 0))
-        self.playing = EpisodesInProgress(
-            self.n, self.env_config.episode_length, obs_shape, state_shape, target_inputs=self.expected
-        )
+        horizon = max(env.episode_length for env in self.env_configs)
+        self.playing = EpisodesInProgress(self.n, horizon, obs_shape, state_shape, target_inputs=self.expected)
         self.h, self.c = self.online.initial_state(self.n, self.device)
-        self.revisits = RevisitRule(cfg.revisit_penalty, self.env_config.trajectory)
-        self.revisits.reset(self.n, self.env_config.height, self.env_config.width)
+        self.revisits = RevisitRules(cfg.revisit_penalty, self.env_config.trajectory, self.envs)
         self.counters = Counters()
         self.update_debt, self.recent_loss, self.recent_success = 0.0, math.nan, []  # carried from step to step
         # What the logs see; not part of the state.
@@ -581,14 +615,22 @@ class Training:
     def start_envs(self, seed: int) -> None:
         """The training environments, their first episodes, and the teacher and the expected target's inputs on them."""
         cfg, n = self.cfg, self.n
-        self.envs = VecEnv(
-            self.env_config, n, seed=seed, stream="train", track_distances=cfg.shaping > 0, randomize=cfg.randomize or None
+        self.envs = WorldMixture(
+            self.env_configs,
+            cfg.env_counts(),
+            seed,
+            stream="train",
+            track_distances=cfg.shaping > 0,
+            randomize=cfg.randomize or None,
         )
         self.envs.reset()
         self.teacher = Teacher(cfg.teacher, self.envs) if cfg.teacher != "none" else None
         if self.teacher is not None:
             self.teacher.start(range(n))
-        self.target_inputs = ExpectedTargetInputs(self.envs, self.env_config, cfg.gamma, cfg.shaping) if self.expected else None
+        # The expected target trains on one world (TrainConfig.validate).
+        self.target_inputs = (
+            ExpectedTargetInputs(self.envs.groups[0], self.env_config, cfg.gamma, cfg.shaping) if self.expected else None
+        )
         if self.target_inputs is not None:
             self.target_inputs.start(range(n))
 
@@ -611,7 +653,7 @@ class Training:
                 "update_debt": self.update_debt,
                 "recent_loss": self.recent_loss,
                 "recent_success": self.recent_success,
-                "visits": self.revisits.visits.copy(),
+                "visits": self.revisits.state(),
             },
         }
         if self.device.type == "cuda":
@@ -641,7 +683,8 @@ class Training:
         self.h, self.c = (t.to(self.device) for t in state["lstm"])
         loop = state["loop"]
         self.update_debt, self.recent_loss, self.recent_success = loop["update_debt"], loop["recent_loss"], loop["recent_success"]
-        self.revisits.visits[:] = loop["visits"].numpy() if "visits" in loop else 0  # older checkpoints: greedy, no counts
+        visits = loop.get("visits")  # older checkpoints: greedy, no counts
+        self.revisits.load(None if visits is None else [t.numpy() for t in (visits if isinstance(visits, list) else [visits])])
 
     def checkpoint(self) -> None:
         """The metrics so far, and the state to resume from."""
@@ -675,7 +718,7 @@ class Training:
             self.bar.update(self.counters.updates - self.bar.n)
 
     # ------------------------------------------------------------------------- one step
-    def act(self, obs: np.ndarray, epsilon: float) -> np.ndarray:
+    def act(self, obs: list[np.ndarray], epsilon: float) -> np.ndarray:
         """Epsilon-greedy (on the Q-values less the revisit penalty) over the legal moves, the
         teacher's moves in the warm-up; labels every step with the teacher's move and keeps the
         LSTM state the step started from."""
@@ -707,15 +750,16 @@ class Training:
         playing.obs[playing.rows, playing.length] = seen
         playing.actions[playing.rows, playing.length] = actions
         if self.target_inputs is not None:
-            for name, values in self.target_inputs.record(obs, actions).items():
+            for name, values in self.target_inputs.record(obs[0], actions).items():
                 getattr(playing, name)[playing.rows, playing.length] = values
         return actions
 
-    def seen(self, obs: np.ndarray) -> np.ndarray:
-        """(N, C, H, W) observations as the network reads them."""
+    def seen(self, obs: list[np.ndarray]) -> np.ndarray:
+        """Each world's (envs, C, H, W) observations as the network reads them, one batch."""
         if self.cfg.view == "egocentric":
-            return egocentric.egocentric_view(obs, self.network.observation, self.network.trajectory)
-        return obs
+            views = [egocentric.egocentric_view(o, self.network.observation, self.network.trajectory) for o in obs]
+            return views[0] if len(views) == 1 else np.concatenate(views)
+        return obs[0] if len(obs) == 1 else np.concatenate(obs)  # worlds of one grid size (TrainConfig.validate)
 
     def step_envs(self, actions: np.ndarray) -> None:
         """One step of every env; the reward stored is shaped by the walking distance."""
@@ -740,7 +784,7 @@ class Training:
         ended = np.flatnonzero(envs.terminated | envs.truncated)
         for i in ended:
             length = playing.length[i]
-            playing.obs[i, length] = self.seen(envs.final_obs[i][None])[0]
+            playing.obs[i, length] = self.seen([envs.final_obs(i)[None]])[0]
             self.replay.add(
                 playing.obs[i, : length + 1],
                 playing.actions[i, :length],
@@ -812,22 +856,30 @@ class Training:
                 self.target.load_state_dict(self.online.state_dict())
 
     def check_on_validation(self) -> None:
-        """A check on the validation episodes; policy.pt keeps the best by mean return."""
+        """A check on the validation episodes of every world; policy.pt keeps the best by mean return."""
         cfg, counters = self.cfg, self.counters
         counters.checked_at = counters.updates
-        result = evaluate(
-            TorchPolicy(self.online, self.device, threads=None, revisit_penalty=cfg.revisit_penalty),
-            self.env_config,
-            episodes=cfg.eval_episodes,
-            seed=cfg.seed,
-            stream="validation",
-            randomize=cfg.randomize or None,
-        )
+        results = [
+            evaluate(
+                TorchPolicy(self.online, self.device, threads=None, revisit_penalty=cfg.revisit_penalty),
+                env,
+                episodes=cfg.eval_episodes,
+                seed=cfg.seed,
+                stream="validation",
+                randomize=cfg.randomize or None,
+            )
+            for env in self.env_configs
+        ]
         self.online.train()
+        worlds = [
+            [counters.updates, name, r.success_rate, r.steps_mean, r.reward_mean] for name, r in zip(cfg.world_names(), results)
+        ]
+        self.run.append("validation_worlds.csv", worlds)
+        # Over several worlds, each counts the same (a mean of their means).
         summary = {
-            "success_rate": result.success_rate,
-            "steps_mean": result.steps_mean,
-            "reward_mean": result.reward_mean,
+            "success_rate": float(np.mean([r.success_rate for r in results])),
+            "steps_mean": float(np.mean([r.steps_mean for r in results])),
+            "reward_mean": float(np.mean([r.reward_mean for r in results])),
             "episode": counters.episodes,
             "env_steps": counters.env_steps,
             "updates": counters.updates,
@@ -836,6 +888,10 @@ class Training:
         self.run.append("validation.csv", [[summary[k] for k in EVAL_FIELDS]])
         for key in ("success_rate", "steps_mean", "reward_mean"):
             self.board.add_scalar(f"validation/{key}", summary[key], counters.updates)
+        if len(worlds) > 1:
+            for row in worlds:
+                for key, value in zip(WORLD_EVAL_FIELDS[2:], row[2:]):
+                    self.board.add_scalar(f"validation/{row[1]}/{key}", value, counters.updates)
         # Kept by the paper's mean return (Table II): Q-learning's own objective, which weighs success
         # and path length together (a timeout, -59.5, against a find in 13 steps, +14, weighs as 147
         # steps). Ranking by success first kept lucky checks that took more steps (research/learner-log.md).
@@ -848,9 +904,10 @@ class Training:
         if not counters.first_target_met and summary["success_rate"] >= target_rate:
             counters.first_target_met = summary
         if self.bar is not None:
+            each = "".join(f"; {row[1]} {100 * row[2]:.1f}% / {row[3]:.1f}" for row in worlds) if len(worlds) > 1 else ""
             self.bar.write(
                 f"validation: success {100 * summary['success_rate']:.1f}%  steps {summary['steps_mean']:.1f}  "
-                f"(update {counters.updates:,}, episode {counters.episodes:,})"
+                f"(update {counters.updates:,}, episode {counters.episodes:,}){each}"
             )
 
     def stop_reason(self, stop: StopRequest) -> str:
@@ -882,6 +939,7 @@ def train(cfg: TrainConfig, out: str | os.PathLike, resume: bool = False, progre
         training.counters.resumes += 1
         run.truncate_csv("metrics.csv", "episode", training.counters.episodes)
         run.truncate_csv("validation.csv", "updates", training.counters.updates)
+        run.truncate_csv("validation_worlds.csv", "updates", training.counters.updates)
         run.record_budget(cfg.updates, cfg.minutes)
         run.file("summary.json").unlink(missing_ok=True)  # a resumed run is unfinished until it writes a new one
     else:
@@ -982,7 +1040,7 @@ def load_checkpoint(training: Training) -> dict:
     ):
         raise fields.invalid("cuda_rng", "must be a list of uint8 tensors, one per CUDA device")
     if "playing" in checkpoint:
-        playing.check_state(fields.sub("playing"), NUM_ACTIONS, training.env_config.obs_shape)
+        playing.check_state(fields.sub("playing"), NUM_ACTIONS, training.envs.obs_shapes())
         state_shape = (network.lstm_layers, playing.length.size, network.lstm_hidden)
         lstm = fields.raw("lstm")
         if not (isinstance(lstm, (list, tuple)) and len(lstm) == 2):
@@ -999,8 +1057,7 @@ def load_checkpoint(training: Training) -> dict:
             visits = loop.data["visits"]
             # Checkpoints of plumeseek 0.1.0 hold the counts as a numpy array.
             loop.data["visits"] = torch.from_numpy(visits) if isinstance(visits, np.ndarray) else visits
-            cells = training.env_config.height * training.env_config.width
-            if (loop.tensor("visits", (playing.length.size, cells + 1), torch.int64) < 0).any():
+            if any((counts < 0).any() for counts in loop.tensors("visits", training.revisits.visits_shapes(), torch.int64)):
                 raise loop.invalid("visits", "must count visits (>= 0)")
     return checkpoint
 

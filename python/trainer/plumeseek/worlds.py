@@ -67,6 +67,23 @@ def path_name(name: str) -> str:
     return re.sub(r"[^\w.=-]+", "_", name).strip("_")
 
 
+SIZED_PRESET = re.compile(r"(?P<preset>\w+?)(?:@(?P<height>\d+)(?:x(?P<width>\d+))?)?")
+
+
+def sized_preset(text: str) -> EnvConfig:
+    """``PRESET``, or ``PRESET@N`` / ``PRESET@HxW``: that preset as a site of N x N (H x W) cells
+    of its own cell size (EnvConfig.at_size: the same plume in metres, walls as often)."""
+    match = SIZED_PRESET.fullmatch(text) if isinstance(text, str) else None
+    names = EnvConfig.preset_names()
+    if match is None or match["preset"] not in names:
+        raise ValueError(f"world {text!r} must be a preset ({', '.join(names)}), PRESET@N or PRESET@HxW, e.g. hall@80")
+    config = EnvConfig.preset(match["preset"])
+    if match["height"] is None:
+        return config
+    height = int(match["height"])
+    return config.at_size(height, int(match["width"] or height), config.cell_m)
+
+
 def preset_world(preset: str) -> World:
     EnvConfig.preset(preset)  # refuses an unknown name
     return World(preset, preset)
