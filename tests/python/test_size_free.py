@@ -160,7 +160,12 @@ def test_a_run_on_two_grid_sizes_checks_each_and_resumes_to_the_uninterrupted_we
     assert config["train"]["mix"] == ["room@12x9"] and config["env"]["height"] == 10
     rows = (straight / "validation_worlds.csv").read_text().splitlines()
     assert rows[0] == "updates,world,success_rate,steps_mean,reward_mean"
-    assert [row.split(",")[:2] for row in rows[1:]] == [["30", "all_random"], ["30", "room@12x9"], ["60", "all_random"], ["60", "room@12x9"]]
+    assert [row.split(",")[:2] for row in rows[1:]] == [
+        ["30", "all_random"],
+        ["30", "room@12x9"],
+        ["60", "all_random"],
+        ["60", "room@12x9"],
+    ]
     onnx_path = tmp_path / "policy.onnx"
     assert main(["export", str(straight), "-o", str(onnx_path), "--test-episodes", "4"]) == 0
     assert OnnxPolicy(onnx_path).describe()["view"]["trained_grids"] == [[10, 10], [12, 9]]
