@@ -220,3 +220,10 @@ def test_a_file_whose_view_this_runtime_does_not_compute_is_refused(size_free, t
         ValueError, match=r"metadata view's scales differ from this runtime's egocentric view \(scales \[1, 4, 15\]\)"
     ):
         OnnxPolicy(other)
+
+
+def test_a_size_free_file_plays_any_wall_map_without_other_world(size_free):
+    folder, path, _ = size_free
+    for file in (path, folder / "policy.pt"):
+        for world in ("no_walls", "hall", "fixed_start"):
+            assert evaluate(file, world, episodes=2).episodes == 2

@@ -262,3 +262,23 @@ def test_bool_fields_from_set_and_world_files(tmp_path):
         load_world(write(tmp_path, 'preset = "all_random"\nfree_connected = 1\n'))
     with pytest.raises(ValueError, match=r"EnvConfig\.cell_m must be a cell size in metres in 0\.001\.\.1000, got -1"):
         world_from_args("all_random", None, ["cell_m=-1"])
+
+
+@pytest.mark.parametrize("name,size", [("hall@80", (80, 80)), ("room@13x40", (13, 40)), ("warehouse@12", (12, 12))])
+def test_a_preset_at_a_size_is_the_preset_as_that_site(name, size, capsys):
+    preset, _ = name.split("@")
+    world = world_from_args(name, None, None)
+    config = world.env_config()
+    assert world.name == name and world.preset == preset and (config.height, config.width) == size
+    assert config.to_dict() == plumeseek.EnvConfig.preset(preset).at_size(*size, config.cell_m).to_dict()
+    assert main(["evaluate", "--policy", "oracle", "--config", name, "--episodes", "2", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["config"] == name and summary["world"]["fields"]["height"] == size[0]
+
+
+@pytest.mark.parametrize("name", ["attic", "hall@", "hall@0", "hall@8x", "@40", "hall@200"])
+def test_a_preset_at_a_size_that_is_not_one_is_refused_naming_it(name, capsys):
+    with pytest.raises(SystemExit) as stopped:
+        main(["evaluate", "--policy", "oracle", "--config", name])
+    assert stopped.value.code == 2
+    assert "--config" in capsys.readouterr().err

@@ -17,7 +17,7 @@ from plumeseek.revisit_rule import ESCAPE_VISITS, REVISIT_PENALTIES
 from plumeseek.stats import paired_difference
 from plumeseek.gym_env import GasSourceEnv
 from plumeseek.tables import format_paired, format_tables
-from plumeseek.worlds import World, field_range, load_world, path_name, ranges_of, world_from_args
+from plumeseek.worlds import World, field_range, load_world, path_name, ranges_of, sized_preset, world_from_args
 
 
 def positive_int(text: str) -> int:
@@ -44,10 +44,24 @@ def add_randomize_option(parser: argparse.ArgumentParser, help: str) -> None:
     parser.add_argument("--randomize", nargs="+", type=field_range, metavar="FIELD=LOW:HIGH", default=None, help=help)
 
 
+def preset_name(text: str) -> str:
+    """--config's value: a preset, or a preset at a size (refused here, so argparse names the option)."""
+    try:
+        sized_preset(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text
+
+
 def add_world_options(parser: argparse.ArgumentParser, config_help: str, repeat: bool = False) -> None:
     """--config PRESET (repeatable where a command runs several), or --world FILE.toml; then --set."""
     parser.add_argument(
-        "--config", choices=PRESETS + SITE_PRESETS, action="append" if repeat else "store", default=None, help=config_help
+        "--config",
+        type=preset_name,
+        metavar="PRESET[@N]",
+        action="append" if repeat else "store",
+        default=None,
+        help=f"{config_help}; one of {', '.join(PRESETS + SITE_PRESETS)}, or PRESET@N / PRESET@HxW: that preset as a site of N x N (H x W) cells",
     )
     parser.add_argument(
         "--world",
@@ -565,9 +579,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--config",
         nargs="+",
         default=[],
-        choices=PRESETS + SITE_PRESETS,
+        type=preset_name,
         metavar="CONFIG",
-        help=f"one or more of {', '.join(PRESETS + SITE_PRESETS)}",
+        help=f"one or more of {', '.join(PRESETS + SITE_PRESETS)}, or PRESET@N / PRESET@HxW (that preset as a site of N x N cells)",
     )
     sw.add_argument(
         "--world",

@@ -188,15 +188,16 @@ def describe_walls(env: dict) -> str:
 
 
 def check_world(path: str, trained: dict, config: EnvConfig, other_world: bool = False, size_free: bool = False) -> None:
-    """Refuses a grid size other than the policy's (its network's input; for a size_free one,
-    a size its view does not hold), and another wall map unless `other_world`: a policy's results
-    hold on the world it learned."""
+    """Refuses a grid size other than the policy's (its network's input), and another wall map
+    unless `other_world`: a policy's results hold on the world it learned. A size_free policy is
+    made for any map: it refuses only a size its view does not hold."""
     if size_free:
         try:
             egocentric.check_grid(config.height, config.width)
         except ValueError as error:
             raise ValueError(f"policy {path!r}: {error}") from None
-    elif (trained["height"], trained["width"]) != (config.height, config.width):
+        return
+    if (trained["height"], trained["width"]) != (config.height, config.width):
         raise ValueError(
             f"policy {path!r} was trained on a {trained['height']} x {trained['width']} grid, not the "
             f"{config.height} x {config.width} grid asked for"

@@ -85,8 +85,13 @@ def sized_preset(text: str) -> EnvConfig:
 
 
 def preset_world(preset: str) -> World:
-    EnvConfig.preset(preset)  # refuses an unknown name
-    return World(preset, preset)
+    """A preset by name, or PRESET@N / PRESET@HxW (sized_preset) with the fields its size changes."""
+    config = sized_preset(preset)  # refuses an unknown name
+    base = SIZED_PRESET.fullmatch(preset)["preset"]
+    if base == preset:
+        return World(preset, preset)
+    defaults = EnvConfig.preset(base).to_dict()
+    return World(preset, base, {name: value for name, value in config.to_dict().items() if value != defaults[name]})
 
 
 # --------------------------------------------------------------------------- the command line

@@ -1,0 +1,181 @@
+"""One size-free learner (`--view egocentric`) trained on a mixture of grid sizes, and its test
+table against the searchers on every size: the paper's three 10 x 10 worlds, the site presets
+and the hall and warehouse at 80 x 80.
+
+    python research/size_free.py run --seed 0     # trains seed 0, or resumes it from its checkpoint
+    python research/size_free.py table            # plays the test episodes, writes research/size-free/
+
+Runs live outside the work tree (--runs, default ~/plumeseek-runs/sizefree/seedS); `table` keeps
+every policy's per-episode outcomes in research/size-free/outcomes/, so a later seed plays only
+its own episodes. The seed shipped is the one whose kept check has the best mean validation
+return; the test episodes never choose anything.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent / "size-free"
+RUNS = Path.home() / "plumeseek-runs" / "sizefree"
+# The recipe: the anneal of the shipped all_random learner (teacher weight 10 -> 1 over updates
+# 3,000-9,000) on six worlds of 10 x 10 to 40 x 40, with 300 validation episodes per world.
+MIX = ["no_walls", "fixed_start", "room", "hall", "warehouse"]
+TRAIN = [
+    "train",
+    "--config",
+    "all_random",
+    "--mix",
+    *MIX,
+    "--observation",
+    "belief",
+    "--view",
+    "egocentric",
+    "--updates",
+    "36000",
+    "--eval-updates",
+    "3000",
+    "--eval-episodes",
+    "300",
+    "--checkpoint-updates",
+    "2000",
+    "--teacher-weight-end",
+    "1",
+    "--teacher-anneal-start",
+    "3000",
+    "--teacher-anneal-updates",
+    "6000",
+    "--threads",
+    "1",
+    "--quiet",
+]
+# The test table's worlds by cells a side; the 80 x 80 ones were never trained on.
+WORLDS = {
+    10: ["all_random", "no_walls", "fixed_start"],
+    20: ["room"],
+    40: ["hall", "warehouse"],
+    80: ["hall@80", "warehouse@80"],
+}
+BASELINES = ["space_aware_infotaxis", "infotaxis", "oracle"]
+REFERENCE = "space_aware_infotaxis"
+
+
+def run(seed: int, runs: Path) -> int:
+    from plumeseek.cli import main
+
+    out = runs / f"seed{seed}"
+    if (out / "summary.json").exists():
+        print(f"{out} is finished (summary.json): nothing to do")
+        return 0
+    if (out / "checkpoint.pt").exists():
+        return main(["train", "--resume", str(out)])
+    return main(TRAIN + ["--seed", str(seed), "--out", str(out)])
+
+
+def outcomes(policy: str, name: str, world: str, episodes: int) -> dict:
+    """The test episodes of `world` played by `policy`: steps and successes per episode, kept in
+    outcomes/ under `name` (a file is played again only for another episode count)."""
+    from plumeseek.evaluation import evaluate
+
+    path = HERE / "outcomes" / f"{name}--{world}.json"
+    if path.exists():
+        kept = json.loads(path.read_text())
+        if kept["episodes"] == episodes:
+            return kept
+    result = evaluate(policy, world, episodes=episodes, seed=0)
+    kept = {
+        "policy": name,
+        "world": world,
+        "episodes": episodes,
+        "steps": result.steps.astype(int).tolist(),
+        "successes": result.successes.astype(int).tolist(),
+        "wall_seconds": round(result.wall_seconds, 1),
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(kept))
+    print(f"{name} on {world}: {100 * np.mean(kept['successes']):.1f} % / {np.mean(kept['steps']):.2f} steps", flush=True)
+    return kept
+
+
+def seeds_found(runs: Path) -> list[tuple[int, Path, float]]:
+    """(seed, policy.pt, its kept check's mean validation return) of every finished run."""
+    found = []
+    for summary in sorted(runs.glob("seed*/summary.json")):
+        counters = json.loads(summary.read_text())["counters"]
+        found.append((int(summary.parent.name[4:]), summary.parent / "policy.pt", counters["best"]["reward_mean"]))
+    return found
+
+
+def table(runs: Path, episodes: int, episodes_80: int) -> str:
+    from plumeseek.stats import bootstrap, interval_text, paired_difference
+
+    seeds = seeds_found(runs)
+    if not seeds:
+        raise SystemExit(f"no finished run under {runs}: train one with  python research/size_free.py run --seed 0")
+    chosen = max(seeds, key=lambda s: s[2])[0]
+    lines = [
+        f"Test episodes of seed 0 ({episodes} per world, {episodes_80} at 80 x 80), the same for every policy. "
+        f"Learner: seeds {', '.join(str(s) for s, _, _ in seeds)}, each its kept check (greedy); the mean over seeds with its "
+        f"95 % bootstrap interval; seed {chosen} has the best mean validation return. Paired: steps minus space-aware "
+        "infotaxis's on the same episodes (mean, standard error).",
+        "",
+        "| cells | world | learner success % | learner steps | paired vs SAI | "
+        f"seed {chosen}: success / steps / paired | SAI | infotaxis | oracle |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    record = {"seeds": [s for s, _, _ in seeds], "chosen": chosen, "worlds": {}}
+    for side, worlds in WORLDS.items():
+        count = episodes_80 if side == 80 else episodes
+        for world in worlds:
+            played = {name: outcomes(name, name, world, count) for name in BASELINES}
+            for seed, policy, _ in seeds:
+                played[f"seed{seed}"] = outcomes(str(policy), f"sizefree-seed{seed}", world, count)
+            reference = np.array(played[REFERENCE]["steps"])
+
+            def summary(name):
+                steps, successes = np.array(played[name]["steps"]), np.array(played[name]["successes"])
+                return {
+                    "success": float(successes.mean()),
+                    "steps": float(steps.mean()),
+                    "paired": paired_difference(steps, reference) if name != REFERENCE else None,
+                }
+
+            each = {name: summary(name) for name in played}
+            learners = [each[f"seed{s}"] for s, _, _ in seeds]
+            success = bootstrap([r["success"] for r in learners])
+            steps = bootstrap([r["steps"] for r in learners])
+            paired = bootstrap([r["paired"]["mean"] for r in learners])
+            pick = each[f"seed{chosen}"]
+
+            def short(r):
+                return f"{100 * r['success']:.1f} / {r['steps']:.2f}"
+
+            lines.append(
+                f"| {side} | {world} | {interval_text(success, 100)} | {interval_text(steps, digits=2)} | "
+                f"{interval_text(paired, digits=2)} | {short(pick)} / {pick['paired']['mean']:+.2f} "
+                f"({pick['paired']['standard_error']:.2f}) | {short(each[REFERENCE])} | {short(each['infotaxis'])} "
+                f"(paired {each['infotaxis']['paired']['mean']:+.2f}) | {each['oracle']['steps']:.2f} |"
+            )
+            record["worlds"][world] = {"cells": side, "episodes": count, "policies": each}
+    HERE.mkdir(exist_ok=True)
+    (HERE / "table.json").write_text(json.dumps(record, indent=1))
+    text = "\n".join(lines) + "\n"
+    (HERE / "table.md").write_text(text)
+    return text
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("action", choices=("run", "table"))
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--runs", type=Path, default=RUNS)
+    parser.add_argument("--episodes", type=int, default=1000, help="test episodes per world")
+    parser.add_argument("--episodes-80", type=int, default=1000, help="test episodes per 80 x 80 world")
+    args = parser.parse_args()
+    if args.action == "run":
+        sys.exit(run(args.seed, args.runs))
+    print(table(args.runs, args.episodes, args.episodes_80))
