@@ -54,12 +54,7 @@ TRAIN = [
     "--quiet",
 ]
 # The test table's worlds by cells a side; the 80 x 80 ones were never trained on.
-WORLDS = {
-    10: ["all_random", "no_walls", "fixed_start"],
-    20: ["room"],
-    40: ["hall", "warehouse"],
-    80: ["hall@80", "warehouse@80"],
-}
+WORLDS = {10: ["all_random", "no_walls", "fixed_start"], 20: ["room"], 40: ["hall", "warehouse"], 80: ["hall@80", "warehouse@80"]}
 BASELINES = ["space_aware_infotaxis", "infotaxis", "oracle"]
 REFERENCE = "space_aware_infotaxis"
 
@@ -101,6 +96,18 @@ def outcomes(policy: str, name: str, world: str, episodes: int) -> dict:
     return kept
 
 
+def summary(played: dict, reference: dict) -> dict:
+    """Success rate, mean steps, and the steps paired with the reference's on the same episodes."""
+    from plumeseek.stats import paired_difference
+
+    steps = np.array(played["steps"])
+    return {
+        "success": float(np.mean(played["successes"])),
+        "steps": float(steps.mean()),
+        "paired": None if played is reference else paired_difference(steps, np.array(reference["steps"])),
+    }
+
+
 def seeds_found(runs: Path) -> list[tuple[int, Path, float]]:
     """(seed, policy.pt, its kept check's mean validation return) of every finished run."""
     found = []
@@ -111,7 +118,7 @@ def seeds_found(runs: Path) -> list[tuple[int, Path, float]]:
 
 
 def table(runs: Path, episodes: int, episodes_80: int) -> str:
-    from plumeseek.stats import bootstrap, interval_text, paired_difference
+    from plumeseek.stats import bootstrap, interval_text
 
     seeds = seeds_found(runs)
     if not seeds:
@@ -134,17 +141,7 @@ def table(runs: Path, episodes: int, episodes_80: int) -> str:
             played = {name: outcomes(name, name, world, count) for name in BASELINES}
             for seed, policy, _ in seeds:
                 played[f"seed{seed}"] = outcomes(str(policy), f"sizefree-seed{seed}", world, count)
-            reference = np.array(played[REFERENCE]["steps"])
-
-            def summary(name):
-                steps, successes = np.array(played[name]["steps"]), np.array(played[name]["successes"])
-                return {
-                    "success": float(successes.mean()),
-                    "steps": float(steps.mean()),
-                    "paired": paired_difference(steps, reference) if name != REFERENCE else None,
-                }
-
-            each = {name: summary(name) for name in played}
+            each = {name: summary(played[name], played[REFERENCE]) for name in played}
             learners = [each[f"seed{s}"] for s, _, _ in seeds]
             success = bootstrap([r["success"] for r in learners])
             steps = bootstrap([r["steps"] for r in learners])
