@@ -53,8 +53,15 @@ TRAIN = [
     "1",
     "--quiet",
 ]
-# The test table's worlds by cells a side; the 80 x 80 ones were never trained on.
-WORLDS = {10: ["all_random", "no_walls", "fixed_start"], 20: ["room"], 40: ["hall", "warehouse"], 80: ["hall@80", "warehouse@80"]}
+# The test table's worlds by their grid; the 80 x 80 ones and the ROS map were never trained on.
+ROOT = Path(__file__).resolve().parents[1]
+WORLDS = {
+    "10 x 10": ["all_random", "no_walls", "fixed_start"],
+    "20 x 20": ["room"],
+    "40 x 40": ["hall", "warehouse"],
+    "80 x 80": ["hall@80", "warehouse@80"],
+    "ROS map": ["examples/site.toml", "examples/site-fine.toml"],
+}
 BASELINES = ["space_aware_infotaxis", "infotaxis", "oracle"]
 REFERENCE = "space_aware_infotaxis"
 
@@ -75,13 +82,14 @@ def outcomes(policy: str, name: str, world: str, episodes: int) -> dict:
     """The test episodes of `world` played by `policy`: steps and successes per episode, kept in
     outcomes/ under `name` (a file is played again only for another episode count)."""
     from plumeseek.evaluation import evaluate
+    from plumeseek.worlds import load_world
 
-    path = HERE / "outcomes" / f"{name}--{world}.json"
+    path = HERE / "outcomes" / f"{name}--{Path(world).stem}.json"
     if path.exists():
         kept = json.loads(path.read_text())
         if kept["episodes"] == episodes:
             return kept
-    result = evaluate(policy, world, episodes=episodes, seed=0)
+    result = evaluate(policy, load_world(ROOT / world) if world.endswith(".toml") else world, episodes=episodes, seed=0)
     kept = {
         "policy": name,
         "world": world,
@@ -130,13 +138,13 @@ def table(runs: Path, episodes: int, episodes_80: int) -> str:
         f"95 % bootstrap interval; seed {chosen} has the best mean validation return. Paired: steps minus space-aware "
         "infotaxis's on the same episodes (mean, standard error).",
         "",
-        "| cells | world | learner success % | learner steps | paired vs SAI | "
+        "| grid | world | learner success % | learner steps | paired vs SAI | "
         f"seed {chosen}: success / steps / paired | SAI | infotaxis | oracle |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     record = {"seeds": [s for s, _, _ in seeds], "chosen": chosen, "worlds": {}}
-    for side, worlds in WORLDS.items():
-        count = episodes_80 if side == 80 else episodes
+    for grid, worlds in WORLDS.items():
+        count = episodes_80 if grid == "80 x 80" else episodes
         for world in worlds:
             played = {name: outcomes(name, name, world, count) for name in BASELINES}
             for seed, policy, _ in seeds:
@@ -152,12 +160,12 @@ def table(runs: Path, episodes: int, episodes_80: int) -> str:
                 return f"{100 * r['success']:.1f} / {r['steps']:.2f}"
 
             lines.append(
-                f"| {side} | {world} | {interval_text(success, 100)} | {interval_text(steps, digits=2)} | "
+                f"| {grid} | {world} | {interval_text(success, 100)} | {interval_text(steps, digits=2)} | "
                 f"{interval_text(paired, digits=2)} | {short(pick)} / {pick['paired']['mean']:+.2f} "
                 f"({pick['paired']['standard_error']:.2f}) | {short(each[REFERENCE])} | {short(each['infotaxis'])} "
                 f"(paired {each['infotaxis']['paired']['mean']:+.2f}) | {each['oracle']['steps']:.2f} |"
             )
-            record["worlds"][world] = {"cells": side, "episodes": count, "policies": each}
+            record["worlds"][world] = {"grid": grid, "episodes": count, "policies": each}
     HERE.mkdir(exist_ok=True)
     (HERE / "table.json").write_text(json.dumps(record, indent=1))
     text = "\n".join(lines) + "\n"

@@ -58,7 +58,13 @@ def test_the_example_worlds_load_and_run():
     assert walls[3, 1:6].all() and not walls[3, 0] and not walls[3, 6]  # the shelf line
     assert walls[5:, 4].all() and not walls[4, 4]  # the partition
     assert not walls[2].any()
-    for world in (room, site):
+    fine = load_world(EXAMPLES / "site-fine.toml")
+    fine_config = fine.env_config()
+    assert (fine_config.height, fine_config.width, fine_config.cell_m) == (16, 20, 0.5)
+    assert fine.map["cell_m"] == [0.5, 0.5]
+    # The same floor: a 1 m cell is a wall where any of its four 0.5 m cells is.
+    np.testing.assert_array_equal(fine_config.fixed_walls.reshape(8, 2, 10, 2).any(axis=(1, 3)), walls)
+    for world in (room, site, fine):
         assert evaluate("space_aware_infotaxis", world, episodes=50).success_rate > 0.9
 
 
