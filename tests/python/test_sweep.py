@@ -169,6 +169,17 @@ def test_trial_names_follow_the_settings_in_name_order(tmp_path):
     assert trials[0].train_config.threads == 1 and trials[0].run_dir == tmp_path / "trials" / trials[0].name
 
 
+def test_a_mixture_of_worlds_is_swept_as_one_setting(tmp_path):
+    size_free = {"observation": "belief", "view": "egocentric", "height": 10, "width": 10}
+    trials = build_grid(
+        ["all_random"], [0], {"mix": ["room+hall@60", "hall"]}, UPDATES, tmp_path, 1, {**TINY, **size_free}
+    )
+    assert [t.name for t in trials] == ["all_random-mix=room+hall_60-seed0", "all_random-mix=hall-seed0"]
+    assert trials[0].train_config.mix == ["room", "hall@60"] and trials[1].train_config.mix == ["hall"]
+    with pytest.raises(ValueError, match=r"trial all_random-mix=attic-seed0: world 'attic' must be a preset"):
+        build_grid(["all_random"], [0], {"mix": ["attic"]}, UPDATES, tmp_path, 1, {**TINY, **size_free})
+
+
 def test_a_trial_no_node_can_hold_is_refused():
     nodes = [{"Alive": True, "Resources": {"CPU": 2.0}}, {"Alive": False, "Resources": {"CPU": 64.0, "GPU": 8.0}}]
     check_fits(nodes, 2, 0)

@@ -71,7 +71,13 @@ def setting_types() -> dict:
 
 
 def setting_value(name: str, value, hint):
-    """`value` (a command-line string or a Python value) as field `name`'s type."""
+    """`value` (a command-line string or a Python value) as field `name`'s type; a list of
+    worlds (mix) as a tuple, written W1+W2 on the command line."""
+    if hint is list:
+        worlds = value.split("+") if isinstance(value, str) else value
+        if not (isinstance(worlds, (list, tuple)) and all(isinstance(w, str) and w for w in worlds)):
+            raise ValueError(f"setting {name} takes worlds W1+W2+..., got {value!r}")
+        return tuple(worlds)
     if hint not in (bool, int, float, str):
         raise ValueError(f"setting {name} (of type {hint}) cannot be swept")
     if isinstance(value, str) and hint is not str:
@@ -120,9 +126,12 @@ def check_overrides(overrides: dict) -> dict:
 
 def settings_text(settings: dict, separator: str = ", ") -> str:
     """name=value pairs, bools written as on the command line (true, false)."""
-    return separator.join(
-        f"{name}={str(value).lower() if isinstance(value, bool) else value}" for name, value in settings.items()
-    )
+    def text(value) -> str:
+        if isinstance(value, bool):
+            return str(value).lower()
+        return "+".join(value) if isinstance(value, (tuple, list)) else str(value)
+
+    return separator.join(f"{name}={text(value)}" for name, value in settings.items())
 
 
 def trial_name(config: str, settings: dict, seed: int) -> str:
@@ -165,6 +174,7 @@ def build_grid(configs, seeds, settings: dict, updates: int, out: Path, cpus_per
     for world, combination, seed in itertools.product(worlds, combinations, seeds):
         name = trial_name(world.name, combination, seed)
         chosen = {**world_settings(world), **fixed, **combination}
+        chosen = {key: list(value) if isinstance(value, tuple) else value for key, value in chosen.items()}
         try:
             train_config = recipe_config(
                 chosen.pop("recipe", "fast"), **chosen, seed=seed, updates=updates, threads=cpus_per_trial
