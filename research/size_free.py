@@ -4,6 +4,7 @@ and the hall and warehouse at 80 x 80.
 
     python research/size_free.py run --seed 0     # trains seed 0, or resumes it from its checkpoint
     python research/size_free.py table            # plays the test episodes, writes research/size-free/
+    python research/size_free.py ship             # exports the chosen seed to models/size_free/ with its card
 
 Runs live outside the work tree (--runs, default ~/plumeseek-runs/sizefree/seedS); `table` keeps
 every policy's per-episode outcomes in research/size-free/outcomes/, so a later seed plays only
@@ -23,7 +24,8 @@ import numpy as np
 HERE = Path(__file__).resolve().parent / "size-free"
 RUNS = Path.home() / "plumeseek-runs" / "sizefree"
 # The recipe: the anneal of the shipped all_random learner (teacher weight 10 -> 1 over updates
-# 3,000-9,000) on six worlds of 10 x 10 to 40 x 40, with 300 validation episodes per world.
+# 3,000-9,000) on six worlds of 10 x 10 to 40 x 40, with 300 validation episodes per world, to
+# 18,000 updates (three seeds side by side on the 2-core machine in about an hour and a half).
 MIX = ["no_walls", "fixed_start", "room", "hall", "warehouse"]
 TRAIN = [
     "train",
@@ -36,7 +38,7 @@ TRAIN = [
     "--view",
     "egocentric",
     "--updates",
-    "36000",
+    "18000",
     "--eval-updates",
     "3000",
     "--eval-episodes",
@@ -173,9 +175,44 @@ def table(runs: Path, episodes: int, episodes_80: int) -> str:
     return text
 
 
+def ship(runs: Path) -> Path:
+    """models/size_free/: the chosen seed's policy.onnx (checked against PyTorch on the way) and
+    report.md, its card: what it is, the command that trains it, and the test table."""
+    from plumeseek.cli import main
+
+    record = json.loads((HERE / "table.json").read_text())
+    folder = ROOT / "models" / "size_free"
+    folder.mkdir(parents=True, exist_ok=True)
+    run_dir = runs / f"seed{record['chosen']}"
+    if main(["export", str(run_dir), "-o", str(folder / "policy.onnx")]) != 0:
+        raise SystemExit("the export failed")
+    command = " ".join(["plumeseek", *TRAIN[:-1], "--seed", str(record["chosen"])])
+    card = [
+        "# Shipped policy: one size-free learner for every map (`size_free`)",
+        "",
+        "A belief learner that reads the robot-centred view of `plumeseek_runtime.egocentric` (`--view egocentric`),",
+        "so the one file runs on any grid of 8 to 83 cells a side, square or not, with any walls (`docs/deploy.md`,",
+        f'"One policy for every map"). Trained on {", ".join(["all_random", *MIX])} at once, greedy on its Q-values.',
+        f"Seed {record['chosen']} of seeds {', '.join(map(str, record['seeds']))}, chosen on the best mean validation return.",
+        "",
+        "Trained with (one thread; `python research/size_free.py run --seed S` runs or resumes it):",
+        "",
+        f"    {command}",
+        "",
+        "## Test episodes",
+        "",
+        (HERE / "table.md").read_text().rstrip(),
+        "",
+        "Regenerate the table with `python research/size_free.py table` (docs/results.md).",
+        "",
+    ]
+    (folder / "report.md").write_text("\n".join(card))
+    return folder
+
+
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("action", choices=("run", "table"))
+    parser.add_argument("action", choices=("run", "table", "ship"))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--runs", type=Path, default=RUNS)
     parser.add_argument("--episodes", type=int, default=1000, help="test episodes per world")
@@ -183,4 +220,7 @@ if __name__ == "__main__":
     args = parser.parse_args()
     if args.action == "run":
         sys.exit(run(args.seed, args.runs))
+    if args.action == "ship":
+        print(f"wrote {ship(args.runs)}")
+        sys.exit(0)
     print(table(args.runs, args.episodes, args.episodes_80))
