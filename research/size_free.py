@@ -25,7 +25,7 @@ HERE = Path(__file__).resolve().parent / "size-free"
 RUNS = Path.home() / "plumeseek-runs" / "sizefree"
 # The recipe: the anneal of the shipped all_random learner (teacher weight 10 -> 1 over updates
 # 3,000-9,000) on six worlds of 10 x 10 to 40 x 40, with 300 validation episodes per world, to
-# 18,000 updates (three seeds side by side on the 2-core machine in about an hour and a half).
+# 12,000 updates (three seeds side by side on the 2-core machine in about an hour).
 MIX = ["no_walls", "fixed_start", "room", "hall", "warehouse"]
 TRAIN = [
     "train",
@@ -38,7 +38,7 @@ TRAIN = [
     "--view",
     "egocentric",
     "--updates",
-    "18000",
+    "12000",
     "--eval-updates",
     "3000",
     "--eval-episodes",
@@ -81,16 +81,16 @@ def run(seed: int, runs: Path) -> int:
 
 
 def outcomes(policy: str, name: str, world: str, episodes: int) -> dict:
-    """The test episodes of `world` played by `policy`: steps and successes per episode, kept in
-    outcomes/ under `name` (a file is played again only for another episode count)."""
+    """The first `episodes` test episodes of `world` played by `policy`: steps and successes per
+    episode, kept in outcomes/ under `name` (played again only where it holds fewer episodes)."""
     from plumeseek.evaluation import evaluate
     from plumeseek.worlds import load_world
 
     path = HERE / "outcomes" / f"{name}--{Path(world).stem}.json"
     if path.exists():
         kept = json.loads(path.read_text())
-        if kept["episodes"] == episodes:
-            return kept
+        if kept["episodes"] >= episodes:  # the test episodes of a count are the first of a larger one
+            return {**kept, "episodes": episodes, "steps": kept["steps"][:episodes], "successes": kept["successes"][:episodes]}
     result = evaluate(policy, load_world(ROOT / world) if world.endswith(".toml") else world, episodes=episodes, seed=0)
     kept = {
         "policy": name,
@@ -216,7 +216,7 @@ if __name__ == "__main__":
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--runs", type=Path, default=RUNS)
     parser.add_argument("--episodes", type=int, default=1000, help="test episodes per world")
-    parser.add_argument("--episodes-80", type=int, default=1000, help="test episodes per 80 x 80 world")
+    parser.add_argument("--episodes-80", type=int, default=200, help="test episodes per 80 x 80 world")
     args = parser.parse_args()
     if args.action == "run":
         sys.exit(run(args.seed, args.runs))
