@@ -276,7 +276,7 @@ def test_numpy_integer_actions_are_accepted():
 def test_unknown_policy_and_config_names():
     with pytest.raises(ValueError, match="'nope'.*neither a baseline"):
         evaluate("nope", "all_random", episodes=5)
-    with pytest.raises(ValueError, match="unknown preset 'nowhere'"):
+    with pytest.raises(ValueError, match=r"world 'nowhere' must be a preset \(all_random, .*\), PRESET@N or PRESET@HxW"):
         evaluate("greedy", "nowhere", episodes=5)
     with pytest.raises(ValueError, match="got 42"):
         evaluate(42, "all_random", episodes=5)

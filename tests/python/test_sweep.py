@@ -171,9 +171,7 @@ def test_trial_names_follow_the_settings_in_name_order(tmp_path):
 
 def test_a_mixture_of_worlds_is_swept_as_one_setting(tmp_path):
     size_free = {"observation": "belief", "view": "egocentric", "height": 10, "width": 10}
-    trials = build_grid(
-        ["all_random"], [0], {"mix": ["room+hall@60", "hall"]}, UPDATES, tmp_path, 1, {**TINY, **size_free}
-    )
+    trials = build_grid(["all_random"], [0], {"mix": ["room+hall@60", "hall"]}, UPDATES, tmp_path, 1, {**TINY, **size_free})
     assert [t.name for t in trials] == ["all_random-mix=room+hall_60-seed0", "all_random-mix=hall-seed0"]
     assert trials[0].train_config.mix == ["room", "hall@60"] and trials[1].train_config.mix == ["hall"]
     with pytest.raises(ValueError, match=r"trial all_random-mix=attic-seed0: world 'attic' must be a preset"):

@@ -126,6 +126,7 @@ def check_overrides(overrides: dict) -> dict:
 
 def settings_text(settings: dict, separator: str = ", ") -> str:
     """name=value pairs, bools written as on the command line (true, false)."""
+
     def text(value) -> str:
         if isinstance(value, bool):
             return str(value).lower()
