@@ -85,6 +85,11 @@ class WorldMixture:
         tensors = [torch.from_numpy(np.ascontiguousarray(a)) for a in arrays]
         return tensors[0] if len(tensors) == 1 else tensors
 
+    @staticmethod
+    def split_state(saved) -> list[np.ndarray]:
+        """joined_state's tensor or list read back as one numpy array per world."""
+        return [tensor.numpy() for tensor in (saved if isinstance(saved, list) else [saved])]
+
 
 class RevisitRules:
     """The revisit rule of the training robots: one RevisitRule per world, since it counts
@@ -208,8 +213,8 @@ class EpisodesInProgress:
                     teacher.policies[i].act(env)
                 env.step(int(self.actions[i, t]))
         envs.resume(started)
-        current = saved["current_obs"] if isinstance(saved["current_obs"], list) else [saved["current_obs"]]
-        if not all(np.array_equal(np.asarray(obs), kept.numpy()) for obs, kept in zip(envs.obs, current)):
+        current = envs.split_state(saved["current_obs"])
+        if not all(np.array_equal(np.asarray(obs), kept) for obs, kept in zip(envs.obs, current)):
             raise ValueError(
                 "the checkpoint's episodes in progress do not replay to the saved observations "
                 "(was it written by another version of the simulator?)"

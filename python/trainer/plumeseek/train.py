@@ -684,7 +684,7 @@ class Training:
         loop = state["loop"]
         self.update_debt, self.recent_loss, self.recent_success = loop["update_debt"], loop["recent_loss"], loop["recent_success"]
         visits = loop.get("visits")  # older checkpoints: greedy, no counts
-        self.revisits.load(None if visits is None else [t.numpy() for t in (visits if isinstance(visits, list) else [visits])])
+        self.revisits.load(None if visits is None else self.envs.split_state(visits))
 
     def checkpoint(self) -> None:
         """The metrics so far, and the state to resume from."""
