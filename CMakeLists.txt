@@ -37,6 +37,7 @@ add_library(plume
   cpp/plume/src/config.cpp
   cpp/plume/src/grid.cpp
   cpp/plume/src/plume_model.cpp
+  cpp/plume/src/puff_plume.cpp
   cpp/plume/src/env.cpp
   cpp/plume/src/vec_env.cpp
   cpp/plume/src/belief.cpp

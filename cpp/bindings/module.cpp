@@ -32,6 +32,8 @@ const std::map<std::string, TrajectoryEncoding> kTrajectories = {{"paper", Traje
                                                                  {"visits", TrajectoryEncoding::kVisits}};
 const std::map<std::string, Observation> kObservations = {
     {"paper", Observation::kPaper}, {"belief", Observation::kBelief}, {"belief_distance", Observation::kBeliefDistance}};
+const std::map<std::string, PlumeKind> kPlumes = {
+    {"model", PlumeKind::kModel}, {"puff", PlumeKind::kPuff}, {"movie", PlumeKind::kMovie}};
 const std::map<std::string, StartMode> kStartModes = {{"random", StartMode::kRandom}, {"fixed", StartMode::kFixed}};
 const std::map<std::string, SourceMode> kSourceModes = {{"random", SourceMode::kRandom}, {"fixed", SourceMode::kFixed}};
 const std::map<std::string, SeedStream> kStreams = {
@@ -114,6 +116,20 @@ const std::vector<FieldBinding> kFields = {
     PLUME_FIELD(a_c, double),
     PLUME_FIELD(a_r, double),
     PLUME_FIELD(a_s, double),
+    PLUME_ENUM_FIELD(plume, kPlumes),
+    PLUME_FIELD(step_s, double),
+    PLUME_FIELD(puff_substeps, int),
+    PLUME_FIELD(wind_speed_mps, double),
+    PLUME_FIELD(wind_node_m, double),
+    PLUME_FIELD(wind_diffusivity, double),
+    PLUME_FIELD(wind_meander_gain, double),
+    PLUME_FIELD(wind_meander_damping, double),
+    PLUME_FIELD(wind_meander_bandwidth, double),
+    PLUME_FIELD(puff_release_rate, double),
+    PLUME_FIELD(puff_amount, double),
+    PLUME_FIELD(puff_radius_m, double),
+    PLUME_FIELD(puff_spread_rate, double),
+    PLUME_FIELD(puff_diffusion, double),
     PLUME_ENUM_FIELD(wall_mode, kWallModes),
     PLUME_FIELD(wall_segments_min, int),
     PLUME_FIELD(wall_segments_max, int),
@@ -171,12 +187,13 @@ py::dict to_dict(const EnvConfig& c) {
   return d;
 }
 
-EnvConfig from_kwargs(const py::dict& kwargs) {
+EnvConfig from_kwargs(const py::dict& kwargs, std::shared_ptr<const Movie> movie = nullptr) {
   EnvConfig config;
   for (const auto& [key, value] : kwargs) {
     if (value.is_none() && key.cast<std::string>() == "fixed_walls") continue;
     set_field(config, key.cast<std::string>(), value);
   }
+  config.movie = std::move(movie);
   config.validate();
   return config;
 }
@@ -252,6 +269,31 @@ Cell checked_cell(const WallMap& walls, const char* name, int row, int col) {
 }
 
 py::tuple cell_tuple(Cell c) { return py::make_tuple(c.row, c.col); }
+
+using DoubleArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+std::shared_ptr<const Movie> movie_of(const DoubleArray& concentration, const DoubleArray& wind_angle) {
+  if (concentration.ndim() != 3)
+    throw std::invalid_argument("movie: the concentration must be an array of (time, y, x), got " +
+                                std::to_string(concentration.ndim()) + " dimensions");
+  if (wind_angle.ndim() != 1 && wind_angle.ndim() != 3)
+    throw std::invalid_argument("movie: the wind angle must be an array of (time,) or (time, y, x), got " +
+                                std::to_string(wind_angle.ndim()) + " dimensions");
+  const auto frames = concentration.shape(0), height = concentration.shape(1), width = concentration.shape(2);
+  if (wind_angle.shape(0) != frames ||
+      (wind_angle.ndim() == 3 && (wind_angle.shape(1) != height || wind_angle.shape(2) != width)))
+    throw std::invalid_argument("movie: the wind angle's shape must be the concentration's (time, y, x) or (time,)");
+  std::vector<double> values(concentration.data(), concentration.data() + concentration.size());
+  std::vector<double> angles(wind_angle.data(), wind_angle.data() + wind_angle.size());
+  return std::make_shared<const Movie>(static_cast<int>(frames), static_cast<int>(height), static_cast<int>(width),
+                                       std::move(values), std::move(angles));
+}
+
+py::array_t<double> movie_array(const std::vector<double>& values, std::vector<py::ssize_t> shape) {
+  py::array_t<double> out(shape);
+  std::copy(values.begin(), values.end(), out.mutable_data());
+  return out;
+}
 
 // Seeds and indices arrive as Python ints: refuse negatives, floats and bools by name.
 std::uint64_t to_u64(const py::handle& value, const char* name) {
@@ -346,6 +388,38 @@ PYBIND11_MODULE(_core, m) {
   m.attr("MAX_CELL_M") = kMaxCellM;
   m.attr("RANDOMIZABLE_FIELDS") = py::tuple(py::cast(Randomization::field_names()));
 
+  py::class_<Movie, std::shared_ptr<Movie>>(m, "Movie",
+                                            "A recorded plume on a world's grid, one frame per step (plumeseek.movies).")
+      .def(py::init([](const DoubleArray& concentration, const DoubleArray& wind_angle) {
+             return std::const_pointer_cast<Movie>(movie_of(concentration, wind_angle));
+           }),
+           py::arg("concentration"), py::arg("wind_angle"),
+           "concentration: (time, y, x), finite and >= 0; wind_angle: radians, (time,) or (time, y, x).")
+      .def_property_readonly("frames", &Movie::frames)
+      .def_property_readonly("height", &Movie::height)
+      .def_property_readonly("width", &Movie::width)
+      .def_property_readonly("peak", &Movie::peak)
+      .def_property_readonly("concentration",
+                             [](const Movie& movie) {
+                               return movie_array(movie.concentration(), {movie.frames(), movie.height(), movie.width()});
+                             })
+      .def_property_readonly("wind_angle",
+                             [](const Movie& movie) {
+                               if (movie.wind_per_cell())
+                                 return movie_array(movie.wind_angle(), {movie.frames(), movie.height(), movie.width()});
+                               return movie_array(movie.wind_angle(), {movie.frames()});
+                             })
+      .def(py::pickle(
+          [](const Movie& movie) {
+            return py::make_tuple(movie_array(movie.concentration(), {movie.frames(), movie.height(), movie.width()}),
+                                  movie.wind_per_cell()
+                                      ? movie_array(movie.wind_angle(), {movie.frames(), movie.height(), movie.width()})
+                                      : movie_array(movie.wind_angle(), {movie.frames()}));
+          },
+          [](const py::tuple& state) {
+            return std::const_pointer_cast<Movie>(movie_of(state[0].cast<DoubleArray>(), state[1].cast<DoubleArray>()));
+          }));
+
   py::class_<EnvConfig> config(m, "EnvConfig");
   config.def(py::init([](const py::kwargs& kwargs) { return from_kwargs(kwargs); }))
       .def_static("preset", &EnvConfig::preset, py::arg("name"))
@@ -367,7 +441,7 @@ PYBIND11_MODULE(_core, m) {
       .def("__copy__", [](const EnvConfig& c) { return c; })
       .def("__deepcopy__", [](const EnvConfig& c, const py::dict&) { return c; })
       .def(
-          "__eq__", [](const EnvConfig& a, const EnvConfig& b) { return to_dict(a).equal(to_dict(b)); },
+          "__eq__", [](const EnvConfig& a, const EnvConfig& b) { return a.movie == b.movie && to_dict(a).equal(to_dict(b)); },
           py::is_operator())  // NotImplemented, so == with another type is False, not TypeError
       .def("__repr__",
            [](const EnvConfig& c) {
@@ -380,7 +454,17 @@ PYBIND11_MODULE(_core, m) {
              }
              return out + ")";
            })
-      .def(py::pickle([](const EnvConfig& c) { return to_dict(c); }, [](const py::dict& d) { return from_kwargs(d); }))
+      .def(py::pickle(
+          [](const EnvConfig& c) {
+            return py::make_tuple(to_dict(c), c.movie ? py::cast(std::const_pointer_cast<Movie>(c.movie)) : py::none());
+          },
+          [](const py::tuple& state) {
+            return from_kwargs(state[0].cast<py::dict>(), state[1].is_none() ? nullptr : state[1].cast<std::shared_ptr<Movie>>());
+          }))
+      .def_property(
+          "movie", [](const EnvConfig& c) { return std::const_pointer_cast<Movie>(c.movie); },
+          [](EnvConfig& c, const std::shared_ptr<Movie>& movie) { c.movie = movie; },
+          "The recorded plume of plume = 'movie' (a Movie on this grid), or None; not in to_dict.")
       .def_property_readonly(
           "perturbed", &EnvConfig::perturbed,
           "Whether the world differs from the plume model the searchers reason with (a wind or sensor perturbation).")
@@ -441,7 +525,13 @@ PYBIND11_MODULE(_core, m) {
             return env.expected_reading({row, col});
           },
           py::arg("row"), py::arg("col"))
-      .def("expected_reading_field", &Env::expected_reading_field);
+      .def("expected_reading_field", &Env::expected_reading_field)
+      .def_property_readonly("movie_frame", &Env::movie_frame, "The movie frame of this step (plume = 'movie').")
+      .def(
+          "record_movie", [](const Env& env, int frames) { return std::make_shared<Movie>(env.record_movie(frames)); },
+          py::arg("frames"),
+          "This episode's puff plume from its first reading, one frame per step with the wind at every cell: played as "
+          "a movie world (source fixed at env.source), it gives this episode's readings.");
 
   py::class_<VecEnv>(m, "VecEnv")
       .def(py::init([](const EnvConfig& config, int num_envs, const py::handle& seed_in, const std::string& stream,

@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "plume/grid.hpp"
+#include "plume/puff_plume.hpp"
 
 namespace plume {
 namespace {
@@ -114,7 +115,111 @@ void validate_fixed_walls(const EnvConfig& c) {
   fail("fixed_walls", "this map", "must leave two connected free cells at distance >= min_start_distance");
 }
 
+// The puff plume's fields, and the limits its integration needs to stay stable and exact.
+void validate_puff(const EnvConfig& c) {
+  if (c.puff_substeps < 1 || c.puff_substeps > 10000) fail("puff_substeps", c.puff_substeps, "must be in 1..10000");
+  require_positive("wind_speed_mps", c.wind_speed_mps);
+  require_positive("wind_node_m", c.wind_node_m);
+  require_non_negative("wind_diffusivity", c.wind_diffusivity);
+  require_non_negative("wind_meander_gain", c.wind_meander_gain);
+  require_positive("wind_meander_damping", c.wind_meander_damping);
+  require_positive("wind_meander_bandwidth", c.wind_meander_bandwidth);
+  require_positive("puff_release_rate", c.puff_release_rate);
+  require_positive("puff_amount", c.puff_amount);
+  require_positive("puff_radius_m", c.puff_radius_m);
+  require_non_negative("puff_spread_rate", c.puff_spread_rate);
+  require_non_negative("puff_diffusion", c.puff_diffusion);
+  if (c.wind_drift_deg != 0.0)
+    fail("wind_drift_deg", c.wind_drift_deg, "must be 0 with plume = puff (the puff plume's wind meanders by itself)");
+  const double dt = c.step_s / c.puff_substeps;
+  // The corners' noise is stationary with standard deviation gain sqrt(bandwidth / (4 damping)):
+  // three of them above the mean bounds the wind a sub-step meets, all but rarely.
+  const double fastest =
+      c.wind_speed_mps + 3.0 * c.wind_meander_gain * std::sqrt(c.wind_meander_bandwidth / (4.0 * c.wind_meander_damping));
+  const double move = fastest * dt + 3.0 * c.puff_diffusion * std::sqrt(dt);
+  if (!(move <= c.cell_m)) {
+    std::ostringstream rule;
+    rule.precision(6);
+    rule << "must split step_s = " << c.step_s << " s so that a puff moves at most a cell (" << c.cell_m
+         << " m) per sub-step: the wind's mean plus 3 sigma of its meander (" << fastest << " m/s) and 3 sigma of the"
+         << " centre-line diffusion move it " << move << " m in " << dt << " s";
+    fail("puff_substeps", c.puff_substeps, rule.str());
+  }
+  if (!(fastest * dt <= c.wind_node_m))
+    fail("wind_node_m", c.wind_node_m, "must be at least the wind's move per sub-step (the field's advection is unstable)");
+  if (!(c.wind_diffusivity * dt / (c.wind_node_m * c.wind_node_m) <= 0.5)) {
+    std::ostringstream rule;
+    rule.precision(6);
+    rule << "must keep wind_diffusivity x sub-step / wind_node_m^2 <= 0.5 for the wind field to stay stable (sub-step " << dt
+         << " s, wind_node_m " << c.wind_node_m << " m)";
+    fail("wind_diffusivity", c.wind_diffusivity, rule.str());
+  }
+  const double extent = std::max(c.height, c.width) * c.cell_m;
+  if (!(extent / c.wind_node_m <= 1024.0)) fail("wind_node_m", c.wind_node_m, "must leave at most 1024 wind nodes per side");
+  // Every puff at its peak on one cell would still give a Poisson mean within the contract.
+  const double puff_peak = c.puff_amount / (std::pow(2.0 * 3.141592653589793, 1.5) * std::pow(c.puff_radius_m, 3));
+  if (!(kMaxPuffs * puff_peak * c.sensor_gain + c.sensor_background <= kMaxExpectedReading)) {
+    std::ostringstream rule;
+    rule.precision(6);
+    rule << "must keep " << kMaxPuffs << " puffs at their peak, amount / ((2 pi)^1.5 r^3) x sensor_gain + background, at"
+         << " most " << kMaxExpectedReading << " (one puff peaks at " << puff_peak << " with puff_radius_m " << c.puff_radius_m
+         << ")";
+    fail("puff_amount", c.puff_amount, rule.str());
+  }
+}
+
+void validate_movie(const EnvConfig& c) {
+  if (!c.movie) fail("movie", "none", "must be given with plume = movie (a world file's movie = FILE, or plumeseek.load_movie)");
+  const Movie& m = *c.movie;
+  if (m.height() != c.height || m.width() != c.width) {
+    std::ostringstream shape;
+    shape << m.height() << " x " << m.width();
+    fail("movie", shape.str(), "must be on the world's grid of " + std::to_string(c.height) + " x " + std::to_string(c.width));
+  }
+  if (static_cast<long long>(m.frames()) < static_cast<long long>(c.episode_length) + 1)
+    fail("movie", std::to_string(m.frames()) + " frames",
+         "must hold at least episode_length + 1 = " + std::to_string(static_cast<long long>(c.episode_length) + 1) +
+             " frames, one per step and one at the start");
+  if (c.source_mode != SourceMode::kFixed)
+    fail("source_mode", "random", "must be fixed with plume = movie: the movie's source is the episode's");
+  if (!(m.peak() * c.sensor_gain + c.sensor_background <= kMaxExpectedReading))
+    fail("sensor_gain", c.sensor_gain, "must keep the movie's peak x sensor_gain + background at most 1000000");
+}
+
 }  // namespace
+
+Movie::Movie(int frames, int height, int width, std::vector<double> concentration, std::vector<double> wind_angle)
+    : frames_(frames),
+      height_(height),
+      width_(width),
+      concentration_(std::move(concentration)),
+      wind_angle_(std::move(wind_angle)) {
+  if (frames < 1) throw std::invalid_argument("movie: must hold at least one frame, got " + std::to_string(frames));
+  if (height < kMinGridSize || height > kMaxGridSize || width < kMinGridSize || width > kMaxGridSize)
+    throw std::invalid_argument("movie: frames must be " + std::to_string(kMinGridSize) + ".." + std::to_string(kMaxGridSize) +
+                                " cells on each side, got " + std::to_string(height) + " x " + std::to_string(width));
+  const std::size_t cells = static_cast<std::size_t>(frames) * static_cast<std::size_t>(height) * static_cast<std::size_t>(width);
+  if (concentration_.size() != cells)
+    throw std::invalid_argument("movie: the concentration must hold frames x height x width = " + std::to_string(cells) +
+                                " values, got " + std::to_string(concentration_.size()));
+  if (wind_angle_.size() != static_cast<std::size_t>(frames) && wind_angle_.size() != cells)
+    throw std::invalid_argument("movie: the wind must hold one angle per frame (" + std::to_string(frames) +
+                                ") or per frame and cell (" + std::to_string(cells) + "), got " +
+                                std::to_string(wind_angle_.size()));
+  for (std::size_t i = 0; i < cells; ++i) {
+    const double value = concentration_[i];
+    if (!(std::isfinite(value) && value >= 0.0)) {
+      std::ostringstream message;
+      message.precision(17);
+      message << "movie: every concentration must be finite and >= 0, got " << value << " at frame "
+              << i / (static_cast<std::size_t>(height) * width) << ", row " << (i / width) % height << ", column " << i % width;
+      throw std::invalid_argument(message.str());
+    }
+    peak_ = std::max(peak_, value);
+  }
+  for (const double angle : wind_angle_)
+    if (!std::isfinite(angle)) throw std::invalid_argument("movie: every wind angle must be finite");
+}
 
 void EnvConfig::validate() const {
   require_range("height", height, kMinGridSize, kMaxGridSize);
@@ -136,6 +241,8 @@ void EnvConfig::validate() const {
     rule << "must keep the peak expected reading a_s (1 + 1 / a_r) at most " << kMaxExpectedReading << " (a_r = " << a_r << ")";
     fail("a_s", a_s, rule.str());
   }
+  if (plume != PlumeKind::kModel) require_positive("step_s", step_s);
+  if (plume == PlumeKind::kPuff) validate_puff(*this);
   require_finite("wind_offset_deg", wind_offset_deg);
   require_non_negative("wind_noise_deg", wind_noise_deg);
   require_non_negative("wind_drift_deg", wind_drift_deg);
@@ -185,6 +292,7 @@ void EnvConfig::validate() const {
       fail("wall_length_max", wall_length_max, "must be >= wall_length_min (" + std::to_string(wall_length_min) + ")");
   }
   if (wall_mode == WallMode::kFixed) validate_fixed_walls(*this);
+  if (plume == PlumeKind::kMovie) validate_movie(*this);
 }
 
 const std::vector<std::string>& EnvConfig::paper_preset_names() {

@@ -15,6 +15,7 @@ constexpr double kTwoPi = 6.283185307179586476925286766559;
 constexpr std::uint64_t kLayoutStream = 0x6c61796f75745f5fULL;
 constexpr std::uint64_t kReadingStream = 0x72656164696e6773ULL;
 constexpr std::uint64_t kPerturbStream = 0x7065727475726221ULL;
+constexpr std::uint64_t kPuffStream = 0x7075666670756666ULL;
 constexpr double kRadiansPerDegree = kTwoPi / 360.0;
 
 double wrapped_angle(double angle) {
@@ -72,6 +73,7 @@ Env::Env(const EnvConfig& config, float* obs, const std::optional<EnvConfig>& mo
       cells_(config.cells()),
       walls_(WallMap::Zero(config.height, config.width)),
       plume_(params_, config.height, config.width),
+      puff_(config.plume == PlumeKind::kPuff ? PuffPlume(config) : PuffPlume()),
       visits_(static_cast<std::size_t>(config.cells()), 0),
       bfs_seen_(static_cast<std::size_t>(config.cells()), 0) {
   if (obs == nullptr) {
@@ -209,6 +211,13 @@ void Env::reset(std::uint64_t episode_seed) {
   }
   Rng layout_rng(splitmix64(episode_seed ^ kLayoutStream));
   draw_layout(layout_rng);
+  if (config_.plume == PlumeKind::kPuff) {
+    puff_.reset(&walls_, has_walls_, source_, wind_angle_, splitmix64(episode_seed ^ kPuffStream));
+  } else if (config_.plume == PlumeKind::kMovie) {
+    // The seed picks where in the movie the episode starts; the wind is the movie's.
+    movie_frame_ = layout_rng.between(0, config_.movie->frames() - config_.episode_length - 1);
+    wind_angle_ = wrapped_angle(config_.movie->wind_at(movie_frame_, source_.row, source_.col));
+  }
   reading_rng_.reseed(splitmix64(episode_seed ^ kReadingStream));
   episode_seed_ = episode_seed;
   plume_.set_episode(&walls_, has_walls_, source_, wind_angle_);
@@ -241,17 +250,41 @@ void Env::reset(std::uint64_t episode_seed) {
   observe_current_cell();
 }
 
+double Env::reading_mean(Cell c) {
+  switch (config_.plume) {
+    case PlumeKind::kPuff:
+      return puff_.concentration(c);
+    case PlumeKind::kMovie:
+      return config_.movie->at(movie_frame_, c.row, c.col);
+    default:
+      return plume_.at(c);
+  }
+}
+
+double Env::true_wind_at(Cell c) const {
+  switch (config_.plume) {
+    case PlumeKind::kPuff:
+      return puff_.wind_angle_at(c);
+    case PlumeKind::kMovie:
+      return wrapped_angle(config_.movie->wind_at(movie_frame_, c.row, c.col));
+    default:
+      return wind_angle_;
+  }
+}
+
 void Env::observe_current_cell() {
   const int i = position_.row * config_.width + position_.col;
-  float wind = wind_turns_;
+  const double lambda = reading_mean(position_);
+  const double true_wind = true_wind_at(position_);
+  float wind = config_.plume == PlumeKind::kModel ? wind_turns_ : turns_of(true_wind);
   if (!config_.perturbed()) {
-    last_reading_ = reading_rng_.poisson(plume_.at(position_));
-    measured_wind_angle_ = wind_angle_;
+    last_reading_ = reading_rng_.poisson(lambda);
+    measured_wind_angle_ = true_wind;
   } else {
     // Drawn whatever the dropout, so a dropout does not shift the readings that follow.
-    last_reading_ = reading_rng_.poisson(config_.sensor_gain * plume_.at(position_) + config_.sensor_background);
+    last_reading_ = reading_rng_.poisson(config_.sensor_gain * lambda + config_.sensor_background);
     if (config_.sensor_dropout > 0.0 && perturb_rng_.uniform() < config_.sensor_dropout) last_reading_ = 0;
-    double measured = wind_angle_ + config_.wind_offset_deg * kRadiansPerDegree;
+    double measured = true_wind + config_.wind_offset_deg * kRadiansPerDegree;
     if (config_.wind_noise_deg > 0.0) measured += config_.wind_noise_deg * kRadiansPerDegree * perturb_rng_.normal();
     measured_wind_angle_ = wrapped_angle(measured);
     wind = turns_of(measured_wind_angle_);
@@ -282,6 +315,9 @@ StepResult Env::step(int action) {
   if (done_) throw std::logic_error("step() after the episode ended: call reset() first");
   ++steps_;
   StepResult result;
+  // Time runs on whatever the robot does.
+  if (config_.plume == PlumeKind::kPuff) puff_.advance_step();
+  if (config_.plume == PlumeKind::kMovie) ++movie_frame_;
   if (config_.wind_drift_deg > 0.0) {  // the true wind turns: the plume follows it
     wind_angle_ = wrapped_angle(wind_angle_ + config_.wind_drift_deg * kRadiansPerDegree * perturb_rng_.normal());
     wind_turns_ = turns_of(wind_angle_);
@@ -325,17 +361,48 @@ int Env::source_distance() {
   return source_distances_[static_cast<std::size_t>(position_.row * config_.width + position_.col)];
 }
 
+Movie Env::record_movie(int frames) const {
+  if (config_.plume != PlumeKind::kPuff) throw std::logic_error("record_movie: the world's plume is not a puff plume");
+  if (!started_) throw std::logic_error("record_movie() before reset()");
+  if (frames < 1) throw std::invalid_argument("record_movie: frames must be >= 1, got " + std::to_string(frames));
+  PuffPlume plume(config_);
+  plume.reset(&walls_, has_walls_, source_, wind_angle_, splitmix64(episode_seed_ ^ kPuffStream));
+  const std::size_t cells = static_cast<std::size_t>(cells_);
+  std::vector<double> concentration(static_cast<std::size_t>(frames) * cells), wind(concentration.size());
+  for (int frame = 0; frame < frames; ++frame) {
+    const Field field = plume.concentration_field();
+    for (int i = 0; i < cells_; ++i) {
+      concentration[frame * cells + i] = field.data()[i];
+      wind[frame * cells + i] = plume.wind_angle_at({i / config_.width, i % config_.width});
+    }
+    plume.advance_step();
+  }
+  return Movie(frames, config_.height, config_.width, std::move(concentration), std::move(wind));
+}
+
 double Env::expected_reading(Cell c) {
   if (!started_) throw std::logic_error("expected_reading() before reset()");
   if (!in_bounds(walls_, c))
     throw std::invalid_argument("cell (" + std::to_string(c.row) + ", " + std::to_string(c.col) + ") is off the " +
                                 std::to_string(config_.height) + " x " + std::to_string(config_.width) + " grid");
-  return plume_.at(c);
+  if (config_.plume != PlumeKind::kModel && walls_(c.row, c.col) != 0) return 0.0;
+  return reading_mean(c);
 }
 
 Field Env::expected_reading_field() {
   if (!started_) throw std::logic_error("expected_reading_field() before reset()");
-  return plume_.field();
+  switch (config_.plume) {
+    case PlumeKind::kPuff:
+      return puff_.concentration_field();
+    case PlumeKind::kMovie: {
+      Field out(config_.height, config_.width);
+      for (int r = 0; r < config_.height; ++r)
+        for (int c = 0; c < config_.width; ++c) out(r, c) = walls_(r, c) != 0 ? 0.0 : config_.movie->at(movie_frame_, r, c);
+      return out;
+    }
+    default:
+      return plume_.field();
+  }
 }
 
 }  // namespace plume

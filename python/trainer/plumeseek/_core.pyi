@@ -18,6 +18,7 @@ __all__: list[str] = [
     "MAX_GRID_SIZE",
     "MAX_STREAM_SEED",
     "MIN_GRID_SIZE",
+    "Movie",
     "NUM_ACTIONS",
     "OBSERVATIONS",
     "PRESETS",
@@ -70,15 +71,29 @@ class EnvConfig:
     success_distance: int
     trajectory: str
     observation: str
+    plume: str
+    puff_amount: float
+    puff_diffusion: float
+    puff_radius_m: float
+    puff_release_rate: float
+    puff_spread_rate: float
+    puff_substeps: int
+    step_s: float
     wall_length_max: int
     wall_length_min: int
     wall_mode: str
     wall_segments_max: int
     wall_segments_min: int
     width: int
+    wind_diffusivity: float
     wind_drift_deg: float
+    wind_meander_bandwidth: float
+    wind_meander_damping: float
+    wind_meander_gain: float
+    wind_node_m: float
     wind_noise_deg: float
     wind_offset_deg: float
+    wind_speed_mps: float
     @staticmethod
     def from_dict(arg0: dict) -> EnvConfig: ...
     def at_size(
@@ -97,10 +112,10 @@ class EnvConfig:
     def __copy__(self) -> EnvConfig: ...
     def __deepcopy__(self, arg0: dict) -> EnvConfig: ...
     def __eq__(self, arg0: EnvConfig) -> bool: ...
-    def __getstate__(self) -> dict: ...
+    def __getstate__(self) -> tuple: ...
     def __init__(self, **kwargs) -> None: ...
     def __repr__(self) -> str: ...
-    def __setstate__(self, arg0: dict) -> None: ...
+    def __setstate__(self, arg0: tuple) -> None: ...
     def replace(self, **kwargs) -> EnvConfig: ...
     def to_dict(self) -> dict: ...
     def validate(self) -> None: ...
@@ -110,12 +125,42 @@ class EnvConfig:
         Observation channels: 4, 5 with observation='belief', 6 with 'belief_distance'.
         """
     @property
+    def movie(self) -> Movie | None:
+        """
+        The recorded plume of plume = 'movie' (a Movie on this grid), or None; not in to_dict.
+        """
+    @movie.setter
+    def movie(self, arg1: Movie | None) -> None: ...
+    @property
     def obs_shape(self) -> tuple[int, int, int]: ...
     @property
     def perturbed(self) -> bool:
         """
         Whether the world differs from the plume model the searchers reason with (a wind or sensor perturbation).
         """
+
+class Movie:
+    """
+    A recorded plume on a world's grid, one frame per step (plumeseek.movies).
+    """
+    def __init__(self, concentration: numpy.typing.ArrayLike, wind_angle: numpy.typing.ArrayLike) -> None:
+        """
+        concentration: (time, y, x), finite and >= 0; wind_angle: radians, (time,) or (time, y, x).
+        """
+    def __getstate__(self) -> tuple: ...
+    def __setstate__(self, arg0: tuple) -> None: ...
+    @property
+    def concentration(self) -> numpy.typing.NDArray[numpy.float64]: ...
+    @property
+    def frames(self) -> int: ...
+    @property
+    def height(self) -> int: ...
+    @property
+    def peak(self) -> float: ...
+    @property
+    def width(self) -> int: ...
+    @property
+    def wind_angle(self) -> numpy.typing.NDArray[numpy.float64]: ...
 
 class Env:
     def __init__(
@@ -131,6 +176,10 @@ class Env:
         self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex
     ) -> float: ...
     def expected_reading_field(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]: ...
+    def record_movie(self, frames: typing.SupportsInt | typing.SupportsIndex) -> Movie:
+        """
+        This episode's puff plume from its first reading, one frame per step with the wind at every cell: played as a movie world (source fixed at env.source), it gives this episode's readings.
+        """
     def reset(self, episode_seed: typing.Any) -> None: ...
     def source_distance(self) -> int:
         """
@@ -163,6 +212,11 @@ class Env:
     def steps(self) -> int: ...
     @property
     def walls(self) -> numpy.typing.NDArray[numpy.bool]: ...
+    @property
+    def movie_frame(self) -> int:
+        """
+        The movie frame of this step (plume = 'movie').
+        """
     @property
     def measured_wind_angle(self) -> float:
         """

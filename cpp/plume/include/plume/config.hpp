@@ -4,6 +4,7 @@
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -26,6 +27,9 @@ enum class TrajectoryEncoding { kPaper, kVisits };
 // over source cells from its own readings (plume/belief.hpp), which the belief learner reads; or
 // those five and a sixth, the posterior's expected walking distance to the source from each cell.
 enum class Observation { kPaper, kBelief, kBeliefDistance };
+// Where the readings come from: the paper's time-averaged plume (Eq. 4-7); a puff plume simulated
+// per episode (plume/puff_plume.hpp); or a recorded concentration movie.
+enum class PlumeKind { kModel, kPuff, kMovie };
 
 constexpr int kMinGridSize = 3;
 // The largest expected reading a config may give, a_s (1 + 1 / a_r) at the source: far above any
@@ -51,6 +55,39 @@ constexpr std::array<const char*, kBeliefDistanceChannels> kChannelNames = {"tra
 constexpr float kCurrentCell = 1.0f;
 constexpr float kVisitedCell = 0.5f;
 
+// A recorded plume, already on a world's grid at one frame per step: the concentration in each
+// frame, and the direction the wind blows (radians, plume_model.hpp's convention), either one per
+// frame or one per frame and cell.
+class PLUME_API Movie {
+ public:
+  // concentration: frames x height x width, row-major; wind_angle: frames, or frames x height x
+  // width. Throws std::invalid_argument naming what is wrong: the shapes, a concentration that is
+  // NaN, infinite or negative, a wind angle that is not finite.
+  Movie(int frames, int height, int width, std::vector<double> concentration, std::vector<double> wind_angle);
+
+  int frames() const { return frames_; }
+  int height() const { return height_; }
+  int width() const { return width_; }
+  double peak() const { return peak_; }  // the largest concentration in any frame
+  bool wind_per_cell() const { return wind_angle_.size() != static_cast<std::size_t>(frames_); }
+  const std::vector<double>& concentration() const { return concentration_; }
+  const std::vector<double>& wind_angle() const { return wind_angle_; }
+  double at(int frame, int row, int col) const { return concentration_[index(frame, row, col)]; }
+  double wind_at(int frame, int row, int col) const {
+    return wind_per_cell() ? wind_angle_[index(frame, row, col)] : wind_angle_[static_cast<std::size_t>(frame)];
+  }
+
+ private:
+  std::size_t index(int frame, int row, int col) const {
+    return (static_cast<std::size_t>(frame) * static_cast<std::size_t>(height_) + static_cast<std::size_t>(row)) *
+               static_cast<std::size_t>(width_) +
+           static_cast<std::size_t>(col);
+  }
+  int frames_, height_, width_;
+  std::vector<double> concentration_, wind_angle_;
+  double peak_ = 0.0;
+};
+
 struct PLUME_API EnvConfig {
   int height = 10;
   int width = 10;
@@ -66,6 +103,27 @@ struct PLUME_API EnvConfig {
   double a_c = 0.01;  // decay along the wind: r_x = 1 - a_c x^2 (the plume ends a_c^(-1/2) m downwind)
   double a_r = 1.5;   // random-walk (molecular) term: r_m = 1 / (a_r (x^2 + y^2 + 1))
   double a_s = 1.0;   // release rate
+
+  // Where the readings come from. The model-based searchers and the belief channel always reason
+  // with Eq. 4-7 and the fields above, whatever the world's plume is.
+  PlumeKind plume = PlumeKind::kModel;
+  double step_s = 1.0;  // seconds per step: how far the puff plume advances, or one movie frame
+  // The puff plume (plume = kPuff), in metres and seconds; the defaults' choice: docs/worlds.md.
+  int puff_substeps = 10;               // integration steps per step
+  double wind_speed_mps = 1.0;          // the mean wind (its direction is the episode's wind angle)
+  double wind_node_m = 2.0;             // spacing of the wind field's nodes
+  double wind_diffusivity = 1.0;        // K of the wind field (m^2/s)
+  double wind_meander_gain = 0.4;       // the corners' coloured noise (Farrell et al.'s gain,
+  double wind_meander_damping = 0.1;    // damping ratio
+  double wind_meander_bandwidth = 0.2;  // and natural frequency, 1/s)
+  double puff_release_rate = 10.0;      // puffs per second, a Poisson process
+  double puff_amount = 0.27;            // what one puff carries: a concentration times m^3
+  double puff_radius_m = 0.3;           // a new puff's radius
+  double puff_spread_rate = 0.01;       // growth of a puff's squared radius (m^2/s)
+  double puff_diffusion = 0.7;          // centre-line relative diffusion (m/s^0.5)
+  // The recorded plume (plume = kMovie), shared by every copy of the config; its source is the
+  // fixed source (source_mode = kFixed).
+  std::shared_ptr<const Movie> movie;
 
   WallMode wall_mode = WallMode::kRandom;
   int wall_segments_min = 1;

@@ -11,6 +11,7 @@
 #include "plume/export.hpp"
 #include "plume/grid.hpp"
 #include "plume/plume_model.hpp"
+#include "plume/puff_plume.hpp"
 #include "plume/randomization.hpp"
 #include "plume/rng.hpp"
 
@@ -82,9 +83,17 @@ class PLUME_API Env {
   // reward shaping and analysis: no policy input.
   int source_distance();
 
-  // Lambda of the current episode at one cell or over the grid (0 on walls).
+  // Lambda of the current episode at one cell or over the grid (0 on walls): Eq. 4-7's, or the
+  // puff plume's or the movie's concentration at this step.
   double expected_reading(Cell c);
   Field expected_reading_field();
+  // The movie frame of this step (plume = kMovie); the puff plume (plume = kPuff).
+  int movie_frame() const { return movie_frame_; }
+  const PuffPlume& puff_plume() const { return puff_; }
+  // This episode's puff plume from its first reading as a movie of `frames` frames, one per step,
+  // with the wind at every cell: played as a movie world, it gives this episode's readings.
+  // Throws std::logic_error unless plume = kPuff and an episode has started.
+  Movie record_movie(int frames) const;
 
  private:
   void draw_layout(Rng& rng);
@@ -97,6 +106,8 @@ class PLUME_API Env {
   // Walls every free cell outside the largest free region: then each free cell reaches every other.
   void wall_off_pockets();
   void observe_current_cell();
+  double reading_mean(Cell c);
+  double true_wind_at(Cell c) const;  // the wind angle a sensor at the cell measures, unperturbed
 
   EnvConfig base_;    // the world as given, before any randomized field is drawn
   EnvConfig config_;  // this episode's world
@@ -110,6 +121,8 @@ class PLUME_API Env {
   WallMap walls_;
   bool has_walls_ = false;
   PlumeField plume_;
+  PuffPlume puff_;       // plume = kPuff only
+  int movie_frame_ = 0;  // plume = kMovie only
   Rng reading_rng_;
   Cell source_, start_, position_;
   double wind_angle_ = 0.0;
