@@ -393,6 +393,27 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_movie(args: argparse.Namespace) -> int:
+    """A puff world's test episode written out as a movie file, and a world file that plays it."""
+    from plumeseek._core import Env, stream_episode_seed
+    from plumeseek.movies import write_movie
+
+    [world] = worlds_of(args, default=("no_walls",))
+    config = world.env_config()
+    if config.plume != "puff":
+        raise ValueError(f"--config/--world: the world's plume is {config.plume!r}; add --set plume=puff")
+    frames = args.frames if args.frames is not None else config.episode_length + 1
+    env = Env(config)
+    env.reset(stream_episode_seed("test", args.seed, args.index))
+    path = write_movie(args.out, env, frames)
+    print(
+        f"wrote {path}: {frames} frames of {config.height} x {config.width} cells ({config.cell_m:g} m, {config.step_s:g} s a frame), "
+        f"source {env.source}, test episode {args.index} of seed {args.seed}"
+    )
+    print(f'play it with a world file holding: preset = "{world.preset}" and movie = "{path.name}"')
+    return 0
+
+
 def versions() -> str:
     """plumeseek's version and those of the libraries that compute its numbers, one a line."""
     import numpy
@@ -628,6 +649,20 @@ def build_parser() -> argparse.ArgumentParser:
     rb.add_argument("--seed", type=seed_int, default=0, help="seed of the test episodes")
     rb.add_argument("--out", default="runs/robustness")
     rb.set_defaults(run=cmd_robustness)
+
+    mv = sub.add_parser(
+        "movie",
+        help="write a puff world's test episode as a movie file",
+        description="The puff plume of one seeded test episode, from its first reading, as a movie file (.npz: "
+        "concentration (time, y, x), the wind at every cell, source, walls, cell and frame sizes) that a world file "
+        "plays with movie = FILE (docs/worlds.md).",
+    )
+    add_world_options(mv, "a world with plume = puff (default: no_walls; add --set plume=puff)")
+    mv.add_argument("--seed", type=seed_int, default=0, help="seed of the test episode")
+    mv.add_argument("--index", type=int, default=0, help="which test episode of the seed")
+    mv.add_argument("--frames", type=positive_int, default=None, help="frames to write (default: episode_length + 1)")
+    mv.add_argument("--out", required=True, help="the movie file, FILE.npz")
+    mv.set_defaults(run=cmd_movie)
 
     rd = sub.add_parser("render", help="draw one test episode step by step (.gif) or its whole path (.png)")
     rd.add_argument("--policy", required=True, help="a baseline name or a policy file (.pt, .onnx)")

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from plumeseek._core import EnvConfig
+from plumeseek.movies import MOVIE_FIELDS, SETTINGS, MovieSettings, load_movie
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -42,22 +43,44 @@ class World:
     fields: dict = field(default_factory=dict)
     source: str = ""  # the world file, or "" for a preset with --set only
     map: dict = field(default_factory=dict)  # the ROS map it was reduced from, if any
+    movie: dict = field(default_factory=dict)  # the movie it plays (movies.MovieSettings), if any
 
     def env_config(self) -> EnvConfig:
-        return EnvConfig.preset(self.preset).replace(**self.fields) if self.fields else EnvConfig.preset(self.preset)
+        if not self.movie:
+            return EnvConfig.preset(self.preset).replace(**self.fields) if self.fields else EnvConfig.preset(self.preset)
+        config = EnvConfig.preset(self.preset)
+        for name, value in self.fields.items():  # validated once, with the movie in place
+            setattr(config, name, value)
+        config.movie = load_movie(MovieSettings.from_dict(self.movie), self.fields)[0]
+        config.validate()
+        return config
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "preset": self.preset, "fields": self.fields, "source": self.source, "map": self.map}
+        return {
+            "name": self.name,
+            "preset": self.preset,
+            "fields": self.fields,
+            "source": self.source,
+            "map": self.map,
+            "movie": self.movie,
+        }
 
     @classmethod
     def from_dict(cls, data: dict) -> World:
-        return cls(data["name"], data["preset"], dict(data.get("fields", {})), data.get("source", ""), dict(data.get("map", {})))
+        return cls(
+            data["name"],
+            data["preset"],
+            dict(data.get("fields", {})),
+            data.get("source", ""),
+            dict(data.get("map", {})),
+            dict(data.get("movie", {})),
+        )
 
     def with_fields(self, **fields) -> World:
         """The same world with more fields set (validated), named as changed."""
         merged = {**self.fields, **fields}
         changed = ", ".join(f"{k}={v}" for k, v in fields.items())
-        world = World(f"{self.name} ({changed})" if fields else self.name, self.preset, merged, self.source, self.map)
+        world = World(f"{self.name} ({changed})" if fields else self.name, self.preset, merged, self.source, self.map, self.movie)
         world.env_config()
         return world
 
@@ -167,12 +190,16 @@ def load_world(path: str | os.PathLike) -> World:
         raise ValueError(f'{path}: names no preset to start from (add preset = "all_random", "no_walls" or "fixed_start")')
     if preset not in EnvConfig.preset_names():
         raise ValueError(f"{where('preset')}: preset must be one of {', '.join(EnvConfig.preset_names())}, got {preset!r}")
-    walls_text, map_file = data.pop("walls", None), data.pop("map", None)
+    walls_text, map_file, movie_file = data.pop("walls", None), data.pop("map", None), data.pop("movie", None)
+    movie_settings = {name: data.pop(f"movie_{name}") for name in SETTINGS if f"movie_{name}" in data}
+    if movie_settings and movie_file is None:
+        raise ValueError(f"{where('movie_' + next(iter(movie_settings)))}: movie_ settings need a movie = FILE")
     fields = {}
     for name, value in data.items():
         if name not in FIELD_DEFAULTS:
             raise ValueError(
-                f"{where(name)}: unknown field {name!r} (a world file takes preset, walls, map and the EnvConfig "
+                f"{where(name)}: unknown field {name!r} (a world file takes preset, walls, map, movie, the movie_ "
+                f"settings ({', '.join('movie_' + n for n in SETTINGS)}) and the EnvConfig "
                 f"fields: {', '.join(FIELD_DEFAULTS)})"
             )
         fields[name] = _checked_value(where(name), name, value)
@@ -189,7 +216,14 @@ def load_world(path: str | os.PathLike) -> World:
                 raise ValueError(f"{where(name)}: {name} comes from the map; give one or the other")
         walls, map_info = read_ros_map(path.parent / map_file, fields, where)
         fields.update(wall_mode="fixed", fixed_walls=walls, cell_m=_map_cell_m(where, map_info, fields))
-    world = World(path.stem, preset, fields, str(path), map_info)
+    movie = {}
+    if movie_file is not None:
+        movie = _movie_settings(where, path, movie_file, movie_settings, fields)
+        try:
+            fields.update(load_movie(MovieSettings.from_dict(movie), fields)[1])
+        except ValueError as error:
+            raise ValueError(f"{where('movie')}: {error}") from None
+    world = World(path.stem, preset, fields, str(path), map_info, movie)
     try:
         world.env_config()
     except ValueError as error:
@@ -199,6 +233,32 @@ def load_world(path: str | os.PathLike) -> World:
             key = "walls" if walls_text is not None else "map" if map_file is not None else key
         raise ValueError(f"{where(key) if key else path}: {error}") from None
     return world
+
+
+def _movie_settings(where: _Locator, path: Path, movie_file, settings: dict, fields: dict) -> dict:
+    """A world file's movie = FILE and movie_ settings, checked, as MovieSettings.to_dict()."""
+    if not isinstance(movie_file, str):
+        raise ValueError(f"{where('movie')}: movie must be the path of a movie file (.npy, .npz, .h5), got {movie_file!r}")
+    for name in MOVIE_FIELDS:
+        if name in fields:
+            raise ValueError(f"{where(name)}: {name} comes from the movie; give one or the other")
+    checked = {}
+    for name, value in settings.items():
+        line = where(f"movie_{name}")
+        if name == "source":
+            ok = (
+                isinstance(value, list) and len(value) == 2 and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+            )
+            if not ok:
+                raise ValueError(f"{line}: movie_source must be [row, column] of the source's pixel, got {value!r}")
+            value = tuple(value)
+        elif name == "dataset":
+            if not isinstance(value, str):
+                raise ValueError(f"{line}: movie_dataset must be the name of an array in the file, got {value!r}")
+        elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ValueError(f"{line}: movie_{name} must be a finite number, got {value!r}")
+        checked[name] = value
+    return MovieSettings(str((path.parent / movie_file).resolve()), **checked).to_dict()
 
 
 def _map_cell_m(where: _Locator, map_info: dict, fields: dict) -> float:
