@@ -31,6 +31,7 @@ import plumeseek
 from plumeseek import EnvConfig
 from plumeseek._core import SourceBelief, make_policy, policy_seed
 from plumeseek.evaluation import evaluate, episode_seeds
+from plumeseek.stats import wilson_interval
 from plumeseek_runtime import BeliefTracker
 
 SIDES = (10, 20, 40, 80)
@@ -53,14 +54,6 @@ def worlds() -> list[tuple[str, str, int, EnvConfig]]:
             out.append((family, f"{side} x {side}", side, EnvConfig.preset(preset).at_size(side, side, 1.0)))
     out.append(("room", "room: 20 x 20 at 0.5 m", 20, EnvConfig.preset("room")))
     return out
-
-
-def wilson(successes: int, n: int) -> tuple[float, float]:
-    """The 95 % Wilson interval of a success rate."""
-    z, p = 1.96, successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)  # only rounding crosses 0 or 1
 
 
 def searches(name: str, config: EnvConfig, seeds: np.ndarray) -> dict:
@@ -212,7 +205,7 @@ def main() -> None:
     for r in rows:
         cells = []
         for name in FAST_BASELINES[:2] + SEARCHERS:
-            low, high = wilson(r[name]["successes"], r["episodes"])
+            low, high = wilson_interval(r[name]["successes"], r["episodes"])
             cells.append(f"{100 * r[name]['success']:.1f} [{100 * low:.1f}, {100 * high:.1f}] / {r[name]['steps']:.1f}")
         print(
             f"| {r['family']}, {r['label']} | {r['episodes']} ({r['episode_length']}) | {r['oracle']['steps']:.1f} | "

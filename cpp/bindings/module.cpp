@@ -5,6 +5,7 @@
 #include <pybind11/stl.h>
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <optional>
 #include <sstream>
@@ -289,6 +290,18 @@ std::shared_ptr<const Movie> movie_of(const DoubleArray& concentration, const Do
                                        std::move(values), std::move(angles));
 }
 
+// A puff plume with the walls it sees (PuffPlume keeps a pointer to them).
+struct PuffPlumeWithWalls {
+  PuffPlume plume;
+  WallMap walls;
+  Cell checked(int row, int col) const {
+    if (row < 0 || col < 0 || row >= walls.rows() || col >= walls.cols())
+      throw std::invalid_argument("cell (" + std::to_string(row) + ", " + std::to_string(col) + ") is off the " +
+                                  std::to_string(walls.rows()) + " x " + std::to_string(walls.cols()) + " grid");
+    return {row, col};
+  }
+};
+
 py::array_t<double> movie_array(const std::vector<double>& values, std::vector<py::ssize_t> shape) {
   py::array_t<double> out(shape);
   std::copy(values.begin(), values.end(), out.mutable_data());
@@ -419,6 +432,47 @@ PYBIND11_MODULE(_core, m) {
           [](const py::tuple& state) {
             return std::const_pointer_cast<Movie>(movie_of(state[0].cast<DoubleArray>(), state[1].cast<DoubleArray>()));
           }));
+
+  py::class_<PuffPlumeWithWalls>(m, "PuffPlume",
+                                 "The puff plume of plume = 'puff' alone, without a robot (plume/puff_plume.hpp).")
+      .def(py::init([](const EnvConfig& config) {
+             config.validate();
+             if (config.plume != PlumeKind::kPuff)
+               throw std::invalid_argument("PuffPlume: the config's plume must be 'puff', got '" +
+                                           name_of(kPlumes, config.plume) + "'");
+             return PuffPlumeWithWalls{PuffPlume(config), WallMap::Zero(config.height, config.width)};
+           }),
+           py::arg("config"))
+      .def(
+          "reset",
+          [](PuffPlumeWithWalls& p, const py::handle& walls, std::pair<int, int> source, double wind_angle,
+             const py::handle& seed) {
+            WallMap map = to_wall_map(walls, "walls");
+            if (map.rows() != p.walls.rows() || map.cols() != p.walls.cols())
+              throw std::invalid_argument("walls must be the config's " + std::to_string(p.walls.rows()) + " x " +
+                                          std::to_string(p.walls.cols()) + " grid");
+            p.walls = map;
+            const Cell s = p.checked(source.first, source.second);
+            if (p.walls(s.row, s.col) != 0) throw std::invalid_argument("the source must be a free cell");
+            if (!std::isfinite(wind_angle)) throw std::invalid_argument("wind_angle must be finite");
+            p.plume.reset(&p.walls, (p.walls != 0).any(), s, wind_angle, to_u64(seed, "seed"));
+          },
+          py::arg("walls"), py::arg("source"), py::arg("wind_angle"), py::arg("seed"),
+          "A new plume from the seed: the wind at its mean, then grown for warmup_s before time 0.")
+      .def(
+          "advance_step", [](PuffPlumeWithWalls& p) { p.plume.advance_step(); }, "step_s seconds in puff_substeps sub-steps.")
+      .def(
+          "concentration",
+          [](const PuffPlumeWithWalls& p, int row, int col) { return p.plume.concentration(p.checked(row, col)); },
+          py::arg("row"), py::arg("col"))
+      .def(
+          "wind_angle_at",
+          [](const PuffPlumeWithWalls& p, int row, int col) { return p.plume.wind_angle_at(p.checked(row, col)); },
+          py::arg("row"), py::arg("col"))
+      .def("concentration_field", [](const PuffPlumeWithWalls& p) { return p.plume.concentration_field(); })
+      .def_property_readonly("puffs", [](const PuffPlumeWithWalls& p) { return p.plume.puffs(); })
+      .def_property_readonly("time_s", [](const PuffPlumeWithWalls& p) { return p.plume.time_s(); })
+      .def_property_readonly("warmup_s", [](const PuffPlumeWithWalls& p) { return p.plume.warmup_s(); });
 
   py::class_<EnvConfig> config(m, "EnvConfig");
   config.def(py::init([](const py::kwargs& kwargs) { return from_kwargs(kwargs); }))

@@ -167,10 +167,11 @@ void PuffPlume::substep(double dt) {
   const double growth = config_.puff_spread_rate * dt;
   std::size_t kept = 0;
   for (std::size_t p = 0; p < x_.size(); ++p) {
-    double u, v;
+    double u, v, noise_x, noise_y;
     wind_.velocity(x_[p], y_[p], &u, &v);
-    const double x_next = x_[p] + u * dt + jitter * rng_.normal();
-    const double y_next = y_[p] + v * dt + jitter * rng_.normal();
+    rng_.normal_pair(&noise_x, &noise_y);
+    const double x_next = x_[p] + u * dt + jitter * noise_x;
+    const double y_next = y_[p] + v * dt + jitter * noise_y;
     // A wall stops the move across it, one axis at a time: a puff slides along a wall.
     double x = x_[p], y = y_[p];
     if (free_at(x_next, y)) x = x_next;

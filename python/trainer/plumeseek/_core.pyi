@@ -23,6 +23,7 @@ __all__: list[str] = [
     "OBSERVATIONS",
     "PRESETS",
     "Policy",
+    "PuffPlume",
     "RANDOMIZABLE_FIELDS",
     "ReadingSearcher",
     "SITE_PRESETS",
@@ -281,6 +282,39 @@ class VecEnv:
     def terminated(self) -> numpy.ndarray: ...
     @property
     def truncated(self) -> numpy.ndarray: ...
+
+class PuffPlume:
+    """
+    The puff plume of plume = 'puff' alone, without a robot (plume/puff_plume.hpp).
+    """
+    def __init__(self, config: EnvConfig) -> None: ...
+    def advance_step(self) -> None:
+        """
+        step_s seconds in puff_substeps sub-steps.
+        """
+    def concentration(
+        self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex
+    ) -> float: ...
+    def concentration_field(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, n]"]: ...
+    def reset(
+        self,
+        walls: typing.Any,
+        source: tuple[typing.SupportsInt | typing.SupportsIndex, typing.SupportsInt | typing.SupportsIndex],
+        wind_angle: typing.SupportsFloat | typing.SupportsIndex,
+        seed: typing.Any,
+    ) -> None:
+        """
+        A new plume from the seed: the wind at its mean, then grown for warmup_s before time 0.
+        """
+    def wind_angle_at(
+        self, row: typing.SupportsInt | typing.SupportsIndex, col: typing.SupportsInt | typing.SupportsIndex
+    ) -> float: ...
+    @property
+    def puffs(self) -> int: ...
+    @property
+    def time_s(self) -> float: ...
+    @property
+    def warmup_s(self) -> float: ...
 
 class Policy:
     """

@@ -1,8 +1,11 @@
 """Statistics of the reports: across seeds, a mean and its 95 % percentile-bootstrap interval,
 with a fixed resampling seed so every interval recomputes exactly from the numbers it was drawn
-from; across the same seeded episodes, a paired difference and its standard error."""
+from; across the same seeded episodes, a paired difference and its standard error; for one
+success rate, its Wilson interval."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -50,3 +53,11 @@ def paired_difference(values: np.ndarray, reference: np.ndarray) -> dict:
         "differ": int(np.count_nonzero(differences)),
         "pairs": len(differences),
     }
+
+
+def wilson_interval(successes: int, n: int) -> tuple[float, float]:
+    """The 95 % Wilson interval of a success rate."""
+    z, p = 1.96, successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)  # only rounding crosses 0 or 1

@@ -48,6 +48,15 @@ class Rng {
     return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586476925286766559 * u2);
   }
 
+  // Two independent standard normal draws from one Box-Muller pair (the puff plume's x and y).
+  void normal_pair(double* a, double* b) {
+    const double u1 = 1.0 - uniform();
+    const double u2 = uniform();
+    const double radius = std::sqrt(-2.0 * std::log(u1)), angle = 6.283185307179586476925286766559 * u2;
+    *a = radius * std::cos(angle);
+    *b = radius * std::sin(angle);
+  }
+
   // Uniform integer in [0, n), unbiased (Lemire's multiply-and-reject).
   std::uint32_t below(std::uint32_t n) {
     std::uint64_t m = static_cast<std::uint64_t>(static_cast<std::uint32_t>(next() >> 32)) * n;

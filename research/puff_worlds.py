@@ -1,0 +1,134 @@
+"""Every searcher and every shipped learner on intermittent plumes: the puff plume of the paper's
+three worlds and of the site presets, and a movie world, on the same seeded test episodes, with
+steps paired against space-aware infotaxis. The model-based searchers and the belief learners'
+posterior keep reasoning with Eq. 4-7: that mismatch is what is measured.
+
+    python research/puff_worlds.py table      # plays what outcomes/ lacks, writes research/puff-worlds/table.md
+
+The movie world replays one puff plume (test episode 0 of seed 0 of `no_walls` with plume =
+puff, 2,000 frames, written by `plumeseek movie`) from a start frame each episode's seed picks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent / "puff-worlds"
+ROOT = Path(__file__).resolve().parents[1]
+BASELINES = ["random", "greedy", "infotaxis", "space_aware_infotaxis", "oracle"]
+REFERENCE = "space_aware_infotaxis"
+LEARNERS = {
+    "all_random": ["models/all_random/policy.onnx", "models/size_free/policy.onnx"],
+    "no_walls": ["models/no_walls/policy.onnx", "models/size_free/policy.onnx"],
+    "fixed_start": ["models/fixed_start/policy.onnx", "models/size_free/policy.onnx"],
+    "room": ["models/size_free/policy.onnx"],
+    "hall": ["models/size_free/policy.onnx"],
+    "warehouse": ["models/size_free/policy.onnx"],
+    "movie": ["models/no_walls/policy.onnx", "models/size_free/policy.onnx"],
+}
+MOVIE = HERE / "no_walls-puff-movie.npz"
+MOVIE_FRAMES = 2000
+
+
+def movie_world():
+    """A world file beside the movie (written first, where it is missing)."""
+    from plumeseek import cli
+    from plumeseek.worlds import load_world
+
+    if not MOVIE.exists():
+        cli.main(["movie", "--config", "no_walls", "--set", "plume=puff", "--frames", str(MOVIE_FRAMES), "--out", str(MOVIE)])
+    world_file = HERE / "no_walls-puff-movie.toml"
+    world_file.write_text(f'preset = "no_walls"\nmovie = "{MOVIE.name}"\n')
+    return load_world(world_file)
+
+
+def world_of(name: str):
+    from plumeseek.worlds import preset_world
+
+    if name == "movie":
+        return movie_world()
+    fields = {"plume": "puff"}
+    if name == "room":  # 0.5 m cells: 40 sub-steps a second keep a puff's move per sub-step under a cell
+        fields["puff_substeps"] = 40
+    return preset_world(name).with_fields(**fields)
+
+
+def outcomes(policy: str, world_name: str, episodes: int) -> dict:
+    """The first `episodes` test episodes (seed 0) of the world, kept in outcomes/ per policy."""
+    from plumeseek.evaluation import evaluate
+
+    label = Path(policy).parent.name if policy.endswith(".onnx") else policy
+    path = HERE / "outcomes" / f"{label}--{world_name}.json"
+    if path.exists():
+        kept = json.loads(path.read_text())
+        if kept["episodes"] >= episodes:
+            return {**kept, "episodes": episodes, "steps": kept["steps"][:episodes], "successes": kept["successes"][:episodes]}
+    world = world_of(world_name)
+    result = evaluate(
+        str(ROOT / policy) if policy.endswith(".onnx") else policy, world, episodes=episodes, seed=0, other_world=True
+    )
+    kept = {
+        "policy": policy,
+        "world": world.name,
+        "episodes": episodes,
+        "steps": result.steps.astype(int).tolist(),
+        "successes": result.successes.astype(int).tolist(),
+        "wall_seconds": round(result.wall_seconds, 1),
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(kept))
+    print(f"{label} on {world_name}: {100 * np.mean(kept['successes']):.1f} % / {np.mean(kept['steps']):.2f} steps "
+          f"({kept['wall_seconds']} s)", flush=True)  # fmt: skip
+    return kept
+
+
+def table(episodes: int, episodes_large: int) -> str:
+    from plumeseek.stats import paired_difference, wilson_interval
+
+    lines = [
+        f"Test episodes of seed 0 with plume = puff ({episodes} per 10 x 10 world and on the movie, {episodes_large} on the "
+        "site presets), the same for every policy; learners greedy with their files' own revisit rules. Success with its "
+        "95 % Wilson interval; paired: steps minus space-aware infotaxis's on the same episodes (mean, standard error).",
+        "",
+        "| world | policy | success % | mean steps | paired vs SAI |",
+        "|---|---|---|---|---|",
+    ]
+    record = {}
+    for world_name, learners in LEARNERS.items():
+        count = episodes if world_name in ("all_random", "no_walls", "fixed_start", "movie") else episodes_large
+        played = {name: outcomes(name, world_name, count) for name in BASELINES + learners}
+        reference = np.array(played[REFERENCE]["steps"])
+        record[world_name] = {}
+        for name, kept in played.items():
+            steps, successes = np.array(kept["steps"]), np.array(kept["successes"])
+            low, high = wilson_interval(int(successes.sum()), len(successes))
+            paired = None if name == REFERENCE else paired_difference(steps, reference)
+            record[world_name][name] = {"success": float(successes.mean()), "steps": float(steps.mean()), "paired": paired}
+            paired_text = "" if paired is None else f"{paired['mean']:+.2f} ({paired['standard_error']:.2f})"
+            lines.append(
+                f"| {world_name} | {name} | {100 * successes.mean():.1f} [{100 * low:.1f}, {100 * high:.1f}] | "
+                f"{steps.mean():.2f} | {paired_text} |"
+            )
+    HERE.mkdir(exist_ok=True)
+    (HERE / "table.json").write_text(json.dumps(record, indent=1))
+    text = "\n".join(lines) + "\n"
+    (HERE / "table.md").write_text(text)
+    return text
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    t = sub.add_parser("table")
+    t.add_argument("--episodes", type=int, default=1000)
+    t.add_argument("--episodes-large", type=int, default=300)
+    args = parser.parse_args()
+    print(table(args.episodes, args.episodes_large))
+
+
+if __name__ == "__main__":
+    main()
