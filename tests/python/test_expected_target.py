@@ -241,6 +241,12 @@ def test_a_perturbed_world_is_refused_for_the_expected_target():
         recipe_config("fast", config="no_walls", world=world, td_target="expected", observation="belief", n_step=1)
 
 
+def test_a_puff_world_is_refused_for_the_expected_target():
+    world = {"name": "puffy", "preset": "no_walls", "fields": {"plume": "puff"}, "source": "", "map": {}}
+    with pytest.raises(ValueError, match="world 'puffy' has plume 'puff', not Eq. 4-7's 'model'"):
+        recipe_config("fast", config="no_walls", world=world, td_target="expected", observation="belief", n_step=1)
+
+
 EXPECTED = [
     "--observation",
     "belief",

@@ -1,6 +1,7 @@
 """Puff worlds and movie worlds from Python: the movie round trip, resampling, the file formats,
 sharing, and every refusal of a bad movie."""
 
+import json
 import pickle
 
 import h5py
@@ -11,6 +12,7 @@ from plumeseek import cli
 from plumeseek._core import Env, EnvConfig, Movie, VecEnv, make_policy, policy_seed, stream_episode_seed
 from plumeseek.evaluation import evaluate
 from plumeseek.movies import MovieSettings, load_movie
+from plumeseek.train import recipe_config, train
 from plumeseek.worlds import load_world, preset_world
 
 
@@ -33,25 +35,23 @@ def write_world(folder, text: str, name: str = "movie.toml"):
     return path
 
 
-@pytest.mark.parametrize("index", [0, 1, 2])
-def test_a_written_movie_plays_the_puff_worlds_readings(tmp_path, index):
-    # The same test episode: puff world, then its movie (the start is fixed, so both start alike).
-    assert (
-        cli.main(
-            ["movie", "--config", "fixed_start", "--set", "plume=puff", "--index", str(index), "--out", str(tmp_path / "m.npz")]
-        )
-        == 0
-    )
-    movie_world = load_world(write_world(tmp_path, 'preset = "fixed_start"\nmovie = "m.npz"\n'))
+def test_a_written_movie_plays_the_puff_worlds_readings(tmp_path):
+    # The same test episodes: the puff world's, then each one's movie (the start is fixed, so both start alike).
     puff = preset_world("fixed_start").with_fields(plume="puff").env_config()
-    seed = stream_episode_seed("test", 0, index)
     total = 0
-    for policy in ("oracle", "random", "greedy", "space_aware_infotaxis"):
-        readings, observations = play(puff, seed, policy)
-        again, movie_observations = play(movie_world.env_config(), seed, policy)
-        assert readings == again, policy
-        np.testing.assert_array_equal(observations, movie_observations)
-        total += sum(readings)
+    for index in range(4):
+        movie = tmp_path / f"m{index}.npz"
+        assert (
+            cli.main(["movie", "--config", "fixed_start", "--set", "plume=puff", "--index", str(index), "--out", str(movie)]) == 0
+        )
+        movie_world = load_world(write_world(tmp_path, f'preset = "fixed_start"\nmovie = "{movie.name}"\n', f"m{index}.toml"))
+        seed = stream_episode_seed("test", 0, index)
+        for policy in ("oracle", "random", "greedy", "space_aware_infotaxis"):
+            readings, observations = play(puff, seed, policy)
+            again, movie_observations = play(movie_world.env_config(), seed, policy)
+            assert readings == again, (index, policy)
+            np.testing.assert_array_equal(observations, movie_observations)
+            total += sum(readings)
     assert total > 0  # a round trip of real readings, not of zeros
 
 
@@ -211,3 +211,15 @@ def test_a_movie_needs_its_arrays_whole_and_finite():
 def test_bad_puff_fields_are_refused_by_name(field, value):
     with pytest.raises(ValueError, match=f"EnvConfig.{field}"):
         EnvConfig(plume="puff", **{field: value})
+
+
+def test_a_learner_trains_on_a_puff_world(tmp_path):
+    world = {"name": "puffy", "preset": "no_walls", "fields": {"plume": "puff"}, "source": "", "map": {}}
+    cfg = recipe_config(
+        "fast", config="no_walls", world=world, num_envs=4, batch_size=4, trace=4, learning_starts=50, warmup_episodes=4,
+        eval_episodes=10, eval_updates=10**9, checkpoint_updates=10**9, replay_size=2000, threads=1, updates=30,
+    )  # fmt: skip
+    train(cfg, tmp_path / "puffy", progress=False)
+    saved = json.loads((tmp_path / "puffy" / "config.json").read_text())
+    assert saved["env"]["plume"] == "puff"
+    assert json.loads((tmp_path / "puffy" / "summary.json").read_text())["counters"]["updates"] >= 30

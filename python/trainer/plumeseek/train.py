@@ -224,6 +224,11 @@ class TrainConfig:
                     f"td_target 'expected' needs worlds the belief's plume model describes: world {self.world_name!r} "
                     "perturbs the wind or the sensor"
                 )
+            if self.env_config().plume != "model":
+                raise ValueError(
+                    f"td_target 'expected' needs worlds the belief's plume model describes: world {self.world_name!r} "
+                    f"has plume {self.env_config().plume!r}, not Eq. 4-7's 'model'"
+                )
         if self.loss not in LOSSES:
             raise ValueError(f"loss must be one of {LOSSES}, got {self.loss!r}")
         if self.sequence_state not in SEQUENCE_STATES:
