@@ -5,9 +5,11 @@ run with the same parameters on the same region, and the paper's Eq. 4-7 beside 
 concentration a sensor sees every second, after the plumes' warm-up, it compares
 - the time-mean concentration along the wind and across it, 5 m downwind;
 - intermittency: the fraction of zero readings (Poisson counts of the concentration) against distance;
-- the autocorrelation of the readings 5 m downwind.
+- the autocorrelation of the concentration, and of the readings, 5 m downwind.
 Part 2 times VecEnv steps with random moves on Eq. 4-7 worlds and on the same worlds with
-plume = "puff" (resets and their warm-up included), in one run, and prints the ratio.
+plume = "puff" (resets and their warm-up included; random moves crash within a few steps, so
+resets weigh much more than in a search), in one run, and prints the ratio; then the puff plume
+alone: a reset (its warm-up) and a step with one reading.
 
     pip install ".[puff-reference]"      # pompy 0.1.1 and scipy, for part 1's reference
     python benchmarks/bench_puff.py --plot docs/puff_validation.png
@@ -108,21 +110,25 @@ def pompy_series(config: EnvConfig, runs: int, seconds: int) -> np.ndarray:
     return out
 
 
-def statistics(series: np.ndarray, seed: int) -> dict:
-    """Means along and across, zero-reading fractions along, and the readings' autocorrelation 5 m downwind."""
-    along, across = slice(0, len(ALONG)), slice(len(ALONG), None)
-    readings = np.random.default_rng(seed).poisson(series)
-    at_5m = readings[:, :, 4].astype(float)
-    centred = at_5m - at_5m.mean()
-    autocorrelation = np.array(
+def autocorrelation(series: np.ndarray) -> np.ndarray:
+    """Of (runs, seconds) samples, at LAGS, pooled over runs."""
+    centred = series - series.mean()
+    return np.array(
         [(centred[:, : centred.shape[1] - lag] * centred[:, lag:]).mean() / max(centred.var(), 1e-300) for lag in LAGS]
     )
+
+
+def statistics(series: np.ndarray, seed: int) -> dict:
+    """Means along and across, zero-reading fractions along, and the autocorrelation 5 m downwind
+    of the concentration and of the readings (Poisson counts of it)."""
+    along, across = slice(0, len(ALONG)), slice(len(ALONG), None)
+    readings = np.random.default_rng(seed).poisson(series)
     return {
         "mean_along": series[:, :, along].mean(axis=(0, 1)),
         "mean_across": series[:, :, across].mean(axis=(0, 1)),
         "zeros_along": (readings[:, :, along] == 0).mean(axis=(0, 1)),
-        "autocorrelation": autocorrelation,
-        "puff_free_along": (series[:, :, along] < 1e-3).mean(axis=(0, 1)),
+        "autocorrelation": autocorrelation(series[:, :, 4]),
+        "reading_autocorrelation": autocorrelation(readings[:, :, 4].astype(float)),
     }
 
 
@@ -134,6 +140,21 @@ def step_rate(config: EnvConfig, envs: int, steps: int) -> float:
     for a in actions:
         vec.step(a)
     return steps * envs / (time.perf_counter() - start)
+
+
+def plume_costs(config: EnvConfig, resets: int, steps: int) -> tuple[float, float]:
+    """Milliseconds per reset (the warm-up) and microseconds per step of the puff plume alone, with one reading."""
+    plume = PuffPlume(config)
+    walls = np.zeros((config.height, config.width), bool)
+    start = time.perf_counter()
+    for seed in range(resets):
+        plume.reset(walls, (config.height // 2, 1), 0.3, seed)
+    reset_ms = 1e3 * (time.perf_counter() - start) / resets
+    start = time.perf_counter()
+    for _ in range(steps):
+        plume.advance_step()
+        plume.concentration(config.height // 2, config.width // 2)
+    return reset_ms, 1e6 * (time.perf_counter() - start) / steps
 
 
 def main() -> None:
@@ -165,20 +186,23 @@ def main() -> None:
     for name, s in models.items():
         print(f"| {name} | " + " | ".join(f"{v:.2f}" for v in s["mean_across"]) + " |")
     print("| Eq. 4-7 | " + " | ".join(f"{v:.2f}" for v in paper_across) + " |")
-    print("\n| readings' autocorrelation 5 m downwind, lag (s) | " + " | ".join(str(lag) for lag in LAGS[:9]) + " |")
+    print("\n| autocorrelation 5 m downwind, lag (s) | " + " | ".join(str(lag) for lag in LAGS[:9]) + " |")
     print("|---" * 10 + "|")
     for name, s in models.items():
-        print(f"| {name} | " + " | ".join(f"{v:.2f}" for v in s["autocorrelation"][:9]) + " |")
+        print(f"| {name}: concentration | " + " | ".join(f"{v:.2f}" for v in s["autocorrelation"][:9]) + " |")
+        print(f"| {name}: readings | " + " | ".join(f"{v:.2f}" for v in s["reading_autocorrelation"][:9]) + " |")
 
-    print("\n| world | Eq. 4-7 steps/s | puff steps/s | puff / Eq. 4-7 |")
-    print("|---|---|---|---|")
+    print("\n| world | Eq. 4-7 steps/s | puff steps/s | puff / Eq. 4-7 | puff reset (warm-up) | puff step |")
+    print("|---|---|---|---|---|---|")
     for name, preset in (("no_walls 10 x 10", "no_walls"), ("all_random 10 x 10", "all_random"), ("hall 40 x 40", "hall"),
                          ("warehouse 40 x 40", "warehouse")):  # fmt: skip
         base = EnvConfig.preset(preset)
         steps = 4000 if base.height == 10 else 1000
         model_rate = step_rate(base, 16, steps)
         puff_rate = step_rate(base.replace(plume="puff"), 16, steps)
-        print(f"| {name} | {model_rate:,.0f} | {puff_rate:,.0f} | 1/{model_rate / puff_rate:.0f} |")
+        reset_ms, step_us = plume_costs(base.replace(plume="puff"), 20, 200)
+        print(f"| {name} | {model_rate:,.0f} | {puff_rate:,.0f} | 1/{model_rate / puff_rate:.0f} | {reset_ms:.1f} ms | "
+              f"{step_us:.0f} us |")  # fmt: skip
 
     if args.plot:
         import matplotlib
@@ -191,7 +215,7 @@ def main() -> None:
             (axes[0, 0], ALONG, "mean_along", paper_along, "metres downwind", "time-mean concentration on the axis"),
             (axes[0, 1], ACROSS, "mean_across", paper_across, "metres across the wind", "time-mean, 5 m downwind"),
             (axes[1, 0], ALONG, "zeros_along", np.exp(-paper_along), "metres downwind", "fraction of zero readings"),
-            (axes[1, 1], LAGS, "autocorrelation", None, "lag (s)", "readings' autocorrelation, 5 m downwind"),
+            (axes[1, 1], LAGS, "autocorrelation", None, "lag (s)", "concentration's autocorrelation, 5 m downwind"),
         ]
         for ax, x, key, paper, xlabel, title in panels:
             for (name, s), marker in zip(models.items(), "os"):

@@ -6,7 +6,7 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   FuzzedDataProvider in(data, size);
   const plume::EnvConfig config = plume_fuzz::fuzzed_config(in, /*wide=*/false, /*max_side=*/8);
-  if (!plume_fuzz::is_valid(config)) return 0;
+  if (!plume_fuzz::is_valid(config) || !plume_fuzz::cheap_to_play(config)) return 0;
   const auto& names = plume::policy_names();
   const std::string& name = names[in.ConsumeIntegralInRange<std::size_t>(0, names.size() - 1)];
   plume::PolicyOptions options;

@@ -33,7 +33,7 @@ bool valid_hypothesis(const plume::PlumeHypothesis& h, const plume::EnvConfig& c
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   FuzzedDataProvider in(data, size);
   const plume::EnvConfig config = plume_fuzz::fuzzed_config(in, /*wide=*/false);
-  if (!plume_fuzz::is_valid(config)) return 0;
+  if (!plume_fuzz::is_valid(config) || !plume_fuzz::cheap_to_play(config)) return 0;
   plume::Env env(config);
   if (!plume_fuzz::reset_or_give_up(env, in.ConsumeIntegral<std::uint64_t>())) return 0;
   plume::SourceBelief belief;

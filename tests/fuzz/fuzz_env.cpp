@@ -148,7 +148,7 @@ void fuzz_vec_env(const plume::EnvConfig& config, FuzzedDataProvider& in) {
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   FuzzedDataProvider in(data, size);
   const plume::EnvConfig config = plume_fuzz::fuzzed_config(in, /*wide=*/false);
-  if (!plume_fuzz::is_valid(config)) return 0;
+  if (!plume_fuzz::is_valid(config) || !plume_fuzz::cheap_to_play(config)) return 0;
   if (in.ConsumeBool())
     fuzz_env(config, in);
   else

@@ -16,6 +16,7 @@
 #include "plume/config.hpp"
 #include "plume/env.hpp"
 #include "plume/grid.hpp"
+#include "plume/puff_plume.hpp"
 
 namespace plume_fuzz {
 
@@ -125,7 +126,30 @@ inline plume::EnvConfig fuzzed_config(FuzzedDataProvider& in, bool wide, int max
   // segments, each of reset()'s 10,000 layout attempts would flood-fill it twice.
   if (in.ConsumeBool()) c.cell_m = real(0.05, 4.0);
   c.free_connected = !wide && in.ConsumeBool();
+  if (in.ConsumeBool()) {  // a puff plume, a third of the time; its fields last, as above
+    c.plume = in.ConsumeIntegralInRange(0, 2) == 0 ? plume::PlumeKind::kPuff : plume::PlumeKind::kModel;
+    c.step_s = real(0.1, 2.0);
+    c.puff_substeps = integer(1, 40);
+    c.wind_speed_mps = real(0.3, 2.0);
+    c.wind_node_m = real(0.5, 4.0);
+    c.wind_diffusivity = real(0.0, 2.0);
+    c.wind_meander_gain = real(0.0, 1.0);
+    c.wind_meander_damping = real(0.05, 1.0);
+    c.wind_meander_bandwidth = real(0.05, 1.0);
+    c.puff_release_rate = real(0.5, 10.0);
+    c.puff_amount = real(0.01, 2.0);
+    c.puff_radius_m = real(0.1, 1.0);
+    c.puff_spread_rate = real(0.0, 0.5);
+    c.puff_diffusion = real(0.0, 1.0);
+  }
   return c;
+}
+
+// The warm-up and the steps of a puff world cost what its grid, wind and sub-steps make them: the
+// targets play an episode of one only where a reset stays cheap.
+inline bool cheap_to_play(const plume::EnvConfig& c) {
+  if (c.plume != plume::PlumeKind::kPuff) return true;
+  return std::ceil(plume::puff_warmup_s(c) / c.step_s) * c.puff_substeps <= 150.0;
 }
 
 // validate() either accepts the config or throws std::invalid_argument naming the field.
@@ -152,8 +176,12 @@ inline bool reset_or_give_up(plume::Env& env, std::uint64_t seed) {
   }
 }
 
-// The largest expected reading any cell can have: a_s (1 + 1 / a_r).
-inline double peak_reading(const plume::EnvConfig& c) { return c.a_s * (1.0 + 1.0 / c.a_r); }
+// The largest expected reading any cell can have: a_s (1 + 1 / a_r), or every puff at its peak.
+inline double peak_reading(const plume::EnvConfig& c) {
+  if (c.plume == plume::PlumeKind::kPuff)
+    return plume::kMaxPuffs * c.puff_amount / (std::pow(2.0 * 3.141592653589793, 1.5) * std::pow(c.puff_radius_m, 3));
+  return c.a_s * (1.0 + 1.0 / c.a_r);
+}
 
 // What every observation of a running or just-ended episode satisfies.
 inline void check_observation(plume::Env& env) {

@@ -117,7 +117,8 @@ void validate_fixed_walls(const EnvConfig& c) {
 
 // The puff plume's fields, and the limits its integration needs to stay stable and exact.
 void validate_puff(const EnvConfig& c) {
-  if (c.puff_substeps < 1 || c.puff_substeps > 10000) fail("puff_substeps", c.puff_substeps, "must be in 1..10000");
+  if (c.puff_substeps < 1 || c.puff_substeps > kMaxPuffSubsteps)
+    fail("puff_substeps", c.puff_substeps, "must be in 1.." + std::to_string(kMaxPuffSubsteps));
   require_positive("wind_speed_mps", c.wind_speed_mps);
   require_positive("wind_node_m", c.wind_node_m);
   require_non_negative("wind_diffusivity", c.wind_diffusivity);
@@ -145,17 +146,31 @@ void validate_puff(const EnvConfig& c) {
          << " centre-line diffusion move it " << move << " m in " << dt << " s";
     fail("puff_substeps", c.puff_substeps, rule.str());
   }
-  if (!(fastest * dt <= c.wind_node_m))
-    fail("wind_node_m", c.wind_node_m, "must be at least the wind's move per sub-step (the field's advection is unstable)");
-  if (!(c.wind_diffusivity * dt / (c.wind_node_m * c.wind_node_m) <= 0.5)) {
+  // The wind field's explicit step stays monotone (each new value a mix of its neighbours') when
+  // its advection and its diffusion each take at most half: (|u| + |v|) dt / node <= 1/2 and
+  // 2 (K / 2) dt (2 / node^2) <= 1/2.
+  if (!(2.0 * fastest * dt / c.wind_node_m <= 0.5))
+    fail("wind_node_m", c.wind_node_m,
+         "must be at least 4 x the wind's move per sub-step (the mean plus 3 sigma of the meander) for the wind field to "
+         "stay stable");
+  if (!(c.wind_diffusivity * dt / (c.wind_node_m * c.wind_node_m) <= 0.25)) {
     std::ostringstream rule;
     rule.precision(6);
-    rule << "must keep wind_diffusivity x sub-step / wind_node_m^2 <= 0.5 for the wind field to stay stable (sub-step " << dt
+    rule << "must keep wind_diffusivity x sub-step / wind_node_m^2 <= 0.25 for the wind field to stay stable (sub-step " << dt
          << " s, wind_node_m " << c.wind_node_m << " m)";
     fail("wind_diffusivity", c.wind_diffusivity, rule.str());
   }
   const double extent = std::max(c.height, c.width) * c.cell_m;
-  if (!(extent / c.wind_node_m <= 1024.0)) fail("wind_node_m", c.wind_node_m, "must leave at most 1024 wind nodes per side");
+  if (!(extent / c.wind_node_m <= kMaxWindNodes))
+    fail("wind_node_m", c.wind_node_m, "must leave at most " + std::to_string(kMaxWindNodes) + " wind nodes per side");
+  const double warmup_substeps = std::ceil(puff_warmup_s(c) / c.step_s) * c.puff_substeps;
+  if (!(warmup_substeps <= kMaxWarmupSubsteps)) {
+    std::ostringstream rule;
+    rule.precision(6);
+    rule << "must let the plume cross the grid's diagonal twice, its warm-up, in at most " << kMaxWarmupSubsteps
+         << " sub-steps (it takes " << warmup_substeps << ")";
+    fail("wind_speed_mps", c.wind_speed_mps, rule.str());
+  }
   // Every puff at its peak on one cell would still give a Poisson mean within the contract.
   const double puff_peak = c.puff_amount / (std::pow(2.0 * 3.141592653589793, 1.5) * std::pow(c.puff_radius_m, 3));
   if (!(kMaxPuffs * puff_peak * c.sensor_gain + c.sensor_background <= kMaxExpectedReading)) {

@@ -61,8 +61,13 @@ void WindField::advance(double dt, Rng& rng) {
     for (int i = 1; i < nx_ - 1; ++i) {
       const std::size_t n = node(i, j), e = node(i + 1, j), w = node(i - 1, j), s = node(i, j + 1), no = node(i, j - 1);
       const double u = u_[n], v = v_[n];
-      const double du_dx = (u_[e] - u_[w]) / (2.0 * dx_), du_dy = (u_[s] - u_[no]) / (2.0 * dy_);
-      const double dv_dx = (v_[e] - v_[w]) / (2.0 * dx_), dv_dy = (v_[s] - v_[no]) / (2.0 * dy_);
+      // Upwind differences: explicit centred ones (Farrell et al.'s, pompy's) let the advection
+      // grow without bound where diffusion is weak; these keep each new value within its
+      // neighbours' under EnvConfig::validate's time-step limits.
+      const std::size_t upwind_x = u > 0.0 ? w : e, upwind_y = v > 0.0 ? no : s;
+      const double sx = u > 0.0 ? 1.0 : -1.0, sy = v > 0.0 ? 1.0 : -1.0;
+      const double du_dx = sx * (u - u_[upwind_x]) / dx_, du_dy = sy * (u - u_[upwind_y]) / dy_;
+      const double dv_dx = sx * (v - v_[upwind_x]) / dx_, dv_dy = sy * (v - v_[upwind_y]) / dy_;
       const double lap_u = (u_[e] - 2.0 * u + u_[w]) / (dx_ * dx_) + (u_[s] - 2.0 * u + u_[no]) / (dy_ * dy_);
       const double lap_v = (v_[e] - 2.0 * v + v_[w]) / (dx_ * dx_) + (v_[s] - 2.0 * v + v_[no]) / (dy_ * dy_);
       next_u_[n] = u + dt * (-(u * du_dx + v * du_dy) + half_k * lap_u);
@@ -118,8 +123,8 @@ PuffPlume::PuffPlume(const EnvConfig& config)
   r_sq_.reserve(1024);
 }
 
-double PuffPlume::warmup_s() const {
-  return 2.0 * std::hypot(config_.height, config_.width) * config_.cell_m / config_.wind_speed_mps;
+double puff_warmup_s(const EnvConfig& config) {
+  return 2.0 * std::hypot(config.height, config.width) * config.cell_m / config.wind_speed_mps;
 }
 
 void PuffPlume::reset(const WallMap* walls, bool has_walls, Cell source, double wind_angle, std::uint64_t seed) {
@@ -144,13 +149,18 @@ void PuffPlume::advance_step() {
 }
 
 Cell PuffPlume::cell_of(double x, double y) const {
-  return {static_cast<int>(std::floor(y / config_.cell_m)), static_cast<int>(std::floor(x / config_.cell_m))};
+  // Clamped before the conversion: a point off the grid maps to the nearest border cell.
+  const double row = std::clamp(std::floor(y / config_.cell_m), 0.0, config_.height - 1.0);
+  const double col = std::clamp(std::floor(x / config_.cell_m), 0.0, config_.width - 1.0);
+  return {static_cast<int>(row), static_cast<int>(col)};
 }
 
 bool PuffPlume::free_at(double x, double y) const {
   if (!has_walls_) return true;
+  // Beyond the grid there are no walls (NaN never arises: validate bounds every speed).
+  if (!(x >= 0.0 && y >= 0.0 && x < config_.width * config_.cell_m && y < config_.height * config_.cell_m)) return true;
   const Cell c = cell_of(x, y);
-  return !in_bounds(*walls_, c) || (*walls_)(c.row, c.col) == 0;  // beyond the grid there are no walls
+  return (*walls_)(c.row, c.col) == 0;
 }
 
 void PuffPlume::substep(double dt) {
@@ -194,9 +204,7 @@ double PuffPlume::concentration(Cell c) const {
     const double dx = x_[p] - xc, dy = y_[p] - yc, d_sq = dx * dx + dy * dy, r_sq = r_sq_[p];
     if (d_sq > kKernelReachSq * r_sq) continue;
     if (has_walls_) {
-      Cell from = cell_of(x_[p], y_[p]);
-      from.row = std::clamp(from.row, 0, config_.height - 1);
-      from.col = std::clamp(from.col, 0, config_.width - 1);
+      const Cell from = cell_of(x_[p], y_[p]);
       if (from != c && segment_blocked(*walls_, from, c)) continue;
     }
     total += amplitude_ / (r_sq * std::sqrt(r_sq)) * std::exp(-0.5 * d_sq / r_sq);

@@ -20,6 +20,11 @@ namespace plume {
 
 // Puffs alive at once, at most: the release pauses while a region holds this many.
 constexpr int kMaxPuffs = 8192;
+// What keeps a step and a reset's warm-up bounded: sub-steps per step, the warm-up's sub-steps,
+// and the wind field's nodes per side (EnvConfig::validate refuses more).
+constexpr int kMaxPuffSubsteps = 1000;
+constexpr double kMaxWarmupSubsteps = 100000.0;
+constexpr double kMaxWindNodes = 256.0;
 
 // The wind over the simulated region, on nodes wind_node_m apart (x east along columns, y south
 // along rows, metres from the grid's top-left corner), as in Farrell et al. (2002): the boundary
@@ -48,6 +53,10 @@ class PLUME_API WindField {
   std::vector<double> u_, v_, next_u_, next_v_;  // ny x nx, row-major
 };
 
+// How long a plume grows before an episode starts: twice the time the mean wind takes to cross
+// the grid's diagonal, so the first reading meets a developed plume anywhere downwind.
+PLUME_API double puff_warmup_s(const EnvConfig& config);
+
 class PLUME_API PuffPlume {
  public:
   PuffPlume() = default;
@@ -65,9 +74,7 @@ class PLUME_API PuffPlume {
   Field concentration_field() const;
   int puffs() const { return static_cast<int>(x_.size()); }
   double time_s() const { return time_s_; }  // since the episode's first reading
-  // How long a plume grows before an episode starts: twice the time the mean wind takes to
-  // cross the grid's diagonal, so the first reading meets a developed plume anywhere downwind.
-  double warmup_s() const;
+  double warmup_s() const { return puff_warmup_s(config_); }
 
  private:
   void substep(double dt);
