@@ -223,3 +223,16 @@ def test_a_learner_trains_on_a_puff_world(tmp_path):
     saved = json.loads((tmp_path / "puffy" / "config.json").read_text())
     assert saved["env"]["plume"] == "puff"
     assert json.loads((tmp_path / "puffy" / "summary.json").read_text())["counters"]["updates"] >= 30
+
+
+def test_a_movie_larger_than_memory_is_refused_with_its_size(tmp_path, monkeypatch):
+    from plumeseek import movies
+
+    np.savez(tmp_path / "m.npz", concentration=np.ones((101, 10, 10)), wind_angle=0.0, source=[5, 5], cell_m=1.0, frame_s=1.0)
+    np.save(tmp_path / "m.npy", np.ones((101, 10, 10)))
+    monkeypatch.setattr(movies, "_available_bytes", lambda: 10_000)
+    with pytest.raises(ValueError, match=r"m.npz'.*takes 0.1 MiB, more than the memory available"):
+        load_world(write_world(tmp_path, 'preset = "no_walls"\nmovie = "m.npz"\n'))
+    settings = "movie_cell_m = 1.0\nmovie_frame_s = 1.0\nmovie_wind_deg = 0.0\nmovie_source = [5, 5]\n"
+    with pytest.raises(ValueError, match=r"m.npy'.*resampled to 101 steps of 10 x 10 cells it takes"):
+        load_world(write_world(tmp_path, f'preset = "no_walls"\nmovie = "m.npy"\n{settings}', "npy.toml"))

@@ -60,6 +60,10 @@ def _available_bytes() -> int:
         return 1 << 62
 
 
+def _size_text(size: int) -> str:
+    return f"{size / 2**30:.1f} GiB" if size >= 2**30 else f"{size / 2**20:.1f} MiB"
+
+
 def read_movie_file(path: str | os.PathLike, dataset: str | None = None) -> MovieFile:
     """Opens a movie file; every error names the file and what is wrong with it."""
     path = Path(path)
@@ -82,7 +86,7 @@ def read_movie_file(path: str | os.PathLike, dataset: str | None = None) -> Movi
             with zipfile.ZipFile(path) as z:  # np.load reads a member whole: refuse one larger than memory
                 size = z.getinfo(f"{key}.npy").file_size
             if size > _available_bytes():
-                raise _fail(path, f"its {key!r} takes {size / 2**30:.1f} GiB, more than the memory available")
+                raise _fail(path, f"its {key!r} takes {_size_text(size)}, more than the memory available")
             concentration = archive[key]
             extras = {name: archive[name] for name in ("source", "cell_m", "frame_s", "wind_angle", "walls") if name in archive}
         else:
@@ -197,7 +201,7 @@ def movie_fields(settings: MovieSettings, fields: dict) -> tuple[Movie, dict]:
     if needed > _available_bytes():
         raise _fail(
             path,
-            f"resampled to {steps} steps of {height} x {width} cells it takes {needed / 2**30:.1f} GiB, "
+            f"resampled to {steps} steps of {height} x {width} cells it takes {_size_text(needed)}, "
             "more than the memory available",
         )
     rows = _overlaps(height, cell_m, pixels_h, pixel_m)
