@@ -236,3 +236,21 @@ def test_a_movie_larger_than_memory_is_refused_with_its_size(tmp_path, monkeypat
     settings = "movie_cell_m = 1.0\nmovie_frame_s = 1.0\nmovie_wind_deg = 0.0\nmovie_source = [5, 5]\n"
     with pytest.raises(ValueError, match=r"m.npy'.*resampled to 101 steps of 10 x 10 cells it takes"):
         load_world(write_world(tmp_path, f'preset = "no_walls"\nmovie = "m.npy"\n{settings}', "npy.toml"))
+
+
+def test_a_mixture_trains_on_eq47_and_puff_worlds_at_once(tmp_path):
+    import csv
+
+    puffy = write_world(tmp_path, 'preset = "no_walls"\nplume = "puff"\n', "puffy.toml")
+    cfg = recipe_config(
+        "fast", config="all_random", mix=[str(puffy)], num_envs=4, batch_size=4, trace=4, learning_starts=50,
+        warmup_episodes=4, eval_episodes=10, eval_updates=30, checkpoint_updates=10**9, replay_size=2000, threads=1,
+        updates=30,
+    )  # fmt: skip
+    assert [c.plume for c in cfg.env_configs()] == ["model", "puff"]
+    train(cfg, tmp_path / "mixed", progress=False)
+    with open(tmp_path / "mixed" / "validation_worlds.csv") as f:
+        worlds = [row["world"] for row in csv.DictReader(f)]
+    assert worlds == ["all_random", str(puffy)]
+    with pytest.raises(ValueError, match=r"world .attic. must be a preset .*, or a world file FILE.toml"):
+        recipe_config("fast", config="all_random", mix=["attic"])

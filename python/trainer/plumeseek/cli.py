@@ -245,6 +245,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         out = train(cfg, args.resume, resume=True, progress=not args.quiet)
     else:
         [world] = worlds_of(args)
+        if "mix" in overrides:  # a world file of the mix, wherever --resume runs later
+            overrides["mix"] = [str(Path(w).resolve()) if w.endswith(".toml") else w for w in overrides["mix"]]
         cfg = recipe_config(args.recipe or "fast", **{**world_settings(world), **overrides})
         out = args.out or f"runs/{path_name(cfg.world_name)}-{cfg.recipe}-seed{cfg.seed}-{time.strftime('%Y%m%d-%H%M%S')}"
         out = train(cfg, out, progress=not args.quiet)

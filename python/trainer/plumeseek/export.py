@@ -22,7 +22,7 @@ from plumeseek.evaluation import play_first_episodes
 from plumeseek.model import DRQN
 from plumeseek_runtime import egocentric
 from plumeseek.policy_files import load_policy_file, trained_revisit_penalty
-from plumeseek.worlds import sized_preset
+from plumeseek.worlds import mix_world
 
 OPSET = 17
 EQUIVALENCE_TOLERANCE = 1e-4
@@ -139,7 +139,7 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
                 "planes": list(egocentric.plane_names(net.observation)),
                 "grid_sides": [egocentric.MIN_SIDE, egocentric.MAX_SIDE],
                 "trained_grids": [[trained["height"], trained["width"]]]
-                + [[world.height, world.width] for world in map(sized_preset, payload["train_config"].get("mix", []))],
+                + [[world.height, world.width] for world in map(mix_world, payload["train_config"].get("mix", []))],
             }
         )
     graph.producer_name = "plumeseek"

@@ -37,7 +37,7 @@ from plumeseek.figures import plot_training_curves
 from plumeseek.run_directory import EVAL_FIELDS, WORLD_EVAL_FIELDS, RunDirectory, write_json
 from plumeseek.tables import paper_tables
 from plumeseek.torch_files import Fields
-from plumeseek.worlds import World, sized_preset
+from plumeseek.worlds import World, mix_world
 from plumeseek_runtime import egocentric
 from plumeseek_runtime.revisits import check_revisit_penalty
 
@@ -73,7 +73,7 @@ class TrainConfig:
     )
     mix: list = setting(
         list,
-        "more worlds to train on beside config's, each a preset or PRESET@N / PRESET@HxW (that preset as a site of N x N cells, EnvConfig.at_size), with the run's trajectory and observation; the envs are shared out evenly and a validation check plays each world (the kept check: the best mean return over them); []: config's world alone",
+        "more worlds to train on beside config's, each a preset, PRESET@N / PRESET@HxW (that preset as a site of N x N cells, EnvConfig.at_size) or a world file FILE.toml (a puff plume, a movie, a map ...), with the run's trajectory and observation; the envs are shared out evenly and a validation check plays each world (the kept check: the best mean return over them); []: config's world alone",
     )
     recipe: str = setting("fast", "the recipe these settings start from: fast (tuned for a 2-core CPU) or paper (Table I)")
     seed: int = setting(
@@ -189,7 +189,7 @@ class TrainConfig:
         if self.view not in VIEWS:
             raise ValueError(f"view must be one of {VIEWS}, got {self.view!r}")
         if not (isinstance(self.mix, list) and all(isinstance(entry, str) for entry in self.mix)):
-            raise ValueError(f"mix must be a list of worlds (PRESET, PRESET@N or PRESET@HxW), got {self.mix!r}")
+            raise ValueError(f"mix must be a list of worlds (PRESET, PRESET@N, PRESET@HxW or FILE.toml), got {self.mix!r}")
         worlds = self.env_configs()
         if self.num_envs < len(worlds):
             raise ValueError(f"num_envs {self.num_envs!r} is fewer than the {len(worlds)} worlds of config and mix")
@@ -323,7 +323,7 @@ class TrainConfig:
         """Every world the run trains on: config's, then mix's with the run's trajectory and observation."""
         first = self.env_config()
         return [first] + [
-            sized_preset(entry).replace(trajectory=first.trajectory, observation=first.observation) for entry in self.mix
+            mix_world(entry).replace(trajectory=first.trajectory, observation=first.observation) for entry in self.mix
         ]
 
     def env_counts(self) -> list[int]:

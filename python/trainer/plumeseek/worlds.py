@@ -107,6 +107,17 @@ def sized_preset(text: str) -> EnvConfig:
     return config.at_size(height, int(match["width"] or height), config.cell_m)
 
 
+def mix_world(entry: str) -> EnvConfig:
+    """One world of train --mix: PRESET, PRESET@N or PRESET@HxW (sized_preset), or a world file
+    (FILE.toml: any world, a puff plume or a movie included)."""
+    if isinstance(entry, str) and entry.endswith(".toml"):
+        return load_world(entry).env_config()
+    try:
+        return sized_preset(entry)
+    except ValueError as error:
+        raise ValueError(f"{error}, or a world file FILE.toml") from None
+
+
 def preset_world(preset: str) -> World:
     """A preset by name, or PRESET@N / PRESET@HxW (sized_preset) with the fields its size changes."""
     config = sized_preset(preset)  # refuses an unknown name
