@@ -254,3 +254,10 @@ def test_a_mixture_trains_on_eq47_and_puff_worlds_at_once(tmp_path):
     assert worlds == ["all_random", str(puffy)]
     with pytest.raises(ValueError, match=r"world .attic. must be a preset .*, or a world file FILE.toml"):
         recipe_config("fast", config="all_random", mix=["attic"])
+
+
+def test_the_example_puff_world_is_no_walls_with_puffs():
+    from pathlib import Path
+
+    world = load_world(Path(__file__).resolve().parents[2] / "examples" / "puff.toml")
+    assert world.env_config() == EnvConfig.preset("no_walls").replace(plume="puff")
