@@ -3,7 +3,12 @@ three worlds and of the site presets, and a movie world, on the same seeded test
 steps paired against space-aware infotaxis. The model-based searchers and the belief learners'
 posterior keep reasoning with Eq. 4-7: that mismatch is what is measured.
 
-    python research/puff_worlds.py table      # plays what outcomes/ lacks, writes research/puff-worlds/table.md
+    python research/puff_worlds.py table            # plays what outcomes/ lacks, writes research/puff-worlds/table.md
+    python research/puff_worlds.py run --seed 0     # the shipped all_random recipe on the puff world, 12,000 updates
+    python research/puff_worlds.py run --seed 0 --control   # the same recipe on Eq. 4-7: the comparison
+
+A run resumes from its checkpoint; runs live outside the work tree (--runs, default
+~/plumeseek-runs/puff/{puff,eq47}-seedS).
 
 The movie world replays one puff plume (test episode 0 of seed 0 of `no_walls` with plume =
 puff, 2,000 frames, written by `plumeseek movie`) from a start frame each episode's seed picks.
@@ -31,6 +36,13 @@ LEARNERS = {
     "movie": ["models/no_walls/policy.onnx", "models/size_free/policy.onnx"],
 }
 MOVIE = HERE / "no_walls-puff-movie.npz"
+RUNS = Path.home() / "plumeseek-runs" / "puff"
+# The shipped all_random learner's recipe (models/all_random/report.md) at a third of its budget.
+RECIPE = [
+    "train", "--config", "all_random", "--observation", "belief", "--centred", "--channels", "8", "--crop", "6",
+    "--teacher-anneal-start", "3000", "--teacher-anneal-updates", "6000", "--teacher-weight-end", "1.0",
+    "--updates", "12000", "--threads", "1", "--quiet",
+]  # fmt: skip
 MOVIE_FRAMES = 2000
 
 
@@ -120,13 +132,32 @@ def table(episodes: int, episodes_large: int) -> str:
     return text
 
 
+def run(seed: int, control: bool, runs: Path) -> int:
+    """One training seed on the puff world (or, with control, on Eq. 4-7), or its resumption."""
+    from plumeseek.cli import main
+
+    out = runs / f"{'eq47' if control else 'puff'}-seed{seed}"
+    if (out / "summary.json").exists():
+        print(f"{out} is finished (summary.json): nothing to do")
+        return 0
+    if (out / "checkpoint.pt").exists():
+        return main(["train", "--resume", str(out)])
+    return main(RECIPE + ([] if control else ["--set", "plume=puff"]) + ["--seed", str(seed), "--out", str(out)])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     t = sub.add_parser("table")
     t.add_argument("--episodes", type=int, default=1000)
     t.add_argument("--episodes-large", type=int, default=300)
+    r = sub.add_parser("run")
+    r.add_argument("--seed", type=int, required=True)
+    r.add_argument("--control", action="store_true", help="train on Eq. 4-7, the same recipe and seed")
+    r.add_argument("--runs", type=Path, default=RUNS)
     args = parser.parse_args()
+    if args.command == "run":
+        raise SystemExit(run(args.seed, args.control, args.runs))
     print(table(args.episodes, args.episodes_large))
 
 

@@ -208,7 +208,7 @@ def test_a_belief_run_is_the_same_recipe_whether_its_world_or_its_settings_asked
 
 def test_any_training_setting_reaches_reproduce_and_its_card_gives_it_back():
     from plumeseek.cli import build_parser, reproduce_overrides
-    from plumeseek.reproduce import settings_options
+    from plumeseek.reproduce import settings_options, train_options
 
     parser = build_parser()
     argv = ["reproduce", "--observation", "belief", "--train-set", "td_target=expected", "n-step=1", "edge_walls=true"]
@@ -217,6 +217,8 @@ def test_any_training_setting_reaches_reproduce_and_its_card_gives_it_back():
     text = settings_options(overrides)
     assert text == " --observation belief --train-set edge_walls=true n_step=1 td_target=expected"
     assert reproduce_overrides(parser.parse_args(["reproduce", *text.split()])) == overrides  # the card's command trains the same
+    train_args = parser.parse_args(["train", *train_options(overrides).split()])  # and its plumeseek train line
+    assert {name: getattr(train_args, name) for name in overrides} == overrides
     for bad, named in (
         ("n_step=two", "n_step takes an int"),
         ("seed=3", "--seeds"),

@@ -320,7 +320,7 @@ def reproduce(
             Path(ship_to),
             f"plumeseek reproduce {world_options}{settings} --updates {updates} --seeds {seeds_text} "
             f"--episodes {episodes} --seed {seed} --ship {ship_to}",
-            settings,
+            train_options(overrides or {}),
         )
     log(f"done: {out / 'report.md'}")
     return out
@@ -338,6 +338,20 @@ def settings_options(overrides: dict) -> str:
     return options + (" --train-set " + " ".join(others) if others else "")
 
 
+def train_options(overrides: dict) -> str:
+    """Training settings as plumeseek train's options that give them (one --option per field)."""
+    out = ""
+    for name, value in overrides.items():
+        flag = "--" + name.replace("_", "-")
+        if name in ("observation", "randomize"):
+            out += setting_option(name, value)
+        elif isinstance(value, bool):
+            out += f" {flag}" if value else f" --no-{name.replace('_', '-')}"
+        else:
+            out += f" {flag} {value}"
+    return out
+
+
 def setting_option(name: str, value) -> str:
     """--observation or --randomize as the command-line option that gives it."""
     if name == "randomize":
@@ -348,7 +362,7 @@ def setting_option(name: str, value) -> str:
 def ship(out: Path, models: Path, command: str, settings: str = "") -> None:
     """Copies each configuration's policy.onnx into models/CONFIG/ with a card: its numbers
     beside the baselines' and the paper's, the seed it comes from, and the command that
-    regenerates it (`settings`: the training options it was given, as command-line options)."""
+    regenerates it (`settings`: the training options it was given, as plumeseek train's options)."""
     report = read_json(out / "results.json")
     for name, entry in report["configs"].items():
         folder = models / name
