@@ -6,6 +6,7 @@ posterior keep reasoning with Eq. 4-7: that mismatch is what is measured.
     python research/puff_worlds.py table            # plays what outcomes/ lacks, writes research/puff-worlds/table.md
     python research/puff_worlds.py run --seed 0     # the shipped all_random recipe on the puff world, 12,000 updates
     python research/puff_worlds.py run --seed 0 --control   # the same recipe on Eq. 4-7: the comparison
+    python research/puff_worlds.py trained          # both arms' finished seeds on puff and Eq. 4-7 test episodes
 
 A run resumes from its checkpoint; runs live outside the work tree (--runs, default
 ~/plumeseek-runs/puff/{puff,eq47}-seedS).
@@ -145,6 +146,50 @@ def run(seed: int, control: bool, runs: Path) -> int:
     return main(RECIPE + ([] if control else ["--set", "plume=puff"]) + ["--seed", str(seed), "--out", str(out)])
 
 
+def trained(runs: Path, episodes: int) -> str:
+    """Each arm's finished seeds (their kept policy.pt, greedy) on the same test episodes of
+    all_random with the puff plume and with Eq. 4-7, paired against space-aware infotaxis; the
+    mean over seeds with its 95 % bootstrap interval."""
+    from plumeseek.evaluation import evaluate
+    from plumeseek.stats import bootstrap, interval_text, paired_difference
+    from plumeseek.worlds import preset_world
+
+    worlds = {"puff": preset_world("all_random").with_fields(plume="puff"), "Eq. 4-7": preset_world("all_random")}
+    lines = [
+        f"all_random, {episodes} test episodes of seed 0 per world; each arm's seeds greedy (their kept checks); mean over "
+        "seeds [95 % bootstrap interval]; paired: steps minus space-aware infotaxis's on the same episodes.",
+        "",
+        "| trained on | tested on | seeds | success % | mean steps | paired vs SAI |",
+        "|---|---|---|---|---|---|",
+    ]
+    record = {}
+    for arm in ("puff", "eq47"):
+        policies = sorted(runs.glob(f"{arm}-seed*/summary.json"))
+        if not policies:
+            continue
+        for tested, world in worlds.items():
+            reference = evaluate(REFERENCE, world, episodes=episodes, seed=0).steps
+            rows = []
+            for summary in policies:
+                result = evaluate(str(summary.parent / "policy.pt"), world, episodes=episodes, seed=0, other_world=True)
+                paired = paired_difference(result.steps, reference)
+                rows.append({"seed": summary.parent.name, "success": float(result.successes.mean()),
+                             "steps": float(result.steps.mean()), "paired": paired["mean"]})  # fmt: skip
+            record[f"{arm} on {tested}"] = rows
+            each = "; ".join(f"{r['seed']}: {100 * r['success']:.1f} % / {r['paired']:+.2f}" for r in rows)
+            lines.append(
+                f"| {'puff' if arm == 'puff' else 'Eq. 4-7'} | {tested} | {len(rows)} ({each}) | "
+                f"{interval_text(bootstrap([r['success'] for r in rows]), 100)} | "
+                f"{interval_text(bootstrap([r['steps'] for r in rows]), digits=2)} | "
+                f"{interval_text(bootstrap([r['paired'] for r in rows]), digits=2)} |"
+            )
+    HERE.mkdir(exist_ok=True)
+    (HERE / "trained.json").write_text(json.dumps(record, indent=1))
+    text = "\n".join(lines) + "\n"
+    (HERE / "trained.md").write_text(text)
+    return text
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -155,9 +200,15 @@ def main() -> None:
     r.add_argument("--seed", type=int, required=True)
     r.add_argument("--control", action="store_true", help="train on Eq. 4-7, the same recipe and seed")
     r.add_argument("--runs", type=Path, default=RUNS)
+    c = sub.add_parser("trained")
+    c.add_argument("--runs", type=Path, default=RUNS)
+    c.add_argument("--episodes", type=int, default=1000)
     args = parser.parse_args()
     if args.command == "run":
         raise SystemExit(run(args.seed, args.control, args.runs))
+    if args.command == "trained":
+        print(trained(args.runs, args.episodes))
+        return
     print(table(args.episodes, args.episodes_large))
 
 
