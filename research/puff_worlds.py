@@ -171,10 +171,17 @@ def trained(runs: Path, episodes: int) -> str:
             reference = evaluate(REFERENCE, world, episodes=episodes, seed=0).steps
             rows = []
             for summary in policies:
-                result = evaluate(str(summary.parent / "policy.pt"), world, episodes=episodes, seed=0, other_world=True)
-                paired = paired_difference(result.steps, reference)
-                rows.append({"seed": summary.parent.name, "success": float(result.successes.mean()),
-                             "steps": float(result.steps.mean()), "paired": paired["mean"]})  # fmt: skip
+                kept = HERE / "outcomes" / f"trained-{summary.parent.name}--{'puff' if tested == 'puff' else 'eq47'}.json"
+                if kept.exists() and json.loads(kept.read_text())["episodes"] == episodes:
+                    steps, successes = (np.array(v) for v in json.loads(kept.read_text()).values() if isinstance(v, list))
+                else:
+                    result = evaluate(str(summary.parent / "policy.pt"), world, episodes=episodes, seed=0, other_world=True)
+                    steps, successes = result.steps.astype(int), result.successes.astype(int)
+                    kept.parent.mkdir(parents=True, exist_ok=True)
+                    kept.write_text(json.dumps({"episodes": episodes, "steps": steps.tolist(), "successes": successes.tolist()}))
+                paired = paired_difference(steps, reference)
+                rows.append({"seed": summary.parent.name, "success": float(successes.mean()),
+                             "steps": float(steps.mean()), "paired": paired["mean"]})  # fmt: skip
             record[f"{arm} on {tested}"] = rows
             each = "; ".join(f"{r['seed']}: {100 * r['success']:.1f} % / {r['paired']:+.2f}" for r in rows)
             lines.append(
