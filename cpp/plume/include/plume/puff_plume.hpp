@@ -26,10 +26,11 @@ constexpr int kMaxPuffSubsteps = 1000;
 constexpr double kMaxWarmupSubsteps = 100000.0;
 constexpr double kMaxWindNodes = 256.0;
 
-// The wind over the simulated region, on nodes wind_node_m apart (x east along columns, y south
-// along rows, metres from the grid's top-left corner), as in Farrell et al. (2002): the boundary
-// is the mean plus coloured noise at the four corners, interpolated along the edges; the
-// interior follows du/dt = -(u . grad) u + K/2 laplacian(u).
+// The wind over the simulated region, on nodes at least wind_node_m apart (x east along columns,
+// y south along rows, metres from the grid's top-left corner), as in Farrell et al. (2002): the
+// boundary is the mean plus coloured noise at the four corners, interpolated along the edges;
+// the interior follows du/dt = -(u . grad) u + K/2 laplacian(u) in explicit steps, with upwind
+// differences for the advection.
 class PLUME_API WindField {
  public:
   WindField() = default;
