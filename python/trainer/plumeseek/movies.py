@@ -208,6 +208,7 @@ def movie_fields(settings: MovieSettings, fields: dict) -> tuple[Movie, dict]:
     cols = _overlaps(width, cell_m, pixels_w, pixel_m)
     same_cells = pixels_h == height and pixels_w == width and math.isclose(pixel_m, cell_m, rel_tol=1e-12)
     wind = _wind(path, settings.wind_deg, movie.wind_angle, frames, pixels_h, pixels_w)
+    wind_u, wind_v = np.cos(wind), np.sin(wind)  # directions blend as unit vectors
     concentration = np.empty((steps, height, width))
     angles = np.empty((steps,) if wind.ndim == 1 else (steps, height, width))
     for k in range(steps):
@@ -221,8 +222,8 @@ def movie_fields(settings: MovieSettings, fields: dict) -> tuple[Movie, dict]:
         concentration[k] = frame if same_cells else rows @ frame @ cols.T
         if weight == 0.0 and (wind.ndim == 1 or same_cells):
             angles[k] = wind[before]  # exactly the file's
-        else:  # a mean of directions: of their unit vectors
-            u, v = _blend(np.cos(wind), before, weight), _blend(np.sin(wind), before, weight)
+        else:
+            u, v = _blend(wind_u, before, weight), _blend(wind_v, before, weight)
             angles[k] = np.arctan2(v, u) if wind.ndim == 1 else np.arctan2(rows @ v @ cols.T, rows @ u @ cols.T)
     try:
         return Movie(concentration, angles), out
