@@ -80,7 +80,7 @@ def pompy_series(config: EnvConfig, runs: int, seconds: int) -> np.ndarray:
     nodes_x = int(math.floor(region.w / config.wind_node_m)) + 1
     nodes_y = int(math.floor(region.h / config.wind_node_m)) + 1
     dt = config.step_s / config.puff_substeps
-    warmup = math.ceil(2 * math.hypot(HEIGHT, WIDTH) * config.cell_m / config.wind_speed_mps / config.step_s)
+    warmup = math.ceil(PuffPlume(config).warmup_s / config.step_s)  # the same warm-up as ours
     concentration = processors.ConcentrationValueCalculator(config.puff_amount)
     # pompy's y grows the other way from our rows: the plume is symmetric across the wind.
     points = [((c + 0.5) * config.cell_m, (r + 0.5) * config.cell_m) for r, c in sample_points()]
