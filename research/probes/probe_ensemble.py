@@ -77,7 +77,7 @@ def load_members(paths: list[str]) -> list:
 def chosen_rule(play, config, episodes: int) -> tuple[dict, dict]:
     """The rule of RULES best on `episodes` validation episodes, and its validation result."""
     results = [evaluate(play(rule), config, episodes=episodes, stream="validation") for rule in RULES]
-    rule, table = choose_revisit_rule(RULES, results)
+    rule, table = choose_revisit_rule(RULES, [[result] for result in results], [str(config)])
     return rule, next(row for row in table if all(row[k] == v for k, v in rule.items()))
 
 

@@ -178,12 +178,36 @@ def test_a_penalty_is_chosen_only_for_a_significant_gain_in_validation_return(mo
             self.reward_mean, self.success_rate, self.steps_mean = float(self.rewards.mean()), 1.0, 10.0
 
     monkeypatch.setattr(revisit_rule, "evaluate", lambda policy, config, revisit_penalty, **_: Played(revisit_penalty))
-    rule, table = revisit_rule_on_validation("p.onnx", None, episodes=200, candidates=(3.0, 0.0, 1.0), escapes=(0,))
+    rule, table = revisit_rule_on_validation("p.onnx", {"w": None}, episodes=200, candidates=(3.0, 0.0, 1.0), escapes=(0,))
     assert rule == {"revisit_penalty": chosen, "escape_visits": 0} and [row["revisit_penalty"] for row in table] == [
         0.0,
         1.0,
         3.0,
     ]
+
+
+def test_over_several_worlds_a_penalty_is_chosen_on_the_mean_of_their_gains(monkeypatch):
+    import plumeseek.revisit_rule as revisit_rule
+
+    # Penalty 1 gains 1.0 in world a and loses 3.0 in b; penalty 3 gains 0.5 in both.
+    gains = {("a", 1.0): 1.0, ("b", 1.0): -3.0, ("a", 3.0): 0.5, ("b", 3.0): 0.5}
+    noise = np.random.default_rng(1).normal(0.0, 1.0, size=200)
+
+    class Played:
+        def __init__(self, world, penalty):
+            self.rewards = 10.0 + gains.get((world, penalty), 0.0) + noise
+            self.reward_mean, self.success_rate, self.steps_mean = float(self.rewards.mean()), 1.0, 10.0
+
+    monkeypatch.setattr(revisit_rule, "evaluate", lambda policy, config, revisit_penalty, **_: Played(config, revisit_penalty))
+    rule, table = revisit_rule_on_validation(
+        "p.onnx", {"a": "a", "b": "b"}, episodes=200, candidates=(0.0, 1.0, 3.0), escapes=(0,)
+    )
+    assert rule["revisit_penalty"] == 3.0
+    one = table[1]
+    assert [w["world"] for w in one["worlds"]] == ["a", "b"] and one["episodes"] == 400
+    assert one["gain"] == pytest.approx(-1.0) and one["gain_standard_error"] == pytest.approx(0.0, abs=1e-12)
+    with pytest.raises(ValueError, match="worlds: give at least one world"):
+        revisit_rule_on_validation("p.onnx", {}, episodes=200)
 
 
 # --------------------------------------------------------------------------- in a policy file
@@ -210,7 +234,7 @@ def test_the_penalty_is_chosen_on_validation_and_recorded_with_the_test_results(
     path = tmp_path / "policy.onnx"
     path.write_bytes(source.read_bytes())
     assert OnnxPolicy(path).revisits.penalty == 0.0  # an export decides greedily until a penalty is recorded
-    rule, table = revisit_rule_on_validation(path, plumeseek.EnvConfig.preset("all_random"), episodes=50)
+    rule, table = revisit_rule_on_validation(path, {"all_random": plumeseek.EnvConfig.preset("all_random")}, episodes=50)
     chosen = rule["revisit_penalty"]
     entries = set_revisit_rule(path, episodes=50)
     recorded = json.loads(entries["revisit_penalty_validation"])
@@ -246,6 +270,23 @@ def test_the_command_line_sets_a_penalty_and_refuses_a_bad_one(exported, tmp_pat
     write_metadata(onnx.load(path), {"revisit_penalty": "three"}, damaged)
     with pytest.raises(ValueError, match="metadata revisit_penalty 'three' is not a number"):
         OnnxPolicy(damaged)
+
+
+def test_the_command_line_chooses_a_rule_on_the_worlds_it_is_given(exported, tmp_path, capsys):
+    _, source = exported
+    path = tmp_path / "policy.onnx"
+    path.write_bytes(source.read_bytes())
+    assert main(["revisit-penalty", str(path), "--worlds", "all_random", "no_walls", "--episodes", "20"]) == 0
+    out = capsys.readouterr().out
+    assert "20 validation episodes of each of all_random, no_walls" in out and out.count("   no_walls\n") == len(
+        REVISIT_PENALTIES
+    )
+    recorded = json.loads(OnnxPolicy(path).metadata["revisit_penalty_validation"])
+    assert [[w["world"] for w in row["worlds"]] for row in recorded] == [["all_random", "no_walls"]] * len(REVISIT_PENALTIES)
+    assert main(["revisit-penalty", str(path), "--set", "1", "--worlds", "no_walls"]) == 2
+    assert "--worlds: the worlds a rule is chosen on" in capsys.readouterr().err
+    assert main(["revisit-penalty", str(path), "--worlds", "nowhere"]) == 2
+    assert "nowhere" in capsys.readouterr().err
 
 
 def test_a_refused_trajectory_leaves_the_recurrent_state_as_it_was(exported):

@@ -77,13 +77,12 @@ def bfs_distances(walls: np.ndarray, start: tuple[int, int]) -> np.ndarray:
     return distance
 
 
-def walking_distances(walls: np.ndarray, region: np.ndarray) -> np.ndarray:
-    """(cells, cells) moves between every pair of cells of a free region ((cells,) mask; 0
-    outside it): one breadth-first search from every cell of the region, all of them advanced
-    together a move at a time."""
+def distances_from(walls: np.ndarray, sources: np.ndarray) -> np.ndarray:
+    """(len(sources), cells) moves from each source (flat indices of free cells) to every cell
+    around the walls, 0 where it cannot walk: one breadth-first search per source, all of them
+    advanced together a move at a time."""
     height, width = walls.shape
     free = walls == 0
-    sources = np.flatnonzero(region)
     reached = np.zeros((sources.size, height, width), bool)
     reached[np.arange(sources.size), sources // width, sources % width] = True
     frontier, moves_from = reached.copy(), np.zeros(reached.shape)
@@ -98,8 +97,15 @@ def walking_distances(walls: np.ndarray, region: np.ndarray) -> np.ndarray:
         frontier = grown & free & ~reached
         reached |= frontier
         moves_from[frontier] = moves
+    return moves_from.reshape(sources.size, walls.size)
+
+
+def walking_distances(walls: np.ndarray, region: np.ndarray) -> np.ndarray:
+    """(cells, cells) moves between every pair of cells of a free region ((cells,) mask; 0
+    outside it)."""
+    sources = np.flatnonzero(region)
     table = np.zeros((walls.size, walls.size))
-    table[:, sources] = moves_from.reshape(sources.size, walls.size).T
+    table[:, sources] = distances_from(walls, sources).T
     return table
 
 

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from plumeseek_runtime.belief import MOVES, bfs_distances, walking_distances
+from plumeseek_runtime.belief import MOVES, distances_from
 
 # The trajectory channel's mark of the robot's cell (docs/deploy.md): 1.0 in the paper's
 # encoding; -n on the n-th visit with visit counts.
@@ -84,15 +84,10 @@ class RevisitRule:
         self._cells = None
         self._visits_here = None
         self._obs = None
-        # Per robot, the walking distances of its map (computed at its first escape) and the free
-        # cells it can reach.
-        self._walks: list[tuple[np.ndarray, np.ndarray] | None] = [None] * batch
 
     def restart(self, robots) -> None:
         """New searches for these robots (indices of the batch): their visits start again at 0."""
         self.visits[robots] = 0
-        for robot in self._robots[robots].ravel():
-            self._walks[robot] = None
 
     def visit(self, obs: np.ndarray) -> None:
         """obs (batch, C, H, W): counts each robot's cell (its trajectory channel's mark) as
@@ -144,19 +139,21 @@ class RevisitRule:
         if self._cells is None:
             raise ValueError("actions() needs the robots' cells: call visit(obs) first")
         for robot in np.flatnonzero(self._visits_here >= self.escape_visits):
-            reach = self._expected_distances(robot)[self._neighbours[self._cells[robot]]]
+            reach = self._expected_distances(robot, self._neighbours[self._cells[robot]])
             reach[~np.isfinite(q[robot])] = math.inf  # masked moves stay out
             moves[robot] = np.where(reach == reach.min(), q[robot], -math.inf).argmax()
         return moves
 
-    def _expected_distances(self, robot: int) -> np.ndarray:
-        """(cells + 1,): the posterior's mean walking distance to the source from each cell of
-        the robot's map; inf at walls, at cells it cannot reach and off the grid."""
+    def _expected_distances(self, robot: int, cells: np.ndarray) -> np.ndarray:
+        """The posterior's mean walking distance to the source from each of `cells` (flat
+        indices; the grid's size for off the grid), around the walls of the robot's map; inf
+        at walls and off the grid. A breadth-first search from each of them: memory in
+        proportion to the map, not to its square."""
         _, height, width = self.shape
-        if self._walks[robot] is None:
-            walls = self._obs[robot, WALLS_CHANNEL] != 0
-            region = bfs_distances(walls, divmod(int(self._cells[robot]), width)).ravel() >= 0
-            self._walks[robot] = walking_distances(walls, region), region
-        table, region = self._walks[robot]
+        walls = self._obs[robot, WALLS_CHANNEL] != 0
+        free = cells < height * width
+        free[free] = ~walls.ravel()[cells[free]]
         belief = self._obs[robot, BELIEF_CHANNEL].ravel().astype(np.float64)
-        return np.append(np.where(region, table @ belief, math.inf), math.inf)
+        reach = np.full(cells.shape, math.inf)
+        reach[free] = distances_from(walls, cells[free]) @ belief
+        return reach

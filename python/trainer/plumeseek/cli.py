@@ -264,11 +264,14 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 def cmd_revisit_penalty(args: argparse.Namespace) -> int:
     from plumeseek.revisit_rule import set_revisit_rule
+    from plumeseek.worlds import mix_world
 
     if args.set is None and args.escape_visits is not None:
         raise ValueError(
             f"--escape-visits {args.escape_visits} is recorded with --set PENALTY; to choose one, give --escape-candidates"
         )
+    if args.set is not None and args.worlds is not None:
+        raise ValueError("--worlds: the worlds a rule is chosen on; --set records one without choosing")
     entries = set_revisit_rule(
         args.policy,
         args.set,
@@ -276,17 +279,28 @@ def cmd_revisit_penalty(args: argparse.Namespace) -> int:
         candidates=tuple(args.candidates),
         escape_visits=args.escape_visits or 0,
         escapes=None if args.escape_candidates is None else tuple(args.escape_candidates),
+        worlds=None if args.worlds is None else {entry: mix_world(entry) for entry in args.worlds},
     )
     if "revisit_penalty_validation" in entries:
+        table = json.loads(entries["revisit_penalty_validation"])
+        names = [w["world"] for w in table[0]["worlds"]]
         print(
-            f"{'penalty':>8} {'escape':>7} {'return':>8} {'gain (s.e.)':>16} {'success %':>10} {'steps':>7}   ({args.episodes} validation episodes)"
+            f"{'penalty':>8} {'escape':>7} {'return':>8} {'gain (s.e.)':>16} {'success %':>10} {'steps':>7}   "
+            f"({args.episodes} validation episodes of each of {', '.join(names)}; the mean over them)"
         )
-        for row in json.loads(entries["revisit_penalty_validation"]):
+        for row in table:
             gain = f"{row['gain']:+.3f} ({row['gain_standard_error']:.3f})"
             print(
                 f"{row['revisit_penalty']:>8g} {row['escape_visits']:>7} {row['reward_mean']:>8.2f} {gain:>16} "
                 f"{100 * row['success_rate']:>10.1f} {row['steps_mean']:>7.2f}"
             )
+            if len(row["worlds"]) > 1:
+                for world in row["worlds"]:
+                    gain = f"{world['gain']:+.3f} ({world['gain_standard_error']:.3f})"
+                    print(
+                        f"{'':>8} {'':>7} {world['reward_mean']:>8.2f} {gain:>16} {100 * world['success_rate']:>10.1f} "
+                        f"{world['steps_mean']:>7.2f}   {world['world']}"
+                    )
     line = f"wrote revisit_penalty {entries['revisit_penalty']} and escape_visits {entries['escape_visits']} into {args.policy}"
     if "test_results" in entries:
         test = json.loads(entries["test_results"])
@@ -547,7 +561,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rv.add_argument("policy", help="an exported .onnx file (rewritten in place: its metadata only)")
     rv.add_argument("--set", type=float, default=None, metavar="PENALTY", help="record this penalty instead of choosing one")
-    rv.add_argument("--episodes", type=positive_int, default=1000, help="validation episodes per candidate")
+    rv.add_argument("--episodes", type=positive_int, default=1000, help="validation episodes per candidate and world")
+    rv.add_argument(
+        "--worlds",
+        nargs="+",
+        default=None,
+        metavar="WORLD",
+        help="the worlds the rule is chosen on (PRESET, PRESET@N or FILE.toml, as train --mix; default: those the file "
+        "was trained on, its --mix included)",
+    )
     rv.add_argument("--candidates", type=float, nargs="+", default=list(REVISIT_PENALTIES), help="the penalties tried")
     rv.add_argument(
         "--escape-visits", type=int, default=None, metavar="VISITS", help="with --set: record this escape too (default: 0, never)"

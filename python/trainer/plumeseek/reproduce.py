@@ -196,7 +196,7 @@ def seeds_stage(world: World, folder: Path, trainings: dict[int, dict], chosen: 
     for s, training in trainings.items():
         policy = folder / f"seed{s}" / "policy.pt"
         test = evaluate(policy, world, episodes=episodes, seed=seed, revisit_penalty=0.0)
-        rule, _ = revisit_rule_on_validation(policy, world.env_config(), episodes)
+        rule, _ = revisit_rule_on_validation(policy, {world.name: world.env_config()}, episodes)
         penalised = test if not any(rule.values()) else evaluate(policy, world, episodes=episodes, seed=seed, **rule)
         per_seed.append(
             {
