@@ -64,10 +64,7 @@ def world_of(name: str):
 
     if name == "movie":
         return movie_world()
-    fields = {"plume": "puff"}
-    if name == "room":  # 0.5 m cells: 40 sub-steps a second keep a puff's move per sub-step under a cell
-        fields["puff_substeps"] = 40
-    return preset_world(name).with_fields(**fields)
+    return preset_world(name).with_fields(plume="puff")
 
 
 def outcomes(policy: str, world_name: str, episodes: int) -> dict:

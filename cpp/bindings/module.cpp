@@ -480,8 +480,9 @@ PYBIND11_MODULE(_core, m) {
       .def_static("preset_names", &EnvConfig::preset_names)
       .def("at_size", &EnvConfig::at_size, py::arg("height"), py::arg("width"), py::arg("cell_m"),
            "This world as a site of height x width cells of cell_m metres: the same plume in metres, random walls as "
-           "often and as long, never cutting a free cell off, the start and success distances in metres, and an "
-           "episode length in proportion to height + width.")
+           "often and as long, never cutting a free cell off, the start and success distances in metres, an "
+           "episode length in proportion to height + width, and at finer cells the puff sub-steps that keep a puff's "
+           "move per sub-step within a cell.")
       .def("validate", &EnvConfig::validate)
       .def("to_dict", &to_dict)
       .def_static("from_dict", [](const py::dict& d) { return from_kwargs(d); })

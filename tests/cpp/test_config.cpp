@@ -92,12 +92,17 @@ TEST(EnvConfig, SitePresets) {
   EXPECT_EQ(room.min_start_distance, 4);
   EXPECT_EQ(room.episode_length, 200);
   EXPECT_TRUE(room.free_connected);
+  EXPECT_EQ(room.puff_substeps, 40);  // cells half as large: a quarter of the sub-step
+  EnvConfig puff_room = room;
+  puff_room.plume = plume::PlumeKind::kPuff;
+  EXPECT_NO_THROW(puff_room.validate());  // 20 sub-steps would let a puff move 0.56 m in one
   const EnvConfig hall = EnvConfig::preset("hall");
   EXPECT_EQ(hall.height, 40);
   EXPECT_EQ(hall.cell_m, 1.0);
   EXPECT_EQ(hall.wall_mode, WallMode::kNone);
   EXPECT_EQ(hall.episode_length, 400);
   EXPECT_EQ(hall.success_distance, 1);
+  EXPECT_EQ(hall.puff_substeps, 10);
   const EnvConfig warehouse = EnvConfig::preset("warehouse");
   EXPECT_EQ(warehouse.wall_segments_min, 16);  // 16 times the area
   EXPECT_EQ(warehouse.wall_segments_max, 48);

@@ -364,6 +364,12 @@ EnvConfig EnvConfig::at_size(int new_height, int new_width, double new_cell_m) c
                             (static_cast<double>(height) * width * cell_m * cell_m);
   out.episode_length =
       static_cast<int>(std::lround(episode_length * static_cast<double>(new_height + new_width) / (height + width)));
+  // A puff's diffusive move per sub-step grows as the root of the sub-step: cells k times finer
+  // take k^2 times the sub-steps for a puff still to move at most a cell in one.
+  if (new_cell_m < cell_m) {
+    const double finer = length_scale * length_scale * puff_substeps;
+    out.puff_substeps = static_cast<int>(std::min<double>(kMaxPuffSubsteps, std::ceil(finer - 1e-9)));
+  }
   if (wall_mode == WallMode::kRandom) {
     out.wall_segments_min = static_cast<int>(std::lround(wall_segments_min * area_scale));
     out.wall_segments_max = std::max(out.wall_segments_min, static_cast<int>(std::lround(wall_segments_max * area_scale)));

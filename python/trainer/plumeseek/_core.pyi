@@ -104,7 +104,7 @@ class EnvConfig:
         cell_m: typing.SupportsFloat | typing.SupportsIndex,
     ) -> EnvConfig:
         """
-        This world as a site of height x width cells of cell_m metres: the same plume in metres, random walls as often and as long, never cutting a free cell off, the start and success distances in metres, and an episode length in proportion to height + width.
+        This world as a site of height x width cells of cell_m metres: the same plume in metres, random walls as often and as long, never cutting a free cell off, the start and success distances in metres, an episode length in proportion to height + width, and at finer cells the puff sub-steps that keep a puff's move per sub-step within a cell.
         """
     @staticmethod
     def preset(name: str) -> EnvConfig: ...

@@ -179,7 +179,8 @@ struct PLUME_API EnvConfig {
   // This world (a room of height x width cells of cell_m) as a site of the given size and cell:
   // the same plume in metres; random walls as often (segments per square metre) and as long (in
   // metres) as here, never cutting a free cell off; the start and success distances the same in
-  // metres; and an episode length in proportion to height + width. Fixed walls, start or source
+  // metres; an episode length in proportion to height + width; and at finer cells, as many more
+  // puff sub-steps as keep a puff's move per sub-step within a cell. Fixed walls, start or source
   // are refused (they belong to one grid).
   EnvConfig at_size(int new_height, int new_width, double new_cell_m) const;
 
