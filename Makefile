@@ -15,14 +15,19 @@ SOURCES := $(shell find cpp python -type f \( -name '*.cpp' -o -name '*.hpp' -o 
 
 .PHONY: run test setup system-deps lint ctest ctest-sanitize fuzz cpp-package pytest bench clean
 
-# After the pipeline, every baseline and the learner it trained on the robustness grid.
+# After the pipeline, every baseline and the learner it trained on the robustness grid, whose
+# plume section adds the puff plume and a movie world: no_walls's puff plume recorded by
+# `plumeseek movie` for 2,000 steps and replayed from a start frame each episode picks.
 ROBUSTNESS_POLICIES := random greedy infotaxis space_aware_infotaxis oracle
+MOVIE_WORLD := runs/latest/movie/no_walls-puff.toml
 
 run: setup
 	$(PY) -m plumeseek reproduce --out runs/latest
+	$(PY) -m plumeseek movie --config no_walls --set plume=puff --frames 2000 --out $(MOVIE_WORLD:.toml=.npz)
+	printf 'preset = "no_walls"\nmovie = "%s"\n' $(notdir $(MOVIE_WORLD:.toml=.npz)) > $(MOVIE_WORLD)
 	for config in all_random no_walls fixed_start; do \
 	  $(PY) -m plumeseek robustness --config $$config --policies $(ROBUSTNESS_POLICIES) runs/latest/$$config/policy.onnx \
-	    --episodes 1000 --out runs/latest/robustness-$$config || exit 1; \
+	    --episodes 1000 --movie $(MOVIE_WORLD) --out runs/latest/robustness-$$config || exit 1; \
 	done
 
 test: setup lint ctest ctest-sanitize fuzz cpp-package pytest

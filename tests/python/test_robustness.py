@@ -1,14 +1,18 @@
 """plumeseek robustness on a few episodes: every axis and combination evaluated, the unperturbed
-cells equal to a plain evaluation, the outputs written, and bad input refused."""
+cells equal to a plain evaluation, the plume section's puff and movie worlds with steps paired
+against space-aware infotaxis, the outputs written, and bad input refused."""
 
 import json
 from pathlib import Path
 
 import pytest
 
+import plumeseek
 from plumeseek.cli import main
 from plumeseek.evaluation import evaluate
 from plumeseek.robustness import AXES, COMBINED, robustness
+from plumeseek.stats import paired_difference
+from plumeseek.worlds import load_world
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 
@@ -31,6 +35,20 @@ def test_every_axis_and_combination_on_the_same_episodes(tmp_path):
     md = (tmp_path / "robustness.md").read_text()
     assert all(f"## {axis}" in md for axis in AXES) and "## Combined" in md
     assert (tmp_path / "robustness.png").stat().st_size > 10_000
+    # The plume section: the model itself, then the puff plume with the searchers still reasoning with it.
+    assert list(report["plumes"]) == ["Eq. 4-7", "puff"] and "## Plume" in md
+    model = plumeseek.EnvConfig.preset("no_walls")
+    puff = {n: evaluate(p, model.replace(plume="puff"), episodes=30, model=model) for n, p in zip(names, policies)}
+    for label, played in (("Eq. 4-7", plain), ("puff", puff)):
+        cells = report["plumes"][label]["results"]
+        for name in names:
+            assert (cells[name]["success_rate"], cells[name]["steps_mean"]) == (
+                played[name].success_rate,
+                played[name].steps_mean,
+            )
+        assert "paired" not in cells["space_aware_infotaxis"]
+        assert cells["greedy"]["paired"] == paired_difference(played["greedy"].steps, played["space_aware_infotaxis"].steps)
+    assert puff["greedy"].steps_mean != plain["greedy"].steps_mean  # another plume: other readings
 
 
 def test_bad_input_is_refused(tmp_path, capsys):
@@ -42,6 +60,28 @@ def test_bad_input_is_refused(tmp_path, capsys):
         robustness("no_walls", ["greedy"], episodes=0, out=tmp_path)
     with pytest.raises(ValueError, match="each policy once"):
         robustness("no_walls", ["greedy", "greedy"], episodes=5, out=tmp_path)
+
+
+def test_a_movie_world_is_a_column_of_the_plume_section_and_a_bad_one_is_refused(tmp_path, capsys):
+    movie = tmp_path / "plume.npz"
+    assert main(["movie", "--config", "no_walls", "--set", "plume=puff", "--frames", "150", "--out", str(movie)]) == 0
+    world_file = tmp_path / "plume.toml"
+    world_file.write_text('preset = "no_walls"\nmovie = "plume.npz"\n')
+    argv = ["robustness", "--config", "all_random", "--policies", "greedy", "space_aware_infotaxis", "--episodes", "6"]
+    assert main(argv + ["--movie", str(world_file), "--out", str(tmp_path / "out")]) == 0
+    report = json.loads((tmp_path / "out" / "robustness.json").read_text())
+    assert list(report["plumes"]) == ["Eq. 4-7", "puff", "movie"] and report["plumes"]["movie"]["world"] == "plume"
+    played = evaluate("greedy", load_world(world_file), episodes=6)
+    cell = report["plumes"]["movie"]["results"]["greedy"]
+    assert (cell["success_rate"], cell["steps_mean"]) == (played.success_rate, played.steps_mean)
+    assert "`plume`" in (tmp_path / "out" / "robustness.md").read_text()
+    assert main(argv + ["--movie", str(movie), "--out", str(tmp_path / "bad")]) == 2
+    assert "give a world file (.toml) with movie = FILE" in capsys.readouterr().err
+    plain = tmp_path / "plain.toml"
+    plain.write_text('preset = "no_walls"\n')
+    assert main(argv + ["--movie", str(plain), "--out", str(tmp_path / "bad")]) == 2
+    assert "names no movie" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()  # refused before any episode was played
 
 
 def test_two_policy_files_of_one_name_are_told_apart_by_their_paths(tmp_path):

@@ -394,6 +394,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         out=args.out,
         prior=ranges_of(args.prior, "--prior"),
         prior_points=PRIOR_POINTS if args.prior_points is None else args.prior_points,
+        movie=args.movie,
     )
     print(render(report))
     print(f"wrote {Path(args.out) / 'robustness.json'}, robustness.md and robustness.png")
@@ -671,6 +672,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_prior_options(rb)
     rb.add_argument("--episodes", type=positive_int, default=1000, help="test episodes per cell")
     rb.add_argument("--seed", type=seed_int, default=0, help="seed of the test episodes")
+    rb.add_argument(
+        "--movie",
+        default=None,
+        metavar="WORLD.toml",
+        help="a world file that plays a concentration movie (movie = FILE): a column of the plume section",
+    )
     rb.add_argument("--out", default="runs/robustness")
     rb.set_defaults(run=cmd_robustness)
 

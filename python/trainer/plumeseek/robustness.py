@@ -6,7 +6,11 @@ that configuration with one perturbation applied (docs/worlds.md, "When the worl
 model"). An infotaxis searcher named with MARGINAL ("space_aware_infotaxis+marginal") does not
 trust the model's numbers: its belief marginalises over a uniform prior on the release rate and
 the wind offset (--prior), its best answer to not knowing them. A folder of training seeds is
-each seed's policy, and their mean with a 95 % interval. Writes DIR/robustness.json,
+each seed's policy, and their mean with a 95 % interval.
+
+Beside the axes, the plume's form: the same episodes with the puff plume (plume = "puff",
+docs/worlds.md) and, given a world file that plays a concentration movie, on that world, with
+each policy's steps paired against space-aware infotaxis's. Writes DIR/robustness.json,
 robustness.md (success % / mean steps per axis) and robustness.png (success against strength,
 one line per policy, one panel per axis).
 """
@@ -20,7 +24,8 @@ from plumeseek._core import PRESETS, EnvConfig
 from plumeseek.evaluation import BASELINES, MARGINAL, MARGINALISING, check_episodes, evaluate
 from plumeseek.prior import DEFAULT_PRIOR, PRIOR_POINTS, marginal_prior
 from plumeseek.run_directory import write_json
-from plumeseek.stats import bootstrap, interval_text
+from plumeseek.stats import bootstrap, interval_text, paired_difference
+from plumeseek.worlds import World, load_world
 
 # Each axis: the EnvConfig field it sets, its values from none to strong, and how a value reads.
 # release_rate scales the world's a_s; the others set the field itself.
@@ -43,6 +48,9 @@ COMBINED = {
 }
 
 
+REFERENCE = "space_aware_infotaxis"  # the plume section's steps are paired against it
+
+
 def perturbed(model: EnvConfig, settings: dict) -> EnvConfig:
     """The world: the model with the given axis values."""
     fields = {}
@@ -60,10 +68,14 @@ def robustness(
     out: str | os.PathLike = "runs/robustness",
     prior: dict | None = None,
     prior_points: int = PRIOR_POINTS,
+    movie: str | os.PathLike | None = None,
 ) -> dict:
-    """prior, prior_points: the marginalising searchers' prior (marginal_prior; default DEFAULT_PRIOR)."""
+    """prior, prior_points: the marginalising searchers' prior (marginal_prior; default
+    DEFAULT_PRIOR). movie: a world file (.toml) that plays a concentration movie, a column of the
+    plume section."""
     if config not in PRESETS:
         raise ValueError(f"config must be one of {', '.join(PRESETS)}, got {config!r}")
+    plumes = plume_worlds(EnvConfig.preset(config), movie)  # a bad movie is refused before any episode is played
     check_episodes(episodes)
     if not policies:
         raise ValueError("policies: give at least one baseline or policy file")
@@ -95,28 +107,40 @@ def robustness(
     if len(set(names)) < len(names):
         raise ValueError(f"policies: each policy once, got {policies}")
 
-    def play(world: EnvConfig) -> dict:
-        results = {}
+    def play(world: EnvConfig | World, world_model: EnvConfig | None = model, other_world: bool = False) -> dict:
+        """Each policy's success and mean steps; with REFERENCE among them, every other's steps
+        paired against its."""
+        results, steps = {}, {}
         for policy, name in zip(policies, names):
             r = evaluate(
                 policy,
                 world,
                 episodes=episodes,
                 seed=seed,
-                model=model,
+                model=world_model,
                 hypotheses=hypotheses if policy in MARGINALISING else None,
+                other_world=other_world,
             )
             results[name] = {"success_rate": r.success_rate, "steps_mean": r.steps_mean}
-        return results
+            steps[name] = r.steps
+        return results, steps
 
     report = {"config": config, "episodes": episodes, "seed": seed, "policies": names, "axes": {}, "combined": {}}
     if any(p in MARGINALISING for p in policies):
         report["prior"] = {"ranges": prior, "points": prior_points, "hypotheses": len(hypotheses)}
     for axis, (_, values, _) in AXES.items():
-        cells = [play(perturbed(model, {axis: value})) for value in values]
+        cells = [play(perturbed(model, {axis: value}))[0] for value in values]
         report["axes"][axis] = {"values": list(values), "results": {n: [cell[n] for cell in cells] for n in names}}
     for label, settings in COMBINED.items():
-        report["combined"][label] = {"settings": settings, "results": play(perturbed(model, settings))}
+        report["combined"][label] = {"settings": settings, "results": play(perturbed(model, settings))[0]}
+    report["plumes"] = {}
+    for label, (world, world_model, other_world) in plumes.items():
+        results, steps = play(world, world_model, other_world)
+        if REFERENCE in steps and episodes > 1:
+            for name in names:
+                if name != REFERENCE:
+                    results[name]["paired"] = paired_difference(steps[name], steps[REFERENCE])
+        report["plumes"][label] = {"world": world.name if isinstance(world, World) else config, "results": results}
     name_of = dict(zip(policies, names))
     report["groups"] = {folder: seed_statistics(report, [name_of[m] for m in members]) for folder, members in groups.items()}
     out = Path(out)
@@ -125,6 +149,20 @@ def robustness(
     (out / "robustness.md").write_text(render(report))
     draw(report, out / "robustness.png")
     return report
+
+
+def plume_worlds(model: EnvConfig, movie: str | os.PathLike | None) -> dict:
+    """The plume section's worlds, by label: (world, the model the searchers reason with (None:
+    the world's own), whether a policy file plays it as another world)."""
+    worlds = {"Eq. 4-7": (model, model, False), "puff": (model.replace(plume="puff"), model, False)}
+    if movie is not None:
+        if not os.fspath(movie).endswith(".toml"):
+            raise ValueError(f"movie {os.fspath(movie)!r}: give a world file (.toml) with movie = FILE (docs/worlds.md)")
+        world = load_world(movie)
+        if not world.movie:
+            raise ValueError(f"movie {os.fspath(movie)!r}: the world file names no movie = FILE")
+        worlds["movie"] = (world, None, True)
+    return worlds
 
 
 def seed_statistics(report: dict, members: list[str]) -> dict:
@@ -142,8 +180,14 @@ def seed_statistics(report: dict, members: list[str]) -> dict:
         for axis, data in report["axes"].items()
     }
     combined = {label: across([c["results"][m] for m in members]) for label, c in report["combined"].items()}
+    plumes = {}
+    for label, plume in report["plumes"].items():
+        cells = [plume["results"][m] for m in members]
+        plumes[label] = across(cells)
+        if all("paired" in cell for cell in cells):
+            plumes[label]["paired"] = bootstrap([cell["paired"]["mean"] for cell in cells])
     worst = [min(cell["success_rate"] for cell in grid_cells(report, m)) for m in members]
-    return {"members": members, "axes": axes, "combined": combined, "worst_success_rate": bootstrap(worst)}
+    return {"members": members, "axes": axes, "combined": combined, "plumes": plumes, "worst_success_rate": bootstrap(worst)}
 
 
 def grid_cells(report: dict, name: str) -> list[dict]:
@@ -208,6 +252,33 @@ def render(report: dict) -> str:
         ),
         "",
     ]
+    plumes = report["plumes"]
+    lines += [
+        "## Plume",
+        "",
+        "The same episodes with the plume's form changed and its numbers kept: Eq. 4-7 (the model), the puff plume "
+        '(`plume = "puff"`)'
+        + (f", and the movie world `{plumes['movie']['world']}`" if "movie" in plumes else "")
+        + ". Success % / mean steps"
+        + (
+            f", then the steps paired against {REFERENCE}'s on the same episodes (mean, standard error)."
+            if REFERENCE in report["policies"]
+            else "."
+        ),
+        "",
+        "| policy | " + " | ".join(plumes) + " |",
+        "|---|" + "---|" * len(plumes),
+    ]
+    for name in report["policies"]:
+        cells = []
+        for plume in plumes.values():
+            cell = plume["results"][name]
+            text = f"{100 * cell['success_rate']:.1f} / {cell['steps_mean']:.2f}"
+            if "paired" in cell:
+                text += f" ({cell['paired']['mean']:+.2f}, {cell['paired']['standard_error']:.2f})"
+            cells.append(text)
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines.append("")
     for folder, group in report.get("groups", {}).items():
         lines += [
             f"## {folder}: {len(group['members'])} training seeds as one recipe",
@@ -235,6 +306,15 @@ def render(report: dict) -> str:
             + " | ".join(
                 f"{label}: {interval_text(c['success_rate'], 100)} / {c['steps_mean']['mean']:.1f}"
                 for label, c in group["combined"].items()
+            )
+            + " |"
+        )
+        lines.append(
+            "| plume | "
+            + " | ".join(
+                f"{label}: {interval_text(c['success_rate'], 100)} / {c['steps_mean']['mean']:.2f}"
+                + (f", paired {interval_text(c['paired'], digits=2)}" if "paired" in c else "")
+                for label, c in group["plumes"].items()
             )
             + " |"
         )
