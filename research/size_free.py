@@ -5,11 +5,15 @@ and the hall and warehouse at 80 x 80.
     python research/size_free.py run --seed 0     # trains seed 0, or resumes it from its checkpoint
     python research/size_free.py table            # plays the test episodes, writes research/size-free/
     python research/size_free.py ship             # exports the chosen seed to models/size_free/ with its card
+    plumeseek revisit-penalty models/size_free/policy.onnx --episodes 500   # its revisit rule, on validation
+    python research/size_free.py card             # the table again, with the shipped file's rule, into its card
 
 Runs live outside the work tree (--runs, default ~/plumeseek-runs/sizefree/seedS); `table` keeps
 every policy's per-episode outcomes in research/size-free/outcomes/, so a later seed plays only
-its own episodes. The seed shipped is the one whose kept check has the best mean validation
-return; the test episodes never choose anything.
+its own episodes, and a seed whose run is gone keeps its row from them (table.json names the
+seeds). The seed shipped is the one whose kept check has the best mean validation return; the
+test episodes never choose anything. The table's last learner column is the shipped file deciding
+with the revisit rule its metadata records.
 """
 
 from __future__ import annotations
@@ -66,6 +70,7 @@ WORLDS = {
 }
 BASELINES = ["space_aware_infotaxis", "infotaxis", "oracle"]
 REFERENCE = "space_aware_infotaxis"
+SHIPPED = ROOT / "models" / "size_free" / "policy.onnx"
 
 
 def run(seed: int, runs: Path) -> int:
@@ -118,41 +123,57 @@ def summary(played: dict, reference: dict) -> dict:
     }
 
 
-def seeds_found(runs: Path) -> list[tuple[int, Path, float]]:
-    """(seed, policy.pt, its kept check's mean validation return) of every finished run."""
+def seeds_found(runs: Path) -> tuple[list[tuple[int, Path]], int]:
+    """(seed, policy.pt) of every finished run, and the seed whose kept check has the best mean
+    validation return; where no run is left, the seeds and the choice table.json records (their
+    outcomes are kept)."""
     found = []
     for summary in sorted(runs.glob("seed*/summary.json")):
         counters = json.loads(summary.read_text())["counters"]
         found.append((int(summary.parent.name[4:]), summary.parent / "policy.pt", counters["best"]["reward_mean"]))
-    return found
+    if found:
+        return [(seed, policy) for seed, policy, _ in found], max(found, key=lambda s: s[2])[0]
+    if not (HERE / "table.json").exists():
+        raise SystemExit(f"no finished run under {runs}: train one with  python research/size_free.py run --seed 0")
+    record = json.loads((HERE / "table.json").read_text())
+    return [(seed, runs / f"seed{seed}" / "policy.pt") for seed in record["seeds"]], record["chosen"]
+
+
+def shipped_rule() -> str:
+    from plumeseek_runtime import OnnxPolicy
+
+    metadata = OnnxPolicy(SHIPPED).metadata
+    return f"penalty {float(metadata['revisit_penalty']):g}, escape {int(metadata['escape_visits'])}"
 
 
 def table(runs: Path, episodes: int, episodes_80: int) -> str:
     from plumeseek.stats import bootstrap, interval_text
 
-    seeds = seeds_found(runs)
-    if not seeds:
-        raise SystemExit(f"no finished run under {runs}: train one with  python research/size_free.py run --seed 0")
-    chosen = max(seeds, key=lambda s: s[2])[0]
+    seeds, chosen = seeds_found(runs)
+    rule = shipped_rule()
     lines = [
         f"Test episodes of seed 0 ({episodes} per world, {episodes_80} at 80 x 80), the same for every policy. "
-        f"Learner: seeds {', '.join(str(s) for s, _, _ in seeds)}, each its kept check (greedy); the mean over seeds with its "
-        f"95 % bootstrap interval; seed {chosen} has the best mean validation return. Paired: steps minus space-aware "
-        "infotaxis's on the same episodes (mean, standard error).",
+        f"Learner: seeds {', '.join(str(s) for s, _ in seeds)}, each its kept check (greedy); the mean over seeds with its "
+        f"95 % bootstrap interval; seed {chosen} has the best mean validation return and is shipped. Shipped file: "
+        f"seed {chosen} deciding with its revisit rule ({rule}, chosen on the validation episodes of its six training "
+        "worlds). Paired: steps minus space-aware infotaxis's on the same episodes (mean, standard error).",
         "",
         "| grid | world | learner success % | learner steps | paired vs SAI | "
-        f"seed {chosen}: success / steps / paired | SAI | infotaxis | oracle |",
-        "|---|---|---|---|---|---|---|---|---|",
+        f"seed {chosen}: success / steps / paired | shipped file ({rule}) | SAI | infotaxis | oracle |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    record = {"seeds": [s for s, _, _ in seeds], "chosen": chosen, "worlds": {}}
+    record = {"seeds": [s for s, _ in seeds], "chosen": chosen, "shipped_rule": rule, "worlds": {}}
     for grid, worlds in WORLDS.items():
         count = episodes_80 if grid == "80 x 80" else episodes
         for world in worlds:
             played = {name: outcomes(name, name, world, count) for name in BASELINES}
-            for seed, policy, _ in seeds:
+            for seed, policy in seeds:
                 played[f"seed{seed}"] = outcomes(str(policy), f"sizefree-seed{seed}", world, count)
+            played["shipped"] = outcomes(
+                str(SHIPPED), f"sizefree-shipped-{rule.replace(', ', '-').replace(' ', '')}", world, count
+            )
             each = {name: summary(played[name], played[REFERENCE]) for name in played}
-            learners = [each[f"seed{s}"] for s, _, _ in seeds]
+            learners = [each[f"seed{s}"] for s, _ in seeds]
             success = bootstrap([r["success"] for r in learners])
             steps = bootstrap([r["steps"] for r in learners])
             paired = bootstrap([r["paired"]["mean"] for r in learners])
@@ -164,7 +185,8 @@ def table(runs: Path, episodes: int, episodes_80: int) -> str:
             lines.append(
                 f"| {grid} | {world} | {interval_text(success, 100)} | {interval_text(steps, digits=2)} | "
                 f"{interval_text(paired, digits=2)} | {short(pick)} / {pick['paired']['mean']:+.2f} "
-                f"({pick['paired']['standard_error']:.2f}) | {short(each[REFERENCE])} | {short(each['infotaxis'])} "
+                f"({pick['paired']['standard_error']:.2f}) | {short(each['shipped'])} / {each['shipped']['paired']['mean']:+.2f} "
+                f"({each['shipped']['paired']['standard_error']:.2f}) | {short(each[REFERENCE])} | {short(each['infotaxis'])} "
                 f"(paired {each['infotaxis']['paired']['mean']:+.2f}) | {each['oracle']['steps']:.2f} |"
             )
             record["worlds"][world] = {"grid": grid, "episodes": count, "policies": each}
@@ -181,19 +203,25 @@ def ship(runs: Path) -> Path:
     from plumeseek.cli import main
 
     record = json.loads((HERE / "table.json").read_text())
-    folder = ROOT / "models" / "size_free"
-    folder.mkdir(parents=True, exist_ok=True)
-    run_dir = runs / f"seed{record['chosen']}"
-    if main(["export", str(run_dir), "-o", str(folder / "policy.onnx")]) != 0:
+    SHIPPED.parent.mkdir(parents=True, exist_ok=True)
+    if main(["export", str(runs / f"seed{record['chosen']}"), "-o", str(SHIPPED)]) != 0:
         raise SystemExit("the export failed")
+    return card()
+
+
+def card() -> Path:
+    """models/size_free/report.md from the table, for the file as it is shipped."""
+    record = json.loads((HERE / "table.json").read_text())
     command = " ".join(["plumeseek", *TRAIN[:-1], "--seed", str(record["chosen"])])
-    card = [
+    lines = [
         "# Shipped policy: one size-free learner for every map (`size_free`)",
         "",
         "A belief learner that reads the robot-centred view of `plumeseek_runtime.egocentric` (`--view egocentric`),",
         "so the one file runs on any grid of 8 to 83 cells a side, square or not, with any walls (`docs/deploy.md`,",
-        f'"One policy for every map"). Trained on {", ".join(["all_random", *MIX])} at once, greedy on its Q-values.',
+        f'"One policy for every map"). Trained on {", ".join(["all_random", *MIX])} at once.',
         f"Seed {record['chosen']} of seeds {', '.join(map(str, record['seeds']))}, chosen on the best mean validation return.",
+        f"It decides with the revisit rule its metadata records ({shipped_rule()}; `docs/deploy.md`), chosen on 500",
+        "validation episodes of each training world with `plumeseek revisit-penalty models/size_free/policy.onnx --episodes 500`.",
         "",
         "Trained with (one thread; `python research/size_free.py run --seed S` runs or resumes it):",
         "",
@@ -206,13 +234,13 @@ def ship(runs: Path) -> Path:
         "Regenerate the table with `python research/size_free.py table` (docs/results.md).",
         "",
     ]
-    (folder / "report.md").write_text("\n".join(card))
-    return folder
+    (SHIPPED.parent / "report.md").write_text("\n".join(lines))
+    return SHIPPED.parent
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("action", choices=("run", "table", "ship"))
+    parser.add_argument("action", choices=("run", "table", "ship", "card"))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--runs", type=Path, default=RUNS)
     parser.add_argument("--episodes", type=int, default=1000, help="test episodes per world")
@@ -220,7 +248,7 @@ if __name__ == "__main__":
     args = parser.parse_args()
     if args.action == "run":
         sys.exit(run(args.seed, args.runs))
-    if args.action == "ship":
-        print(f"wrote {ship(args.runs)}")
+    if args.action in ("ship", "card"):
+        print(f"wrote {ship(args.runs) if args.action == 'ship' else card()}")
         sys.exit(0)
     print(table(args.runs, args.episodes, args.episodes_80))
