@@ -51,6 +51,19 @@ def test_every_axis_and_combination_on_the_same_episodes(tmp_path):
     assert puff["greedy"].steps_mean != plain["greedy"].steps_mean  # another plume: other readings
 
 
+def test_a_world_that_recurs_is_played_once(tmp_path, monkeypatch):
+    import plumeseek.robustness as module
+
+    calls = []
+    monkeypatch.setattr(module, "evaluate", lambda *args, **kwargs: calls.append(args) or evaluate(*args, **kwargs))
+    report = robustness("no_walls", ["greedy", "random"], episodes=4, out=tmp_path)
+    # The unperturbed world is one value of each of the five axes and the plume section's Eq. 4-7.
+    distinct = sum(len(values) for _, values, _ in AXES.values()) - (len(AXES) - 1) + len(COMBINED) + 1
+    assert len(calls) == 2 * distinct
+    unperturbed = report["axes"]["sensor_dropout"]["results"]["greedy"][0]
+    assert report["plumes"]["Eq. 4-7"]["results"]["greedy"] == unperturbed
+
+
 def test_bad_input_is_refused(tmp_path, capsys):
     assert (
         main(["robustness", "--config", "no_walls", "--policies", "nowhere.onnx", "--episodes", "5", "--out", str(tmp_path)]) == 2

@@ -17,6 +17,7 @@ one line per policy, one panel per axis).
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -75,7 +76,8 @@ def robustness(
     plume section."""
     if config not in PRESETS:
         raise ValueError(f"config must be one of {', '.join(PRESETS)}, got {config!r}")
-    plumes = plume_worlds(EnvConfig.preset(config), movie)  # a bad movie is refused before any episode is played
+    model = EnvConfig.preset(config)
+    plumes = plume_worlds(model, movie)  # a bad movie is refused before any episode is played
     check_episodes(episodes)
     if not policies:
         raise ValueError("policies: give at least one baseline or policy file")
@@ -98,7 +100,6 @@ def robustness(
         else:
             expanded.append(policy)
     policies = expanded
-    model = EnvConfig.preset(config)
     prior = dict(DEFAULT_PRIOR if prior is None else prior)
     hypotheses = marginal_prior(model, prior, prior_points)
     names = [os.path.basename(p) if p not in BASELINES + MARGINALISING else p for p in policies]
@@ -107,9 +108,15 @@ def robustness(
     if len(set(names)) < len(names):
         raise ValueError(f"policies: each policy once, got {policies}")
 
-    def play(world: EnvConfig | World, world_model: EnvConfig | None = model, other_world: bool = False) -> dict:
-        """Each policy's success and mean steps; with REFERENCE among them, every other's steps
-        paired against its."""
+    played = {}  # by the world's fields: the unperturbed world, on every axis and in the plume section, plays once
+
+    def play(world: EnvConfig | World, world_model: EnvConfig | None = model, other_world: bool = False) -> tuple:
+        """Each policy's success and mean steps (a dict of its own per call), and its steps per episode."""
+        plain = isinstance(world, EnvConfig) and world_model is model and not other_world
+        key = json.dumps(world.to_dict(), sort_keys=True) if plain else None
+        if key in played:
+            results, steps = played[key]
+            return {name: dict(cell) for name, cell in results.items()}, steps
         results, steps = {}, {}
         for policy, name in zip(policies, names):
             r = evaluate(
@@ -123,7 +130,9 @@ def robustness(
             )
             results[name] = {"success_rate": r.success_rate, "steps_mean": r.steps_mean}
             steps[name] = r.steps
-        return results, steps
+        if key is not None:
+            played[key] = results, steps
+        return {name: dict(cell) for name, cell in results.items()}, steps
 
     report = {"config": config, "episodes": episodes, "seed": seed, "policies": names, "axes": {}, "combined": {}}
     if any(p in MARGINALISING for p in policies):
