@@ -64,6 +64,14 @@ def test_a_world_that_recurs_is_played_once(tmp_path, monkeypatch):
     assert report["plumes"]["Eq. 4-7"]["results"]["greedy"] == unperturbed
 
 
+def test_a_site_preset_has_its_grid_and_its_puff_plume(tmp_path):
+    report = robustness("room", ["random"], episodes=2, out=tmp_path)
+    room = plumeseek.EnvConfig.preset("room")
+    puff = evaluate("random", room.replace(plume="puff"), episodes=2, model=room)
+    cell = report["plumes"]["puff"]["results"]["random"]
+    assert (cell["success_rate"], cell["steps_mean"]) == (puff.success_rate, puff.steps_mean)
+
+
 def test_bad_input_is_refused(tmp_path, capsys):
     assert (
         main(["robustness", "--config", "no_walls", "--policies", "nowhere.onnx", "--episodes", "5", "--out", str(tmp_path)]) == 2
@@ -71,6 +79,8 @@ def test_bad_input_is_refused(tmp_path, capsys):
     assert "neither a baseline" in capsys.readouterr().err
     with pytest.raises(ValueError, match="episodes"):
         robustness("no_walls", ["greedy"], episodes=0, out=tmp_path)
+    with pytest.raises(ValueError, match="config must be one of all_random, no_walls, fixed_start, room, hall, warehouse"):
+        robustness("hall@80", ["greedy"], episodes=5, out=tmp_path)
     with pytest.raises(ValueError, match="each policy once"):
         robustness("no_walls", ["greedy", "greedy"], episodes=5, out=tmp_path)
 

@@ -661,7 +661,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Every policy on the same seeded test episodes of worlds that differ from the model, one "
         "perturbation axis at a time from none to strong, plus a few combined (docs/robustness.md).",
     )
-    rb.add_argument("--config", choices=PRESETS, default="all_random")
+    rb.add_argument("--config", choices=PRESETS + SITE_PRESETS, default="all_random")
     rb.add_argument(
         "--policies",
         nargs="+",

@@ -21,7 +21,7 @@ import json
 import os
 from pathlib import Path
 
-from plumeseek._core import PRESETS, EnvConfig
+from plumeseek._core import PRESETS, SITE_PRESETS, EnvConfig
 from plumeseek.evaluation import BASELINES, MARGINAL, MARGINALISING, check_episodes, evaluate
 from plumeseek.prior import DEFAULT_PRIOR, PRIOR_POINTS, marginal_prior
 from plumeseek.run_directory import write_json
@@ -74,8 +74,8 @@ def robustness(
     """prior, prior_points: the marginalising searchers' prior (marginal_prior; default
     DEFAULT_PRIOR). movie: a world file (.toml) that plays a concentration movie, a column of the
     plume section."""
-    if config not in PRESETS:
-        raise ValueError(f"config must be one of {', '.join(PRESETS)}, got {config!r}")
+    if config not in PRESETS + SITE_PRESETS:
+        raise ValueError(f"config must be one of {', '.join(PRESETS + SITE_PRESETS)}, got {config!r}")
     model = EnvConfig.preset(config)
     plumes = plume_worlds(model, movie)  # a bad movie is refused before any episode is played
     check_episodes(episodes)
