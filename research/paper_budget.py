@@ -93,20 +93,18 @@ def probes(runs: Path) -> str:
         "|---|---|---|---|---|",
     ]
     for name, folder in rows:
-        if folder is None:
-            check = next(r for r in csv.DictReader(open(FIRST_RUN / "validation.csv")) if int(r["updates"]) == PROBE_UPDATES)
-            crashes = "-"
-        else:
-            if not (folder / "validation.csv").exists():
-                continue
-            checks = [r for r in csv.DictReader(open(folder / "validation.csv")) if int(r["updates"]) == PROBE_UPDATES]
-            if not checks:
-                continue
-            check = checks[0]
-            crashes = "-"
-            if len(list(csv.DictReader(open(folder / "validation.csv")))) == 1:  # policy.pt is that check's
-                played = evaluate(str(folder / "policy.pt"), "no_walls", episodes=2000, seed=0, stream="validation")
-                crashes = f"{100 * played.crash_rate:.1f}"
+        path = (FIRST_RUN if folder is None else folder) / "validation.csv"
+        if not path.exists():
+            continue
+        with open(path, newline="") as f:
+            checks = list(csv.DictReader(f))
+        check = next((r for r in checks if int(r["updates"]) == PROBE_UPDATES), None)
+        if check is None:
+            continue
+        crashes = "-"  # the first run's policy.pt is gone with its machine
+        if folder is not None and len(checks) == 1:  # policy.pt is that check's
+            played = evaluate(str(folder / "policy.pt"), "no_walls", episodes=2000, seed=0, stream="validation")
+            crashes = f"{100 * played.crash_rate:.1f}"
         change = " ".join(PROBES.get(name, ["-"]))
         lines.append(
             f"| {name} | `{change}` | {100 * float(check['success_rate']):.1f} | {float(check['steps_mean']):.1f} | {crashes} |"
