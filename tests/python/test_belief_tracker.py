@@ -138,6 +138,20 @@ def test_line_of_sight_is_the_cpp_segment_test_for_every_pair_of_a_walled_map():
         np.testing.assert_array_equal(ours, theirs)
 
 
+def test_line_of_sight_is_the_cpp_segment_test_on_a_large_map_that_is_not_square():
+    # The segments' table is indexed by the offset along rows and columns of the grid it was
+    # made for; a map of another shape must get its own.
+    rng = np.random.default_rng(3)
+    for height, width in ((9, 47), (47, 9), (40, 40)):
+        walls = (rng.random((height, width)) < 0.04).astype(np.uint8)
+        a = np.column_stack([rng.integers(0, height, 3000), rng.integers(0, width, 3000)])
+        b = np.column_stack([rng.integers(0, height, 3000), rng.integers(0, width, 3000)])
+        ours = line_of_sight_blocked(walls, a[:, 0], a[:, 1], b[:, 0], b[:, 1])
+        theirs = [plumeseek.segment_blocked(walls, tuple(p), tuple(q)) for p, q in zip(a, b)]
+        np.testing.assert_array_equal(ours, theirs)
+        assert 0.1 < ours.mean() < 0.9  # both kinds of pair are tested
+
+
 def test_the_belief_channel_leaves_the_paper_channels_as_they_were():
     paper = EnvConfig.preset("all_random")
     belief = paper.replace(observation="belief")

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict, deque
+from functools import lru_cache
 
 import numpy as np
 
@@ -33,17 +34,24 @@ CACHED_TARGETS = 256
 MAX_READING = 1e7  # a count above any gas sensor's, as the C++ ReadingSearcher allows
 
 
-def line_of_sight_blocked(walls: np.ndarray, a_rows, a_cols, b_rows, b_cols) -> np.ndarray:
-    """For each pair of cells (a, b), whether the segment between their centres crosses a wall
-    cell strictly between them: the C++ segment_blocked, vectorised over the pairs. It walks the
-    cells whose interior the segment crosses in exact integer arithmetic (a corner crossing
-    steps diagonally), so no rounding decides a case."""
-    r, c = np.array(a_rows, np.int64), np.array(a_cols, np.int64)
-    br, bc = np.asarray(b_rows, np.int64), np.asarray(b_cols, np.int64)
-    adr, adc = np.abs(br - r), np.abs(bc - c)
-    srow, scol = np.where(br > r, 1, -1), np.where(bc > c, 1, -1)
-    rows_crossed, cols_crossed = np.zeros_like(r), np.zeros_like(c)
-    blocked = np.zeros(r.shape, bool)
+@lru_cache(maxsize=2)
+def segment_cells(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """For every offset (dr, dc) between two cells of an H x W grid, the cells whose interior
+    the segment between their centres crosses, strictly between its ends, as flat offsets from
+    its first end: (offsets, longest) int32 padded with 0, and each one's count. Index an offset
+    by (dr + H - 1) * (2 W - 1) + dc + W - 1. Which cells a segment crosses depends only on its
+    offset, so one table serves every wall map and wind of a grid size.
+
+    The walk is the C++ segment_blocked's, vectorised over the offsets, in exact integer
+    arithmetic (a corner crossing steps diagonally), so no rounding decides a case."""
+    drs, dcs = np.meshgrid(np.arange(1 - height, height), np.arange(1 - width, width), indexing="ij")
+    br, bc = drs.ravel().astype(np.int64), dcs.ravel().astype(np.int64)
+    adr, adc = np.abs(br), np.abs(bc)
+    srow, scol = np.where(br > 0, 1, -1), np.where(bc > 0, 1, -1)
+    r, c = np.zeros_like(br), np.zeros_like(bc)
+    rows_crossed, cols_crossed = np.zeros_like(br), np.zeros_like(bc)
+    counts = np.zeros_like(br)
+    crossed = []
     active = (adr > 0) | (adc > 0)
     while active.any():
         t_row = (2 * rows_crossed + 1) * adc
@@ -54,11 +62,30 @@ def line_of_sight_blocked(walls: np.ndarray, a_rows, a_cols, b_rows, b_cols) -> 
         c += scol * step_col
         rows_crossed += step_row
         cols_crossed += step_col
-        reached = active & (r == br) & (c == bc)
-        hit = active & ~reached & (walls[r, c] != 0)
-        blocked |= hit
-        active &= ~reached & ~hit
-    return blocked
+        active &= (r != br) | (c != bc)
+        crossed.append(np.where(active, r * width + c, 0))
+        counts += active
+    table = np.stack(crossed, axis=1) if crossed else np.zeros((br.size, 0), np.int64)
+    return table[:, : int(counts.max())].astype(np.int32), counts
+
+
+def line_of_sight_blocked(walls: np.ndarray, a_rows, a_cols, b_rows, b_cols) -> np.ndarray:
+    """For each pair of cells (a, b), whether the segment between their centres crosses a wall
+    cell strictly between them: the C++ segment_blocked, vectorised over the pairs through the
+    grid's segment_cells table (a gather of the walls, no walk per pair)."""
+    height, width = walls.shape
+    a_rows, a_cols = np.asarray(a_rows, np.int64), np.asarray(a_cols, np.int64)
+    row_offsets, col_offsets = np.asarray(b_rows, np.int64) - a_rows, np.asarray(b_cols, np.int64) - a_cols
+    offsets = (row_offsets + height - 1) * (2 * width - 1) + col_offsets + width - 1
+    table, counts = segment_cells(height, width)
+    counts = counts[offsets]
+    longest = int(counts.max()) if counts.size else 0
+    if longest == 0:
+        return np.zeros(offsets.shape, bool)
+    # A padded slot reads one cell past the map, which is never a wall.
+    crossed = (a_rows * width + a_cols)[..., None] + table[offsets, :longest]
+    cells = np.where(np.arange(longest) < counts[..., None], crossed, walls.size)
+    return np.append(np.asarray(walls).ravel() != 0, False)[cells].any(axis=-1)
 
 
 def bfs_distances(walls: np.ndarray, start: tuple[int, int]) -> np.ndarray:

@@ -118,33 +118,32 @@ def egocentric_view(obs: np.ndarray, observation: str, trajectory: str) -> np.nd
     table = np.zeros((n, height + 1, width + 1, values.shape[-1]))
     table[:, 1:, 1:] = values.cumsum(axis=1).cumsum(axis=2)
 
-    batch = np.arange(n)[:, None, None]
+    # All scales at once: edges of the view cells in grid indices, (N, scales, WINDOW + 1),
+    # clipped to the grid, so that the sums below cover only the grid cells inside each view cell.
+    scales = np.array(SCALES)[None, :, None]
     steps = np.arange(WINDOW + 1)
-    views = []
-    for scale in SCALES:
-        # Edges of the view cells in grid indices, clipped to the grid: the sums below then cover
-        # only the grid cells inside each view cell.
-        top = rows - CENTRE * scale - scale // 2
-        left = cols - CENTRE * scale - scale // 2
-        row_edges = np.clip(top[:, None] + scale * steps, 0, height)  # (N, WINDOW + 1)
-        col_edges = np.clip(left[:, None] + scale * steps, 0, width)
-        corners = table[batch, row_edges[:, :, None], col_edges[:, None, :]]  # (N, WINDOW + 1, WINDOW + 1, K)
-        sums = corners[:, 1:, 1:] - corners[:, :-1, 1:] - corners[:, 1:, :-1] + corners[:, :-1, :-1]
-        inside = (np.diff(row_edges, axis=1)[:, :, None] * np.diff(col_edges, axis=1)[:, None, :]).astype(np.float64)
-        seen = sums[..., 0]
-        per_cell = 1.0 / np.maximum(inside, 1.0)
-        per_seen = 1.0 / np.maximum(seen, 1.0)
-        mass = np.maximum(sums[..., 6], 0.0)
-        planes = [
-            sums[..., 1] * per_cell,
-            sums[..., 2] * per_seen,
-            sums[..., 3] * per_seen,
-            sums[..., 4] * per_seen,
-            (sums[..., 5] + scale * scale - inside) / (scale * scale),
-            np.log1p(mass * per_cell * (height * width)),
-            mass,
-        ]
-        if observation == "belief_distance":
-            planes.append(sums[..., 7] * per_cell)
-        views.append(np.stack(planes, axis=1))
-    return np.concatenate(views, axis=1).astype(np.float32)
+    row_edges = np.minimum(np.maximum(rows[:, None, None] - CENTRE * scales - scales // 2 + scales * steps, 0), height)
+    col_edges = np.minimum(np.maximum(cols[:, None, None] - CENTRE * scales - scales // 2 + scales * steps, 0), width)
+    batch = np.arange(n)[:, None, None, None]
+    corners = table[batch, row_edges[..., None], col_edges[:, :, None, :]]  # (N, scales, WINDOW + 1, WINDOW + 1, K)
+    sums = corners[:, :, 1:, 1:] - corners[:, :, :-1, 1:] - corners[:, :, 1:, :-1] + corners[:, :, :-1, :-1]
+    rows_inside, cols_inside = row_edges[:, :, 1:] - row_edges[:, :, :-1], col_edges[:, :, 1:] - col_edges[:, :, :-1]
+    inside = (rows_inside[..., None] * cols_inside[:, :, None, :]).astype(np.float64)
+    area = scales[..., None] * scales[..., None]
+    seen = sums[..., 0]
+    per_cell = 1.0 / np.maximum(inside, 1.0)
+    per_seen = 1.0 / np.maximum(seen, 1.0)
+    mass = np.maximum(sums[..., 6], 0.0)
+    planes = [
+        sums[..., 1] * per_cell,
+        sums[..., 2] * per_seen,
+        sums[..., 3] * per_seen,
+        sums[..., 4] * per_seen,
+        (sums[..., 5] + area - inside) / area,
+        np.log1p(mass * per_cell * (height * width)),
+        mass,
+    ]
+    if observation == "belief_distance":
+        planes.append(sums[..., 7] * per_cell)
+    views = np.stack(planes, axis=2)  # (N, scales, planes, WINDOW, WINDOW): plane_names' order
+    return views.reshape(n, -1, WINDOW, WINDOW).astype(np.float32)
