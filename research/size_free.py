@@ -3,22 +3,24 @@ table against the searchers on every size: the paper's three 10 x 10 worlds, the
 and the hall and warehouse at 80 x 80.
 
     python research/size_free.py run --seed 0     # trains seed 0, or resumes it from its checkpoint
-    python research/size_free.py table            # plays the test episodes, writes research/size-free/
     python research/size_free.py ship             # exports the chosen seed to models/size_free/ with its card
     plumeseek revisit-penalty models/size_free/policy.onnx --episodes 500   # its revisit rule, on validation
+    python research/size_free.py table            # plays the test episodes, writes research/size-free/
     python research/size_free.py card             # the table again, with the shipped file's rule, into its card
 
 Runs live outside the work tree (--runs, default ~/plumeseek-runs/sizefree/seedS); `table` keeps
 every policy's per-episode outcomes in research/size-free/outcomes/, so a later seed plays only
 its own episodes, and a seed whose run is gone keeps its row from them (table.json names the
 seeds). The seed shipped is the one whose kept check has the best mean validation return; the
-test episodes never choose anything. The table's last learner column is the shipped file deciding
-with the revisit rule its metadata records.
+test episodes never choose anything. Every seed decides with the recipe's revisit rule (RULE, the
+one chosen for the shipped file on its validation episodes), from its run's export; the outcomes
+are kept under each file's digest, so a retrained seed plays its episodes anew.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import sys
 from pathlib import Path
@@ -71,6 +73,9 @@ WORLDS = {
 BASELINES = ["space_aware_infotaxis", "infotaxis", "oracle"]
 REFERENCE = "space_aware_infotaxis"
 SHIPPED = ROOT / "models" / "size_free" / "policy.onnx"
+# The recipe's revisit rule (penalty, escape_visits): the one plumeseek revisit-penalty chose for the
+# shipped file on its validation episodes, applied to every seed of the recipe.
+RULE = (1.0, 3)
 
 
 def run(seed: int, runs: Path) -> int:
@@ -85,9 +90,10 @@ def run(seed: int, runs: Path) -> int:
     return main(TRAIN + ["--seed", str(seed), "--out", str(out)])
 
 
-def outcomes(policy: str, name: str, world: str, episodes: int) -> dict:
+def outcomes(policy: str | None, name: str, world: str, episodes: int) -> dict:
     """The first `episodes` test episodes of `world` played by `policy`: steps and successes per
-    episode, kept in outcomes/ under `name` (played again only where it holds fewer episodes)."""
+    episode, kept in outcomes/ under `name` (played again only where it holds fewer episodes;
+    None: a policy whose file is gone, which only its kept outcomes can give)."""
     from plumeseek.evaluation import evaluate
     from plumeseek.worlds import load_world
 
@@ -96,6 +102,8 @@ def outcomes(policy: str, name: str, world: str, episodes: int) -> dict:
         kept = json.loads(path.read_text())
         if kept["episodes"] >= episodes:  # the test episodes of a count are the first of a larger one
             return {**kept, "episodes": episodes, "steps": kept["steps"][:episodes], "successes": kept["successes"][:episodes]}
+    if policy is None:
+        raise SystemExit(f"{path} holds fewer than {episodes} episodes, and the policy {name} is gone")
     result = evaluate(policy, load_world(ROOT / world) if world.endswith(".toml") else world, episodes=episodes, seed=0)
     kept = {
         "policy": name,
@@ -123,71 +131,114 @@ def summary(played: dict, reference: dict) -> dict:
     }
 
 
-def seeds_found(runs: Path) -> tuple[list[tuple[int, Path]], int]:
-    """(seed, policy.pt) of every finished run, and the seed whose kept check has the best mean
-    validation return; where no run is left, the seeds and the choice table.json records (their
+def seeds_found(runs: Path) -> tuple[list[dict], int]:
+    """Every finished run: its seed, its policy.pt and the name its outcomes are kept under (its
+    digest and the recipe's rule), and the seed whose kept check has the best mean validation
+    return; where no run is left, the seeds, names and choice table.json records (their
     outcomes are kept)."""
     found = []
     for summary in sorted(runs.glob("seed*/summary.json")):
         counters = json.loads(summary.read_text())["counters"]
-        found.append((int(summary.parent.name[4:]), summary.parent / "policy.pt", counters["best"]["reward_mean"]))
+        policy = summary.parent / "policy.pt"
+        name = f"sizefree-{digest(policy)}-{slug(rule_text(*RULE))}"
+        found.append(({"seed": int(summary.parent.name[4:]), "policy": policy, "name": name}, counters["best"]["reward_mean"]))
     if found:
-        return [(seed, policy) for seed, policy, _ in found], max(found, key=lambda s: s[2])[0]
+        return [seed for seed, _ in found], max(found, key=lambda s: s[1])[0]["seed"]
     if not (HERE / "table.json").exists():
         raise SystemExit(f"no finished run under {runs}: train one with  python research/size_free.py run --seed 0")
     record = json.loads((HERE / "table.json").read_text())
-    return [(seed, runs / f"seed{seed}" / "policy.pt") for seed in record["seeds"]], record["chosen"]
+    return [{**seed, "policy": None} for seed in record["seeds"]], record["chosen"]
+
+
+def rule_text(penalty: float, escape: int) -> str:
+    return f"penalty {penalty:g}, escape {escape}"
+
+
+def rule_of(path: Path) -> str:
+    """The revisit rule an exported file's metadata records, as the table writes it."""
+    from plumeseek_runtime import OnnxPolicy
+
+    metadata = OnnxPolicy(path).metadata
+    return rule_text(float(metadata.get("revisit_penalty", 0)), int(metadata.get("escape_visits", 0)))
 
 
 def shipped_rule() -> str:
-    from plumeseek_runtime import OnnxPolicy
+    return rule_of(SHIPPED)
 
-    metadata = OnnxPolicy(SHIPPED).metadata
-    return f"penalty {float(metadata['revisit_penalty']):g}, escape {int(metadata['escape_visits'])}"
+
+def slug(rule: str) -> str:
+    return rule.replace(", ", "-").replace(" ", "")
+
+
+def digest(path: Path) -> str:
+    """The first hex digits of a file's SHA-256: outcomes are kept under the file they were
+    played by, so a retrained seed or a shipped file with another rule plays its episodes anew."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:12]
+
+
+def ruled_export(policy: Path) -> Path:
+    """A run's policy.pt exported beside it as policy.onnx, deciding with the recipe's rule."""
+    from plumeseek.cli import main
+
+    onnx = policy.with_suffix(".onnx")
+    if not onnx.exists() or rule_of(onnx) != rule_text(*RULE):
+        if main(["export", str(policy.parent), "-o", str(onnx)]) != 0:
+            raise SystemExit(f"the export of {policy.parent} failed")
+        penalty, escape = RULE
+        if main(["revisit-penalty", str(onnx), "--set", f"{penalty:g}", "--escape-visits", str(escape)]) != 0:
+            raise SystemExit(f"recording the rule in {onnx} failed")
+    return onnx
+
+
+def short(result: dict) -> str:
+    return f"{100 * result['success']:.1f} / {result['steps']:.2f}"
+
+
+def over_seeds(learners: list[dict]) -> str:
+    """Success, steps and paired steps: the mean over the seeds and its 95 % bootstrap interval,
+    as three table cells."""
+    from plumeseek.stats import bootstrap, interval_text
+
+    return " | ".join(
+        [
+            interval_text(bootstrap([r["success"] for r in learners]), 100),
+            interval_text(bootstrap([r["steps"] for r in learners]), digits=2),
+            interval_text(bootstrap([r["paired"]["mean"] for r in learners]), digits=2),
+        ]
+    )
 
 
 def table(runs: Path, episodes: int, episodes_80: int) -> str:
-    from plumeseek.stats import bootstrap, interval_text
-
     seeds, chosen = seeds_found(runs)
-    rule = shipped_rule()
+    rule, shipped_rule_text = rule_text(*RULE), shipped_rule()
     lines = [
         f"Test episodes of seed 0 ({episodes} per world, {episodes_80} at 80 x 80), the same for every policy. "
-        f"Learner: seeds {', '.join(str(s) for s, _ in seeds)}, each its kept check (greedy); the mean over seeds with its "
-        f"95 % bootstrap interval; seed {chosen} has the best mean validation return and is shipped. Shipped file: "
-        f"seed {chosen} deciding with its revisit rule ({rule}, chosen on the validation episodes of its six training "
-        "worlds). Paired: steps minus space-aware infotaxis's on the same episodes (mean, standard error).",
+        f"Recipe: seeds {', '.join(str(s['seed']) for s in seeds)}, each its kept check, deciding with the recipe's "
+        f"revisit rule ({rule}); the mean over seeds with its 95 % bootstrap interval. Shipped file: "
+        f"models/size_free/policy.onnx, another run of the recipe (seed 0), deciding with its rule ({shipped_rule_text}, "
+        "chosen on the validation episodes of its six training worlds). Paired: steps minus space-aware infotaxis's on "
+        "the same episodes (mean, standard error).",
         "",
-        "| grid | world | learner success % | learner steps | paired vs SAI | "
-        f"seed {chosen}: success / steps / paired | shipped file ({rule}) | SAI | infotaxis | oracle |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| grid | world | recipe: success % | steps | paired vs SAI | shipped file: success % / steps / paired | SAI | "
+        "infotaxis | oracle |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    record = {"seeds": [s for s, _ in seeds], "chosen": chosen, "shipped_rule": rule, "worlds": {}}
+    shipped_name = f"sizefree-{digest(SHIPPED)}"
+    record = {"seeds": [{"seed": s["seed"], "name": s["name"]} for s in seeds], "chosen": chosen, "rule": rule, "worlds": {}}
     for grid, worlds in WORLDS.items():
         count = episodes_80 if grid == "80 x 80" else episodes
         for world in worlds:
             played = {name: outcomes(name, name, world, count) for name in BASELINES}
-            for seed, policy in seeds:
-                played[f"seed{seed}"] = outcomes(str(policy), f"sizefree-seed{seed}", world, count)
-            played["shipped"] = outcomes(
-                str(SHIPPED), f"sizefree-shipped-{rule.replace(', ', '-').replace(' ', '')}", world, count
-            )
+            played["shipped"] = outcomes(str(SHIPPED), shipped_name, world, count)
+            for seed in seeds:
+                policy = seed["policy"] and str(ruled_export(seed["policy"]))
+                played[f"seed{seed['seed']}"] = outcomes(policy, seed["name"], world, count)
             each = {name: summary(played[name], played[REFERENCE]) for name in played}
-            learners = [each[f"seed{s}"] for s, _ in seeds]
-            success = bootstrap([r["success"] for r in learners])
-            steps = bootstrap([r["steps"] for r in learners])
-            paired = bootstrap([r["paired"]["mean"] for r in learners])
-            pick = each[f"seed{chosen}"]
-
-            def short(r):
-                return f"{100 * r['success']:.1f} / {r['steps']:.2f}"
-
+            shipped, recipe = each["shipped"], over_seeds([each[f"seed{s['seed']}"] for s in seeds])
             lines.append(
-                f"| {grid} | {world} | {interval_text(success, 100)} | {interval_text(steps, digits=2)} | "
-                f"{interval_text(paired, digits=2)} | {short(pick)} / {pick['paired']['mean']:+.2f} "
-                f"({pick['paired']['standard_error']:.2f}) | {short(each['shipped'])} / {each['shipped']['paired']['mean']:+.2f} "
-                f"({each['shipped']['paired']['standard_error']:.2f}) | {short(each[REFERENCE])} | {short(each['infotaxis'])} "
-                f"(paired {each['infotaxis']['paired']['mean']:+.2f}) | {each['oracle']['steps']:.2f} |"
+                f"| {grid} | {world} | {recipe} | {short(shipped)} / "
+                f"{shipped['paired']['mean']:+.2f} ({shipped['paired']['standard_error']:.2f}) | {short(each[REFERENCE])} | "
+                f"{short(each['infotaxis'])} (paired {each['infotaxis']['paired']['mean']:+.2f}) | {each['oracle']['steps']:.2f} |"
             )
             record["worlds"][world] = {"grid": grid, "episodes": count, "policies": each}
     HERE.mkdir(exist_ok=True)
@@ -211,15 +262,17 @@ def ship(runs: Path) -> Path:
 
 def card() -> Path:
     """models/size_free/report.md from the table, for the file as it is shipped."""
-    record = json.loads((HERE / "table.json").read_text())
-    command = " ".join(["plumeseek", *TRAIN[:-1], "--seed", str(record["chosen"])])
+    from plumeseek_runtime import OnnxPolicy
+
+    seed = OnnxPolicy(SHIPPED).metadata_entry("train_config", dict)["seed"]
+    command = " ".join(["plumeseek", *TRAIN[:-1], "--seed", str(seed)])
     lines = [
         "# Shipped policy: one size-free learner for every map (`size_free`)",
         "",
         "A belief learner that reads the robot-centred view of `plumeseek_runtime.egocentric` (`--view egocentric`),",
         "so the one file runs on any grid of 8 to 83 cells a side, square or not, with any walls (`docs/deploy.md`,",
         f'"One policy for every map"). Trained on {", ".join(["all_random", *MIX])} at once.',
-        f"Seed {record['chosen']} of seeds {', '.join(map(str, record['seeds']))}, chosen on the best mean validation return.",
+        f"Seed {seed} of its set of three runs, the one with the best mean validation return.",
         f"It decides with the revisit rule its metadata records ({shipped_rule()}; `docs/deploy.md`), chosen on 500",
         "validation episodes of each training world with `plumeseek revisit-penalty models/size_free/policy.onnx --episodes 500`.",
         "",

@@ -25,6 +25,7 @@ CELL_FIELD, CELL_DEFAULT = "cell_m", 1.0
 MIN_CELL_M, MAX_CELL_M = 1e-3, 1e3
 RULE_FIELDS = ("min_start_distance", "success_distance")
 MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))  # up, down, left, right
+MOVE_ROWS, MOVE_COLS = np.array(MOVES).T
 # Up to this many cells, every expected reading is computed when the tracker starts (cells^2
 # pairs, vectorised): a step is then a lookup and the Poisson update.
 # Larger maps compute each target cell on first use and keep the CACHED_TARGETS used last, so
@@ -275,16 +276,18 @@ class BeliefTracker:
             )
             shadow_target, shadow_source = pair_target[blocked], pair_source[blocked]
             flow[shadow_target, shadow_source] = False
-            # A_o: no direct airflow, but a free neighbour of the target has it
-            for dr, dc in MOVES:
-                n_rows, n_cols = t_rows[shadow_target] + dr, t_cols[shadow_target] + dc
-                free = (n_rows >= 0) & (n_rows < self.height) & (n_cols >= 0) & (n_cols < self.width)
-                free[free] = self.walls[n_rows[free], n_cols[free]] == 0
-                reached = np.zeros_like(free)
-                reached[free] = ~line_of_sight_blocked(
-                    self.walls, self.rows[shadow_source[free]], self.cols[shadow_source[free]], n_rows[free], n_cols[free]
-                )
-                edge[shadow_target[reached], shadow_source[reached]] = True
+            # A_o: no direct airflow, but a free neighbour of the target has it (the four
+            # neighbours of every shadowed pair traced in one call)
+            n_rows = (t_rows[shadow_target][None, :] + MOVE_ROWS[:, None]).ravel()
+            n_cols = (t_cols[shadow_target][None, :] + MOVE_COLS[:, None]).ravel()
+            sources = np.tile(shadow_source, len(MOVES))
+            free = (n_rows >= 0) & (n_rows < self.height) & (n_cols >= 0) & (n_cols < self.width)
+            free[free] = self.walls[n_rows[free], n_cols[free]] == 0
+            reached = np.zeros_like(free)
+            reached[free] = ~line_of_sight_blocked(
+                self.walls, self.rows[sources[free]], self.cols[sources[free]], n_rows[free], n_cols[free]
+            )
+            edge[shadow_target, shadow_source] = reached.reshape(len(MOVES), -1).any(axis=0)
         r_x = np.where(possible, 1.0 - self.a_c * x * x, 0.0)
         width = self.a_w + self.a_d * x
         with np.errstate(divide="ignore", invalid="ignore"):
