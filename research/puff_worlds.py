@@ -22,6 +22,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from size_free import digest
 
 HERE = Path(__file__).resolve().parent / "puff-worlds"
 ROOT = Path(__file__).resolve().parents[1]
@@ -68,10 +69,11 @@ def world_of(name: str):
 
 
 def outcomes(policy: str, world_name: str, episodes: int) -> dict:
-    """The first `episodes` test episodes (seed 0) of the world, kept in outcomes/ per policy."""
+    """The first `episodes` test episodes (seed 0) of the world, kept in outcomes/ per policy (a
+    policy file's under its folder and its digest, so that a file shipped anew plays them again)."""
     from plumeseek.evaluation import evaluate
 
-    label = Path(policy).parent.name if policy.endswith(".onnx") else policy
+    label = f"{Path(policy).parent.name}-{digest(ROOT / policy)}" if policy.endswith(".onnx") else policy
     path = HERE / "outcomes" / f"{label}--{world_name}.json"
     if path.exists():
         kept = json.loads(path.read_text())
