@@ -166,6 +166,13 @@ def shipped_rule() -> str:
     return rule_of(SHIPPED)
 
 
+def shipped_seed() -> int:
+    """The seed of the run the shipped file was exported from (its metadata's train_config)."""
+    from plumeseek_runtime import OnnxPolicy
+
+    return OnnxPolicy(SHIPPED).metadata_entry("train_config", dict)["seed"]
+
+
 def slug(rule: str) -> str:
     return rule.replace(", ", "-").replace(" ", "")
 
@@ -215,7 +222,7 @@ def table(runs: Path, episodes: int, episodes_80: int) -> str:
         f"Test episodes of seed 0 ({episodes} per world, {episodes_80} at 80 x 80), the same for every policy. "
         f"Recipe: seeds {', '.join(str(s['seed']) for s in seeds)}, each its kept check, deciding with the recipe's "
         f"revisit rule ({rule}); the mean over seeds with its 95 % bootstrap interval. Shipped file: "
-        f"models/size_free/policy.onnx, another run of the recipe (seed 0), deciding with its rule ({shipped_rule_text}, "
+        f"models/size_free/policy.onnx, another run of the recipe (seed {shipped_seed()}), deciding with its rule ({shipped_rule_text}, "
         "chosen on the validation episodes of its six training worlds). Paired: steps minus space-aware infotaxis's on "
         "the same episodes (mean, standard error).",
         "",
@@ -224,6 +231,8 @@ def table(runs: Path, episodes: int, episodes_80: int) -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     shipped_name = f"sizefree-{digest(SHIPPED)}"
+    # Each run's export with the recipe's rule, made once (None where the run is gone).
+    files = {s["seed"]: s["policy"] and str(ruled_export(s["policy"])) for s in seeds}
     record = {"seeds": [{"seed": s["seed"], "name": s["name"]} for s in seeds], "chosen": chosen, "rule": rule, "worlds": {}}
     for grid, worlds in WORLDS.items():
         count = episodes_80 if grid == "80 x 80" else episodes
@@ -231,8 +240,7 @@ def table(runs: Path, episodes: int, episodes_80: int) -> str:
             played = {name: outcomes(name, name, world, count) for name in BASELINES}
             played["shipped"] = outcomes(str(SHIPPED), shipped_name, world, count)
             for seed in seeds:
-                policy = seed["policy"] and str(ruled_export(seed["policy"]))
-                played[f"seed{seed['seed']}"] = outcomes(policy, seed["name"], world, count)
+                played[f"seed{seed['seed']}"] = outcomes(files[seed["seed"]], seed["name"], world, count)
             each = {name: summary(played[name], played[REFERENCE]) for name in played}
             shipped, recipe = each["shipped"], over_seeds([each[f"seed{s['seed']}"] for s in seeds])
             lines.append(
@@ -262,9 +270,7 @@ def ship(runs: Path) -> Path:
 
 def card() -> Path:
     """models/size_free/report.md from the table, for the file as it is shipped."""
-    from plumeseek_runtime import OnnxPolicy
-
-    seed = OnnxPolicy(SHIPPED).metadata_entry("train_config", dict)["seed"]
+    seed = shipped_seed()
     command = " ".join(["plumeseek", *TRAIN[:-1], "--seed", str(seed)])
     lines = [
         "# Shipped policy: one size-free learner for every map (`size_free`)",
