@@ -188,6 +188,10 @@ TEST(PuffPlume, BadFieldsAreRefusedByName) {
   c.wind_diffusivity = 100.0;
   expect_refused(c, "wind_diffusivity");
   c = puff_world();
+  c.wind_meander_gain = 1e-6;  // a meander too fast for its sub-step diverges, however small
+  c.wind_meander_bandwidth = 1000.0;
+  expect_refused(c, "wind_meander_bandwidth");
+  c = puff_world();
   c.wind_drift_deg = 2.0;
   expect_refused(c, "wind_drift_deg");
   c = puff_world();

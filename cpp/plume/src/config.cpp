@@ -146,6 +146,19 @@ void validate_puff(const EnvConfig& c) {
          << " centre-line diffusion move it " << move << " m in " << dt << " s";
     fail("puff_substeps", c.puff_substeps, rule.str());
   }
+  // The corners' noise is integrated by explicit Euler, which stays bounded only while a sub-step
+  // is short beside the oscillator's time scales (|1 + dt lambda| < 1 for its eigenvalues lambda =
+  // bandwidth (-damping +- sqrt(damping^2 - 1))); within a quarter of that limit the noise's spread
+  // stays near the continuous one, which the 3-sigma bound above assumes.
+  const double z = c.wind_meander_damping, w = c.wind_meander_bandwidth;
+  const double euler_limit = z < 1.0 ? 2.0 * z / w : 2.0 / (w * (z + std::sqrt(z * z - 1.0)));
+  if (!(dt <= 0.25 * euler_limit)) {
+    std::ostringstream rule;
+    rule.precision(6);
+    rule << "must keep the meander's sub-step " << dt << " s within a quarter of its noise's stability limit (" << euler_limit
+         << " s for wind_meander_damping " << z << "): lower it, or raise puff_substeps";
+    fail("wind_meander_bandwidth", w, rule.str());
+  }
   // The wind field's explicit step stays monotone (each new value a mix of its neighbours') when
   // its advection and its diffusion each take at most half: (|u| + |v|) dt / node <= 1/2 and
   // 2 (K / 2) dt (2 / node^2) <= 1/2.
