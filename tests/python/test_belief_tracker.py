@@ -15,7 +15,7 @@ from plumeseek.model import DRQN
 from plumeseek.policy_files import load_policy, save_policy
 from plumeseek.train import recipe_config
 from plumeseek_runtime import BeliefTracker, OnnxPolicy
-from plumeseek_runtime.belief import bfs_distances, line_of_sight_blocked
+from plumeseek_runtime.belief import SightLines, bfs_distances, offset_index
 
 from cases import export_random_policy
 
@@ -125,6 +125,14 @@ def test_the_trackers_expected_distances_are_the_simulators_channel(preset):
     assert steps > 150
 
 
+def line_of_sight_blocked(walls: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Whether the segment from each cell a to each cell b crosses a wall, as the tracker tests it."""
+    height, width = walls.shape
+    dr, dc = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    lines = SightLines(height, width, offset_index(dr, dc, height, width), dr * width + dc)
+    return lines.blocked(walls.ravel() != 0, b[:, 0] * width + b[:, 1], np.arange(len(a)))
+
+
 def test_line_of_sight_is_the_cpp_segment_test_for_every_pair_of_a_walled_map():
     env = Env(EnvConfig.preset("all_random"))
     for index in range(5):
@@ -133,7 +141,7 @@ def test_line_of_sight_is_the_cpp_segment_test_for_every_pair_of_a_walled_map():
         cells = np.argwhere(np.ones_like(walls))
         a = np.repeat(cells, len(cells), axis=0)
         b = np.tile(cells, (len(cells), 1))
-        ours = line_of_sight_blocked(walls, a[:, 0], a[:, 1], b[:, 0], b[:, 1])
+        ours = line_of_sight_blocked(walls, a, b)
         theirs = [plumeseek.segment_blocked(walls, tuple(p), tuple(q)) for p, q in zip(a, b)]
         np.testing.assert_array_equal(ours, theirs)
 
@@ -146,7 +154,7 @@ def test_line_of_sight_is_the_cpp_segment_test_on_a_large_map_that_is_not_square
         walls = (rng.random((height, width)) < 0.04).astype(np.uint8)
         a = np.column_stack([rng.integers(0, height, 3000), rng.integers(0, width, 3000)])
         b = np.column_stack([rng.integers(0, height, 3000), rng.integers(0, width, 3000)])
-        ours = line_of_sight_blocked(walls, a[:, 0], a[:, 1], b[:, 0], b[:, 1])
+        ours = line_of_sight_blocked(walls, a, b)
         theirs = [plumeseek.segment_blocked(walls, tuple(p), tuple(q)) for p, q in zip(a, b)]
         np.testing.assert_array_equal(ours, theirs)
         assert 0.1 < ours.mean() < 0.9  # both kinds of pair are tested

@@ -31,6 +31,7 @@ MOVE_ROWS, MOVE_COLS = np.array(MOVES).T
 # Larger maps compute each target cell on first use and keep the CACHED_TARGETS used last, so
 # that a long search on a large map holds a bounded table rather than one column per cell.
 PRECOMPUTE_CELLS = 1024
+PRECOMPUTE_CHUNK = 128
 CACHED_TARGETS = 256
 MAX_READING = 1e7  # a count above any gas sensor's, as the C++ ReadingSearcher allows
 
@@ -40,8 +41,8 @@ def segment_cells(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
     """For every offset (dr, dc) between two cells of an H x W grid, the cells whose interior
     the segment between their centres crosses, strictly between its ends, as flat offsets from
     its first end: (offsets, longest) int32 padded with 0, and each one's count. Index an offset
-    by (dr + H - 1) * (2 W - 1) + dc + W - 1. Which cells a segment crosses depends only on its
-    offset, so one table serves every wall map and wind of a grid size.
+    by offset_index(dr, dc, H, W). Which cells a segment crosses depends only on its offset, so
+    one table serves every wall map and wind of a grid size.
 
     The walk is the C++ segment_blocked's, vectorised over the offsets, in exact integer
     arithmetic (a corner crossing steps diagonally), so no rounding decides a case."""
@@ -70,23 +71,9 @@ def segment_cells(height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
     return table[:, : int(counts.max())].astype(np.int32), counts
 
 
-def line_of_sight_blocked(walls: np.ndarray, a_rows, a_cols, b_rows, b_cols) -> np.ndarray:
-    """For each pair of cells (a, b), whether the segment between their centres crosses a wall
-    cell strictly between them: the C++ segment_blocked, vectorised over the pairs through the
-    grid's segment_cells table (a gather of the walls, no walk per pair)."""
-    height, width = walls.shape
-    a_rows, a_cols = np.asarray(a_rows, np.int64), np.asarray(a_cols, np.int64)
-    row_offsets, col_offsets = np.asarray(b_rows, np.int64) - a_rows, np.asarray(b_cols, np.int64) - a_cols
-    offsets = (row_offsets + height - 1) * (2 * width - 1) + col_offsets + width - 1
-    table, counts = segment_cells(height, width)
-    counts = counts[offsets]
-    longest = int(counts.max()) if counts.size else 0
-    if longest == 0:
-        return np.zeros(offsets.shape, bool)
-    # A padded slot reads one cell past the map, which is never a wall.
-    crossed = (a_rows * width + a_cols)[..., None] + table[offsets, :longest]
-    cells = np.where(np.arange(longest) < counts[..., None], crossed, walls.size)
-    return np.append(np.asarray(walls).ravel() != 0, False)[cells].any(axis=-1)
+def offset_index(row_offsets, col_offsets, height: int, width: int):
+    """The row of segment_cells (and of a tracker's per-offset tables) for offsets (dr, dc)."""
+    return (row_offsets + height - 1) * (2 * width - 1) + col_offsets + width - 1
 
 
 def bfs_distances(walls: np.ndarray, start: tuple[int, int]) -> np.ndarray:
@@ -137,6 +124,36 @@ def walking_distances(walls: np.ndarray, region: np.ndarray) -> np.ndarray:
     return table
 
 
+class SightLines:
+    """Segments of given offsets from a source to a target, the cells each crosses laid end to
+    end (segment_cells without its padding), to test many of them against one map at once.
+
+    offsets: their segment_cells rows; target_less_source: each one's flat offset on the map."""
+
+    def __init__(self, height: int, width: int, offsets: np.ndarray, target_less_source: np.ndarray):
+        table, counts = segment_cells(height, width)
+        self.counts = counts[offsets]
+        crossed = np.arange(table.shape[1]) < self.counts[:, None]
+        self.cells = (table[offsets] - target_less_source[:, None])[crossed]  # flat, relative to the target
+        self.starts = np.cumsum(self.counts) - self.counts
+
+    def blocked(self, walls: np.ndarray, targets: np.ndarray, segments: np.ndarray) -> np.ndarray:
+        """Whether each segment (its index) into the flat cell targets crosses a wall: walls is
+        the map flat and boolean, every segment's ends on it."""
+        counts = self.counts[segments]
+        crossing = np.flatnonzero(counts)  # a segment between neighbours crosses nothing
+        blocked = np.zeros(segments.shape, bool)
+        if crossing.size:
+            counts, segments = counts[crossing], segments[crossing]
+            ends = np.cumsum(counts)
+            firsts = ends - counts
+            # Each segment's cells, one after another: its start in self.cells, then the next ones.
+            at = np.arange(int(ends[-1])) + np.repeat(self.starts[segments] - firsts, counts)
+            crossed = walls[np.repeat(targets[crossing], counts) + self.cells[at]]
+            blocked[crossing] = np.logical_or.reduceat(crossed, firsts)
+        return blocked
+
+
 class BeliefTracker:
     """P(source at cell) over an H x W map from a robot's readings: ``observe(position,
     reading)`` once per reading (the start's first), then ``probabilities`` is the belief
@@ -178,12 +195,16 @@ class BeliefTracker:
             )
         self.belief = prior / prior.sum()
         self.moves: np.ndarray | None = None  # moves between every pair of cells, on first use
+        self.plume_by_offset()
+        if self.has_walls:
+            self.sight_lines()
         # Per cell the robot reads at, for every candidate source: lambda, its log, and 0 where the
         # source lies within success distance (the search would have ended there), else 1.
         self.columns: OrderedDict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
         self.precomputed = cells <= PRECOMPUTE_CELLS
         if self.precomputed:
-            self.columns.update(enumerate(zip(*self.reading_terms(np.arange(cells)))))
+            for targets in np.array_split(np.arange(cells), -(-cells // PRECOMPUTE_CHUNK)):  # bounded temporaries
+                self.columns.update(zip(targets.tolist(), zip(*self.reading_terms(targets))))
 
     @property
     def probabilities(self) -> np.ndarray:
@@ -251,51 +272,85 @@ class BeliefTracker:
                 self.columns.popitem(last=False)  # the one used longest ago
         return self.columns[target]
 
-    def reading_terms(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """terms_at for each target cell index, each (len(targets), cells)."""
-        lam = self.lambdas(targets)
-        t_rows, t_cols = np.divmod(targets, self.width)
-        distance = np.abs(t_rows[:, None] - self.rows) + np.abs(t_cols[:, None] - self.cols)
-        return lam, np.log(lam), (distance > self.success_distance).astype(np.float64)
-
-    def lambdas(self, targets: np.ndarray) -> np.ndarray:
-        """(len(targets), cells): the expected reading at each target cell index for a source at
-        every cell, vectorised over the targets. Lines of sight are traced only where the plume
-        can reach (downwind, before it ends), as the C++ belief does: a cone of a few cells."""
-        t_rows, t_cols = np.divmod(targets, self.width)
-        east = t_cols[:, None] - self.cols
-        north = self.rows - t_rows[:, None]
+    def plume_by_offset(self) -> None:
+        """Eq. 4-7 for every offset (dr, dc) from a source to the cell read at, once per search: the
+        plume depends on the offset alone, but for the walls, which choose one of three values
+        (direct airflow; airflow only past a free neighbour, A_o; none). Indexed by offset_index."""
+        height, width = self.height, self.width
+        dr, dc = np.divmod(np.arange((2 * height - 1) * (2 * width - 1)), 2 * width - 1)
+        east, north = dc - (width - 1), (height - 1) - dr
         x = east * self.cos + north * self.sin
         y = north * self.cos - east * self.sin
-        possible = (x >= 0.0) & (x * x * self.a_c <= 1.0)
-        flow, edge = possible.copy(), np.zeros_like(possible)
-        if self.has_walls:
-            pair_target, pair_source = np.nonzero(possible)
-            blocked = line_of_sight_blocked(
-                self.walls, self.rows[pair_source], self.cols[pair_source], t_rows[pair_target], t_cols[pair_target]
-            )
-            shadow_target, shadow_source = pair_target[blocked], pair_source[blocked]
-            flow[shadow_target, shadow_source] = False
-            # A_o: no direct airflow, but a free neighbour of the target has it (the four
-            # neighbours of every shadowed pair traced in one call)
-            n_rows = (t_rows[shadow_target][None, :] + MOVE_ROWS[:, None]).ravel()
-            n_cols = (t_cols[shadow_target][None, :] + MOVE_COLS[:, None]).ravel()
-            sources = np.tile(shadow_source, len(MOVES))
-            free = (n_rows >= 0) & (n_rows < self.height) & (n_cols >= 0) & (n_cols < self.width)
-            free[free] = self.walls[n_rows[free], n_cols[free]] == 0
-            reached = np.zeros_like(free)
-            reached[free] = ~line_of_sight_blocked(
-                self.walls, self.rows[sources[free]], self.cols[sources[free]], n_rows[free], n_cols[free]
-            )
-            edge[shadow_target, shadow_source] = reached.reshape(len(MOVES), -1).any(axis=0)
-        r_x = np.where(possible, 1.0 - self.a_c * x * x, 0.0)
-        width = self.a_w + self.a_d * x
+        # Lines of sight are traced only where the plume can reach (downwind, within its length),
+        # as the C++ belief does.
+        self.reaches = (x >= 0.0) & (x * x * self.a_c <= 1.0)
+        r_x = np.where(self.reaches, 1.0 - self.a_c * x * x, 0.0)
+        plume_width = self.a_w + self.a_d * x
         with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = y / width
-            r_y = np.where(width > 0.0, np.exp(-2.0 * ratio * ratio), (y == 0.0).astype(np.float64))
-        plume = np.where(r_x > 0.0, np.where(flow, r_x * r_y, np.where(edge, 0.5 * r_x, 0.0)), 0.0)
+            ratio = y / plume_width
+            r_y = np.where(plume_width > 0.0, np.exp(-2.0 * ratio * ratio), (y == 0.0).astype(np.float64))
         r_m = 1.0 / (self.a_r * (x * x + y * y + 1.0))
-        return self.a_s * (plume + r_m)
+        self.lambda_airflow = self.a_s * (np.where(r_x > 0.0, r_x * r_y, 0.0) + r_m)
+        self.lambda_past_neighbour = self.a_s * (np.where(r_x > 0.0, 0.5 * r_x, 0.0) + r_m)
+        self.lambda_no_airflow = self.a_s * (0.0 + r_m)
+        self.outside = (np.abs(dr - (height - 1)) + np.abs(east) > self.success_distance).astype(np.float64)
+        self.source_offsets = offset_index(-self.rows, -self.cols, height, width)
+
+    def sight_lines(self) -> None:
+        """The walls' shadows need the segment from each source to the cell read at, for the
+        offsets of the plume's cone (self.reaches) alone, and from the source to each of that
+        cell's four neighbours (A_o): each a SightLines of the cells it crosses."""
+        height, width = self.height, self.width
+        self.cone = np.flatnonzero(self.reaches)
+        self.cone_rows, self.cone_cols = np.divmod(self.cone, 2 * width - 1)
+        self.cone_rows -= height - 1  # row and column of the cell read at, less the source's
+        self.cone_cols -= width - 1
+        self.cone_flat = self.cone_rows * width + self.cone_cols
+        n_rows, n_cols = self.cone_rows[:, None] + MOVE_ROWS, self.cone_cols[:, None] + MOVE_COLS
+        # Offsets beyond the grid's belong to neighbours off the map, which are never traced.
+        on_grid = (np.abs(n_rows) < height) & (np.abs(n_cols) < width)
+        neighbours = np.where(on_grid, offset_index(n_rows, n_cols, height, width), self.cone[:, None])
+        self.to_target = SightLines(height, width, self.cone, self.cone_flat)
+        self.to_neighbours = SightLines(height, width, neighbours.ravel(), np.repeat(self.cone_flat, len(MOVES)))
+        self.wall_cells = self.walls.ravel() != 0
+        rows, cols = self.rows[:, None] + MOVE_ROWS, self.cols[:, None] + MOVE_COLS
+        on_map = (rows >= 0) & (rows < height) & (cols >= 0) & (cols < width)
+        self.free_neighbours = on_map & ~self.wall_cells[np.where(on_map, rows * width + cols, 0)]
+
+    def pair_offsets(self, targets: np.ndarray) -> np.ndarray:
+        """(len(targets), cells): the offset_index from every source cell to each target cell."""
+        t_rows, t_cols = np.divmod(targets, self.width)
+        return self.source_offsets + (t_rows * (2 * self.width - 1) + t_cols)[:, None]
+
+    def reading_terms(self, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """terms_at for each target cell index, each (len(targets), cells)."""
+        pairs = self.pair_offsets(targets)
+        lam = self.lambdas(targets, pairs)
+        return lam, np.log(lam), self.outside[pairs]
+
+    def lambdas(self, targets: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+        """(len(targets), cells): the expected reading at each target cell index for a source at
+        every cell, vectorised over the targets; pairs: pair_offsets(targets). A segment test as
+        the C++ segment_blocked's, for the sources of the cone on the map alone."""
+        lam = self.lambda_airflow[pairs]
+        if not self.has_walls:
+            return lam
+        t_rows, t_cols = np.divmod(targets, self.width)
+        s_rows, s_cols = t_rows[:, None] - self.cone_rows, t_cols[:, None] - self.cone_cols
+        pair_target, cone = np.nonzero((s_rows >= 0) & (s_rows < self.height) & (s_cols >= 0) & (s_cols < self.width))
+        target = targets[pair_target]
+        blocked = self.to_target.blocked(self.wall_cells, target, cone)
+        pair_target, cone, target = pair_target[blocked], cone[blocked], target[blocked]
+        # A_o: no direct airflow, but a free neighbour of the target has it.
+        shadow, move = np.nonzero(self.free_neighbours[target])
+        sight = ~self.to_neighbours.blocked(self.wall_cells, target[shadow], cone[shadow] * len(MOVES) + move)
+        past_neighbour = np.zeros(target.shape, bool)
+        past_neighbour[shadow[sight]] = True
+        offset = self.cone[cone]
+        lam[pair_target, target - self.cone_flat[cone]] = np.where(
+            past_neighbour, self.lambda_past_neighbour[offset], self.lambda_no_airflow[offset]
+        )
+        return lam
 
 
 def check_model(model) -> dict:

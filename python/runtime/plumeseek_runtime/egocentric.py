@@ -99,24 +99,27 @@ def egocentric_view(obs: np.ndarray, observation: str, trajectory: str) -> np.nd
     check_grid(height, width)
     rows, cols = robot_cells(obs[:, TRAJECTORY], trajectory)
 
-    path = obs[:, TRAJECTORY]
-    visited = (path != 0).astype(np.float64)
-    visits = visited if trajectory == "paper" else np.log1p(np.abs(path))
+    # (N, K, H + 1, W + 1): each input plane's cell values after a zero row and column, summed
+    # in place into its summed-area table.
+    table = np.zeros((n, len(DISTANCE_PLANES if observation == "belief_distance" else PLANES), height + 1, width + 1))
+    values = table[:, :, 1:, 1:]
+    path, visited = obs[:, TRAJECTORY], values[:, 0]
+    np.not_equal(path, 0, out=visited)
+    if trajectory == "paper":
+        values[:, 1] = visited
+    else:
+        np.log1p(np.abs(path), out=values[:, 1])
+    np.log1p(np.maximum(obs[:, READING], 0.0), out=values[:, 2])
     angle = obs[:, WIND] * (2 * math.pi)
-    cell_values = [
-        visited,
-        visits,
-        np.log1p(np.maximum(obs[:, READING], 0.0)) * visited,
-        np.cos(angle) * visited,
-        np.sin(angle) * visited,
-        obs[:, WALLS],
-        obs[:, BELIEF],
-    ]
+    np.cos(angle, out=values[:, 3])
+    np.sin(angle, out=values[:, 4])
+    values[:, 2:5] *= visited[:, None]  # readings and winds count where the robot measured them
+    values[:, 5] = obs[:, WALLS]
+    values[:, 6] = obs[:, BELIEF]
     if observation == "belief_distance":
-        cell_values.append(1.0 / (1.0 + np.maximum(obs[:, DISTANCE], 0.0)))
-    values = np.stack(cell_values, axis=-1).astype(np.float64)  # (N, H, W, K)
-    table = np.zeros((n, height + 1, width + 1, values.shape[-1]))
-    table[:, 1:, 1:] = values.cumsum(axis=1).cumsum(axis=2)
+        values[:, 7] = 1.0 / (1.0 + np.maximum(obs[:, DISTANCE], 0.0))
+    np.cumsum(values, axis=2, out=values)
+    np.cumsum(values, axis=3, out=values)
 
     # All scales at once: edges of the view cells in grid indices, (N, scales, WINDOW + 1),
     # clipped to the grid, so that the sums below cover only the grid cells inside each view cell.
@@ -125,7 +128,7 @@ def egocentric_view(obs: np.ndarray, observation: str, trajectory: str) -> np.nd
     row_edges = np.minimum(np.maximum(rows[:, None, None] - CENTRE * scales - scales // 2 + scales * steps, 0), height)
     col_edges = np.minimum(np.maximum(cols[:, None, None] - CENTRE * scales - scales // 2 + scales * steps, 0), width)
     batch = np.arange(n)[:, None, None, None]
-    corners = table[batch, row_edges[..., None], col_edges[:, :, None, :]]  # (N, scales, WINDOW + 1, WINDOW + 1, K)
+    corners = table[batch, :, row_edges[..., None], col_edges[:, :, None, :]]  # (N, scales, WINDOW + 1, WINDOW + 1, K)
     sums = corners[:, :, 1:, 1:] - corners[:, :, :-1, 1:] - corners[:, :, 1:, :-1] + corners[:, :, :-1, :-1]
     rows_inside, cols_inside = row_edges[:, :, 1:] - row_edges[:, :, :-1], col_edges[:, :, 1:] - col_edges[:, :, :-1]
     inside = (rows_inside[..., None] * cols_inside[:, :, None, :]).astype(np.float64)
