@@ -2,19 +2,20 @@
 table against the searchers on every size: the paper's three 10 x 10 worlds, the site presets
 and the hall and warehouse at 80 x 80.
 
-    python research/size_free.py run --seed 0     # trains seed 0, or resumes it from its checkpoint
-    python research/size_free.py ship             # exports the chosen seed to models/size_free/ with its card
-    plumeseek revisit-penalty models/size_free/policy.onnx --episodes 500   # its revisit rule, on validation
+    python research/size_free.py run --seed 0     # trains seed 0, resumes it from its checkpoint or to a larger budget
+    python research/size_free.py play --seed 0    # its test episodes (seeds play side by side), optional
     python research/size_free.py table            # plays the test episodes, writes research/size-free/
-    python research/size_free.py card             # the table again, with the shipped file's rule, into its card
+    python research/size_free.py ship             # the chosen seed's export to models/size_free/, with its card
+    python research/size_free.py table            # again: the shipped file's column
+    python research/size_free.py card             # the table again into its card
 
 Runs live outside the work tree (--runs, default ~/plumeseek-runs/sizefree/seedS); `table` keeps
 every policy's per-episode outcomes in research/size-free/outcomes/, so a later seed plays only
 its own episodes, and a seed whose run is gone keeps its row from them (table.json names the
 seeds). The seed shipped is the one whose kept check has the best mean validation return; the
-test episodes never choose anything. Every seed decides with the recipe's revisit rule (RULE, the
-one chosen for the shipped file on its validation episodes), from its run's export; the outcomes
-are kept under each file's digest, so a retrained seed plays its episodes anew.
+test episodes never choose anything. Every seed decides with the recipe's revisit rule (RULE),
+from its run's export, and the shipped file is the chosen seed's; the outcomes are kept under
+each file's digest, so a retrained seed plays its episodes anew.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -31,7 +33,7 @@ HERE = Path(__file__).resolve().parent / "size-free"
 RUNS = Path.home() / "plumeseek-runs" / "sizefree"
 # The recipe: the anneal of the shipped all_random learner (teacher weight 10 -> 1 over updates
 # 3,000-9,000) on six worlds of 10 x 10 to 40 x 40, with 300 validation episodes per world, to
-# 12,000 updates (three seeds side by side on the 2-core machine in about an hour).
+# 24,000 updates (three seeds side by side on the 2-core machine in about two hours).
 MIX = ["no_walls", "fixed_start", "room", "hall", "warehouse"]
 TRAIN = [
     "train",
@@ -44,7 +46,7 @@ TRAIN = [
     "--view",
     "egocentric",
     "--updates",
-    "12000",
+    "24000",
     "--eval-updates",
     "3000",
     "--eval-episodes",
@@ -73,8 +75,9 @@ WORLDS = {
 BASELINES = ["space_aware_infotaxis", "infotaxis", "oracle"]
 REFERENCE = "space_aware_infotaxis"
 SHIPPED = ROOT / "models" / "size_free" / "policy.onnx"
-# The recipe's revisit rule (penalty, escape_visits): the one plumeseek revisit-penalty chose for the
-# shipped file on its validation episodes, applied to every seed of the recipe.
+SHIPPED_RUN = HERE / "shipped.json"  # the run `ship` exported: its seed and its policy.pt's digest
+# The recipe's revisit rule (penalty, escape_visits), applied to every seed: the one plumeseek
+# revisit-penalty chose on its validation episodes for the recipe's first run to be shipped.
 RULE = (1.0, 3)
 
 
@@ -82,9 +85,13 @@ def run(seed: int, runs: Path) -> int:
     from plumeseek.cli import main
 
     out = runs / f"seed{seed}"
+    updates = TRAIN[TRAIN.index("--updates") + 1]
     if (out / "summary.json").exists():
-        print(f"{out} is finished (summary.json): nothing to do")
-        return 0
+        trained = json.loads((out / "config.json").read_text())["train"]["updates"]
+        if trained >= int(updates):
+            print(f"{out} is finished at {trained} updates (summary.json): nothing to do")
+            return 0
+        return main(["train", "--resume", str(out), "--updates", updates])  # a run of a smaller budget goes on
     if (out / "checkpoint.pt").exists():
         return main(["train", "--resume", str(out)])
     return main(TRAIN + ["--seed", str(seed), "--out", str(out)])
@@ -173,6 +180,25 @@ def shipped_seed() -> int:
     return OnnxPolicy(SHIPPED).metadata_entry("train_config", dict)["seed"]
 
 
+def shipped_seed_of(seeds: list[dict]) -> dict | None:
+    """The recipe's seed the shipped file was exported from (SHIPPED_RUN), if it is one of them."""
+    record = json.loads(SHIPPED_RUN.read_text()) if SHIPPED_RUN.exists() else {}
+    return next((seed for seed in seeds if record and seed["name"].startswith(f"sizefree-{record['policy']}-")), None)
+
+
+def shipped_run(seeds: list[dict]) -> str:
+    """Which run the shipped file is, for the table's caption."""
+    seed = shipped_seed_of(seeds)
+    return f"the recipe's seed {seed['seed']}" if seed else f"another run of the recipe (seed {shipped_seed()})"
+
+
+def shipped_outcomes(seeds: list[dict]) -> str:
+    """The name the shipped file's outcomes are kept under: its seed's, where it is that seed's
+    export with the recipe's rule (the same file), else its own digest."""
+    seed = shipped_seed_of(seeds)
+    return seed["name"] if seed and shipped_rule() == rule_text(*RULE) else f"sizefree-{digest(SHIPPED)}"
+
+
 def slug(rule: str) -> str:
     return rule.replace(", ", "-").replace(" ", "")
 
@@ -188,7 +214,8 @@ def ruled_export(policy: Path) -> Path:
     from plumeseek.cli import main
 
     onnx = policy.with_suffix(".onnx")
-    if not onnx.exists() or rule_of(onnx) != rule_text(*RULE):
+    stale = not onnx.exists() or onnx.stat().st_mtime < policy.stat().st_mtime  # a resumed run kept a later check
+    if stale or rule_of(onnx) != rule_text(*RULE):
         if main(["export", str(policy.parent), "-o", str(onnx)]) != 0:
             raise SystemExit(f"the export of {policy.parent} failed")
         penalty, escape = RULE
@@ -215,22 +242,33 @@ def over_seeds(learners: list[dict]) -> str:
     )
 
 
+def play(seed: int, runs: Path, episodes: int, episodes_80: int) -> None:
+    """One seed's test episodes on every world, so that seeds play side by side (table plays
+    what is still missing, one policy after another)."""
+    found = next((s for s in seeds_found(runs)[0] if s["seed"] == seed), None)
+    if found is None or found["policy"] is None:
+        raise SystemExit(f"no finished run of seed {seed} under {runs}")
+    policy = str(ruled_export(found["policy"]))
+    for grid, worlds in WORLDS.items():
+        for world in worlds:
+            outcomes(policy, found["name"], world, episodes_80 if grid == "80 x 80" else episodes)
+
+
 def table(runs: Path, episodes: int, episodes_80: int) -> str:
     seeds, chosen = seeds_found(runs)
     rule, shipped_rule_text = rule_text(*RULE), shipped_rule()
     lines = [
         f"Test episodes of seed 0 ({episodes} per world, {episodes_80} at 80 x 80), the same for every policy. "
         f"Recipe: seeds {', '.join(str(s['seed']) for s in seeds)}, each its kept check, deciding with the recipe's "
-        f"revisit rule ({rule}); the mean over seeds with its 95 % bootstrap interval. Shipped file: "
-        f"models/size_free/policy.onnx, another run of the recipe (seed {shipped_seed()}), deciding with its rule ({shipped_rule_text}, "
-        "chosen on the validation episodes of its six training worlds). Paired: steps minus space-aware infotaxis's on "
-        "the same episodes (mean, standard error).",
+        f"revisit rule ({rule}, chosen on validation episodes for its first run to be shipped); the mean over seeds with "
+        f"its 95 % bootstrap interval. Shipped file: models/size_free/policy.onnx, {shipped_run(seeds)}, deciding with "
+        f"its rule ({shipped_rule_text}). Paired: steps minus space-aware infotaxis's on the same episodes (mean, standard error).",
         "",
         "| grid | world | recipe: success % | steps | paired vs SAI | shipped file: success % / steps / paired | SAI | "
         "infotaxis | oracle |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    shipped_name = f"sizefree-{digest(SHIPPED)}"
+    shipped_name = shipped_outcomes(seeds)
     # Each run's export with the recipe's rule, made once (None where the run is gone).
     files = {s["seed"]: s["policy"] and str(ruled_export(s["policy"])) for s in seeds}
     record = {"seeds": [{"seed": s["seed"], "name": s["name"]} for s in seeds], "chosen": chosen, "rule": rule, "worlds": {}}
@@ -257,15 +295,33 @@ def table(runs: Path, episodes: int, episodes_80: int) -> str:
 
 
 def ship(runs: Path) -> Path:
-    """models/size_free/: the chosen seed's policy.onnx (checked against PyTorch on the way) and
-    report.md, its card: what it is, the command that trains it, and the test table."""
-    from plumeseek.cli import main
-
+    """models/size_free/: the chosen seed's export with the recipe's rule (checked against
+    PyTorch when it was made) and report.md, its card: what it is, the command that trains it,
+    and the test table."""
     record = json.loads((HERE / "table.json").read_text())
+    run = runs / f"seed{record['chosen']}"
     SHIPPED.parent.mkdir(parents=True, exist_ok=True)
-    if main(["export", str(runs / f"seed{record['chosen']}"), "-o", str(SHIPPED)]) != 0:
-        raise SystemExit("the export failed")
+    shutil.copyfile(ruled_export(run / "policy.pt"), SHIPPED)
+    SHIPPED_RUN.write_text(json.dumps({"seed": record["chosen"], "policy": digest(run / "policy.pt")}) + "\n")
     return card()
+
+
+def sweep_command(seeds: str = "0 1 2") -> str:
+    """The recipe as a plumeseek sweep of its seeds (one trial a seed, on Ray Tune: a cluster's
+    way to run it), from TRAIN."""
+    words, options = TRAIN[1:], []
+    while words:
+        flag, words = words[0], words[1:]
+        values = []
+        while words and not words[0].startswith("--"):
+            values, words = values + [words[0]], words[1:]
+        if flag in ("--config", "--updates"):
+            options += [flag, *values]
+        elif flag == "--threads":
+            options += ["--cpus-per-trial", *values]
+        elif flag != "--quiet":
+            options.append(f"--set {flag[2:]}={'+'.join(values)}")
+    return " ".join(["plumeseek sweep", *options, "--seeds", seeds, "--out", "runs/size-free-sweep"])
 
 
 def card() -> Path:
@@ -279,12 +335,17 @@ def card() -> Path:
         "so the one file runs on any grid of 8 to 83 cells a side, square or not, with any walls (`docs/deploy.md`,",
         f'"One policy for every map"). Trained on {", ".join(["all_random", *MIX])} at once.',
         f"Seed {seed} of its set of three runs, the one with the best mean validation return.",
-        f"It decides with the revisit rule its metadata records ({shipped_rule()}; `docs/deploy.md`), chosen on 500",
-        "validation episodes of each training world with `plumeseek revisit-penalty models/size_free/policy.onnx --episodes 500`.",
+        f"It decides with the revisit rule its metadata records ({shipped_rule()}; `docs/deploy.md`), the recipe's:",
+        "the rule `plumeseek revisit-penalty POLICY.onnx --episodes 500` chose on 500 validation episodes of each",
+        "training world for the recipe's first run to be shipped.",
         "",
         "Trained with (one thread; `python research/size_free.py run --seed S` runs or resumes it):",
         "",
         f"    {command}",
+        "",
+        "The recipe's seeds as one sweep (Ray Tune, one trial a seed, each tested on 1000 `all_random` episodes):",
+        "",
+        f"    {sweep_command()}",
         "",
         "## Test episodes",
         "",
@@ -299,7 +360,7 @@ def card() -> Path:
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("action", choices=("run", "table", "ship", "card"))
+    parser.add_argument("action", choices=("run", "play", "table", "ship", "card"))
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--runs", type=Path, default=RUNS)
     parser.add_argument("--episodes", type=int, default=1000, help="test episodes per world")
@@ -307,6 +368,8 @@ if __name__ == "__main__":
     args = parser.parse_args()
     if args.action == "run":
         sys.exit(run(args.seed, args.runs))
+    if args.action == "play":
+        sys.exit(play(args.seed, args.runs, args.episodes, args.episodes_80))
     if args.action in ("ship", "card"):
         print(f"wrote {ship(args.runs) if args.action == 'ship' else card()}")
         sys.exit(0)
