@@ -244,14 +244,26 @@ def over_seeds(learners: list[dict]) -> str:
 
 def play(seed: int, runs: Path, episodes: int, episodes_80: int) -> None:
     """One seed's test episodes on every world, so that seeds play side by side (table plays
-    what is still missing, one policy after another)."""
+    what is still missing, one policy after another), and its rows against space-aware
+    infotaxis on them: a probe's run (another recipe, its own --runs) is read this way too."""
     found = next((s for s in seeds_found(runs)[0] if s["seed"] == seed), None)
     if found is None or found["policy"] is None:
         raise SystemExit(f"no finished run of seed {seed} under {runs}")
     policy = str(ruled_export(found["policy"]))
+    rows = [
+        f"{runs / f'seed{seed}'} ({found['name']}), with the recipe's rule:",
+        "",
+        "| world | success % / steps | paired vs SAI |",
+        "|---|---|---|",
+    ]
     for grid, worlds in WORLDS.items():
+        count = episodes_80 if grid == "80 x 80" else episodes
         for world in worlds:
-            outcomes(policy, found["name"], world, episodes_80 if grid == "80 x 80" else episodes)
+            result = summary(outcomes(policy, found["name"], world, count), outcomes(REFERENCE, REFERENCE, world, count))
+            rows.append(
+                f"| {world} | {short(result)} | {result['paired']['mean']:+.2f} ({result['paired']['standard_error']:.2f}) |"
+            )
+    print("\n".join(rows))
 
 
 def table(runs: Path, episodes: int, episodes_80: int) -> str:
