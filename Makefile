@@ -24,7 +24,6 @@ MOVIE_WORLD := runs/latest/movie/no_walls-puff.toml
 run: setup
 	$(PY) -m plumeseek reproduce --out runs/latest
 	$(PY) -m plumeseek movie --config no_walls --set plume=puff --frames 2000 --out $(MOVIE_WORLD:.toml=.npz)
-	printf 'preset = "no_walls"\nmovie = "%s"\n' $(notdir $(MOVIE_WORLD:.toml=.npz)) > $(MOVIE_WORLD)
 	for config in all_random no_walls fixed_start; do \
 	  $(PY) -m plumeseek robustness --config $$config --policies $(ROBUSTNESS_POLICIES) runs/latest/$$config/policy.onnx \
 	    --episodes 1000 --movie $(MOVIE_WORLD) --out runs/latest/robustness-$$config || exit 1; \

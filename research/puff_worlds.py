@@ -49,15 +49,13 @@ MOVIE_FRAMES = 2000
 
 
 def movie_world():
-    """A world file beside the movie (written first, where it is missing)."""
+    """The movie's world file (both written first, where the movie is missing)."""
     from plumeseek import cli
     from plumeseek.worlds import load_world
 
     if not MOVIE.exists():
         cli.main(["movie", "--config", "no_walls", "--set", "plume=puff", "--frames", str(MOVIE_FRAMES), "--out", str(MOVIE)])
-    world_file = HERE / "no_walls-puff-movie.toml"
-    world_file.write_text(f'preset = "no_walls"\nmovie = "{MOVIE.name}"\n')
-    return load_world(world_file)
+    return load_world(MOVIE.with_suffix(".toml"))
 
 
 def world_of(name: str):

@@ -44,7 +44,7 @@ def test_a_written_movie_plays_the_puff_worlds_readings(tmp_path):
         assert (
             cli.main(["movie", "--config", "fixed_start", "--set", "plume=puff", "--index", str(index), "--out", str(movie)]) == 0
         )
-        movie_world = load_world(write_world(tmp_path, f'preset = "fixed_start"\nmovie = "{movie.name}"\n', f"m{index}.toml"))
+        movie_world = load_world(tmp_path / f"m{index}.toml")  # written beside the movie
         seed = stream_episode_seed("test", 0, index)
         for policy in ("oracle", "random", "greedy", "space_aware_infotaxis"):
             readings, observations = play(puff, seed, policy)
@@ -53,6 +53,30 @@ def test_a_written_movie_plays_the_puff_worlds_readings(tmp_path):
             np.testing.assert_array_equal(observations, movie_observations)
             total += sum(readings)
     assert total > 0  # a round trip of real readings, not of zeros
+
+
+def test_the_movies_world_file_keeps_the_worlds_fields_and_takes_the_rest_from_the_movie(tmp_path):
+    # A sized preset with fields of its own and two more set: the world file keeps them, the
+    # movie gives the plume, the source, the grid and the walls, and the episode plays alike.
+    sets = ["--set", "plume=puff", "--set", "episode_length=80", "--set", "reward_step=-1.0"]
+    assert cli.main(["movie", "--config", "hall@12", *sets, "--index", "2", "--out", str(tmp_path / "hall.npz")]) == 0
+    text = (tmp_path / "hall.toml").read_text()
+    assert text.startswith('preset = "hall"\nmovie = "hall.npz"\n') and "episode_length = 80\n" in text
+    assert not any(line.split(" = ")[0] in ("plume", "height", "width", "fixed_walls") for line in text.splitlines())
+    puff = preset_world("hall@12").with_fields(plume="puff", episode_length=80, reward_step=-1.0).env_config()
+    movie_world = load_world(tmp_path / "hall.toml").env_config()
+    given = {"plume", "source_mode", "source_row", "source_col", "wall_mode", "fixed_walls", "movie"}
+    expected, got = puff.to_dict(), movie_world.to_dict()
+    assert {name: got[name] for name in expected if name not in given} == {
+        name: value for name, value in expected.items() if name not in given
+    }
+    seed = stream_episode_seed("test", 0, 2)
+    env = Env(puff)
+    env.reset(seed)
+    moved = Env(movie_world)
+    moved.reset(seed)
+    np.testing.assert_array_equal(moved.walls, env.walls)
+    assert tuple(moved.source) == tuple(env.source)
 
 
 def test_a_movie_is_resampled_to_the_worlds_cells_and_steps(tmp_path):

@@ -17,7 +17,7 @@ from plumeseek.revisit_rule import ESCAPE_VISITS, REVISIT_PENALTIES
 from plumeseek.stats import paired_difference
 from plumeseek.gym_env import GasSourceEnv
 from plumeseek.tables import format_paired, format_tables
-from plumeseek.worlds import World, field_range, load_world, path_name, ranges_of, sized_preset, world_from_args
+from plumeseek.worlds import World, field_range, load_world, movie_world_text, path_name, ranges_of, sized_preset, world_from_args
 
 
 def positive_int(text: str) -> int:
@@ -423,11 +423,13 @@ def cmd_movie(args: argparse.Namespace) -> int:
     env = Env(config)
     env.reset(stream_episode_seed("test", args.seed, args.index))
     path = write_movie(args.out, env, frames)
+    world_file = path.with_suffix(".toml")
+    world_file.write_text(movie_world_text(world, path.name), encoding="utf-8")
     print(
         f"wrote {path}: {frames} frames of {config.height} x {config.width} cells ({config.cell_m:g} m, {config.step_s:g} s a frame), "
         f"source {env.source}, test episode {args.index} of seed {args.seed}"
     )
-    print(f'play it with a world file holding: preset = "{world.preset}" and movie = "{path.name}"')
+    print(f"wrote {world_file}, the world that plays it: --world {world_file}")
     return 0
 
 
@@ -686,13 +688,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="write a puff world's test episode as a movie file",
         description="The puff plume of one seeded test episode, from its first reading, as a movie file (.npz: "
         "concentration (time, y, x), the wind at every cell, source, walls, cell and frame sizes) that a world file "
-        "plays with movie = FILE (docs/worlds.md).",
+        "plays with movie = FILE (docs/worlds.md), and beside it FILE.toml, that world file: the world's preset and "
+        "the fields it changes, less those the movie gives (plume, source, grid, walls).",
     )
     add_world_options(mv, "a world with plume = puff (default: no_walls; add --set plume=puff)")
     mv.add_argument("--seed", type=seed_int, default=0, help="seed of the test episode")
     mv.add_argument("--index", type=int, default=0, help="which test episode of the seed")
     mv.add_argument("--frames", type=positive_int, default=None, help="frames to write (default: episode_length + 1)")
-    mv.add_argument("--out", required=True, help="the movie file, FILE.npz")
+    mv.add_argument("--out", required=True, help="the movie file, FILE.npz (FILE.toml is written beside it)")
     mv.set_defaults(run=cmd_movie)
 
     rd = sub.add_parser("render", help="draw one test episode step by step (.gif) or its whole path (.png)")

@@ -10,6 +10,7 @@ reports and trained policies record: its name, where it came from, and the field
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import re
@@ -184,6 +185,23 @@ def world_from_args(config: str | None, world_file: str | None, sets: list[str] 
 
 
 # --------------------------------------------------------------------------- world files
+def movie_world_text(world: World, movie_name: str) -> str:
+    """A world file that plays the movie ``movie_name`` (beside it) recorded in ``world``: its
+    preset and the fields it changes, less those the movie gives (plume, source, grid, walls)."""
+    given = set(MOVIE_FIELDS) | set(MAP_FIELDS) | {"height", "width", "cell_m"}
+    lines = [f"preset = {_toml_value(world.preset)}", f"movie = {_toml_value(movie_name)}"]
+    lines += [f"{name} = {_toml_value(value)}" for name, value in world.fields.items() if name not in given]
+    return "\n".join(lines) + "\n"
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)  # a JSON string is a TOML basic string
+    return repr(value)
+
+
 def load_world(path: str | os.PathLike) -> World:
     """Reads a TOML world file; every error names the file, the line or field, and what is wrong."""
     path = Path(path)
