@@ -98,6 +98,23 @@ def test_a_movie_is_resampled_to_the_worlds_cells_and_steps(tmp_path):
     np.testing.assert_allclose(env.expected_reading_field(), movie.concentration[first])
 
 
+def test_a_grid_without_a_cell_size_takes_the_presets_cells_and_episode(tmp_path):
+    # room: 0.5 m cells, 200-step searches; the movie: 1 m pixels. The world's 10 x 10 cells cover
+    # 5 m x 5 m of it, each cell inside one pixel, and an episode needs 201 frames.
+    rng = np.random.default_rng(1)
+    frames = rng.uniform(0, 3, (201, 10, 10))
+    np.savez(tmp_path / "coarse.npz", concentration=frames, wind_angle=0.0, source=[2, 1], cell_m=1.0, frame_s=1.0)
+    config = load_world(write_world(tmp_path, 'preset = "room"\nmovie = "coarse.npz"\nheight = 10\nwidth = 10\n')).env_config()
+    assert (config.cell_m, config.source_row, config.source_col) == (0.5, 5, 3)
+    np.testing.assert_allclose(config.movie.concentration[7], np.kron(frames[7, :5, :5], np.ones((2, 2))))
+    config = load_world(write_world(tmp_path, 'preset = "room"\nmovie = "coarse.npz"\nheight = 10\n', "rows.toml")).env_config()
+    assert (config.height, config.width, config.movie.width) == (10, 20, 20)  # room's 20 columns, 10 m of the movie
+    np.testing.assert_allclose(config.movie.concentration[7], np.kron(frames[7, :5, :], np.ones((2, 2))))
+    np.savez(tmp_path / "short.npz", concentration=frames[:150], wind_angle=0.0, source=[2, 1], cell_m=1.0, frame_s=1.0)
+    with pytest.raises(ValueError, match=r"150 frames .* \(episode_length \+ 1 = 201\)"):
+        load_world(write_world(tmp_path, 'preset = "room"\nmovie = "short.npz"\nheight = 10\nwidth = 10\n', "short.toml"))
+
+
 def test_a_world_file_completes_a_bare_numpy_movie(tmp_path):
     # olfactory-navigation's format: a (time, y, x) array alone; the world file says the rest.
     frames = np.zeros((150, 12, 16), np.float32)
@@ -135,7 +152,7 @@ def test_a_movie_is_loaded_once_and_shared(tmp_path):
     a, b = world.env_config(), world.env_config()
     assert a.movie is b.movie and a == b
     settings = MovieSettings.from_dict(world.movie)
-    assert load_movie(settings, world.fields)[0] is a.movie
+    assert load_movie(settings, world.preset, world.fields)[0] is a.movie
     vec = VecEnv(a, 4, 0, stream="test")
     vec.reset()
     assert vec.config.movie is a.movie

@@ -149,9 +149,11 @@ class MovieSettings:
         return cls(**{**data, **({"source": tuple(data["source"])} if "source" in data else {})})
 
 
-def movie_fields(settings: MovieSettings, fields: dict) -> tuple[Movie, dict]:
+def movie_fields(settings: MovieSettings, preset: str, fields: dict) -> tuple[Movie, dict]:
     """The Movie a world plays, resampled to its grid, and the fields it sets: plume, the fixed
-    source, and (where the world file gives none) the grid, cell size and walls of the movie."""
+    source, and (where the world file gives none) the grid, cell size and walls of the movie.
+    `fields` are the world's changes to `preset`, whose values stand where they give none."""
+    base = EnvConfig.preset(preset)
     movie = read_movie_file(settings.path, settings.dataset)
     path = movie.path
     frames, pixels_h, pixels_w = (int(n) for n in movie.concentration.shape)
@@ -171,9 +173,9 @@ def movie_fields(settings: MovieSettings, fields: dict) -> tuple[Movie, dict]:
     same_grid = "height" not in fields and "width" not in fields and "cell_m" not in fields
     if same_grid:
         out.update(height=pixels_h, width=pixels_w, cell_m=pixel_m)
-    height = int(fields.get("height", out.get("height", 0)))
-    width = int(fields.get("width", out.get("width", 0)))
-    cell_m = float(fields.get("cell_m", out.get("cell_m", 1.0)))
+    height = int(fields.get("height", out.get("height", base.height)))
+    width = int(fields.get("width", out.get("width", base.width)))
+    cell_m = float(fields.get("cell_m", out.get("cell_m", base.cell_m)))
     if height * cell_m > pixels_h * pixel_m * (1 + 1e-9) or width * cell_m > pixels_w * pixel_m * (1 + 1e-9):
         raise _fail(
             path,
@@ -188,8 +190,8 @@ def movie_fields(settings: MovieSettings, fields: dict) -> tuple[Movie, dict]:
                 path, f"its walls are {movie.walls.shape[0]} x {movie.walls.shape[1]}, not the world's {height} x {width}"
             )
         out.update(wall_mode="fixed", fixed_walls=np.asarray(movie.walls, np.uint8).tolist())
-    episode_length = int(fields.get("episode_length", EnvConfig().episode_length))
-    step_s = float(fields.get("step_s", EnvConfig().step_s))
+    episode_length = int(fields.get("episode_length", base.episode_length))
+    step_s = float(fields.get("step_s", base.step_s))
     steps = int(math.floor((frames - 1) * frame_s / step_s + 1e-9)) + 1
     if steps < episode_length + 1:
         raise _fail(
@@ -264,8 +266,8 @@ def _wind(path, wind_deg: float | None, wind_angle, frames: int, pixels_h: int, 
 _LOADED: dict = {}
 
 
-def load_movie(settings: MovieSettings, fields: dict) -> tuple[Movie, dict]:
-    """movie_fields, once per file version, settings and grid in this process."""
+def load_movie(settings: MovieSettings, preset: str, fields: dict) -> tuple[Movie, dict]:
+    """movie_fields, once per file version, settings, preset and grid in this process."""
     path = Path(settings.path)
     try:
         stamp = path.stat().st_mtime_ns
@@ -274,10 +276,10 @@ def load_movie(settings: MovieSettings, fields: dict) -> tuple[Movie, dict]:
 
     def key(given: dict) -> tuple:
         grid = tuple(given.get(name) for name in ("height", "width", "cell_m", "step_s", "episode_length"))
-        return (str(path.resolve()), stamp, settings, grid, "fixed_walls" in given)
+        return (str(path.resolve()), stamp, settings, preset, grid, "fixed_walls" in given)
 
     if key(fields) not in _LOADED:
-        loaded = movie_fields(settings, fields)
+        loaded = movie_fields(settings, preset, fields)
         _LOADED[key(fields)] = _LOADED[key({**fields, **loaded[1]})] = loaded  # the world's fields find it too
     return _LOADED[key(fields)]
 

@@ -52,7 +52,7 @@ class World:
         config = EnvConfig.preset(self.preset)
         for name, value in self.fields.items():  # validated once, with the movie in place
             setattr(config, name, value)
-        config.movie = load_movie(MovieSettings.from_dict(self.movie), self.fields)[0]
+        config.movie = load_movie(MovieSettings.from_dict(self.movie), self.preset, self.fields)[0]
         config.validate()
         return config
 
@@ -249,7 +249,7 @@ def load_world(path: str | os.PathLike) -> World:
     if movie_file is not None:
         movie = _movie_settings(where, path, movie_file, movie_settings, fields)
         try:
-            fields.update(load_movie(MovieSettings.from_dict(movie), fields)[1])
+            fields.update(load_movie(MovieSettings.from_dict(movie), preset, fields)[1])
         except ValueError as error:
             raise ValueError(f"{where('movie')}: {error}") from None
     world = World(path.stem, preset, fields, str(path), map_info, movie)
