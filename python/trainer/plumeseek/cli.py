@@ -689,7 +689,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="The puff plume of one seeded test episode, from its first reading, as a movie file (.npz: "
         "concentration (time, y, x), the wind at every cell, source, walls, cell and frame sizes) that a world file "
         "plays with movie = FILE (docs/worlds.md), and beside it FILE.toml, that world file: the world's preset and "
-        "the fields it changes, less those the movie gives (plume, source, grid, walls).",
+        "the fields it changes, less those the movie gives (plume, source, grid, cell size, walls).",
     )
     add_world_options(mv, "a world with plume = puff (default: no_walls; add --set plume=puff)")
     mv.add_argument("--seed", type=seed_int, default=0, help="seed of the test episode")

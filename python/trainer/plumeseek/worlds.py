@@ -187,7 +187,7 @@ def world_from_args(config: str | None, world_file: str | None, sets: list[str] 
 # --------------------------------------------------------------------------- world files
 def movie_world_text(world: World, movie_name: str) -> str:
     """A world file that plays the movie ``movie_name`` (beside it) recorded in ``world``: its
-    preset and the fields it changes, less those the movie gives (plume, source, grid, walls)."""
+    preset and the fields it changes, less those the movie gives (plume, source, grid, cell size, walls)."""
     given = set(MOVIE_FIELDS) | set(MAP_FIELDS) | {"height", "width", "cell_m"}
     lines = [f"preset = {_toml_value(world.preset)}", f"movie = {_toml_value(movie_name)}"]
     lines += [f"{name} = {_toml_value(value)}" for name, value in world.fields.items() if name not in given]
