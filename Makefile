@@ -82,13 +82,15 @@ ctest-sanitize: system-deps
 	ctest --test-dir $(SANITIZE_BUILD) --output-on-failure
 
 # Every libFuzzer target for FUZZ_RUNS inputs, from the seed corpus of tests/fuzz/corpus (new
-# inputs go to build/fuzz/corpus, never into the tree); a crash or a broken invariant fails.
+# inputs go to build/fuzz/corpus, never into the tree); a crash or a broken invariant fails. The
+# working corpus starts empty on every run, so a reused checkout fuzzes what a clean clone does,
+# in the same time, instead of replaying a corpus that grows from run to run.
 fuzz: system-deps
 	cmake -S . -B $(FUZZ_BUILD) -G Ninja -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
 	  -DPLUMESEEK_FUZZ=ON >/dev/null
 	cmake --build $(FUZZ_BUILD)
 	@for target in $(FUZZ_TARGETS); do \
-	  mkdir -p $(FUZZ_BUILD)/corpus/$$target; \
+	  rm -rf $(FUZZ_BUILD)/corpus/$$target; mkdir -p $(FUZZ_BUILD)/corpus/$$target; \
 	  if ! $(FUZZ_BUILD)/$$target $(FUZZ_BUILD)/corpus/$$target tests/fuzz/corpus/$$target -runs=$(FUZZ_RUNS) -seed=1 \
 	       -print_final_stats=1 -artifact_prefix=$(FUZZ_BUILD)/ >$(FUZZ_BUILD)/$$target.log 2>&1; then \
 	    tail -n 40 $(FUZZ_BUILD)/$$target.log; echo "fuzz: $$target failed (input in $(FUZZ_BUILD)/, log $(FUZZ_BUILD)/$$target.log)"; exit 1; \
