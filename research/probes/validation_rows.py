@@ -1,4 +1,4 @@
-"""A policy file on 1000 validation episodes of each of the size-free recipe's six training worlds,
+"""A policy.onnx on 1000 validation episodes of each world it was trained on (its metadata's),
 deciding with the rule its metadata records: success, steps and return per world, and their mean
 return (the criterion the trainer keeps a mixture's check by), to choose between files on more
 validation episodes than a training check plays. Never test episodes.
@@ -12,19 +12,19 @@ import argparse
 import json
 
 from plumeseek.evaluation import evaluate
-
-WORLDS = ["all_random", "no_walls", "fixed_start", "room", "hall", "warehouse"]
+from plumeseek.revisit_rule import training_worlds
+from plumeseek_runtime import OnnxPolicy
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("policy", help="a size-free policy.onnx or policy.pt")
+    parser.add_argument("policy", help="a policy.onnx")
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--json", help="also write the rows, with every episode's steps, to this file")
     args = parser.parse_args()
     rows = {}
-    for world in WORLDS:
-        result = evaluate(args.policy, world, episodes=args.episodes, seed=0, stream="validation", other_world=True)
+    for world, config in training_worlds(OnnxPolicy(args.policy)).items():
+        result = evaluate(args.policy, config, episodes=args.episodes, seed=0, stream="validation", other_world=True)
         rows[world] = {
             "success": result.success_rate,
             "steps": result.steps_mean,
@@ -35,7 +35,7 @@ def main() -> None:
             f"{world}: {100 * result.success_rate:.1f} % / {result.steps_mean:.2f} steps, return {result.reward_mean:.2f}",
             flush=True,
         )
-    print(f"mean return over the six worlds: {sum(row['return'] for row in rows.values()) / len(rows):.2f}")
+    print(f"mean return over the worlds: {sum(row['return'] for row in rows.values()) / len(rows):.2f}")
     if args.json:
         with open(args.json, "w") as out:
             json.dump({"policy": args.policy, "episodes": args.episodes, "worlds": rows}, out)
