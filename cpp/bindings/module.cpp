@@ -784,7 +784,7 @@ PYBIND11_MODULE(_core, m) {
       "randomize: as Env's; hypotheses: as make_policy's.");
 
   py::class_<ReadingSearcher>(m, "ReadingSearcher",
-                              "Infotaxis or space-aware infotaxis driven by a robot's own map, wind and readings.")
+                              "Infotaxis, space-aware infotaxis or the sweep driven by a robot's own map, wind and readings.")
       .def(py::init<const std::string&>(), py::arg("name"))
       .def(
           "begin",

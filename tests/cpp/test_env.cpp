@@ -917,7 +917,7 @@ struct Logged {
 };
 
 TEST(ReadingSearcher, ReplayingAnEpisodeGivesTheSimulatorsMovesAndPosterior) {
-  for (const std::string name : {"infotaxis", "space_aware_infotaxis"}) {
+  for (const std::string name : {"infotaxis", "space_aware_infotaxis", "sweep_infotaxis"}) {
     for (const std::string preset : {"all_random", "no_walls"}) {
       const plume::EnvConfig config = plume::EnvConfig::preset(preset);
       for (std::uint64_t seed = 0; seed < 8; ++seed) {
@@ -950,11 +950,73 @@ TEST(ReadingSearcher, ReplayingAnEpisodeGivesTheSimulatorsMovesAndPosterior) {
   }
 }
 
+TEST(ReadingSearcher, TheSweepMovesAsSpaceAwareInfotaxisFromTheFirstReadingOn) {
+  int blind_moves = 0, blind_differs = 0, after = 0;
+  for (const std::string preset : {"all_random", "no_walls"}) {
+    const plume::EnvConfig config = plume::EnvConfig::preset(preset);
+    for (std::uint64_t seed = 0; seed < 12; ++seed) {
+      plume::Env env(config);
+      env.reset(seed);
+      plume::ReadingSearcher sweep("sweep_infotaxis"), space_aware("space_aware_infotaxis");
+      sweep.begin(config, env.walls(), env.position(), env.wind_angle());
+      space_aware.begin(config, env.walls(), env.position(), env.wind_angle());
+      bool met = false;
+      while (!env.done()) {
+        const double reading = env.last_reading();
+        met = met || reading > 0;
+        const int move = sweep.next_move(env.position(), reading);
+        const int reference = space_aware.next_move(env.position(), reading);  // both keep the same posterior
+        if (met) {
+          ASSERT_EQ(move, reference) << preset << " seed " << seed << " step " << env.steps();
+          ++after;
+        } else {
+          ++blind_moves;
+          blind_differs += move != reference;
+        }
+        env.step(move);
+      }
+    }
+  }
+  EXPECT_GT(after, 50);
+  EXPECT_GT(blind_differs, blind_moves / 10) << blind_moves << " blind moves";  // the sweep is not SAI before it
+}
+
+TEST(BlindSweep, WalksAroundAWallToTheLikelySourceAndNotIntoIt) {
+  // The source is certainly at (3, 6), the wind blows east (away from the robot at (2, 2)), and a
+  // wall at column 3 over rows 0-4 stands between them, right beside the robot: the walk of least
+  // wait goes down to the gap at row 5, not up (closed off) nor left (away).
+  plume::EnvConfig config = plume::EnvConfig::preset("no_walls");
+  config.height = config.width = 12;
+  plume::WallMap walls = plume::WallMap::Zero(12, 12);
+  for (int row = 0; row <= 4; ++row) walls(row, 3) = 1;
+  plume::SourceBelief belief;
+  belief.reset(config, walls, {2, 2}, 0.0);
+  std::vector<double> p(144, 0.0);
+  p[3 * 12 + 6] = 1.0;
+  belief.set_probabilities(p);
+  plume::BlindSweep sweep;
+  sweep.reset();
+  EXPECT_EQ(sweep.first_move(belief, {2, 2}), 1);  // down
+  // The same certainty with no wall: straight at it.
+  plume::WallMap open = plume::WallMap::Zero(12, 12);
+  plume::SourceBelief open_belief;
+  open_belief.reset(config, open, {3, 2}, 0.0);
+  open_belief.set_probabilities(p);
+  sweep.reset();
+  EXPECT_EQ(sweep.first_move(open_belief, {3, 2}), 3);  // right
+}
+
 TEST(ReadingSearcher, RefusesBadInputNamingTheValue) {
   const plume::EnvConfig config = plume::EnvConfig::preset("all_random");
   plume::WallMap walls = plume::WallMap::Zero(10, 10);
   walls(2, 2) = 1;
   EXPECT_THROW(plume::ReadingSearcher("greedy"), std::invalid_argument);
+  try {
+    plume::ReadingSearcher unknown("sweep");
+    ADD_FAILURE() << "accepted 'sweep'";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("sweep_infotaxis, got 'sweep'"), std::string::npos) << e.what();
+  }
   plume::ReadingSearcher searcher("space_aware_infotaxis");
   EXPECT_THROW(searcher.next_move({0, 0}, 0.0), std::logic_error);  // before begin()
   auto expect_message = [](auto call, const std::string& piece) {

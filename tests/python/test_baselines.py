@@ -551,3 +551,65 @@ def test_score_move_is_the_same_with_one_hypothesis_and_two_copies_of_it(preset)
                     scored += 1
             env.step(player.act(env))
     assert scored > 150
+
+
+def blind_sweep_reference(belief, walls, position, success_distance, horizon=10):
+    """BlindSweep's move written again with numpy: of the walks of `horizon` moves, kept best per
+    end cell at each length, the first move of the one of least S_1 + ... + S_horizon, S_j the
+    chance of no reading above 0 and no source found on its first j cells."""
+    rows, cols = (index.ravel() for index in np.indices(walls.shape))
+    silent = {}
+
+    def silent_at(cell):
+        if cell not in silent:
+            far = np.abs(rows - cell[0]) + np.abs(cols - cell[1]) > success_distance
+            silent[cell] = np.exp(-np.asarray(belief.lambda_at(*cell)).ravel()) * far
+        return silent[cell]
+
+    walks = [(position, -1, 0.0, belief.probabilities.ravel())]
+    for _ in range(horizon):
+        children = []
+        for end, first, wait, survival in walks:
+            for action in range(4):
+                cell = moved(end, action)
+                if is_free(walls, cell):
+                    grown = survival * silent_at(cell)
+                    children.append((cell, action if first < 0 else first, wait + grown.sum(), grown))
+        kept = {}
+        for child in sorted(children, key=lambda walk: walk[2]):
+            kept.setdefault(child[0], child)
+        walks = list(kept.values())
+    return walks[0][1]
+
+
+@pytest.mark.parametrize("preset", ["all_random", "room"])
+def test_the_sweep_plans_its_blind_moves_as_a_numpy_rewrite_does(preset):
+    env, policy = Env(EnvConfig.preset(preset)), make_policy("sweep_infotaxis")
+    compared = differs_from_space_aware = 0
+    for seed in episode_seeds(3, 4):
+        start_episode(env, policy, seed)
+        belief = SourceBelief()
+        belief.reset(env)
+        met = False
+        while not env.done:
+            belief.observe(*env.position, env.last_reading)
+            met = met or env.last_reading > 0
+            action = policy.act(env)
+            if not met:
+                assert action == blind_sweep_reference(belief, env.walls, env.position, env.config.success_distance)
+                scores = {a: belief.score_move(*moved(env.position, a))["expected_space_aware"] for a in legal_actions(env)}
+                differs_from_space_aware += action != min(scores, key=scores.get)
+                compared += 1
+            env.step(action)
+    assert compared >= 25 and differs_from_space_aware >= 4, (compared, differs_from_space_aware)
+
+
+def test_the_sweep_over_two_copies_of_one_hypothesis_plays_as_over_one():
+    """Two equal hypotheses split every cell's chance into two pairs; the walks' waits, and so the moves, stay."""
+    seeds = episode_seeds(4, 12)
+    one = plumeseek._core.evaluate_baseline("sweep_infotaxis", EnvConfig.preset("all_random"), seeds)
+    two = plumeseek._core.evaluate_baseline(
+        "sweep_infotaxis", EnvConfig.preset("all_random"), seeds, hypotheses=[(1.0, 0.0, 0.0), (1.0, 0.0, 0.0)]
+    )
+    np.testing.assert_array_equal(one["steps"], two["steps"])
+    np.testing.assert_array_equal(one["success"], two["success"])

@@ -87,7 +87,8 @@ class InfotaxisPolicy final : public Policy {
 }  // namespace
 
 const std::vector<std::string>& policy_names() {
-  static const std::vector<std::string> names = {"random", "greedy", "oracle", "infotaxis", "space_aware_infotaxis"};
+  static const std::vector<std::string> names = {"random",         "greedy", "oracle", "infotaxis", "space_aware_infotaxis",
+                                                 "sweep_infotaxis"};
   return names;
 }
 
@@ -95,10 +96,10 @@ std::unique_ptr<Policy> make_policy(const std::string& name, const PolicyOptions
   if (name == "random") return std::make_unique<RandomPolicy>();
   if (name == "greedy") return std::make_unique<GreedyPolicy>(options.greedy_random_ties);
   if (name == "oracle") return std::make_unique<OraclePolicy>();
-  if (name == "infotaxis" || name == "space_aware_infotaxis")
+  if (name == "infotaxis" || name == "space_aware_infotaxis" || name == "sweep_infotaxis")
     return std::make_unique<InfotaxisPolicy>(name, options.model, options.hypotheses);
   throw std::invalid_argument("unknown policy '" + name +
-                              "': expected one of random, greedy, oracle, infotaxis, space_aware_infotaxis");
+                              "': expected one of random, greedy, oracle, infotaxis, space_aware_infotaxis, sweep_infotaxis");
 }
 
 std::uint64_t policy_seed(std::uint64_t episode_seed) { return splitmix64(episode_seed ^ kPolicyStream); }
@@ -202,9 +203,105 @@ MoveScores score_move(SourceBelief& belief, Cell cell) {
   return out;
 }
 
-ReadingSearcher::ReadingSearcher(const std::string& name) : space_aware_(name == "space_aware_infotaxis") {
-  if (name != "infotaxis" && name != "space_aware_infotaxis")
-    throw std::invalid_argument("searcher must be infotaxis or space_aware_infotaxis, got '" + name + "'");
+void BlindSweep::reset() {
+  slot_of_cell_.clear();
+  cell_of_slot_.clear();
+  columns_.clear();
+  slot_used_.clear();
+  uses_ = 0;
+}
+
+const Eigen::VectorXd& BlindSweep::silent_column(SourceBelief& belief, Cell cell) {
+  const std::size_t cells = belief.probabilities().size();
+  const int width = belief.width();
+  if (slot_of_cell_.size() != cells) {
+    reset();
+    slot_of_cell_.assign(cells, -1);
+  }
+  const int c = cell.row * width + cell.col;
+  if (const int slot = slot_of_cell_[static_cast<std::size_t>(c)]; slot >= 0) {
+    slot_used_[static_cast<std::size_t>(slot)] = ++uses_;
+    return columns_[static_cast<std::size_t>(slot)];
+  }
+  std::size_t slot = columns_.size();
+  if (columns_.size() < static_cast<std::size_t>(kCachedColumns)) {
+    columns_.emplace_back();
+    cell_of_slot_.push_back(-1);
+    slot_used_.push_back(0);
+  } else {
+    slot = static_cast<std::size_t>(std::min_element(slot_used_.begin(), slot_used_.end()) - slot_used_.begin());
+    slot_of_cell_[static_cast<std::size_t>(cell_of_slot_[slot])] = -1;
+  }
+  cell_of_slot_[slot] = c;
+  slot_of_cell_[static_cast<std::size_t>(c)] = static_cast<int>(slot);
+  slot_used_[slot] = ++uses_;
+  // A pair ruled out when the column is computed has lambda 0 here, and P(pair) 0 ever after.
+  const std::vector<double>& lambda = belief.lambda_at(cell);
+  Eigen::VectorXd& column = columns_[slot];
+  column.resize(static_cast<Eigen::Index>(lambda.size()));
+  for (std::size_t k = 0; k < lambda.size(); ++k) {
+    const int i = static_cast<int>(k % cells);
+    const bool found = manhattan({i / width, i % width}, cell) <= belief.success_distance();
+    column[static_cast<Eigen::Index>(k)] = found ? 0.0 : std::exp(-lambda[k]);
+  }
+  return column;
+}
+
+int BlindSweep::first_move(SourceBelief& belief, Cell position) {
+  const std::vector<double>& joint = belief.joint();
+  const std::size_t cells = belief.probabilities().size();
+  const int width = belief.width();
+  const auto pairs = static_cast<Eigen::Index>(joint.size());
+  struct Walk {
+    Cell end;
+    int first_move;
+    double expected_wait;  // S_1 + ... + S_length
+    Eigen::Index parent;
+  };
+  std::vector<Walk> walks{{position, -1, 0.0, 0}}, children, kept;
+  // One column per walk: P(pair and no event on the walk), 0 for a pair ruled out.
+  Eigen::MatrixXd survival = Eigen::Map<const Eigen::VectorXd>(joint.data(), pairs), grown;
+  std::vector<std::size_t> order;
+  std::vector<char> ends(cells, 0);
+  for (int length = 0; length < kHorizon; ++length) {
+    children.clear();
+    for (std::size_t w = 0; w < walks.size(); ++w) {
+      for (int a = 0; a < kNumActions; ++a) {
+        const Cell next = moved(walks[w].end, a);
+        if (!is_free(belief.walls(), next)) continue;
+        const double no_event = survival.col(static_cast<Eigen::Index>(w)).dot(silent_column(belief, next));
+        children.push_back({next, walks[w].first_move < 0 ? a : walks[w].first_move, walks[w].expected_wait + no_event,
+                            static_cast<Eigen::Index>(w)});
+      }
+    }
+    if (children.empty())
+      throw std::logic_error("the robot is walled in at (" + std::to_string(position.row) + ", " + std::to_string(position.col) +
+                             ")");
+    order.resize(children.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(),
+                     [&](std::size_t x, std::size_t y) { return children[x].expected_wait < children[y].expected_wait; });
+    kept.clear();
+    for (const std::size_t i : order) {
+      char& seen = ends[static_cast<std::size_t>(children[i].end.row * width + children[i].end.col)];
+      if (!seen) kept.push_back(children[i]);
+      seen = 1;
+    }
+    grown.resize(pairs, static_cast<Eigen::Index>(kept.size()));
+    for (std::size_t i = 0; i < kept.size(); ++i) {
+      ends[static_cast<std::size_t>(kept[i].end.row * width + kept[i].end.col)] = 0;
+      grown.col(static_cast<Eigen::Index>(i)) = survival.col(kept[i].parent).cwiseProduct(silent_column(belief, kept[i].end));
+    }
+    walks.swap(kept);
+    survival.swap(grown);
+  }
+  return walks.front().first_move;  // kept in order of expected wait
+}
+
+ReadingSearcher::ReadingSearcher(const std::string& name)
+    : space_aware_(name == "space_aware_infotaxis" || name == "sweep_infotaxis"), sweep_(name == "sweep_infotaxis") {
+  if (name != "infotaxis" && name != "space_aware_infotaxis" && name != "sweep_infotaxis")
+    throw std::invalid_argument("searcher must be infotaxis, space_aware_infotaxis or sweep_infotaxis, got '" + name + "'");
 }
 
 void ReadingSearcher::begin(const EnvConfig& config, const WallMap& walls, Cell start, double wind_angle,
@@ -221,6 +318,8 @@ void ReadingSearcher::begin(const EnvConfig& config, const WallMap& walls, Cell 
   if (!std::isfinite(wind_angle)) throw std::invalid_argument("wind_angle must be finite, got " + std::to_string(wind_angle));
   walls_ = walls;
   belief_.reset(config, walls_, start, wind_angle, hypotheses);
+  blind_sweep_.reset();
+  plume_met_ = false;
 }
 
 int ReadingSearcher::next_move(Cell position, double reading) {
@@ -231,12 +330,14 @@ int ReadingSearcher::next_move(Cell position, double reading) {
   if (!std::isfinite(reading) || reading < 0.0 || reading != std::floor(reading) || reading > kMaxExpectedReading * 10)
     throw std::invalid_argument("reading must be a whole count in 0..1e7, got " + std::to_string(reading));
   belief_.observe(position, static_cast<int>(reading));
+  plume_met_ = plume_met_ || reading > 0.0;
   int moves[kNumActions], n = 0;
   for (int a = 0; a < kNumActions; ++a)
     if (is_free(walls_, moved(position, a))) moves[n++] = a;
   if (n == 0)
     throw std::logic_error("the robot is walled in at (" + std::to_string(position.row) + ", " + std::to_string(position.col) +
                            ")");
+  if (sweep_ && !plume_met_) return blind_sweep_.first_move(belief_, position);
   // Ties (for instance every move scoring 0 once the posterior is certain) go to the move more
   // likely to end the search, then to the first in action order.
   int best = moves[0];

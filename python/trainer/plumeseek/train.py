@@ -46,7 +46,7 @@ LOSSES = ("mse", "huber")
 SEQUENCE_STATES = ("zeros", "stored")
 TD_TARGETS = ("sampled", "expected")
 # Searchers that act on what the robot observes (the oracle is told the source: no teacher).
-TEACHERS = ("none", "infotaxis", "space_aware_infotaxis")
+TEACHERS = ("none", "infotaxis", "space_aware_infotaxis", "sweep_infotaxis")
 # EnvConfig fields that are training settings too (a world file may set them; they must agree).
 WORLD_SETTINGS = ("height", "width", "trajectory", "observation")
 
@@ -140,7 +140,7 @@ class TrainConfig:
     # its move and plays the warm-up episodes.
     teacher: str = setting(
         "space_aware_infotaxis",
-        "searcher whose moves the margin loss teaches: none (the paper's learner, from rewards alone), infotaxis or space_aware_infotaxis",
+        "searcher whose moves the margin loss teaches: none (the paper's learner, from rewards alone), infotaxis, space_aware_infotaxis or sweep_infotaxis",
     )
     teacher_weight: float = setting(10.0, "weight of the margin loss beside the TD loss (research/learner-log.md)")
     # Annealing hands the policy over to the TD targets once the teacher is matched, so they can improve on it.

@@ -2,6 +2,7 @@
 // would (its walls, wind, position and readings), except the oracle, which is told the source.
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <cstdint>
 #include <memory>
@@ -36,7 +37,7 @@ class PLUME_API Policy {
   virtual int act(Env& env) = 0;
 };
 
-// "random", "greedy", "oracle", "infotaxis" or "space_aware_infotaxis".
+// "random", "greedy", "oracle", "infotaxis", "space_aware_infotaxis" or "sweep_infotaxis".
 PLUME_API std::unique_ptr<Policy> make_policy(const std::string& name, const PolicyOptions& options = {});
 PLUME_API const std::vector<std::string>& policy_names();
 
@@ -55,11 +56,46 @@ struct MoveScores {
 };
 PLUME_API MoveScores score_move(SourceBelief& belief, Cell cell);
 
-// Infotaxis or space-aware infotaxis driven by a robot's own map, wind and readings: no simulator
-// state and no random numbers. The simulator's infotaxis policies are this, fed from an Env.
+// The blind phase of a search, before its first reading above 0, planned: the first move of the
+// walk of kHorizon moves that least expects to wait for the first event (a reading above 0, or the
+// source found). Under the belief, the chance that no event has come after the cells c_1..c_j is
+// S_j = sum over (hypothesis, source) pairs of P(pair) prod_i P(reading 0 at c_i | pair), 0 where
+// the source is within success_distance of a c_i; the walk minimises S_1 + ... + S_kHorizon, its
+// expected wait counted to the horizon. A dynamic programme over walks keeps, at each length, the
+// best walk ending in each cell, so a plan costs about 2 kHorizon^2 cells x 4 moves x the pairs.
+// Space-aware infotaxis scores a move by one reading ahead, and before the plume is met every
+// move's reading is almost surely 0: the plan looks kHorizon readings ahead, around the walls.
+class PLUME_API BlindSweep {
+ public:
+  // Chosen on validation episodes of the warehouse (docs/baselines.md): 10 moves walked less
+  // than 4 and than 20.
+  static constexpr int kHorizon = 10;
+  // P(reading 0 and source not found) columns kept, least recently used out first: the cells a
+  // plan reaches from one step to the next, with room.
+  static constexpr int kCachedColumns = 4 * kHorizon * kHorizon;
+
+  // Forgets the cached columns: call at every new search (they depend on the map and the wind).
+  void reset();
+  // The first move of the best walk from `position` under `belief` (moves: 0 up, 1 down, 2 left,
+  // 3 right); `position` must have a free neighbour.
+  int first_move(SourceBelief& belief, Cell position);
+
+ private:
+  const Eigen::VectorXd& silent_column(SourceBelief& belief, Cell cell);
+
+  std::vector<int> slot_of_cell_, cell_of_slot_;
+  std::vector<Eigen::VectorXd> columns_;
+  std::vector<std::uint64_t> slot_used_;
+  std::uint64_t uses_ = 0;
+};
+
+// Infotaxis, space-aware infotaxis or the sweep driven by a robot's own map, wind and readings:
+// no simulator state and no random numbers. The simulator's infotaxis policies are this, fed from
+// an Env. "sweep_infotaxis" moves by BlindSweep until the first reading above 0, then as
+// space-aware infotaxis.
 class PLUME_API ReadingSearcher {
  public:
-  // name: "infotaxis" or "space_aware_infotaxis".
+  // name: "infotaxis", "space_aware_infotaxis" or "sweep_infotaxis".
   explicit ReadingSearcher(const std::string& name);
   ReadingSearcher(const ReadingSearcher&) = delete;  // the belief points into walls_
   ReadingSearcher& operator=(const ReadingSearcher&) = delete;
@@ -82,9 +118,11 @@ class PLUME_API ReadingSearcher {
   int width() const { return static_cast<int>(walls_.cols()); }
 
  private:
-  bool space_aware_;
+  bool space_aware_, sweep_;
+  bool plume_met_ = false;  // a reading above 0 has come: the sweep hands over
   WallMap walls_;
   SourceBelief belief_;
+  BlindSweep blind_sweep_;
 };
 
 // The paper's greedy, driven by readings a robot takes at its free neighbours: readings[a] is the
