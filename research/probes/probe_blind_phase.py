@@ -1,0 +1,245 @@
+"""Where does space-aware infotaxis spend its steps on a large map, and does a sweep beat it there?
+
+A diagnostic behind research/size-free.md ("The blind phase"). A search has two phases: the
+blind one, every reading 0, until the first reading above 0; and the tracking one after it. This
+probe plays space-aware infotaxis (SAI, plumeseek.ReadingSearcher fed every reading) and counts
+each search's blind steps; --policy plays policy files on the same episodes and counts theirs.
+Then it plays hybrids that move otherwise in the blind phase, on the same posterior as SAI's, and
+as SAI from the first reading above 0 on:
+
+- --gamma: head for the cell of the highest discounted chance of an event,
+  argmax_c gamma^d(c) P(reading above 0 at c, or the source found there), d the walking distance
+  around the walls, one step along a shortest path to it, planned again at every step;
+- --horizon: the first move of the walk of that many moves of least expected wait for the first
+  event, kept best per end cell at each length (plan_move). At 10 moves this is the compiled
+  core's sweep_infotaxis (plume::BlindSweep in C++), move for move.
+
+If a hybrid walks less than SAI on the same episodes, a better blind sweep is a teacher past SAI.
+
+    python research/probes/probe_blind_phase.py --config warehouse --episodes 500 --horizon 10 20
+    python research/probes/probe_blind_phase.py --config hall --episodes 500 --policy models/size_free/policy.onnx
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+import plumeseek
+from plumeseek._core import SourceBelief, bfs_distances
+from plumeseek.evaluation import episode_seeds, evaluate
+from plumeseek.policy_files import observed_by
+from plumeseek.stats import paired_difference
+from plumeseek.worlds import preset_world
+from plumeseek_runtime import OnnxPolicy
+from plumeseek_runtime.belief import MOVES
+
+
+class EventChance:
+    """P(reading above 0 at cell c, or the source found there) from a posterior over source cells."""
+
+    def __init__(self, env: plumeseek.Env):
+        belief = SourceBelief()
+        belief.reset(env)
+        height, width = env.walls.shape
+        self.free = np.flatnonzero(~env.walls.ravel())
+        rows, cols = np.divmod(self.free, width)
+        source_rows, source_cols = np.indices((height, width))
+        source_rows, source_cols = source_rows.ravel(), source_cols.ravel()
+        # silent[i, s]: P(reading 0 at free cell i and the source s not found there).
+        self.silent = np.empty((self.free.size, height * width))
+        for i, (r, c) in enumerate(zip(rows, cols)):
+            far = np.abs(source_rows - r) + np.abs(source_cols - c) > env.config.success_distance
+            self.silent[i] = np.exp(-np.asarray(belief.lambda_at(int(r), int(c))).ravel()) * far
+
+        self.index = np.full(height * width, -1)
+        self.index[self.free] = np.arange(self.free.size)
+
+    def __call__(self, posterior: np.ndarray) -> np.ndarray:
+        """The chance at every cell of the grid (0 on walls)."""
+        chance = np.zeros(posterior.size)
+        chance[self.free] = 1.0 - self.silent @ posterior.ravel()
+        return chance
+
+
+def sweep_move(env: plumeseek.Env, chance: np.ndarray, gamma: float) -> int:
+    """One step towards the cell of the highest gamma^distance * chance."""
+    height, width = env.walls.shape
+    distance = np.asarray(bfs_distances(env.walls, env.position)).ravel()
+    reachable = distance > 0  # the robot's own cell is not a target: it cannot stay
+    value = np.where(reachable, chance * gamma ** np.maximum(distance, 0), -1.0)
+    target = divmod(int(value.argmax()), width)
+    to_target = np.asarray(bfs_distances(env.walls, target))
+    best, best_distance = None, None
+    for action, (dr, dc) in enumerate(MOVES):
+        r, c = env.position[0] + dr, env.position[1] + dc
+        if 0 <= r < height and 0 <= c < width and to_target[r, c] >= 0:
+            if best_distance is None or to_target[r, c] < best_distance:
+                best, best_distance = action, to_target[r, c]
+    return best
+
+
+def plan_move(env: plumeseek.Env, events: EventChance, posterior: np.ndarray, horizon: int) -> int:
+    """The first move of the walk of `horizon` moves of least expected time to the first event.
+
+    A dynamic programme over walks, kept best per end cell at each length (walks that end in the
+    same cell and took as long are ranked by their expected time so far): survival[s] is P(source s
+    and no event yet), a reading at a cell multiplies it by that cell's silent chance.
+    """
+    height, width = env.walls.shape
+    start = env.position
+    cells, first = [start], [-1]
+    survival = posterior.ravel()[None, :]
+    cost = np.zeros(1)
+    for _ in range(horizon):
+        ends, moves, parents = {}, [], []
+        for k, (r, c) in enumerate(cells):
+            for action, (dr, dc) in enumerate(MOVES):
+                nr, nc = r + dr, c + dc
+                if 0 <= nr < height and 0 <= nc < width and not env.walls[nr, nc]:
+                    moves.append(((nr, nc), action if first[k] < 0 else first[k]))
+                    parents.append(k)
+        parents = np.array(parents)
+        silent = events.silent[events.index[[r * width + c for (r, c), _ in moves]]]
+        grown = survival[parents] * silent
+        grown_cost = cost[parents] + grown.sum(axis=1)
+        for j in np.argsort(grown_cost, kind="stable"):
+            ends.setdefault(moves[j][0], j)
+        keep = np.array(list(ends.values()))
+        cells = [moves[j][0] for j in keep]
+        first = [moves[j][1] for j in keep]
+        survival, cost = grown[keep], grown_cost[keep]
+    return first[int(cost.argmin())]
+
+
+def play(config: plumeseek.EnvConfig, seeds: np.ndarray, gamma: float | None = None, horizon: int | None = None) -> dict:
+    """Neither set: SAI alone; otherwise the sweep (gamma) or the plan (horizon) until the first
+    reading above 0, then SAI."""
+    env = plumeseek.Env(config)
+    steps, success, blind, decisions = [], [], [], []
+    for seed in seeds:
+        env.reset(int(seed))
+        searcher = plumeseek.ReadingSearcher("space_aware_infotaxis")
+        searcher.begin(config, env.walls.astype(np.uint8), env.position, env.measured_wind_angle)
+        events = EventChance(env) if gamma is not None or horizon is not None else None
+        first_reading = None
+        while True:
+            start = time.perf_counter()
+            reading = env.last_reading
+            if reading > 0 and first_reading is None:
+                first_reading = env.steps
+            move = searcher.next_move(env.position, float(reading))  # every reading reaches SAI's belief
+            if first_reading is None and events is not None:
+                if horizon is not None:
+                    move = plan_move(env, events, searcher.posterior, horizon)
+                else:
+                    move = sweep_move(env, events(searcher.posterior), gamma)
+            decisions.append(time.perf_counter() - start)
+            _, terminated, truncated, found = env.step(move)
+            if terminated or truncated:
+                break
+        steps.append(env.steps)
+        success.append(bool(found))
+        blind.append(env.steps if first_reading is None else first_reading)
+    return {
+        "success": float(np.mean(success)),
+        "steps": float(np.mean(steps)),
+        "blind_steps": float(np.mean(blind)),
+        "episode_steps": steps,
+        "episode_blind_steps": blind,
+        "decision_p50_ms": 1e3 * float(np.median(decisions)),
+    }
+
+
+class ReadingLog:
+    """A policy file as evaluate() plays it, noting the step of each search's first reading above 0."""
+
+    def __init__(self, path: str):
+        self.policy = OnnxPolicy(path)
+        self.observation = self.policy.observation
+
+    def reset(self, batch: int) -> None:
+        self.policy.reset(batch)
+        self.calls = 0
+        self.first_reading = np.full(batch, np.iinfo(np.int64).max)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        here = obs[:, 0] == plumeseek.TRAJECTORY_CURRENT
+        readings = obs[:, 1][here]  # one current cell a robot, in batch order
+        self.first_reading = np.where((readings > 0) & (self.calls < self.first_reading), self.calls, self.first_reading)
+        self.calls += 1
+        return self.policy.act(obs)
+
+
+def play_file(path: str, config: plumeseek.EnvConfig, episodes: int, seed: int, stream: str) -> dict:
+    log = ReadingLog(path)
+    outcome = evaluate(log, observed_by(log, config), episodes=episodes, seed=seed, stream=stream)
+    steps = np.asarray(outcome.steps)
+    blind = np.minimum(log.first_reading, steps)
+    return {
+        "success": outcome.success_rate,
+        "steps": outcome.steps_mean,
+        "blind_steps": float(blind.mean()),
+        "episode_steps": steps.tolist(),
+        "episode_blind_steps": blind.tolist(),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--config", default="hall", help="a preset, or PRESET@N")
+    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--stream", choices=("test", "validation"), default="validation")
+    parser.add_argument("--gamma", type=float, nargs="*", default=[], help="the sweep's discount per cell walked")
+    parser.add_argument("--horizon", type=int, nargs="*", default=[], help="the plan's moves")
+    parser.add_argument("--policy", nargs="*", default=[], help="policy files (.onnx) to play beside SAI")
+    parser.add_argument("--json", help="also write the results to this file")
+    args = parser.parse_args()
+    config = preset_world(args.config).env_config()
+    seeds = episode_seeds(args.seed, args.episodes, args.stream)
+    baseline = evaluate("space_aware_infotaxis", config, episodes=args.episodes, seed=args.seed, stream=args.stream)
+    alone = play(config, seeds, None)
+    check = paired_difference(np.array(alone["episode_steps"]), np.asarray(baseline.steps))
+    print(
+        f"{args.config}, {args.episodes} {args.stream} episodes (seed {args.seed}), one thread\n"
+        f"  SAI: success {100 * alone['success']:.1f} %  steps {alone['steps']:.2f}  blind steps "
+        f"{alone['blind_steps']:.2f} ({100 * alone['blind_steps'] / alone['steps']:.0f} %)  "
+        f"minus the baseline's, paired {check['mean']:+.2f} (s.e. {check['standard_error']:.2f})",
+        flush=True,
+    )
+    results = {"space_aware_infotaxis": alone}
+    for path in args.policy:
+        result = play_file(path, config, args.episodes, args.seed, args.stream)
+        for key in ("steps", "blind_steps"):
+            result[f"paired_{key}"] = paired_difference(np.array(result[f"episode_{key}"]), np.array(alone[f"episode_{key}"]))
+        results[path] = result
+        print(
+            f"  {path}: success {100 * result['success']:.1f} %  steps {result['steps']:.2f}  blind steps "
+            f"{result['blind_steps']:.2f}  minus SAI, paired: steps {result['paired_steps']['mean']:+.2f} "
+            f"(s.e. {result['paired_steps']['standard_error']:.2f}), blind steps {result['paired_blind_steps']['mean']:+.2f} "
+            f"(s.e. {result['paired_blind_steps']['standard_error']:.2f})",
+            flush=True,
+        )
+    for name, kwargs in [(f"sweep gamma {g}", {"gamma": g}) for g in args.gamma] + [
+        (f"plan horizon {h}", {"horizon": h}) for h in args.horizon
+    ]:
+        result = play(config, seeds, **kwargs)
+        result["paired"] = paired_difference(np.array(result["episode_steps"]), np.array(alone["episode_steps"]))
+        results[name] = result
+        print(
+            f"  {name}: success {100 * result['success']:.1f} %  steps {result['steps']:.2f}  "
+            f"blind steps {result['blind_steps']:.2f}  minus SAI, paired {result['paired']['mean']:+.2f} "
+            f"(s.e. {result['paired']['standard_error']:.2f})  decision p50 {result['decision_p50_ms']:.1f} ms",
+            flush=True,
+        )
+    if args.json:
+        with open(args.json, "w") as out:
+            json.dump({"args": vars(args), "results": results}, out, indent=1)
+
+
+if __name__ == "__main__":
+    main()
