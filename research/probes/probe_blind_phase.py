@@ -155,27 +155,44 @@ def play(config: plumeseek.EnvConfig, seeds: np.ndarray, gamma: float | None = N
 
 
 class ReadingLog:
-    """A policy file as evaluate() plays it, noting the step of each search's first reading above 0."""
+    """A policy file as evaluate() plays it, noting the step of each search's first reading above 0;
+    with `sweep_first`, the sweep (ReadingSearcher "sweep_infotaxis", fed every reading) moves
+    until that reading, and the file from there on (it sees every observation throughout)."""
 
-    def __init__(self, path: str):
+    def __init__(self, path: str, config: plumeseek.EnvConfig | None = None, sweep_first: bool = False):
         self.policy = OnnxPolicy(path)
         self.observation = self.policy.observation
+        self.config, self.sweep_first = config, sweep_first
 
     def reset(self, batch: int) -> None:
         self.policy.reset(batch)
         self.calls = 0
         self.first_reading = np.full(batch, np.iinfo(np.int64).max)
+        self.sweeps = [plumeseek.ReadingSearcher("sweep_infotaxis") for _ in range(batch)] if self.sweep_first else []
+        self.first_episode = np.ones(batch, bool)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         here = obs[:, 0] == plumeseek.TRAJECTORY_CURRENT
         readings = obs[:, 1][here]  # one current cell a robot, in batch order
         self.first_reading = np.where((readings > 0) & (self.calls < self.first_reading), self.calls, self.first_reading)
+        actions = np.asarray(self.policy.act(obs))
+        for i, sweep in enumerate(self.sweeps):
+            row, col = (int(v) for v in np.argwhere(here[i])[0])
+            if self.calls > 0 and np.count_nonzero(obs[i, 0]) == 1:
+                self.first_episode[i] = False  # evaluate() counts each env's first search only
+            if not self.first_episode[i]:
+                continue
+            if self.calls == 0:  # the map, the start, the wind measured there
+                sweep.begin(self.config, obs[i, 3].astype(np.uint8), (row, col), float(obs[i, 2, row, col]) * 2 * np.pi)
+            move = sweep.next_move((row, col), float(readings[i]))
+            if self.first_reading[i] > self.calls:  # no reading above 0 yet, this one included
+                actions[i] = move
         self.calls += 1
-        return self.policy.act(obs)
+        return actions
 
 
-def play_file(path: str, config: plumeseek.EnvConfig, episodes: int, seed: int, stream: str) -> dict:
-    log = ReadingLog(path)
+def play_file(path: str, config: plumeseek.EnvConfig, episodes: int, seed: int, stream: str, sweep_first: bool = False) -> dict:
+    log = ReadingLog(path, config, sweep_first)
     outcome = evaluate(log, observed_by(log, config), episodes=episodes, seed=seed, stream=stream)
     steps = np.asarray(outcome.steps)
     blind = np.minimum(log.first_reading, steps)
@@ -197,6 +214,9 @@ def main() -> None:
     parser.add_argument("--gamma", type=float, nargs="*", default=[], help="the sweep's discount per cell walked")
     parser.add_argument("--horizon", type=int, nargs="*", default=[], help="the plan's moves")
     parser.add_argument("--policy", nargs="*", default=[], help="policy files (.onnx) to play beside SAI")
+    parser.add_argument(
+        "--sweep-first", action="store_true", help="also play each file with the sweep's moves until its first reading above 0"
+    )
     parser.add_argument("--json", help="also write the results to this file")
     args = parser.parse_args()
     config = preset_world(args.config).env_config()
@@ -212,13 +232,14 @@ def main() -> None:
         flush=True,
     )
     results = {"space_aware_infotaxis": alone}
-    for path in args.policy:
-        result = play_file(path, config, args.episodes, args.seed, args.stream)
+    for path, sweep_first in [(path, False) for path in args.policy] + [(path, True) for path in args.policy if args.sweep_first]:
+        result = play_file(path, config, args.episodes, args.seed, args.stream, sweep_first)
         for key in ("steps", "blind_steps"):
             result[f"paired_{key}"] = paired_difference(np.array(result[f"episode_{key}"]), np.array(alone[f"episode_{key}"]))
-        results[path] = result
+        name = f"sweep, then {path}" if sweep_first else path
+        results[name] = result
         print(
-            f"  {path}: success {100 * result['success']:.1f} %  steps {result['steps']:.2f}  blind steps "
+            f"  {name}: success {100 * result['success']:.1f} %  steps {result['steps']:.2f}  blind steps "
             f"{result['blind_steps']:.2f}  minus SAI, paired: steps {result['paired_steps']['mean']:+.2f} "
             f"(s.e. {result['paired_steps']['standard_error']:.2f}), blind steps {result['paired_blind_steps']['mean']:+.2f} "
             f"(s.e. {result['paired_blind_steps']['standard_error']:.2f})",
