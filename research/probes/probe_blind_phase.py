@@ -54,7 +54,6 @@ class EventChance:
         for i, (r, c) in enumerate(zip(rows, cols)):
             far = np.abs(source_rows - r) + np.abs(source_cols - c) > env.config.success_distance
             self.silent[i] = np.exp(-np.asarray(belief.lambda_at(int(r), int(c))).ravel()) * far
-
         self.index = np.full(height * width, -1)
         self.index[self.free] = np.arange(self.free.size)
 
