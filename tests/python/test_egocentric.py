@@ -1,18 +1,12 @@
 """The egocentric view: the same planes as a cell-by-cell reference on any grid, the robot at its
-centre, the whole grid in its coarsest scale, and bad observations refused by name. The chance
-of a reading (view egocentric_hit) is checked against the tracker's expected readings, which
-match the simulator's."""
+centre, the whole grid in its coarsest scale, and bad observations refused by name."""
 
 import math
 
 import numpy as np
 import pytest
 
-import plumeseek
-from plumeseek_runtime.belief import BeliefTracker
 from plumeseek_runtime.egocentric import CENTRE, MAX_SIDE, MIN_SIDE, SCALES, WINDOW, egocentric_view, plane_names, view_channels
-
-MODEL = plumeseek.EnvConfig.preset("warehouse").to_dict()  # a plume of 0.5 m cells, so cell_m counts
 
 
 def random_observation(rng, height, width, observation="belief", trajectory="visits"):
@@ -35,27 +29,15 @@ def random_observation(rng, height, width, observation="belief", trajectory="vis
     return obs
 
 
-def reading_chances_by_cell(obs, row, col):
-    """P(reading > 0) at every cell, sum over sources of P(s) (1 - exp(-lambda)), lambda the
-    tracker's expected readings on the map without walls (its wind: the one measured at the robot)."""
-    _, height, width = obs.shape
-    tracker = BeliefTracker(MODEL, np.zeros((height, width)), (row, col), 2 * math.pi * float(obs[2, row, col]))
-    posterior = obs[4].astype(np.float64).ravel()
-    chances = np.array([(posterior * -np.expm1(-tracker.terms_at(r, c)[0])).sum() for r in range(height) for c in range(width)])
-    return chances.reshape(height, width) / chances.mean()
-
-
-def reference_view(obs, observation, trajectory, view_name="egocentric"):
+def reference_view(obs, observation, trajectory):
     """The planes of one observation, view cell by view cell, from their definition."""
     _, height, width = obs.shape
     path = obs[0]
     current = path > 0.75 if trajectory == "paper" else path < -0.5
     row, col = np.argwhere(current)[0]
-    hit = view_name == "egocentric_hit"
-    relative_chance = reading_chances_by_cell(obs, row, col) if hit else None
     planes = []
     for scale in SCALES:
-        view = np.zeros(((8 if observation == "belief_distance" else 7) + hit, WINDOW, WINDOW))
+        view = np.zeros((8 if observation == "belief_distance" else 7, WINDOW, WINDOW))
         for i in range(WINDOW):
             for j in range(WINDOW):
                 top = row - CENTRE * scale - scale // 2 + i * scale
@@ -79,43 +61,27 @@ def reference_view(obs, observation, trajectory, view_name="egocentric"):
                 view[6, i, j] = mass
                 if observation == "belief_distance":
                     view[7, i, j] = mean([1.0 / (1.0 + obs[5, r, c]) for r, c in cells], cells)
-                if hit:
-                    view[-1, i, j] = math.log1p(mean([relative_chance[r, c] for r, c in cells], cells))
         planes.append(view)
     return np.concatenate(planes)
 
 
 @pytest.mark.parametrize(
-    "height,width,observation,trajectory,view_name",
+    "height,width,observation,trajectory",
     [
-        (8, 8, "belief", "visits", "egocentric"),
-        (13, 21, "belief_distance", "visits", "egocentric"),
-        (10, 10, "belief", "paper", "egocentric"),
-        (40, 17, "belief", "visits", "egocentric"),
-        (9, 14, "belief", "visits", "egocentric_hit"),
-        (23, 12, "belief_distance", "paper", "egocentric_hit"),
+        (8, 8, "belief", "visits"),
+        (13, 21, "belief_distance", "visits"),
+        (10, 10, "belief", "paper"),
+        (40, 17, "belief", "visits"),
     ],
 )
-def test_the_view_matches_its_definition_cell_by_cell(height, width, observation, trajectory, view_name):
+def test_the_view_matches_its_definition_cell_by_cell(height, width, observation, trajectory):
     rng = np.random.default_rng(height * width)
     obs = np.stack([random_observation(rng, height, width, observation, trajectory) for _ in range(3)])
-    view = egocentric_view(obs, observation, trajectory, view_name, MODEL)
-    assert view.shape == (3, view_channels(observation, view_name), WINDOW, WINDOW) and view.dtype == np.float32
-    assert len(plane_names(observation, view_name)) == view.shape[1]
+    view = egocentric_view(obs, observation, trajectory)
+    assert view.shape == (3, view_channels(observation), WINDOW, WINDOW) and view.dtype == np.float32
+    assert len(plane_names(observation)) == view.shape[1]
     for k in range(3):
-        np.testing.assert_allclose(view[k], reference_view(obs[k], observation, trajectory, view_name), atol=1e-5)
-
-
-def test_the_chance_of_a_reading_is_highest_downwind_of_a_known_source():
-    """With the posterior on one cell, the chance plane is the plume itself: it follows the wind."""
-    obs = np.zeros((1, 5, 30, 30), np.float32)
-    obs[0, 0, 15, 15] = -1.0
-    obs[0, 2, 15, 15] = 0.25  # the wind blows north (a quarter turn from +column)
-    obs[0, 4, 17, 15] = 1.0  # two cells south of the robot
-    names = plane_names("belief", "egocentric_hit")
-    hit = egocentric_view(obs, "belief", "visits", "egocentric_hit", MODEL)[0, names.index("hit@1")]
-    north, south = hit[CENTRE - 1, CENTRE], hit[CENTRE + 5, CENTRE]  # 3 cells downwind of the source, 3 upwind
-    assert np.expm1(north) > 5 * np.expm1(south) > 0.0  # the plane is log1p of the chance over its mean
+        np.testing.assert_allclose(view[k], reference_view(obs[k], observation, trajectory), atol=1e-5)
 
 
 @pytest.mark.parametrize("side", [MIN_SIDE, 20, 40, 80, MAX_SIDE])
@@ -187,14 +153,3 @@ def test_a_trajectory_without_exactly_one_robot_cell_is_refused():
         egocentric_view(obs, "belief", "visits")
     with pytest.raises(ValueError, match="observation must be one of"):
         egocentric_view(obs, "paper", "visits")
-
-
-def test_a_view_without_what_it_reads_is_refused_by_name():
-    obs = np.zeros((1, 5, 10, 10), np.float32)
-    obs[0, 0, 2, 2] = -1.0
-    with pytest.raises(ValueError, match=r"view must be one of \('egocentric', 'egocentric_hit'\), got 'hit'"):
-        egocentric_view(obs, "belief", "visits", "hit")
-    with pytest.raises(ValueError, match="view 'egocentric_hit' needs model: the plume model"):
-        egocentric_view(obs, "belief", "visits", "egocentric_hit")
-    with pytest.raises(ValueError, match="model lacks"):
-        egocentric_view(obs, "belief", "visits", "egocentric_hit", {"a_w": 1.0})

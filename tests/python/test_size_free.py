@@ -1,4 +1,4 @@
-"""A size-free policy (view egocentric, or egocentric_hit with the chance of a reading): one file, exported once, runs on grids of any size its
+"""A size-free policy (view egocentric): one file, exported once, runs on grids of any size its
 view holds, in PyTorch and ONNX Runtime alike; it trains and resumes like any other run, and a
 grid it cannot read is refused by name."""
 
@@ -28,19 +28,19 @@ def world_at(height: int, width: int) -> plumeseek.EnvConfig:
     return plumeseek.EnvConfig.preset("all_random").replace(observation="belief").at_size(height, width, 1.0)
 
 
-@pytest.fixture(scope="module", params=["egocentric", "egocentric_hit"])
-def size_free(tmp_path_factory, request):
+@pytest.fixture(scope="module")
+def size_free(tmp_path_factory):
     return export_random_policy(
-        tmp_path_factory.mktemp("size_free"), seed=3, test_episodes=20, observation="belief", view=request.param, head_scale=30.0
+        tmp_path_factory.mktemp("size_free"), seed=3, test_episodes=20, observation="belief", view="egocentric", head_scale=30.0
     )
 
 
 def test_the_file_says_what_it_reads_and_where_it_was_trained(size_free):
-    _, path, model = size_free
+    _, path, _ = size_free
     policy = OnnxPolicy(path)
-    view, name = policy.describe()["view"], model.config.view
-    assert policy.size_free and view["name"] == name
-    assert view["window"] == WINDOW and view["scales"] == list(SCALES) and view["planes"] == list(plane_names("belief", name))
+    view = policy.describe()["view"]
+    assert policy.size_free and view["name"] == "egocentric"
+    assert view["window"] == WINDOW and view["scales"] == list(SCALES) and view["planes"] == list(plane_names("belief"))
     assert view["grid_sides"] == [MIN_SIDE, MAX_SIDE] and view["trained_grids"] == [[10, 10]]
 
 
@@ -127,13 +127,12 @@ def test_a_tiny_size_free_run_trains_resumes_and_plays_another_size(tmp_path):
 
 def mixed_settings(**overrides):
     """A size-free run on two grids (10 x 10, and 12 x 9 at 0.5 m cells), with a teacher and the
-    revisit rule; one update per step, so a run stopped at its budget resumes on the same step.
-    Its view is egocentric_hit, whose chance of a reading takes each world's own plume."""
+    revisit rule; one update per step, so a run stopped at its budget resumes on the same step."""
     settings = dict(
         config="all_random",
         mix=["room@12x9"],
         observation="belief",
-        view="egocentric_hit",
+        view="egocentric",
         trajectory="visits",
         num_envs=8,
         batch_size=8,

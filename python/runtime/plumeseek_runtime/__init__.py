@@ -59,11 +59,7 @@ class OnnxPolicy:
     it leads to (``RevisitRule``); escape_visits: at a cell the robot stands on for this many
     times, a belief policy walks towards its posterior instead (0: never). None takes the
     file's metadata ``revisit_penalty`` and ``escape_visits`` (chosen on validation episodes by
-    ``plumeseek revisit-penalty``; 0, greedy, where it has none).
-
-    plume_model: the plume model (an EnvConfig as a dict) of the belief channel fed to act(),
-    which a size-free file of view egocentric_hit reads; the file's env_config, as
-    belief_tracker's, unless set otherwise."""
+    ``plumeseek revisit-penalty``; 0, greedy, where it has none)."""
 
     def __init__(
         self, path: str | os.PathLike, threads: int = 1, revisit_penalty: float | None = None, escape_visits: int | None = None
@@ -147,8 +143,7 @@ class OnnxPolicy:
         channels = len(self._channel_names)
         # A size-free policy's graph takes the egocentric view of the observation the robot feeds.
         view = self.metadata_entry("view", dict, default={"name": "grid"})
-        self.view = view.get("name")
-        self.size_free = self.view in egocentric.VIEW_PLANES
+        self.size_free = view.get("name") == "egocentric"
         if not self.size_free and (obs_shape[1] != channels or obs_shape[2:] != [self.height, self.width]):
             raise ValueError(
                 f"{self.path!r}: obs shape {obs_shape} disagrees with the metadata's {channels} channels and grid "
@@ -178,8 +173,6 @@ class OnnxPolicy:
                 check_model(self.metadata_entry("env_config", dict))
             except ValueError as error:
                 raise ValueError(f"{self.path!r}: metadata env_config: {error}") from None
-        # The plume model a belief_tracker reasons with; evaluation in a simulator sets its world's.
-        self.plume_model = self.metadata_entry("env_config", dict) if self.observation != "paper" else None
         if self.size_free:
             self._check_view(view, obs_shape)
         h_shape = inputs["h"].shape
@@ -197,7 +190,7 @@ class OnnxPolicy:
         ours = {
             "window": egocentric.WINDOW,
             "scales": list(egocentric.SCALES),
-            "planes": list(egocentric.plane_names(self.observation, self.view)),
+            "planes": list(egocentric.plane_names(self.observation)),
         }
         differing = [key for key, value in ours.items() if view.get(key) != value]
         if differing:
@@ -334,7 +327,7 @@ class OnnxPolicy:
     def _step(self, batched: np.ndarray) -> np.ndarray:
         if self.size_free:
             self._start_search(batched)
-            batched = egocentric.egocentric_view(batched, self.observation, self.trajectory, self.view, self.plume_model)
+            batched = egocentric.egocentric_view(batched, self.observation, self.trajectory)
         np.copyto(self._obs, batched)
         self.session.run_with_iobinding(self._bindings[self._turn])
         self._turn ^= 1

@@ -279,9 +279,17 @@ class BeliefTracker:
         height, width = self.height, self.width
         dr, dc = np.divmod(np.arange((2 * height - 1) * (2 * width - 1)), 2 * width - 1)
         east, north = dc - (width - 1), (height - 1) - dr
+        x = east * self.cos + north * self.sin
+        y = north * self.cos - east * self.sin
         # Lines of sight are traced only where the plume can reach (downwind, within its length),
         # as the C++ belief does.
-        self.reaches, r_x, r_y, r_m = plume_terms((self.a_w, self.a_d, self.a_c, self.a_r), east, north, self.cos, self.sin)
+        self.reaches = (x >= 0.0) & (x * x * self.a_c <= 1.0)
+        r_x = np.where(self.reaches, 1.0 - self.a_c * x * x, 0.0)
+        plume_width = self.a_w + self.a_d * x
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = y / plume_width
+            r_y = np.where(plume_width > 0.0, np.exp(-2.0 * ratio * ratio), (y == 0.0).astype(np.float64))
+        r_m = 1.0 / (self.a_r * (x * x + y * y + 1.0))
         self.lambda_airflow = self.a_s * (np.where(r_x > 0.0, r_x * r_y, 0.0) + r_m)
         self.lambda_past_neighbour = self.a_s * (np.where(r_x > 0.0, 0.5 * r_x, 0.0) + r_m)
         self.lambda_no_airflow = self.a_s * (0.0 + r_m)
@@ -343,54 +351,6 @@ class BeliefTracker:
             past_neighbour, self.lambda_past_neighbour[offset], self.lambda_no_airflow[offset]
         )
         return lam
-
-
-def plume_terms(shape: tuple, east, north, cos, sin) -> tuple[np.ndarray, ...]:
-    """Eq. 4-7's terms for a cell `east` and `north` cells from the source, the wind at (cos,
-    sin) x the cell size: where the plume reaches (downwind, within its length), its along-wind
-    term r_x and cross-wind term r_y there (0 elsewhere), and the diffusion term r_m. shape: the
-    plume's (a_w, a_d, a_c, a_r). Arrays broadcast together."""
-    a_w, a_d, a_c, a_r = shape
-    x = east * cos + north * sin
-    y = north * cos - east * sin
-    reaches = (x >= 0.0) & (x * x * a_c <= 1.0)
-    r_x = np.where(reaches, 1.0 - a_c * x * x, 0.0)
-    plume_width = a_w + a_d * x
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = y / plume_width
-        r_y = np.where(plume_width > 0.0, np.exp(-2.0 * ratio * ratio), (y == 0.0).astype(np.float64))
-    r_m = 1.0 / (a_r * (x * x + y * y + 1.0))
-    return reaches, r_x, r_y, r_m
-
-
-def reading_chances(model: dict, belief: np.ndarray, wind_angles: np.ndarray) -> np.ndarray:
-    """(N, H, W) posteriors over source cells and each one's measured wind angle (radians) ->
-    (N, H, W): the chance that a reading at each cell is above 0, sum_s P(s) (1 - exp(-lambda_s)),
-    lambda_s Eq. 4-7 with direct airflow from a source at s (the walls' shadows left out, so the
-    plume is one kernel of the offset, applied to the posterior by FFT). The reading_chance
-    plane of view egocentric_hit, computed the same way in training and on the robot."""
-    n, height, width = belief.shape
-    plume = tuple(float(model[k]) for k in PLUME_FIELDS) + (float(model.get(CELL_FIELD, CELL_DEFAULT)),)
-    angles = np.asarray(wind_angles, np.float64).reshape(n)
-    spectra = np.stack([kernel_spectrum(plume, height, width, float(angle)) for angle in angles])
-    # chance[c] = sum_s P(s) kernel[c - s]: a circular convolution of 2H x 2W wraps nothing onto
-    # the grid's cells, which sit at kernel offsets H - 1 .. 2H - 2.
-    size = (2 * height, 2 * width)
-    full = np.fft.irfft2(np.fft.rfft2(belief, size) * spectra, size)
-    # FFT rounding leaves ~1e-16 outside [0, 1], where a chance lies.
-    return np.clip(full[:, height - 1 : 2 * height - 1, width - 1 : 2 * width - 1], 0.0, 1.0)
-
-
-@lru_cache(maxsize=64)
-def kernel_spectrum(plume: tuple, height: int, width: int, angle: float) -> np.ndarray:
-    """The FFT (2H x 2W) of P(reading > 0) for every offset (dr, dc) from a source to the cell
-    read at, rows going south as offset_index's; plume: (a_w, a_d, a_c, a_r, a_s, cell_m). Kept
-    for the wind angles used last: a search's wind mostly stays."""
-    *shape, a_s, cell_m = plume
-    east = np.arange(1 - width, width)[None, :]
-    north = -np.arange(1 - height, height)[:, None]
-    _, r_x, r_y, r_m = plume_terms(shape, east, north, math.cos(angle) * cell_m, math.sin(angle) * cell_m)
-    return np.fft.rfft2(-np.expm1(-a_s * (r_x * r_y + r_m)), (2 * height, 2 * width))
 
 
 def check_model(model) -> dict:

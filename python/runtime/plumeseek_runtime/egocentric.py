@@ -20,14 +20,9 @@ scale and on each grid size. Per scale, in this order (PLANES):
   mass       the posterior's mass there (it sums to 1 over the grid)
   nearness   (observation "belief_distance" only) the mean of 1 / (1 + the expected walking
              distance to the source)
-  hit        (view "egocentric_hit" only) log1p of the mean chance there that a reading is above
-             0, under the posterior and the plume model (belief.reading_chances: the walls'
-             shadows left out), over its mean on the grid (log 2 where as likely as on average):
-             where the plume is likely to be met, which the posterior alone does not say
 
 The views are computed from summed-area tables, four lookups per view cell, so a decision costs
-one cumulative sum over the grid and a fixed amount beyond it; the hit plane adds two FFTs of
-2H x 2W.
+one cumulative sum over the grid and a fixed amount beyond it.
 """
 
 from __future__ import annotations
@@ -36,7 +31,6 @@ import math
 
 import numpy as np
 
-from plumeseek_runtime.belief import check_model, reading_chances
 from plumeseek_runtime.revisits import CURRENT_CELL
 
 WINDOW = 11  # view cells a side at every scale
@@ -47,28 +41,20 @@ CENTRE = WINDOW // 2  # the robot's view cell
 MIN_SIDE, MAX_SIDE = 8, (WINDOW * SCALES[-1] + 1) // 2
 PLANES = ("visits", "reading", "wind_cos", "wind_sin", "walls", "belief", "mass")
 DISTANCE_PLANES = PLANES + ("nearness",)
-# The size-free views and the planes each adds to those of its observation.
-VIEW_PLANES = {"egocentric": (), "egocentric_hit": ("hit",)}
 # The raw observation's channels (docs/deploy.md) and how many a belief policy's has.
 TRAJECTORY, READING, WIND, WALLS, BELIEF, DISTANCE = range(6)
 RAW_CHANNELS = {"belief": 5, "belief_distance": 6}
 
 
-def plane_names(observation: str, view: str = "egocentric") -> tuple[str, ...]:
-    """The names of view `view`'s channels for a policy that observes `observation`, scale by scale."""
+def plane_names(observation: str) -> tuple[str, ...]:
+    """The names of the view's channels for a policy that observes `observation`, scale by scale."""
     check_observation(observation)
-    check_view(view)
-    planes = (DISTANCE_PLANES if observation == "belief_distance" else PLANES) + VIEW_PLANES[view]
+    planes = DISTANCE_PLANES if observation == "belief_distance" else PLANES
     return tuple(f"{name}@{scale}" for scale in SCALES for name in planes)
 
 
-def view_channels(observation: str, view: str = "egocentric") -> int:
-    return len(plane_names(observation, view))
-
-
-def check_view(view: str) -> None:
-    if view not in VIEW_PLANES:
-        raise ValueError(f"view must be one of {tuple(VIEW_PLANES)}, got {view!r}")
+def view_channels(observation: str) -> int:
+    return len(plane_names(observation))
 
 
 def check_observation(observation: str) -> None:
@@ -100,20 +86,10 @@ def robot_cells(trajectory: np.ndarray, encoding: str) -> tuple[np.ndarray, np.n
     return np.divmod(current.argmax(axis=1), trajectory.shape[2])
 
 
-def egocentric_view(
-    obs: np.ndarray, observation: str, trajectory: str, view: str = "egocentric", model: dict | None = None
-) -> np.ndarray:
+def egocentric_view(obs: np.ndarray, observation: str, trajectory: str) -> np.ndarray:
     """(N, C, H, W) raw belief observations (C = 5, or 6 with the expected distance) -> the
-    view, (N, view_channels(observation, view), WINDOW, WINDOW) float32: the planes of
-    plane_names(observation, view) at each of SCALES. model: for view "egocentric_hit", the plume
-    model the belief channel reasons with (an EnvConfig as a dict, as belief.BeliefTracker's)."""
+    view, (N, view_channels(observation), WINDOW, WINDOW) float32: PLANES at each of SCALES."""
     check_observation(observation)
-    check_view(view)
-    hit = view == "egocentric_hit"
-    if hit:
-        if model is None:
-            raise ValueError("view 'egocentric_hit' needs model: the plume model of the belief channel (an env_config dict)")
-        check_model(model)
     obs = np.asarray(obs, dtype=np.float32)
     if obs.ndim != 4 or obs.shape[1] != RAW_CHANNELS[observation]:
         raise ValueError(
@@ -125,8 +101,7 @@ def egocentric_view(
 
     # (N, K, H + 1, W + 1): each input plane's cell values after a zero row and column, summed
     # in place into its summed-area table.
-    planes_in = len(DISTANCE_PLANES if observation == "belief_distance" else PLANES)
-    table = np.zeros((n, planes_in + hit, height + 1, width + 1))
+    table = np.zeros((n, len(DISTANCE_PLANES if observation == "belief_distance" else PLANES), height + 1, width + 1))
     values = table[:, :, 1:, 1:]
     path, visited = obs[:, TRAJECTORY], values[:, 0]
     np.not_equal(path, 0, out=visited)
@@ -143,11 +118,6 @@ def egocentric_view(
     values[:, 6] = obs[:, BELIEF]
     if observation == "belief_distance":
         values[:, 7] = 1.0 / (1.0 + np.maximum(obs[:, DISTANCE], 0.0))
-    if hit:
-        # The wind each robot measures where it stands.
-        wind = obs[np.arange(n), WIND, rows, cols] * (2 * math.pi)
-        chances = reading_chances(model, np.maximum(obs[:, BELIEF], 0.0).astype(np.float64), wind)
-        values[:, planes_in] = chances / np.maximum(chances.mean(axis=(1, 2), keepdims=True), 1e-300)
     np.cumsum(values, axis=2, out=values)
     np.cumsum(values, axis=3, out=values)
 
@@ -178,7 +148,5 @@ def egocentric_view(
     ]
     if observation == "belief_distance":
         planes.append(sums[..., 7] * per_cell)
-    if hit:
-        planes.append(np.log1p(sums[..., planes_in] * per_cell))
     views = np.stack(planes, axis=2)  # (N, scales, planes, WINDOW, WINDOW): plane_names' order
     return views.reshape(n, -1, WINDOW, WINDOW).astype(np.float32)

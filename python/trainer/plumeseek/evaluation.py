@@ -203,7 +203,6 @@ def _play(policy, config, seeds, seed, stream, greedy_random_ties, other_world, 
         from plumeseek.policy_files import load_policy, observed_by
 
         loaded = load_policy(path, config, other_world, *rule)
-        loaded.plume_model = (model or config).to_dict()  # the belief channel's, which a size-free view may read
         return os.path.basename(path), _play_batched(
             loaded, observed_by(loaded, config), seed, stream, len(seeds), model, randomize
         )

@@ -130,13 +130,13 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
         "revisit_penalty": repr(revisit_penalty),
         "escape_visits": "0",  # set_revisit_rule may choose an escape on validation episodes
     }
-    if net.size_free:
+    if net.view == "egocentric":
         metadata["view"] = json.dumps(
             {
-                "name": net.view,
+                "name": "egocentric",
                 "window": egocentric.WINDOW,
                 "scales": list(egocentric.SCALES),
-                "planes": list(egocentric.plane_names(net.observation, net.view)),
+                "planes": list(egocentric.plane_names(net.observation)),
                 "grid_sides": [egocentric.MIN_SIDE, egocentric.MAX_SIDE],
                 "trained_grids": [[trained["height"], trained["width"]]]
                 + [[world.height, world.width] for world in map(mix_world, payload["train_config"].get("mix", []))],
@@ -199,7 +199,7 @@ def verify_equivalence(
     import onnxruntime as ort
 
     config = config or plumeseek.EnvConfig.from_dict(payload["env_config"])
-    network, plume_model = model.config, config.to_dict()
+    network = model.config
     envs = plumeseek.VecEnv(config, episodes, seed=0, stream="validation")
     envs.reset()
     session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
@@ -209,8 +209,8 @@ def verify_equivalence(
     def act(obs_view: np.ndarray, active: np.ndarray) -> np.ndarray:
         nonlocal h, c, worst
         obs = np.array(obs_view)
-        if network.size_free:
-            obs = egocentric.egocentric_view(obs, network.observation, network.trajectory, network.view, plume_model)
+        if network.view == "egocentric":
+            obs = egocentric.egocentric_view(obs, network.observation, network.trajectory)
         with torch.inference_mode():
             q_torch, h_next, c_next = (t.numpy() for t in model.step(torch.from_numpy(obs), h, c))
         q_onnx, h_onnx, c_onnx = session.run(None, {"obs": obs, "h": h.numpy(), "c": c.numpy()})

@@ -6,8 +6,8 @@ graph (input encoding, the grid-edge walls, the mask of moves into walls or off 
 exported policy takes exactly what the robot measures: the paper's four channels, and with
 observation="belief" a fifth, the posterior over source cells that the robot's own readings give,
 and with "belief_distance" a sixth, that posterior's expected walking distance to the source.
-With view="egocentric" (or "egocentric_hit", with the chance of a reading) the network instead takes
-plumeseek_runtime.egocentric's view of a belief observation, the same shape on every grid, which the policy computes with numpy before each
+With view="egocentric" the network instead takes plumeseek_runtime.egocentric's view of a belief
+observation, the same shape on every grid, which the policy computes with numpy before each
 step: one network then runs on any grid that view holds.
 """
 
@@ -32,7 +32,7 @@ from plumeseek._core import (
 )
 
 CONV_MODES = ("valid", "padded")
-VIEWS = ("grid", *egocentric.VIEW_PLANES)  # grid, then the size-free views
+VIEWS = ("grid", "egocentric")
 TRAJECTORIES = TRAJECTORY_ENCODINGS  # the simulator's EnvConfig.trajectory
 # The paper's trajectory codes, read back half-way between them (and 0 for a cell never visited).
 VISITED_ABOVE = TRAJECTORY_VISITED / 2
@@ -67,7 +67,7 @@ class NetworkConfig:
     mask_illegal: bool = True  # Q = -inf for moves into known walls or off the grid
     trajectory: str = "paper"  # how channel 0 encodes the path: must match the simulator's
     observation: str = "paper"  # the simulator's EnvConfig.observation: "belief" adds the posterior channel, "belief_distance" also its expected distance
-    view: str = "grid"  # "grid": the raw H x W observation; "egocentric" or "egocentric_hit": its view (plumeseek_runtime.egocentric), height = width = its WINDOW
+    view: str = "grid"  # "grid": the raw H x W observation; "egocentric": its view (plumeseek_runtime.egocentric), height = width = its WINDOW
 
     def __post_init__(self):
         if self.conv not in CONV_MODES:
@@ -78,7 +78,7 @@ class NetworkConfig:
             raise ValueError(f"observation must be one of {OBSERVATIONS}, got {self.observation!r}")
         if self.view not in VIEWS:
             raise ValueError(f"NetworkConfig.view must be one of {VIEWS}, got {self.view!r}")
-        if self.size_free:
+        if self.view == "egocentric":
             self._check_egocentric()
         for name, largest in LARGEST.items():
             value = getattr(self, name)
@@ -115,29 +115,24 @@ class NetworkConfig:
         options for those do not apply."""
         if self.observation == "paper":
             raise ValueError(
-                f"NetworkConfig.view {self.view!r} reads the posterior: it needs observation belief or belief_distance"
+                "NetworkConfig.view 'egocentric' reads the posterior: it needs observation belief or belief_distance"
             )
         if (self.height, self.width) != (egocentric.WINDOW, egocentric.WINDOW):
             raise ValueError(
-                f"NetworkConfig.view {self.view!r} takes the {egocentric.WINDOW} x {egocentric.WINDOW} view: height and width must be "
+                f"NetworkConfig.view 'egocentric' takes the {egocentric.WINDOW} x {egocentric.WINDOW} view: height and width must be "
                 f"{egocentric.WINDOW}, got {self.height} x {self.width}"
             )
         fixed = {"conv": "padded", "pool": 1, "edge_walls": False, "centred": False, "crop": 0}
         for name, value in fixed.items():
             if getattr(self, name) != value:
-                raise ValueError(f"NetworkConfig.view {self.view!r} needs {name}={value!r}, got {getattr(self, name)!r}")
-
-    @property
-    def size_free(self) -> bool:
-        """The network reads an egocentric view: one network for every grid it holds."""
-        return self.view != "grid"
+                raise ValueError(f"NetworkConfig.view 'egocentric' needs {name}={value!r}, got {getattr(self, name)!r}")
 
     @property
     def obs_channels(self) -> int:
         """Channels of the observation the network takes: the simulator's for this observation,
         or the egocentric view's."""
-        if self.size_free:
-            return egocentric.view_channels(self.observation, self.view)
+        if self.view == "egocentric":
+            return egocentric.view_channels(self.observation)
         return EnvConfig(observation=self.observation).channels
 
     @property
@@ -233,7 +228,7 @@ class DRQN(nn.Module):
         """(N, C, H, W) raw observations -> (N, 6, 7 or 8, H', W') network inputs, (H', W') the
         config's input_size. Channel slices keep their dimension, so the exported graph stays a
         handful of nodes. The egocentric view is already the network's input."""
-        if self.config.size_free:
+        if self.config.view == "egocentric":
             return obs
         trajectory, reading, wind, walls = obs[:, 0:1], obs[:, 1:2], obs[:, 2:3], obs[:, 3:4]
         current = self.current_cell(trajectory)
@@ -273,9 +268,9 @@ class DRQN(nn.Module):
     def legal_actions(self, obs: torch.Tensor) -> torch.Tensor:
         """(N, C, H, W) -> (N, 4) bool: the move from the current cell stays on the grid and off
         walls. An observation with no current cell (padding past an episode's end) allows all."""
-        if self.config.size_free:
+        if self.config.view == "egocentric":
             # The finest scale's walls plane around the robot's view cell: 1 for a wall or beyond the grid.
-            walls = obs[:, egocentric.plane_names(self.config.observation, self.config.view).index("walls@1")]
+            walls = obs[:, egocentric.plane_names(self.config.observation).index("walls@1")]
             centre = egocentric.CENTRE
             neighbours = torch.stack([walls[:, centre + dr, centre + dc] for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))], 1)
             return neighbours < 0.5

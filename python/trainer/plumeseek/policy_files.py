@@ -25,24 +25,15 @@ POLICY_FIELDS = {"format", "plumeseek_version", "network_config", "state_dict", 
 class TorchPolicy:
     """Recurrent policy over a batch: reset(batch), then act(obs) once per step; greedy on the
     Q-values less the revisit penalty, escaping after escape_visits (plumeseek_runtime.RevisitRule;
-    0 and 0: greedy). plume_model: the plume model the observations' belief channel reasons with
-    (an EnvConfig as a dict), which view "egocentric_hit" reads; set it for each world played."""
+    0 and 0: greedy)."""
 
-    def __init__(
-        self,
-        model: DRQN,
-        device="cpu",
-        threads: int | None = 1,
-        revisit_penalty: float = 0.0,
-        escape_visits: int = 0,
-        plume_model: dict | None = None,
-    ):
+    def __init__(self, model: DRQN, device="cpu", threads: int | None = 1, revisit_penalty: float = 0.0, escape_visits: int = 0):
         # One thread: on a 2-core machine a second one mostly waits for the busy core.
         if threads is not None:
             torch.set_num_threads(threads)
         self.model, self.device = model.eval(), torch.device(device)
         network = model.config
-        self.observation, self.channels, self.plume_model = network.observation, network.raw_channels, plume_model
+        self.observation, self.channels, self.egocentric = network.observation, network.raw_channels, network.view == "egocentric"
         self.revisits = RevisitRule(revisit_penalty, network.trajectory, check_escape_visits(escape_visits, self.observation))
         self.reset(1)
 
@@ -50,8 +41,7 @@ class TorchPolicy:
         """Zero LSTM state for `batch` searches; a size-free policy takes its grid from the
         search's first observation."""
         self.h, self.c = self.model.initial_state(batch, self.device)
-        network = self.model.config
-        self.batch, self.grid = batch, None if network.size_free else (network.height, network.width)
+        self.batch, self.grid = batch, None if self.egocentric else (self.model.config.height, self.model.config.width)
         if self.grid is not None:
             self.revisits.reset(batch, *self.grid)
 
@@ -60,9 +50,8 @@ class TorchPolicy:
             raise ValueError(
                 f"obs must have shape (batch, {self.channels}, H, W) for this {self.observation}-observation policy, got {obs.shape}"
             )
-        network = self.model.config
-        if network.size_free:
-            obs = egocentric.egocentric_view(obs, self.observation, network.trajectory, network.view, self.plume_model)
+        if self.egocentric:
+            obs = egocentric.egocentric_view(obs, self.observation, self.model.config.trajectory)
         with torch.inference_mode():
             q, self.h, self.c = self.model.step(torch.tensor(obs, device=self.device), self.h, self.c)
         return q.cpu().numpy()
@@ -147,7 +136,7 @@ def checked_env(fields: Fields, key: str, network: NetworkConfig) -> EnvConfig:
     except ValueError as error:
         raise ValueError(f"{fields.where}: {fields.name(key)}: {error}") from None
     # A size-free network's height and width are its view's, not the grid's.
-    names = ("observation", "trajectory") if network.size_free else ("height", "width", "observation", "trajectory")
+    names = ("observation", "trajectory") if network.view == "egocentric" else ("height", "width", "observation", "trajectory")
     for name in names:
         if getattr(env, name) != getattr(network, name):
             raise ValueError(
@@ -250,7 +239,7 @@ def load_policy(
         return policy
     if path.endswith(".pt"):
         model, payload = load_policy_file(path)
-        check_world(path, payload["env_config"], config, other_world, model.config.size_free)
+        check_world(path, payload["env_config"], config, other_world, model.config.view == "egocentric")
         return TorchPolicy(
             model,
             revisit_penalty=trained_revisit_penalty(payload) if revisit_penalty is None else revisit_penalty,

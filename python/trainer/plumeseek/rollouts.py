@@ -57,9 +57,6 @@ class WorldMixture:
         g, j = self._where[index]
         return self.groups[g].env(j)
 
-    def world_of(self, index: int) -> int:
-        return self._where[index][0]
-
     def final_obs(self, index: int) -> np.ndarray:
         """The last observation of env `index`'s episode that just ended, (C, H, W) on its world's grid."""
         g, j = self._where[index]

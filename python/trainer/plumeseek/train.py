@@ -110,7 +110,7 @@ class TrainConfig:
     )
     view: str = setting(
         "grid",
-        "what the network reads: grid (the observation, cell by cell: one network per grid size) or egocentric (the robot-centred view at three scales of plumeseek_runtime.egocentric: one network for grids of 8 to 83 cells a side; needs observation belief or belief_distance) or egocentric_hit (that view and the chance of a reading above 0 at each cell under the posterior)",
+        "what the network reads: grid (the observation, cell by cell: one network per grid size) or egocentric (the robot-centred view at three scales of plumeseek_runtime.egocentric: one network for grids of 8 to 83 cells a side; needs observation belief or belief_distance)",
     )
     randomize: dict = setting(
         dict,
@@ -193,9 +193,9 @@ class TrainConfig:
         worlds = self.env_configs()
         if self.num_envs < len(worlds):
             raise ValueError(f"num_envs {self.num_envs!r} is fewer than the {len(worlds)} worlds of config and mix")
-        if self.view in egocentric.VIEW_PLANES:
+        if self.view == "egocentric":
             if self.td_target != "sampled":
-                raise ValueError(f"view {self.view!r} trains on sampled TD targets: td_target must be 'sampled'")
+                raise ValueError("view 'egocentric' trains on sampled TD targets: td_target must be 'sampled'")
             egocentric.check_observation(self.observation)
             for env in worlds:
                 egocentric.check_grid(env.height, env.width)
@@ -333,7 +333,7 @@ class TrainConfig:
 
     def network(self, env: EnvConfig) -> NetworkConfig:
         # The egocentric view is one size on every grid: the network's input is that window.
-        side = egocentric.WINDOW if self.view in egocentric.VIEW_PLANES else None
+        side = egocentric.WINDOW if self.view == "egocentric" else None
         return NetworkConfig(
             height=side or env.height,
             width=side or env.width,
@@ -587,7 +587,6 @@ class Training:
         self.cfg, self.run = cfg, run
         self.env_configs = cfg.env_configs()
         self.env_config = self.env_configs[0]
-        self.plume_models = [env.to_dict() for env in self.env_configs]  # what each world's belief channel reasons with
         self.network = cfg.network(self.env_config)
         self.device = pick_device(cfg.device)
         torch.set_num_threads(cfg.threads)
@@ -760,15 +759,10 @@ class Training:
                 getattr(playing, name)[playing.rows, playing.length] = values
         return actions
 
-    def seen(self, obs: list[np.ndarray], first_world: int = 0) -> np.ndarray:
-        """Each world's (envs, C, H, W) observations as the network reads them, one batch; obs[k]
-        is of world first_world + k."""
-        network = self.network
-        if network.size_free:
-            views = [
-                egocentric.egocentric_view(o, network.observation, network.trajectory, network.view, self.plume_models[g])
-                for g, o in enumerate(obs, first_world)
-            ]
+    def seen(self, obs: list[np.ndarray]) -> np.ndarray:
+        """Each world's (envs, C, H, W) observations as the network reads them, one batch."""
+        if self.cfg.view == "egocentric":
+            views = [egocentric.egocentric_view(o, self.network.observation, self.network.trajectory) for o in obs]
             return views[0] if len(views) == 1 else np.concatenate(views)
         return obs[0] if len(obs) == 1 else np.concatenate(obs)  # worlds of one grid size (TrainConfig.validate)
 
@@ -795,7 +789,7 @@ class Training:
         ended = np.flatnonzero(envs.terminated | envs.truncated)
         for i in ended:
             length = playing.length[i]
-            playing.obs[i, length] = self.seen([envs.final_obs(i)[None]], envs.world_of(i))[0]
+            playing.obs[i, length] = self.seen([envs.final_obs(i)[None]])[0]
             self.replay.add(
                 playing.obs[i, : length + 1],
                 playing.actions[i, :length],
@@ -872,9 +866,7 @@ class Training:
         counters.checked_at = counters.updates
         results = [
             evaluate(
-                TorchPolicy(
-                    self.online, self.device, threads=None, revisit_penalty=cfg.revisit_penalty, plume_model=env.to_dict()
-                ),
+                TorchPolicy(self.online, self.device, threads=None, revisit_penalty=cfg.revisit_penalty),
                 env,
                 episodes=cfg.eval_episodes,
                 seed=cfg.seed,
