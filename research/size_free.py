@@ -32,8 +32,9 @@ import numpy as np
 HERE = Path(__file__).resolve().parent / "size-free"
 RUNS = Path.home() / "plumeseek-runs" / "sizefree"
 # The recipe: the anneal of the shipped all_random learner (teacher weight 10 -> 1 over updates
-# 3,000-9,000) on six worlds of 10 x 10 to 40 x 40, with 300 validation episodes per world, to
-# 24,000 updates (three seeds side by side on the 2-core machine in about two hours).
+# 3,000-9,000) on six worlds of 10 x 10 to 40 x 40, taught by the sweep, with 300 validation
+# episodes per world, to 12,000 updates (two seeds side by side on the 2-core machine in about
+# 35 minutes each).
 MIX = ["no_walls", "fixed_start", "room", "hall", "warehouse"]
 TRAIN = [
     "train",
@@ -46,13 +47,15 @@ TRAIN = [
     "--view",
     "egocentric",
     "--updates",
-    "24000",
+    "12000",
     "--eval-updates",
     "3000",
     "--eval-episodes",
     "300",
     "--checkpoint-updates",
     "2000",
+    "--teacher",
+    "sweep_infotaxis",
     "--teacher-weight-end",
     "1",
     "--teacher-anneal-start",
