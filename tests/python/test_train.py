@@ -389,6 +389,7 @@ def test_channels_pool_and_crop_set_the_shape_of_the_convolutions():
         ("teacher_temperature", -0.1),
         ("revisit_penalty", -1.0),
         ("revisit_penalty", float("nan")),
+        ("escape_visits", -1),
     ],
 )
 def test_bad_settings_are_refused_by_name(field, value):

@@ -21,7 +21,7 @@ import plumeseek
 from plumeseek.evaluation import play_first_episodes
 from plumeseek.model import DRQN
 from plumeseek_runtime import egocentric
-from plumeseek.policy_files import load_policy_file, trained_revisit_penalty
+from plumeseek.policy_files import load_policy_file, trained_revisit_rule
 from plumeseek.worlds import mix_world
 
 OPSET = 17
@@ -74,11 +74,10 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
     """Writes `output` from a run directory or policy.pt, checks it with the ONNX checker,
     verifies ONNX Runtime against PyTorch on seeded validation episodes, and records the
     policy's results on `test_episodes` test episodes (through ONNX Runtime) in its metadata. The
-    file decides with the revisit penalty the run was trained and kept with (0 unless set), and
-    never escapes."""
+    file decides with the revisit rule the run was trained and kept with (greedy unless set)."""
     model, payload = load_policy_file(resolve_policy_path(source))
     net = model.config
-    revisit_penalty = trained_revisit_penalty(payload)
+    rule = trained_revisit_rule(payload)
     batch = 2
     obs = torch.zeros(batch, net.obs_channels, net.height, net.width)
     h, c = model.initial_state(batch)
@@ -127,8 +126,8 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
         "env_config": json.dumps(payload["env_config"]),
         "train_config": json.dumps(payload["train_config"]),
         "validation": json.dumps(payload["validation"]),
-        "revisit_penalty": repr(revisit_penalty),
-        "escape_visits": "0",  # set_revisit_rule may choose an escape on validation episodes
+        "revisit_penalty": repr(rule["revisit_penalty"]),
+        "escape_visits": str(rule["escape_visits"]),
     }
     if net.view == "egocentric":
         metadata["view"] = json.dumps(
@@ -153,7 +152,7 @@ def export_onnx(source: str | os.PathLike, output: str | os.PathLike, test_episo
         config = plumeseek.EnvConfig.from_dict(payload["env_config"])
         result = evaluate(OnnxPolicy(tmp), config, episodes=test_episodes, seed=test_seed).summary()
         result["config"] = payload["train_config"]["config"]
-        result.update(revisit_penalty=revisit_penalty, escape_visits=0)
+        result.update(rule)
         write_metadata(graph, {"test_results": json.dumps(result)}, tmp)
     os.replace(tmp, output)
     return output

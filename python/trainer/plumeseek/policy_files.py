@@ -98,6 +98,7 @@ def load_policy_file(path: str | os.PathLike) -> tuple[DRQN, dict]:
     plain_json(train, "")
     train.text("config", choices=EnvConfig.preset_names())
     train.number("revisit_penalty", low=0.0, default=0.0)
+    train.integer("escape_visits", low=0, default=0)
     validation = fields.sub("validation")
     plain_json(validation, "")
     for key in ("success_rate", "steps_mean", "reward_mean"):
@@ -163,10 +164,11 @@ def plain_json(fields: Fields, key: str) -> None:
             raise fields.error(key, value, f"must be JSON data, not hold a {type(item).__name__}")
 
 
-def trained_revisit_penalty(payload: dict) -> float:
-    """The revisit penalty a policy.pt's run trained and kept its check with (0: greedy, as every
-    run before the setting)."""
-    return float(payload["train_config"].get("revisit_penalty", 0.0))
+def trained_revisit_rule(payload: dict) -> dict:
+    """The revisit rule a policy.pt's run trained and kept its check with: its revisit_penalty and
+    escape_visits (0 and 0, greedy, for a run from before the settings)."""
+    train = payload["train_config"]
+    return {"revisit_penalty": float(train.get("revisit_penalty", 0.0)), "escape_visits": int(train.get("escape_visits", 0))}
 
 
 def onnx_env_config(policy) -> EnvConfig:
@@ -228,8 +230,8 @@ def load_policy(
 ):
     """A batch policy (reset(batch), act(obs)) for `config`, from a .pt or .onnx file; its
     `observation` says which observation it takes (observed_by). revisit_penalty, escape_visits:
-    None takes the file's own: an .onnx file's metadata; a .pt file's training setting (0 unless
-    it trained with one) and 0."""
+    None takes the file's own: an .onnx file's metadata; a .pt file's training settings (0 unless
+    it trained with them)."""
     path = os.fspath(path)
     if path.endswith(".onnx"):
         from plumeseek_runtime import OnnxPolicy
@@ -240,9 +242,10 @@ def load_policy(
     if path.endswith(".pt"):
         model, payload = load_policy_file(path)
         check_world(path, payload["env_config"], config, other_world, model.config.view == "egocentric")
+        trained = trained_revisit_rule(payload)
         return TorchPolicy(
             model,
-            revisit_penalty=trained_revisit_penalty(payload) if revisit_penalty is None else revisit_penalty,
-            escape_visits=0 if escape_visits is None else escape_visits,
+            revisit_penalty=trained["revisit_penalty"] if revisit_penalty is None else revisit_penalty,
+            escape_visits=trained["escape_visits"] if escape_visits is None else escape_visits,
         )
     raise ValueError(f"policy file {path!r} must end in .pt (PyTorch) or .onnx (ONNX Runtime)")

@@ -95,9 +95,9 @@ class RevisitRules:
     """The revisit rule of the training robots: one RevisitRule per world, since it counts
     visits on its world's grid."""
 
-    def __init__(self, penalty: float, trajectory: str, envs: WorldMixture):
-        self.envs, self.penalty = envs, penalty
-        self.rules = [RevisitRule(penalty, trajectory) for _ in envs.groups]
+    def __init__(self, penalty: float, escape_visits: int, trajectory: str, envs: WorldMixture):
+        self.envs, self.greedy = envs, penalty == 0.0 and escape_visits == 0
+        self.rules = [RevisitRule(penalty, trajectory, escape_visits) for _ in envs.groups]
         for rule, group in zip(self.rules, envs.groups):
             rule.reset(group.num_envs, group.config.height, group.config.width)
 
@@ -105,8 +105,8 @@ class RevisitRules:
         for rule, world_obs in zip(self.rules, obs):
             rule.visit(world_obs)
 
-    def penalised(self, q: np.ndarray) -> np.ndarray:
-        return np.concatenate([rule.penalised(q[rows]) for rule, rows in zip(self.rules, self.envs.slices)])
+    def actions(self, q: np.ndarray) -> np.ndarray:
+        return np.concatenate([rule.actions(q[rows]) for rule, rows in zip(self.rules, self.envs.slices)])
 
     def restart(self, ended) -> None:
         for rule, robots in zip(self.rules, self.envs.local(ended)):

@@ -39,7 +39,7 @@ from plumeseek.tables import paper_tables
 from plumeseek.torch_files import Fields
 from plumeseek.worlds import World, mix_world
 from plumeseek_runtime import egocentric
-from plumeseek_runtime.revisits import check_revisit_penalty
+from plumeseek_runtime.revisits import check_escape_visits, check_revisit_penalty
 
 RECIPES = ("fast", "paper")
 LOSSES = ("mse", "huber")
@@ -164,6 +164,10 @@ class TrainConfig:
         0.0,
         "the revisit penalty (docs/deploy.md) of the moves the learner takes in training and in its validation checks: each move's Q-value less this times the earlier visits of its cell; 0: greedy",
     )
+    escape_visits: int = setting(
+        0,
+        "the revisit rule's escape (docs/deploy.md; belief observations only) in training and in the validation checks: at a cell's escape_visits-th visit the move towards the posterior; with revisit_penalty, the rule the robot ships with, so the check kept is the best played that way; 0: never",
+    )
     # bookkeeping, on the same clock as the budget
     eval_updates: int = setting(1_500, "a validation check every this many updates; policy.pt keeps the best check")
     eval_episodes: int = setting(
@@ -281,6 +285,7 @@ class TrainConfig:
         if not 0 <= self.epsilon_end <= self.epsilon_start <= 1:
             raise ValueError(f"need 0 <= epsilon_end <= epsilon_start <= 1, got {self.epsilon_end!r}, {self.epsilon_start!r}")
         check_revisit_penalty(self.revisit_penalty)
+        check_escape_visits(self.escape_visits, self.observation)
         if self.shaping < 0:
             raise ValueError(f"shaping must be >= 0, got {self.shaping!r}")
         if self.teacher not in TEACHERS:
@@ -610,7 +615,7 @@ class Training:
         horizon = max(env.episode_length for env in self.env_configs)
         self.playing = EpisodesInProgress(self.n, horizon, obs_shape, state_shape, target_inputs=self.expected)
         self.h, self.c = self.online.initial_state(self.n, self.device)
-        self.revisits = RevisitRules(cfg.revisit_penalty, self.env_config.trajectory, self.envs)
+        self.revisits = RevisitRules(cfg.revisit_penalty, cfg.escape_visits, self.env_config.trajectory, self.envs)
         self.counters = Counters()
         self.update_debt, self.recent_loss, self.recent_success = 0.0, math.nan, []  # carried from step to step
         # What the logs see; not part of the state.
@@ -724,7 +729,7 @@ class Training:
 
     # ------------------------------------------------------------------------- one step
     def act(self, obs: list[np.ndarray], epsilon: float) -> np.ndarray:
-        """Epsilon-greedy (on the Q-values less the revisit penalty) over the legal moves, the
+        """Epsilon-greedy over the legal moves (the greedy move: the revisit rule's), the
         teacher's moves in the warm-up; labels every step with the teacher's move and keeps the
         LSTM state the step started from."""
         cfg, playing, device, n = self.cfg, self.playing, self.device, self.n
@@ -737,10 +742,10 @@ class Training:
         with torch.inference_mode():
             q, (self.h, self.c) = self.online(obs_t.unsqueeze(1), (self.h, self.c))
             q = q.squeeze(1)
-            # With no penalty the argmax stays on the device: no copy of the Q-values to the host.
+            # Greedy, the argmax stays on the device: no copy of the Q-values to the host.
             greedy = (
-                torch.as_tensor(self.revisits.penalised(q.cpu().numpy()).argmax(1), device=device)
-                if self.revisits.penalty > 0
+                torch.as_tensor(self.revisits.actions(q.cpu().numpy()), device=device)
+                if not self.revisits.greedy
                 else q.argmax(1)
             )
             legal = self.online.legal_actions(obs_t) if cfg.mask_illegal else torch.ones((n, 4), dtype=torch.bool, device=device)
@@ -866,7 +871,9 @@ class Training:
         counters.checked_at = counters.updates
         results = [
             evaluate(
-                TorchPolicy(self.online, self.device, threads=None, revisit_penalty=cfg.revisit_penalty),
+                TorchPolicy(
+                    self.online, self.device, threads=None, revisit_penalty=cfg.revisit_penalty, escape_visits=cfg.escape_visits
+                ),
                 env,
                 episodes=cfg.eval_episodes,
                 seed=cfg.seed,
