@@ -352,24 +352,23 @@ def test_a_learner_trained_with_the_penalty_acts_with_it(tmp_path):
     assert exported.revisits.penalty == 1e6 and exported.describe()["test_results"]["revisit_penalty"] == 1e6
 
 
-def moves_the_escape_allows(run, escape_visits: int) -> list[bool]:
-    """For every move of the training episodes in a run's replay at a cell's escape_visits-th
-    visit or later: whether it is one of the legal moves of least expected walking distance to
-    the source (the escape's; the Q-values break its ties)."""
+def moves_the_escape_allows(run) -> list[bool]:
+    """For every move of the training episodes in a run's replay: whether it is one of the legal
+    moves of least expected walking distance to the source (an escape at every visit's; the
+    Q-values break its ties)."""
     from plumeseek.train import CHECKPOINT
 
     replay = torch_files.load(run / CHECKPOINT, "run file")["replay"]
     obs, actions, ends = replay["obs"].numpy(), replay["action"].numpy(), replay["end"].numpy()
-    rule = RevisitRule(0.0, escape_visits=escape_visits)
+    rule = RevisitRule(0.0, escape_visits=1)
     allowed, start = [], 0
     while start < replay["filled"]:
         rule.reset(1, *obs.shape[2:])
         for t in range(start, ends[start]):
             rule.visit(obs[t][None])
-            if rule._visits_here[0] >= escape_visits:
-                preferred = np.zeros((1, 4))
-                preferred[0, actions[t]] = 1.0  # wins the escape's tie, if it is among the nearest
-                allowed.append(int(rule.actions(preferred)[0]) == actions[t])
+            preferred = np.zeros((1, 4))
+            preferred[0, actions[t]] = 1.0  # wins the escape's tie, if it is among the nearest
+            allowed.append(int(rule.actions(preferred)[0]) == actions[t])
         start = ends[start] + 1
     return allowed
 
@@ -384,9 +383,9 @@ def test_a_learner_trained_with_the_escape_acts_with_it(tmp_path):
 
     greedy = dict(updates=20, teacher="none", warmup_episodes=0, epsilon_start=0.0, epsilon_end=0.0, observation="belief")
     escaping = train(small_settings(**greedy, escape_visits=1), tmp_path / "escaping", progress=False)
-    assert all(moves_the_escape_allows(escaping, 1))
+    assert all(moves_the_escape_allows(escaping))
     plain = train(small_settings(**greedy), tmp_path / "plain", progress=False)
-    assert not all(moves_the_escape_allows(plain, 1))
+    assert not all(moves_the_escape_allows(plain))
     world = small_settings(observation="belief").env_config()
     assert load_policy(escaping / "policy.pt", world).revisits.escape_visits == 1
     assert load_policy(escaping / "policy.pt", world, escape_visits=0).revisits.escape_visits == 0
