@@ -33,8 +33,8 @@ HERE = Path(__file__).resolve().parent / "size-free"
 RUNS = Path.home() / "plumeseek-runs" / "sizefree"
 # The recipe: the anneal of the shipped all_random learner (teacher weight 10 -> 1 over updates
 # 3,000-9,000) on six worlds of 10 x 10 to 40 x 40, taught by the sweep, with 300 validation
-# episodes per world, to 12,000 updates (two seeds side by side on the 2-core machine in about
-# 35 minutes each).
+# episodes per world, to 24,000 updates (three seeds side by side on the 2-core machine in about
+# an hour each).
 MIX = ["no_walls", "fixed_start", "room", "hall", "warehouse"]
 TRAIN = [
     "train",
@@ -47,7 +47,7 @@ TRAIN = [
     "--view",
     "egocentric",
     "--updates",
-    "12000",
+    "24000",
     "--eval-updates",
     "3000",
     "--eval-episodes",
