@@ -129,6 +129,35 @@ def test_cells_beyond_the_grid_are_walls_and_the_robot_is_at_the_centre():
     assert view[names.index("belief@1"), CENTRE, CENTRE] == pytest.approx(math.log(2.0))
 
 
+def test_a_wider_view_holds_the_policies_view_at_its_centre():
+    """A view of another reach (a probe's network) reads the same planes: the 11 x 11 centre of
+    a 21-cell window at each scale is the policies' view."""
+    rng = np.random.default_rng(3)
+    obs = np.stack([random_observation(rng, 40, 33, "belief", "visits") for _ in range(2)])
+    wide = egocentric_view(obs, "belief", "visits", window=21)
+    assert wide.shape == (2, view_channels("belief"), 21, 21)
+    centre = slice(10 - CENTRE, 10 + CENTRE + 1)
+    np.testing.assert_allclose(wide[:, :, centre, centre], egocentric_view(obs, "belief", "visits"), atol=1e-6)
+    fine = egocentric_view(obs, "belief", "visits", window=21, scales=(1,))
+    np.testing.assert_array_equal(fine, wide[:, : len(plane_names("belief")) // len(SCALES)])
+
+
+@pytest.mark.parametrize(
+    "options,message",
+    [
+        ({"window": 10}, r"window must be an odd .*got 10"),
+        ({"window": 0}, "got 0"),
+        ({"scales": ()}, r"scales .*got \(\)"),
+        ({"scales": (1, 0)}, r"got \(1, 0\)"),
+    ],
+)
+def test_a_view_of_no_reach_is_refused_by_name(options, message):
+    obs = np.zeros((1, 5, 10, 10), np.float32)
+    obs[0, 0, 0, 0] = -1.0
+    with pytest.raises(ValueError, match=message):
+        egocentric_view(obs, "belief", "visits", **options)
+
+
 @pytest.mark.parametrize(
     "shape,message",
     [

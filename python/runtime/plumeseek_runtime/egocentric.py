@@ -86,10 +86,18 @@ def robot_cells(trajectory: np.ndarray, encoding: str) -> tuple[np.ndarray, np.n
     return np.divmod(current.argmax(axis=1), trajectory.shape[2])
 
 
-def egocentric_view(obs: np.ndarray, observation: str, trajectory: str) -> np.ndarray:
+def egocentric_view(
+    obs: np.ndarray, observation: str, trajectory: str, *, window: int = WINDOW, scales: tuple[int, ...] = SCALES
+) -> np.ndarray:
     """(N, C, H, W) raw belief observations (C = 5, or 6 with the expected distance) -> the
-    view, (N, view_channels(observation), WINDOW, WINDOW) float32: PLANES at each of SCALES."""
+    view, (N, view_channels(observation), WINDOW, WINDOW) float32: PLANES at each of SCALES.
+    window, scales: the view of another reach, (N, len(scales) x planes, window, window), for a
+    network other than the policies' (a probe's); the policies read the defaults."""
     check_observation(observation)
+    if isinstance(window, bool) or not isinstance(window, int) or window < 1 or window % 2 == 0:
+        raise ValueError(f"window must be an odd number of view cells >= 1, got {window!r}")
+    if not scales or any(isinstance(s, bool) or not isinstance(s, int) or s < 1 for s in scales):
+        raise ValueError(f"scales must be grid cells a side >= 1, one or more, got {scales!r}")
     obs = np.asarray(obs, dtype=np.float32)
     if obs.ndim != 4 or obs.shape[1] != RAW_CHANNELS[observation]:
         raise ValueError(
@@ -121,14 +129,14 @@ def egocentric_view(obs: np.ndarray, observation: str, trajectory: str) -> np.nd
     np.cumsum(values, axis=2, out=values)
     np.cumsum(values, axis=3, out=values)
 
-    # All scales at once: edges of the view cells in grid indices, (N, scales, WINDOW + 1),
+    # All scales at once: edges of the view cells in grid indices, (N, scales, window + 1),
     # clipped to the grid, so that the sums below cover only the grid cells inside each view cell.
-    scales = np.array(SCALES)[None, :, None]
-    steps = np.arange(WINDOW + 1)
-    row_edges = np.minimum(np.maximum(rows[:, None, None] - CENTRE * scales - scales // 2 + scales * steps, 0), height)
-    col_edges = np.minimum(np.maximum(cols[:, None, None] - CENTRE * scales - scales // 2 + scales * steps, 0), width)
+    centre, scales = window // 2, np.array(scales)[None, :, None]
+    steps = np.arange(window + 1)
+    row_edges = np.minimum(np.maximum(rows[:, None, None] - centre * scales - scales // 2 + scales * steps, 0), height)
+    col_edges = np.minimum(np.maximum(cols[:, None, None] - centre * scales - scales // 2 + scales * steps, 0), width)
     batch = np.arange(n)[:, None, None, None]
-    corners = table[batch, :, row_edges[..., None], col_edges[:, :, None, :]]  # (N, scales, WINDOW + 1, WINDOW + 1, K)
+    corners = table[batch, :, row_edges[..., None], col_edges[:, :, None, :]]  # (N, scales, window + 1, window + 1, K)
     sums = corners[:, :, 1:, 1:] - corners[:, :, :-1, 1:] - corners[:, :, 1:, :-1] + corners[:, :, :-1, :-1]
     rows_inside, cols_inside = row_edges[:, :, 1:] - row_edges[:, :, :-1], col_edges[:, :, 1:] - col_edges[:, :, :-1]
     inside = (rows_inside[..., None] * cols_inside[:, :, None, :]).astype(np.float64)
@@ -148,5 +156,5 @@ def egocentric_view(obs: np.ndarray, observation: str, trajectory: str) -> np.nd
     ]
     if observation == "belief_distance":
         planes.append(sums[..., 7] * per_cell)
-    views = np.stack(planes, axis=2)  # (N, scales, planes, WINDOW, WINDOW): plane_names' order
-    return views.reshape(n, -1, WINDOW, WINDOW).astype(np.float32)
+    views = np.stack(planes, axis=2)  # (N, scales, planes, window, window): plane_names' order
+    return views.reshape(n, -1, window, window).astype(np.float32)
