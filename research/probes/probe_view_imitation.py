@@ -55,6 +55,19 @@ VARIANTS = {  # name: (view window, channels, LSTM units, labels)
 ILLEGAL = -1e9
 
 
+def legal_moves(obs: np.ndarray, trajectory: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(N, C, H, W) observations -> the robots' rows and columns, and (N, 4) their moves that stay
+    on the grid and off the walls."""
+    n, _, height, width = obs.shape
+    rows, cols = egocentric.robot_cells(obs[:, 0], trajectory)
+    legal = np.empty((n, len(MOVES)), bool)
+    for m, (dr, dc) in enumerate(MOVES):
+        r, c = rows + dr, cols + dc
+        inside = (r >= 0) & (r < height) & (c >= 0) & (c < width)
+        legal[:, m] = inside & (obs[np.arange(n), 3, np.clip(r, 0, height - 1), np.clip(c, 0, width - 1)] < 0.5)
+    return rows, cols, legal
+
+
 class Collector:
     """The behaviour policy for evaluate(): on each env's first search, the sweep's move, or with
     probability `epsilon` a random legal one; at every state of those searches, both searchers'
@@ -74,18 +87,14 @@ class Collector:
         self.kept = {key: [] for key in ("view", "wide", "legal", "blind", *SEARCHERS)}
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        here = obs[:, 0] == plumeseek.TRAJECTORY_CURRENT
-        readings = obs[:, 1][here]
-        height, width = obs.shape[2:]
+        rows, cols, legal_all = legal_moves(obs, self.config.trajectory)
+        readings = obs[np.arange(len(obs)), 1, rows, cols]
         actions = np.zeros(len(obs), np.int64)
         active = []
         for i, searchers in enumerate(self.searchers):
             if self.calls > 0 and np.count_nonzero(obs[i, 0]) == 1:
                 self.first_episode[i] = False  # evaluate() counts each env's first search only
-            row, col = (int(v) for v in np.argwhere(here[i])[0])
-            legal = np.array(
-                [0 <= row + dr < height and 0 <= col + dc < width and obs[i, 3, row + dr, col + dc] < 0.5 for dr, dc in MOVES]
-            )
+            row, col, legal = int(rows[i]), int(cols[i]), legal_all[i]
             random_move = int(self.rng.choice(np.flatnonzero(legal)))
             if not self.first_episode[i]:
                 actions[i] = random_move
@@ -132,12 +141,7 @@ class Cloned:
             self.rule.reset(n, height, width)
             self.started = True
         self.rule.visit(obs)
-        rows, cols = egocentric.robot_cells(obs[:, 0], self.trajectory)
-        legal = np.ones((n, len(MOVES)), bool)
-        for m, (dr, dc) in enumerate(MOVES):
-            r, c = rows + dr, cols + dc
-            inside = (r >= 0) & (r < height) & (c >= 0) & (c < width)
-            legal[:, m] = inside & (obs[np.arange(n), 3, np.clip(r, 0, height - 1), np.clip(c, 0, width - 1)] < 0.5)
+        _, _, legal = legal_moves(obs, self.trajectory)
         views = egocentric.egocentric_view(obs, "belief", self.trajectory, window=self.window)
         with torch.no_grad():
             q = self.net.q_from_planes(torch.from_numpy(views), n)[0][:, 0].numpy().astype(np.float64)
