@@ -202,7 +202,7 @@ def network(window: int, channels: int, hidden: int, trajectory: str) -> DRQN:
     return net
 
 
-def scores(net: DRQN, views: np.ndarray, legal: np.ndarray) -> np.ndarray:
+def chosen_moves(net: DRQN, views: np.ndarray, legal: np.ndarray) -> np.ndarray:
     """Moves the classifier picks among the legal ones, in chunks (no gradients)."""
     picks = []
     with torch.no_grad():
@@ -234,8 +234,8 @@ def train(
         optimizer.step()
     seconds = time.perf_counter() - started
     fit = rng.choice(len(target), min(20000, len(target)), replace=False)
-    train_accuracy = float((scores(net, views[fit], legal[fit]) == target[fit]).mean())
-    picks = scores(net, held[key], held["legal"])
+    train_accuracy = float((chosen_moves(net, views[fit], legal[fit]) == target[fit]).mean())
+    picks = chosen_moves(net, held[key], held["legal"])
     right = picks == held[labels]
     result = {"variant": variant, "labels": labels, "updates": updates, "seconds": round(seconds), "train": train_accuracy}
     result["held_out"] = float(right.mean())
