@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -40,11 +41,11 @@ from plumeseek.model import DRQN, NetworkConfig
 from plumeseek.policy_files import observed_by
 from plumeseek.stats import paired_difference
 from plumeseek.worlds import preset_world
-from plumeseek_runtime import egocentric
+from plumeseek_runtime import OnnxPolicy, egocentric
+from plumeseek_runtime.belief import MOVES
 from plumeseek_runtime.revisits import RevisitRule
 
 SEARCHERS = ("sweep_infotaxis", "space_aware_infotaxis")
-MOVES = ((-1, 0), (1, 0), (0, -1), (0, 1))  # up, down, left, right
 WIDE = 21
 VARIANTS = {  # name: (view window, channels, LSTM units, labels)
     "view": (egocentric.WINDOW, 16, 128, "sweep_infotaxis"),
@@ -53,6 +54,7 @@ VARIANTS = {  # name: (view window, channels, LSTM units, labels)
     "wide": (WIDE, 16, 128, "sweep_infotaxis"),
 }
 ILLEGAL = -1e9
+SHIPPED = Path(__file__).resolve().parents[2] / "models" / "size_free" / "policy.onnx"  # its rule is the recipe's
 
 
 def legal_moves(obs: np.ndarray, trajectory: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -124,13 +126,15 @@ class Collector:
 
 class Cloned:
     """A trained classifier as a policy for evaluate(): its move among the legal ones, with the
-    size-free recipe's revisit rule on its scores (penalty 1, escape at a cell's third visit)."""
+    size-free recipe's revisit rule on its scores, as the shipped file records it (penalty 1, escape
+    at a cell's third visit)."""
 
     observation = "belief"
 
     def __init__(self, net: DRQN, window: int, trajectory: str):
         self.net, self.window, self.trajectory = net, window, trajectory
-        self.rule = RevisitRule(1.0, trajectory, escape_visits=3)
+        metadata = OnnxPolicy(SHIPPED).metadata
+        self.rule = RevisitRule(float(metadata["revisit_penalty"]), trajectory, escape_visits=int(metadata["escape_visits"]))
 
     def reset(self, batch: int) -> None:
         self.started = False
