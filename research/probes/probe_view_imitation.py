@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 from pathlib import Path
 
@@ -47,6 +48,7 @@ from plumeseek_runtime.revisits import RevisitRule
 
 SEARCHERS = ("sweep_infotaxis", "space_aware_infotaxis")
 WIDE = 21
+CHUNK = 400  # searches played at once while collecting
 VARIANTS = {  # name: (view window, channels, LSTM units, labels)
     "view": (egocentric.WINDOW, 16, 128, "sweep_infotaxis"),
     "view, SAI's labels": (egocentric.WINDOW, 16, 128, "space_aware_infotaxis"),
@@ -73,12 +75,12 @@ def legal_moves(obs: np.ndarray, trajectory: str) -> tuple[np.ndarray, np.ndarra
 class Collector:
     """The behaviour policy for evaluate(): on each env's first search, the sweep's move, or with
     probability `epsilon` a random legal one; at every state of those searches, both searchers'
-    moves, the views at both windows, the legal moves and the phase."""
+    moves, the views at the windows asked for, the legal moves and the phase."""
 
     observation = "belief"
 
-    def __init__(self, config: plumeseek.EnvConfig, epsilon: float, seed: int):
-        self.config, self.epsilon, self.seed = config, epsilon, seed
+    def __init__(self, config: plumeseek.EnvConfig, epsilon: float, seed: int, windows: dict[str, int]):
+        self.config, self.epsilon, self.seed, self.windows = config, epsilon, seed, windows
 
     def reset(self, batch: int) -> None:
         self.rng = np.random.default_rng(self.seed)
@@ -86,7 +88,7 @@ class Collector:
         self.first_episode = np.ones(batch, bool)
         self.seen_reading = np.zeros(batch, bool)
         self.calls = 0
-        self.kept = {key: [] for key in ("view", "wide", "legal", "blind", *SEARCHERS)}
+        self.kept = {key: [] for key in (*self.windows, "legal", "blind", *SEARCHERS)}
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         rows, cols, legal_all = legal_moves(obs, self.config.trajectory)
@@ -114,7 +116,7 @@ class Collector:
             actions[i] = random_move if self.rng.random() < self.epsilon else labels["sweep_infotaxis"]
         if active:
             batch = obs[active]
-            for key, window in (("view", egocentric.WINDOW), ("wide", WIDE)):
+            for key, window in self.windows.items():
                 views = egocentric.egocentric_view(batch, "belief", self.config.trajectory, window=window)
                 self.kept[key].extend(views.astype(np.float16))
         self.calls += 1
@@ -166,20 +168,26 @@ def play(net: DRQN, window: int, trajectory: str, worlds: list[str], episodes: i
     return played
 
 
-def collect(worlds: list[str], episodes: int, seed: int, epsilon: float) -> dict:
-    """The states of `episodes` validation searches (seed `seed`) per world, joined, with each
-    state's world index."""
+def collect(worlds: list[str], episodes: int, seeds: list[int], epsilon: float, windows: dict[str, int]) -> dict:
+    """The states of `episodes` validation searches per world, joined, with each state's world
+    index: CHUNK searches of each seed in turn (every search holds both searchers' tables while
+    it plays, so the searches of one call are bounded)."""
     parts = []
     for index, name in enumerate(worlds):
         config = preset_world(name).env_config()
-        collector = Collector(config, epsilon, seed)
         started = time.perf_counter()
-        outcome = evaluate(collector, observed_by(collector, config), episodes=episodes, seed=seed, stream="validation")
-        part = collector.arrays()
+        found, states = 0.0, []
+        for chunk, seed in zip(range(0, episodes, CHUNK), seeds):
+            collector = Collector(config, epsilon, seed, windows)
+            count = min(CHUNK, episodes - chunk)
+            outcome = evaluate(collector, observed_by(collector, config), episodes=count, seed=seed, stream="validation")
+            found += outcome.success_rate * count
+            states.append(collector.arrays())
+        part = {key: np.concatenate([chunk[key] for chunk in states]) for key in states[0]}
         part["world"] = np.full(len(part["blind"]), index)
         parts.append(part)
         print(
-            f"{name}: {len(part['blind'])} states from {episodes} searches ({100 * outcome.success_rate:.1f} % found), "
+            f"{name}: {len(part['blind'])} states from {episodes} searches ({100 * found / episodes:.1f} % found), "
             f"{100 * part['blind'].mean():.0f} % blind, labels agree on {100 * (part[SEARCHERS[0]] == part[SEARCHERS[1]]).mean():.1f} %, "
             f"{time.perf_counter() - started:.0f} s",
             flush=True,
@@ -273,9 +281,15 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     trajectory = preset_world(args.config[0]).env_config().trajectory
-    # Training and held-out searches are validation episodes of two other seeds than the checks'.
-    data = collect(args.config, args.episodes, 11, args.epsilon)
-    held = collect(args.config, args.held_out, 12, args.epsilon)
+    windows = {"view" if VARIANTS[v][0] == egocentric.WINDOW else "wide": VARIANTS[v][0] for v in args.variants}
+    # Training and held-out searches are validation episodes of other seeds than the checks' (0):
+    # 11, 13, 15, ... for training, CHUNK searches each, and 12 for the held-out ones.
+    if args.held_out > CHUNK:
+        parser.error(f"--held-out {args.held_out}: at most {CHUNK}")
+    data = collect(
+        args.config, args.episodes, list(range(11, 11 + 2 * math.ceil(args.episodes / CHUNK), 2)), args.epsilon, windows
+    )
+    held = collect(args.config, args.held_out, [12], args.epsilon, windows)
     agree = held[SEARCHERS[0]] == held[SEARCHERS[1]]
     print(
         f"held out: {len(agree)} states; SAI's move is the sweep's on {100 * agree.mean():.1f} % "
