@@ -56,7 +56,13 @@ VARIANTS = {  # name: (view window, channels, LSTM units, labels)
     "wide": (WIDE, 16, 128, "sweep_infotaxis"),
 }
 ILLEGAL = -1e9
+
 SHIPPED = Path(__file__).resolve().parents[2] / "models" / "size_free" / "policy.onnx"  # its rule is the recipe's
+
+
+def view_key(window: int) -> str:
+    """The name the collected views of a window are kept under."""
+    return "view" if window == egocentric.WINDOW else "wide"
 
 
 def legal_moves(obs: np.ndarray, trajectory: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -177,7 +183,7 @@ def collect(worlds: list[str], episodes: int, seeds: list[int], epsilon: float, 
         config = preset_world(name).env_config()
         started = time.perf_counter()
         found, states = 0.0, []
-        for chunk, seed in zip(range(0, episodes, CHUNK), seeds):
+        for chunk, seed in zip(range(0, episodes, CHUNK), seeds, strict=True):
             collector = Collector(config, epsilon, seed, windows)
             count = min(CHUNK, episodes - chunk)
             outcome = evaluate(collector, observed_by(collector, config), episodes=count, seed=seed, stream="validation")
@@ -229,7 +235,7 @@ def train(
     variant: str, data: dict, held: dict, updates: int, batch: int, lr: float, seed: int, trajectory: str
 ) -> tuple[DRQN, dict]:
     window, channels, hidden, labels = VARIANTS[variant]
-    key = "view" if window == egocentric.WINDOW else "wide"
+    key = view_key(window)
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     net = network(window, channels, hidden, trajectory)
@@ -281,7 +287,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     trajectory = preset_world(args.config[0]).env_config().trajectory
-    windows = {"view" if VARIANTS[v][0] == egocentric.WINDOW else "wide": VARIANTS[v][0] for v in args.variants}
+    windows = {view_key(VARIANTS[v][0]): VARIANTS[v][0] for v in args.variants}
     # Training and held-out searches are validation episodes of other seeds than the checks' (0):
     # 11, 13, 15, ... for training, CHUNK searches each, and 12 for the held-out ones.
     if args.held_out > CHUNK:
