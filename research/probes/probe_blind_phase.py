@@ -12,11 +12,16 @@ as SAI from the first reading above 0 on:
   around the walls, one step along a shortest path to it, planned again at every step;
 - --horizon: the first move of the walk of that many moves of least expected wait for the first
   event, kept best per end cell at each length (plan_move). At 10 moves this is the compiled
-  core's sweep_infotaxis (plume::BlindSweep in C++), move for move.
+  core's sweep_infotaxis (plume::BlindSweep in C++), move for move;
+- --walk: the whole walk of that many moves of least expected wait for the first event, planned
+  by the same programme with --beam walks kept at each length, followed while every reading is 0
+  and planned again when used up; --weight adds that many times the expected walking distance
+  from where the first event comes to the source (the tracking phase still to walk).
 
 If a hybrid walks less than SAI on the same episodes, a better blind sweep is a teacher past SAI.
 
     python research/probes/probe_blind_phase.py --config warehouse --episodes 500 --horizon 10 20
+    python research/probes/probe_blind_phase.py --config hall --episodes 300 --walk 100 --weight 0 1
     python research/probes/probe_blind_phase.py --config hall --episodes 500 --policy models/size_free/policy.onnx
 """
 
@@ -114,8 +119,83 @@ def plan_move(env: plumeseek.Env, events: EventChance, posterior: np.ndarray, ho
     return first[int(cost.argmin())]
 
 
-def play(config: plumeseek.EnvConfig, seeds: np.ndarray, gamma: float | None = None, horizon: int | None = None) -> dict:
-    """Neither set: SAI alone; otherwise the sweep (gamma) or the plan (horizon) until the first
+class Neighbours:
+    """For every free cell, its free neighbour by each of MOVES (-1 where a wall or the edge is)."""
+
+    def __init__(self, env: plumeseek.Env, events: EventChance):
+        height, width = env.walls.shape
+        rows, cols = np.divmod(events.free, width)
+        self.table = np.full((events.free.size, len(MOVES)), -1)
+        for action, (dr, dc) in enumerate(MOVES):
+            r, c = rows + dr, cols + dc
+            inside = (r >= 0) & (r < height) & (c >= 0) & (c < width)
+            target = np.full(rows.size, -1)
+            target[inside] = events.index[r[inside] * width + c[inside]]
+            self.table[:, action] = target
+
+
+def detection_cost(env: plumeseek.Env, events: EventChance) -> np.ndarray:
+    """cost[i, s]: P(event at free cell i | source s) times the walking distance from i to s, the
+    tracking phase's length if the first event comes at i (0 where s is a wall: its posterior is 0)."""
+    height, width = env.walls.shape
+    distance = np.empty_like(events.silent)
+    for i, cell in enumerate(events.free):
+        distance[i] = np.asarray(bfs_distances(env.walls, divmod(int(cell), width))).ravel()
+    return (1.0 - events.silent) * np.maximum(distance, 0)
+
+
+def plan_walk(
+    env: plumeseek.Env,
+    events: EventChance,
+    neighbours: Neighbours,
+    posterior: np.ndarray,
+    length: int,
+    beam: int,
+    after: np.ndarray | None = None,
+    weight: float = 0.0,
+) -> list[int]:
+    """The walk of `length` moves of least expected wait for the first event, plus `weight` times the
+    expected distance from where that event comes to the source (`after`, detection_cost's table),
+    found as plan_move's programme (the best walk per end cell at each length) with at most `beam`
+    walks kept, the cheapest so far: the whole walk, to be followed while every reading is 0 (the
+    posterior then evolves as the plan assumed)."""
+    height, width = env.walls.shape
+    ends = np.array([events.index[env.position[0] * width + env.position[1]]])
+    survival = posterior.ravel()[None, :]
+    cost = np.zeros(1)
+    history = []  # per length: the parent walk and the move of each walk kept
+    for _ in range(length):
+        parents, actions = np.nonzero(neighbours.table[ends] >= 0)
+        grown_ends = neighbours.table[ends[parents], actions]
+        grown = survival[parents] * events.silent[grown_ends]
+        grown_cost = cost[parents] + grown.sum(axis=1)
+        if weight:
+            grown_cost += weight * np.einsum("ks,ks->k", survival[parents], after[grown_ends])
+        order = np.lexsort((grown_cost, grown_ends))  # by end cell, cheapest first
+        first_of_end = np.ones(order.size, bool)
+        first_of_end[1:] = grown_ends[order][1:] != grown_ends[order][:-1]
+        keep = order[first_of_end]
+        keep = keep[np.argsort(grown_cost[keep], kind="stable")[:beam]]
+        history.append((parents[keep], actions[keep]))
+        ends, survival, cost = grown_ends[keep], grown[keep], grown_cost[keep]
+    walk, k = [], int(cost.argmin())
+    for parents, actions in reversed(history):
+        walk.append(int(actions[k]))
+        k = int(parents[k])
+    return walk[::-1]
+
+
+def play(
+    config: plumeseek.EnvConfig,
+    seeds: np.ndarray,
+    gamma: float | None = None,
+    horizon: int | None = None,
+    walk: int | None = None,
+    beam: int = 400,
+    weight: float = 0.0,
+) -> dict:
+    """None set: SAI alone; otherwise the sweep (gamma), the plan (horizon) or the planned walk
+    (walk: planned once, again when followed to its end; weight: plan_walk's) until the first
     reading above 0, then SAI."""
     env = plumeseek.Env(config)
     steps, success, blind, decisions = [], [], [], []
@@ -123,7 +203,10 @@ def play(config: plumeseek.EnvConfig, seeds: np.ndarray, gamma: float | None = N
         env.reset(int(seed))
         searcher = plumeseek.ReadingSearcher("space_aware_infotaxis")
         searcher.begin(config, env.walls.astype(np.uint8), env.position, env.measured_wind_angle)
-        events = EventChance(env) if gamma is not None or horizon is not None else None
+        events = EventChance(env) if (gamma, horizon, walk) != (None, None, None) else None
+        neighbours = Neighbours(env, events) if walk is not None else None
+        after = detection_cost(env, events) if weight else None
+        planned: list[int] = []
         first_reading = None
         while True:
             start = time.perf_counter()
@@ -132,7 +215,11 @@ def play(config: plumeseek.EnvConfig, seeds: np.ndarray, gamma: float | None = N
                 first_reading = env.steps
             move = searcher.next_move(env.position, float(reading))  # every reading reaches SAI's belief
             if first_reading is None and events is not None:
-                if horizon is not None:
+                if walk is not None:
+                    if not planned:
+                        planned = plan_walk(env, events, neighbours, searcher.posterior, walk, beam, after, weight)
+                    move = planned.pop(0)
+                elif horizon is not None:
                     move = plan_move(env, events, searcher.posterior, horizon)
                 else:
                     move = sweep_move(env, events(searcher.posterior), gamma)
@@ -150,6 +237,7 @@ def play(config: plumeseek.EnvConfig, seeds: np.ndarray, gamma: float | None = N
         "episode_steps": steps,
         "episode_blind_steps": blind,
         "decision_p50_ms": 1e3 * float(np.median(decisions)),
+        "decision_mean_ms": 1e3 * float(np.mean(decisions)),
     }
 
 
@@ -212,6 +300,15 @@ def main() -> None:
     parser.add_argument("--stream", choices=("test", "validation"), default="validation")
     parser.add_argument("--gamma", type=float, nargs="*", default=[], help="the sweep's discount per cell walked")
     parser.add_argument("--horizon", type=int, nargs="*", default=[], help="the plan's moves")
+    parser.add_argument("--walk", type=int, nargs="*", default=[], help="moves of the walk planned whole (plan_walk)")
+    parser.add_argument("--beam", type=int, default=400, help="walks the planned walk's programme keeps at each length")
+    parser.add_argument(
+        "--weight",
+        type=float,
+        nargs="*",
+        default=[0.0],
+        help="the planned walk's weight on the distance from its first event to the source",
+    )
     parser.add_argument("--policy", nargs="*", default=[], help="policy files (.onnx) to play beside SAI")
     parser.add_argument(
         "--sweep-first", action="store_true", help="also play each file with the sweep's moves until its first reading above 0"
@@ -244,16 +341,22 @@ def main() -> None:
             f"(s.e. {result['paired_blind_steps']['standard_error']:.2f})",
             flush=True,
         )
-    for name, kwargs in [(f"sweep gamma {g}", {"gamma": g}) for g in args.gamma] + [
-        (f"plan horizon {h}", {"horizon": h}) for h in args.horizon
-    ]:
+    for name, kwargs in (
+        [(f"sweep gamma {g}", {"gamma": g}) for g in args.gamma]
+        + [(f"plan horizon {h}", {"horizon": h}) for h in args.horizon]
+        + [
+            (f"walk {w}, beam {args.beam}, weight {a:g}", {"walk": w, "beam": args.beam, "weight": a})
+            for w in args.walk
+            for a in args.weight
+        ]
+    ):
         result = play(config, seeds, **kwargs)
         result["paired"] = paired_difference(np.array(result["episode_steps"]), np.array(alone["episode_steps"]))
         results[name] = result
         print(
             f"  {name}: success {100 * result['success']:.1f} %  steps {result['steps']:.2f}  "
             f"blind steps {result['blind_steps']:.2f}  minus SAI, paired {result['paired']['mean']:+.2f} "
-            f"(s.e. {result['paired']['standard_error']:.2f})  decision p50 {result['decision_p50_ms']:.1f} ms",
+            f"(s.e. {result['paired']['standard_error']:.2f})  decision p50 {result['decision_p50_ms']:.1f} ms, mean {result['decision_mean_ms']:.1f}",
             flush=True,
         )
     if args.json:
