@@ -16,12 +16,14 @@ as SAI from the first reading above 0 on:
 - --walk: the whole walk of that many moves of least expected wait for the first event, planned
   by the same programme with --beam walks kept at each length, followed while every reading is 0
   and planned again when used up; --weight adds that many times the expected walking distance
-  from where the first event comes to the source (the tracking phase still to walk).
+  from where the first event comes to the source (the tracking phase still to walk), and
+  --charge-left the same from the walk's end for the chance of no event on it.
 
 If a hybrid walks less than SAI on the same episodes, a better blind sweep is a teacher past SAI.
 
     python research/probes/probe_blind_phase.py --config warehouse --episodes 500 --horizon 10 20
     python research/probes/probe_blind_phase.py --config hall --episodes 300 --walk 100 --weight 0 1
+    python research/probes/probe_blind_phase.py --config warehouse --episodes 300 --walk 100 --weight 1 --charge-left
     python research/probes/probe_blind_phase.py --config hall --episodes 500 --policy models/size_free/policy.onnx
 """
 
@@ -134,14 +136,14 @@ class Neighbours:
             self.table[:, action] = target
 
 
-def detection_cost(env: plumeseek.Env, events: EventChance) -> np.ndarray:
-    """cost[i, s]: P(event at free cell i | source s) times the walking distance from i to s, the
-    tracking phase's length if the first event comes at i (0 where s is a wall: its posterior is 0)."""
+def walking_distances(env: plumeseek.Env, events: EventChance) -> np.ndarray:
+    """distance[i, s]: the walking distance around the walls from free cell i to cell s (0 where s
+    is a wall: its posterior is 0)."""
     height, width = env.walls.shape
     distance = np.empty_like(events.silent)
     for i, cell in enumerate(events.free):
         distance[i] = np.asarray(bfs_distances(env.walls, divmod(int(cell), width))).ravel()
-    return (1.0 - events.silent) * np.maximum(distance, 0)
+    return np.maximum(distance, 0)
 
 
 def plan_walk(
@@ -151,14 +153,16 @@ def plan_walk(
     posterior: np.ndarray,
     length: int,
     beam: int,
-    after: np.ndarray | None = None,
+    distance: np.ndarray | None = None,
     weight: float = 0.0,
+    charge_left: bool = False,
 ) -> list[int]:
     """The walk of `length` moves of least expected wait for the first event, plus `weight` times the
-    expected distance from where that event comes to the source (`after`, detection_cost's table),
-    found as plan_move's programme (the best walk per end cell at each length) with at most `beam`
-    walks kept, the cheapest so far: the whole walk, to be followed while every reading is 0 (the
-    posterior then evolves as the plan assumed)."""
+    expected walking distance (`distance`, walking_distances' table) from where that event comes to
+    the source, and with `charge_left` from the walk's end to the source for the chance of no event
+    on the walk, found as plan_move's programme (the best walk per end cell at each length) with at
+    most `beam` walks kept, the cheapest so far: the whole walk, to be followed while every reading
+    is 0 (the posterior then evolves as the plan assumed)."""
     height, width = env.walls.shape
     ends = np.array([events.index[env.position[0] * width + env.position[1]]])
     survival = posterior.ravel()[None, :]
@@ -169,16 +173,23 @@ def plan_walk(
         grown_ends = neighbours.table[ends[parents], actions]
         grown = survival[parents] * events.silent[grown_ends]
         grown_cost = cost[parents] + grown.sum(axis=1)
+        rank = grown_cost
         if weight:
-            grown_cost += weight * np.einsum("ks,ks->k", survival[parents], after[grown_ends])
-        order = np.lexsort((grown_cost, grown_ends))  # by end cell, cheapest first
+            reached = distance[grown_ends]
+            grown_cost = grown_cost + weight * np.einsum(
+                "ks,ks->k", survival[parents], (1.0 - events.silent[grown_ends]) * reached
+            )
+            rank = grown_cost
+            if charge_left:  # else a walk gains by putting its events off
+                rank = grown_cost + weight * np.einsum("ks,ks->k", grown, reached)
+        order = np.lexsort((rank, grown_ends))  # by end cell, cheapest first
         first_of_end = np.ones(order.size, bool)
         first_of_end[1:] = grown_ends[order][1:] != grown_ends[order][:-1]
         keep = order[first_of_end]
-        keep = keep[np.argsort(grown_cost[keep], kind="stable")[:beam]]
+        keep = keep[np.argsort(rank[keep], kind="stable")[:beam]]
         history.append((parents[keep], actions[keep]))
-        ends, survival, cost = grown_ends[keep], grown[keep], grown_cost[keep]
-    walk, k = [], int(cost.argmin())
+        ends, survival, cost, rank = grown_ends[keep], grown[keep], grown_cost[keep], rank[keep]
+    walk, k = [], int(rank.argmin())
     for parents, actions in reversed(history):
         walk.append(int(actions[k]))
         k = int(parents[k])
@@ -193,10 +204,11 @@ def play(
     walk: int | None = None,
     beam: int = 400,
     weight: float = 0.0,
+    charge_left: bool = False,
 ) -> dict:
     """None set: SAI alone; otherwise the sweep (gamma), the plan (horizon) or the planned walk
-    (walk: planned once, again when followed to its end; weight: plan_walk's) until the first
-    reading above 0, then SAI."""
+    (walk: planned once, again when followed to its end; weight and charge_left: plan_walk's) until
+    the first reading above 0, then SAI."""
     env = plumeseek.Env(config)
     steps, success, blind, decisions = [], [], [], []
     for seed in seeds:
@@ -205,7 +217,7 @@ def play(
         searcher.begin(config, env.walls.astype(np.uint8), env.position, env.measured_wind_angle)
         events = EventChance(env) if (gamma, horizon, walk) != (None, None, None) else None
         neighbours = Neighbours(env, events) if walk is not None else None
-        after = detection_cost(env, events) if weight else None
+        distance = walking_distances(env, events) if weight else None
         planned: list[int] = []
         first_reading = None
         while True:
@@ -217,7 +229,9 @@ def play(
             if first_reading is None and events is not None:
                 if walk is not None:
                     if not planned:
-                        planned = plan_walk(env, events, neighbours, searcher.posterior, walk, beam, after, weight)
+                        planned = plan_walk(
+                            env, events, neighbours, searcher.posterior, walk, beam, distance, weight, charge_left
+                        )
                     move = planned.pop(0)
                 elif horizon is not None:
                     move = plan_move(env, events, searcher.posterior, horizon)
@@ -309,6 +323,11 @@ def main() -> None:
         default=[0.0],
         help="the planned walk's weight on the distance from its first event to the source",
     )
+    parser.add_argument(
+        "--charge-left",
+        action="store_true",
+        help="also charge the planned walk that weight on the distance from its end to the source, for the chance of no event",
+    )
     parser.add_argument("--policy", nargs="*", default=[], help="policy files (.onnx) to play beside SAI")
     parser.add_argument(
         "--sweep-first", action="store_true", help="also play each file with the sweep's moves until its first reading above 0"
@@ -345,7 +364,10 @@ def main() -> None:
         [(f"sweep gamma {g}", {"gamma": g}) for g in args.gamma]
         + [(f"plan horizon {h}", {"horizon": h}) for h in args.horizon]
         + [
-            (f"walk {w}, beam {args.beam}, weight {a:g}", {"walk": w, "beam": args.beam, "weight": a})
+            (
+                f"walk {w}, beam {args.beam}, weight {a:g}" + (", charge left" if args.charge_left and a else ""),
+                {"walk": w, "beam": args.beam, "weight": a, "charge_left": args.charge_left},
+            )
             for w in args.walk
             for a in args.weight
         ]
