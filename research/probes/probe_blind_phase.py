@@ -139,7 +139,7 @@ class Neighbours:
 def walking_distances(env: plumeseek.Env, events: EventChance) -> np.ndarray:
     """distance[i, s]: the walking distance around the walls from free cell i to cell s (0 where s
     is a wall: its posterior is 0)."""
-    height, width = env.walls.shape
+    width = env.walls.shape[1]
     distance = np.empty_like(events.silent)
     for i, cell in enumerate(events.free):
         distance[i] = np.asarray(bfs_distances(env.walls, divmod(int(cell), width))).ravel()
@@ -163,7 +163,7 @@ def plan_walk(
     on the walk, found as plan_move's programme (the best walk per end cell at each length) with at
     most `beam` walks kept, the cheapest so far: the whole walk, to be followed while every reading
     is 0 (the posterior then evolves as the plan assumed)."""
-    height, width = env.walls.shape
+    width = env.walls.shape[1]
     ends = np.array([events.index[env.position[0] * width + env.position[1]]])
     survival = posterior.ravel()[None, :]
     cost = np.zeros(1)
@@ -173,15 +173,14 @@ def plan_walk(
         grown_ends = neighbours.table[ends[parents], actions]
         grown = survival[parents] * events.silent[grown_ends]
         grown_cost = cost[parents] + grown.sum(axis=1)
-        rank = grown_cost
         if weight:
             reached = distance[grown_ends]
             grown_cost = grown_cost + weight * np.einsum(
                 "ks,ks->k", survival[parents], (1.0 - events.silent[grown_ends]) * reached
             )
-            rank = grown_cost
-            if charge_left:  # else a walk gains by putting its events off
-                rank = grown_cost + weight * np.einsum("ks,ks->k", grown, reached)
+        rank = grown_cost
+        if weight and charge_left:  # else a walk gains by putting its events off
+            rank = grown_cost + weight * np.einsum("ks,ks->k", grown, reached)
         order = np.lexsort((rank, grown_ends))  # by end cell, cheapest first
         first_of_end = np.ones(order.size, bool)
         first_of_end[1:] = grown_ends[order][1:] != grown_ends[order][:-1]
