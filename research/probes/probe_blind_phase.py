@@ -11,8 +11,9 @@ as SAI from the first reading above 0 on:
   argmax_c gamma^d(c) P(reading above 0 at c, or the source found there), d the walking distance
   around the walls, one step along a shortest path to it, planned again at every step;
 - --horizon: the first move of the walk of that many moves of least expected wait for the first
-  event, kept best per end cell at each length (plan_move). At 10 moves this is the compiled
-  core's sweep_infotaxis (plume::BlindSweep in C++), move for move;
+  event, kept best per end cell at each length (plan_walk, every walk kept), planned again at
+  every step. At 10 moves this is the compiled core's sweep_infotaxis (plume::BlindSweep in
+  C++), move for move;
 - --walk: the whole walk of that many moves of least expected wait for the first event, planned
   by the same programme with --beam walks kept at each length, followed while every reading is 0
   and planned again when used up; --weight adds that many times the expected walking distance
@@ -88,39 +89,6 @@ def sweep_move(env: plumeseek.Env, chance: np.ndarray, gamma: float) -> int:
     return best
 
 
-def plan_move(env: plumeseek.Env, events: EventChance, posterior: np.ndarray, horizon: int) -> int:
-    """The first move of the walk of `horizon` moves of least expected time to the first event.
-
-    A dynamic programme over walks, kept best per end cell at each length (walks that end in the
-    same cell and took as long are ranked by their expected time so far): survival[s] is P(source s
-    and no event yet), a reading at a cell multiplies it by that cell's silent chance.
-    """
-    height, width = env.walls.shape
-    start = env.position
-    cells, first = [start], [-1]
-    survival = posterior.ravel()[None, :]
-    cost = np.zeros(1)
-    for _ in range(horizon):
-        ends, moves, parents = {}, [], []
-        for k, (r, c) in enumerate(cells):
-            for action, (dr, dc) in enumerate(MOVES):
-                nr, nc = r + dr, c + dc
-                if 0 <= nr < height and 0 <= nc < width and not env.walls[nr, nc]:
-                    moves.append(((nr, nc), action if first[k] < 0 else first[k]))
-                    parents.append(k)
-        parents = np.array(parents)
-        silent = events.silent[events.index[[r * width + c for (r, c), _ in moves]]]
-        grown = survival[parents] * silent
-        grown_cost = cost[parents] + grown.sum(axis=1)
-        for j in np.argsort(grown_cost, kind="stable"):
-            ends.setdefault(moves[j][0], j)
-        keep = np.array(list(ends.values()))
-        cells = [moves[j][0] for j in keep]
-        first = [moves[j][1] for j in keep]
-        survival, cost = grown[keep], grown_cost[keep]
-    return first[int(cost.argmin())]
-
-
 class Neighbours:
     """For every free cell, its free neighbour by each of MOVES (-1 where a wall or the edge is)."""
 
@@ -160,9 +128,13 @@ def plan_walk(
     """The walk of `length` moves of least expected wait for the first event, plus `weight` times the
     expected walking distance (`distance`, walking_distances' table) from where that event comes to
     the source, and with `charge_left` from the walk's end to the source for the chance of no event
-    on the walk, found as plan_move's programme (the best walk per end cell at each length) with at
-    most `beam` walks kept, the cheapest so far: the whole walk, to be followed while every reading
-    is 0 (the posterior then evolves as the plan assumed)."""
+    on the walk.
+
+    A dynamic programme over walks, kept best per end cell at each length and at most `beam` of
+    them, the cheapest so far: survival[s] is P(source s and no event yet), a reading at a cell
+    multiplies it by that cell's silent chance. The whole walk is returned: followed while every
+    reading is 0, the posterior evolves as the plan assumed. With `beam` the free cells, its first
+    move is the sweep's (--horizon)."""
     width = env.walls.shape[1]
     ends = np.array([events.index[env.position[0] * width + env.position[1]]])
     survival = posterior.ravel()[None, :]
@@ -215,7 +187,7 @@ def play(
         searcher = plumeseek.ReadingSearcher("space_aware_infotaxis")
         searcher.begin(config, env.walls.astype(np.uint8), env.position, env.measured_wind_angle)
         events = EventChance(env) if (gamma, horizon, walk) != (None, None, None) else None
-        neighbours = Neighbours(env, events) if walk is not None else None
+        neighbours = Neighbours(env, events) if walk is not None or horizon is not None else None
         distance = walking_distances(env, events) if weight else None
         planned: list[int] = []
         first_reading = None
@@ -233,7 +205,7 @@ def play(
                         )
                     move = planned.pop(0)
                 elif horizon is not None:
-                    move = plan_move(env, events, searcher.posterior, horizon)
+                    move = plan_walk(env, events, neighbours, searcher.posterior, horizon, beam=events.free.size)[0]
                 else:
                     move = sweep_move(env, events(searcher.posterior), gamma)
             decisions.append(time.perf_counter() - start)
