@@ -16,15 +16,19 @@ as SAI from the first reading above 0 on:
   C++), move for move;
 - --walk: the whole walk of that many moves of least expected wait for the first event, planned
   by the same programme with --beam walks kept at each length, followed while every reading is 0
-  and planned again when used up; --weight adds that many times the expected walking distance
-  from where the first event comes to the source (the tracking phase still to walk), and
-  --charge-left the same from the walk's end for the chance of no event on it.
+  and planned again when used up, or with --replan K after its first K moves; --weight adds
+  that many times the expected walking distance from where the first event comes to the source
+  (the tracking phase still to walk), and --charge-left the same from the walk's end for the
+  chance of no event on it.
+
+Each hybrid is paired against SAI and against the compiled sweep_infotaxis on the same episodes.
 
 If a hybrid walks less than SAI on the same episodes, a better blind sweep is a teacher past SAI.
 
     python research/probes/probe_blind_phase.py --config warehouse --episodes 500 --horizon 10 20
     python research/probes/probe_blind_phase.py --config hall --episodes 300 --walk 100 --weight 0 1
     python research/probes/probe_blind_phase.py --config warehouse --episodes 300 --walk 100 --weight 1 --charge-left
+    python research/probes/probe_blind_phase.py --config warehouse --episodes 300 --walk 100 --replan 10
     python research/probes/probe_blind_phase.py --config hall --episodes 500 --policy models/size_free/policy.onnx
 """
 
@@ -176,10 +180,11 @@ def play(
     beam: int = 400,
     weight: float = 0.0,
     charge_left: bool = False,
+    replan: int | None = None,
 ) -> dict:
     """None set: SAI alone; otherwise the sweep (gamma), the plan (horizon) or the planned walk
-    (walk: planned once, again when followed to its end; weight and charge_left: plan_walk's) until
-    the first reading above 0, then SAI."""
+    (walk: planned once, again when followed to its end, or after its first `replan` moves; weight
+    and charge_left: plan_walk's) until the first reading above 0, then SAI."""
     env = plumeseek.Env(config)
     steps, success, blind, decisions = [], [], [], []
     for seed in seeds:
@@ -202,7 +207,7 @@ def play(
                     if not planned:
                         planned = plan_walk(
                             env, events, neighbours, searcher.posterior, walk, beam, distance, weight, charge_left
-                        )
+                        )[:replan]
                     move = planned.pop(0)
                 elif horizon is not None:
                     move = plan_walk(env, events, neighbours, searcher.posterior, horizon, beam=events.free.size)[0]
@@ -286,7 +291,10 @@ def main() -> None:
     parser.add_argument("--gamma", type=float, nargs="*", default=[], help="the sweep's discount per cell walked")
     parser.add_argument("--horizon", type=int, nargs="*", default=[], help="the plan's moves")
     parser.add_argument("--walk", type=int, nargs="*", default=[], help="moves of the walk planned whole (plan_walk)")
-    parser.add_argument("--beam", type=int, default=400, help="walks the planned walk's programme keeps at each length")
+    parser.add_argument(
+        "--beam", type=int, nargs="+", default=[400], help="walks the planned walk's programme keeps at each length"
+    )
+    parser.add_argument("--replan", type=int, help="plan the walk again after this many of its moves (default: all of them)")
     parser.add_argument(
         "--weight",
         type=float,
@@ -305,6 +313,8 @@ def main() -> None:
     )
     parser.add_argument("--json", help="also write the results to this file")
     args = parser.parse_args()
+    if args.replan is not None and not 0 < args.replan <= min(args.walk, default=0):
+        parser.error(f"--replan must be from 1 to the shortest --walk, got {args.replan}")
     config = preset_world(args.config).env_config()
     seeds = episode_seeds(args.seed, args.episodes, args.stream)
     baseline = evaluate("space_aware_infotaxis", config, episodes=args.episodes, seed=args.seed, stream=args.stream)
@@ -317,7 +327,19 @@ def main() -> None:
         f"minus the baseline's, paired {check['mean']:+.2f} (s.e. {check['standard_error']:.2f})",
         flush=True,
     )
-    results = {"space_aware_infotaxis": alone}
+    compiled_sweep = evaluate("sweep_infotaxis", config, episodes=args.episodes, seed=args.seed, stream=args.stream)
+    sweep = {
+        "success": compiled_sweep.success_rate,
+        "steps": compiled_sweep.steps_mean,
+        "episode_steps": np.asarray(compiled_sweep.steps).tolist(),
+        "paired": paired_difference(np.asarray(compiled_sweep.steps), np.array(alone["episode_steps"])),
+    }
+    print(
+        f"  sweep_infotaxis: success {100 * sweep['success']:.1f} %  steps {sweep['steps']:.2f}  minus SAI, paired "
+        f"{sweep['paired']['mean']:+.2f} (s.e. {sweep['paired']['standard_error']:.2f})",
+        flush=True,
+    )
+    results = {"space_aware_infotaxis": alone, "sweep_infotaxis": sweep}
     for path, sweep_first in [(path, False) for path in args.policy] + [(path, True) for path in args.policy if args.sweep_first]:
         result = play_file(path, config, args.episodes, args.seed, args.stream, sweep_first)
         for key in ("steps", "blind_steps"):
@@ -336,20 +358,26 @@ def main() -> None:
         + [(f"plan horizon {h}", {"horizon": h}) for h in args.horizon]
         + [
             (
-                f"walk {w}, beam {args.beam}, weight {a:g}" + (", charge left" if args.charge_left and a else ""),
-                {"walk": w, "beam": args.beam, "weight": a, "charge_left": args.charge_left},
+                f"walk {w}, beam {b}, weight {a:g}"
+                + (", charge left" if args.charge_left and a else "")
+                + (f", replanned every {args.replan}" if args.replan else ""),
+                {"walk": w, "beam": b, "weight": a, "charge_left": args.charge_left, "replan": args.replan},
             )
             for w in args.walk
+            for b in args.beam
             for a in args.weight
         ]
     ):
         result = play(config, seeds, **kwargs)
         result["paired"] = paired_difference(np.array(result["episode_steps"]), np.array(alone["episode_steps"]))
+        result["paired_vs_sweep"] = paired_difference(np.array(result["episode_steps"]), np.array(sweep["episode_steps"]))
         results[name] = result
         print(
             f"  {name}: success {100 * result['success']:.1f} %  steps {result['steps']:.2f}  "
             f"blind steps {result['blind_steps']:.2f}  minus SAI, paired {result['paired']['mean']:+.2f} "
-            f"(s.e. {result['paired']['standard_error']:.2f})  decision p50 {result['decision_p50_ms']:.1f} ms, mean {result['decision_mean_ms']:.1f}",
+            f"(s.e. {result['paired']['standard_error']:.2f}), minus the sweep {result['paired_vs_sweep']['mean']:+.2f} "
+            f"(s.e. {result['paired_vs_sweep']['standard_error']:.2f})  decision p50 {result['decision_p50_ms']:.1f} ms, "
+            f"mean {result['decision_mean_ms']:.1f}",
             flush=True,
         )
     if args.json:
