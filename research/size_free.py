@@ -75,7 +75,7 @@ WORLDS = {
     "80 x 80": ["hall@80", "warehouse@80"],
     "ROS map": ["examples/site.toml", "examples/site-fine.toml"],
 }
-BASELINES = ["space_aware_infotaxis", "sweep_infotaxis", "infotaxis", "oracle"]
+BASELINES = ["space_aware_infotaxis", "sweep_infotaxis", "walk_infotaxis", "infotaxis", "oracle"]
 REFERENCE = "space_aware_infotaxis"
 SHIPPED = ROOT / "models" / "size_free" / "policy.onnx"
 SHIPPED_RUN = HERE / "shipped.json"  # the run `ship` exported: its seed and its policy.pt's digest
@@ -280,8 +280,8 @@ def table(runs: Path, episodes: int, episodes_80: int) -> str:
         f"its rule ({shipped_rule_text}). Paired: steps minus space-aware infotaxis's on the same episodes (mean, standard error).",
         "",
         "| grid | world | recipe: success % | steps | paired vs SAI | shipped file: success % / steps / paired | SAI | "
-        "sweep | infotaxis | oracle |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "sweep | walk | infotaxis | oracle |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     shipped_name = shipped_outcomes(seeds)
     # Each run's export with the recipe's rule, made once (None where the run is gone).
@@ -300,6 +300,7 @@ def table(runs: Path, episodes: int, episodes_80: int) -> str:
                 f"| {grid} | {world} | {recipe} | {short(shipped)} / "
                 f"{shipped['paired']['mean']:+.2f} ({shipped['paired']['standard_error']:.2f}) | {short(each[REFERENCE])} | "
                 f"{short(each['sweep_infotaxis'])} (paired {each['sweep_infotaxis']['paired']['mean']:+.2f}) | "
+                f"{short(each['walk_infotaxis'])} (paired {each['walk_infotaxis']['paired']['mean']:+.2f}) | "
                 f"{short(each['infotaxis'])} (paired {each['infotaxis']['paired']['mean']:+.2f}) | {each['oracle']['steps']:.2f} |"
             )
             record["worlds"][world] = {"grid": grid, "episodes": count, "policies": each}

@@ -783,8 +783,9 @@ PYBIND11_MODULE(_core, m) {
       "Plays one episode per seed with a C++ baseline; returns per-episode reward, steps, success, crashed. "
       "randomize: as Env's; hypotheses: as make_policy's.");
 
-  py::class_<ReadingSearcher>(m, "ReadingSearcher",
-                              "Infotaxis, space-aware infotaxis or the sweep driven by a robot's own map, wind and readings.")
+  py::class_<ReadingSearcher>(
+      m, "ReadingSearcher",
+      "Infotaxis, space-aware infotaxis, the sweep or the walk driven by a robot's own map, wind and readings.")
       .def(py::init<const std::string&>(), py::arg("name"))
       .def(
           "begin",

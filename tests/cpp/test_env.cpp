@@ -950,35 +950,96 @@ TEST(ReadingSearcher, ReplayingAnEpisodeGivesTheSimulatorsMovesAndPosterior) {
   }
 }
 
-TEST(ReadingSearcher, TheSweepMovesAsSpaceAwareInfotaxisFromTheFirstReadingOn) {
-  int blind_moves = 0, blind_differs = 0, after = 0;
+TEST(ReadingSearcher, TheSweepAndTheWalkMoveAsSpaceAwareInfotaxisFromTheFirstReadingOn) {
+  for (const std::string name : {"sweep_infotaxis", "walk_infotaxis"}) {
+    int blind_moves = 0, blind_differs = 0, after = 0;
+    for (const std::string preset : {"all_random", "no_walls"}) {
+      const plume::EnvConfig config = plume::EnvConfig::preset(preset);
+      for (std::uint64_t seed = 0; seed < 12; ++seed) {
+        plume::Env env(config);
+        env.reset(seed);
+        plume::ReadingSearcher planned(name), space_aware("space_aware_infotaxis");
+        planned.begin(config, env.walls(), env.position(), env.wind_angle());
+        space_aware.begin(config, env.walls(), env.position(), env.wind_angle());
+        bool met = false;
+        while (!env.done()) {
+          const double reading = env.last_reading();
+          met = met || reading > 0;
+          const int move = planned.next_move(env.position(), reading);
+          const int reference = space_aware.next_move(env.position(), reading);  // both keep the same posterior
+          if (met) {
+            ASSERT_EQ(move, reference) << name << " " << preset << " seed " << seed << " step " << env.steps();
+            ++after;
+          } else {
+            ++blind_moves;
+            blind_differs += move != reference;
+          }
+          env.step(move);
+        }
+      }
+    }
+    EXPECT_GT(after, 50) << name;
+    EXPECT_GT(blind_differs, blind_moves / 10) << name << ": " << blind_moves << " blind moves";  // not SAI before it
+  }
+}
+
+TEST(ReadingSearcher, TheWalkIsTheSweepAmongWallsAndItsOwnInTheOpen) {
+  int open_blind_moves = 0, open_differs = 0;
   for (const std::string preset : {"all_random", "no_walls"}) {
-    const plume::EnvConfig config = plume::EnvConfig::preset(preset);
-    for (std::uint64_t seed = 0; seed < 12; ++seed) {
+    const plume::EnvConfig config = plume::EnvConfig::preset(preset).at_size(20, 20, 0.5);
+    for (std::uint64_t seed = 0; seed < 8; ++seed) {
       plume::Env env(config);
       env.reset(seed);
-      plume::ReadingSearcher sweep("sweep_infotaxis"), space_aware("space_aware_infotaxis");
+      ASSERT_EQ((env.walls() != 0).any(), preset == "all_random");
+      plume::ReadingSearcher walk("walk_infotaxis"), sweep("sweep_infotaxis");
+      walk.begin(config, env.walls(), env.position(), env.wind_angle());
       sweep.begin(config, env.walls(), env.position(), env.wind_angle());
-      space_aware.begin(config, env.walls(), env.position(), env.wind_angle());
       bool met = false;
       while (!env.done()) {
-        const double reading = env.last_reading();
-        met = met || reading > 0;
-        const int move = sweep.next_move(env.position(), reading);
-        const int reference = space_aware.next_move(env.position(), reading);  // both keep the same posterior
-        if (met) {
-          ASSERT_EQ(move, reference) << preset << " seed " << seed << " step " << env.steps();
-          ++after;
-        } else {
-          ++blind_moves;
-          blind_differs += move != reference;
+        met = met || env.last_reading() > 0;
+        const int move = walk.next_move(env.position(), env.last_reading());
+        const int reference = sweep.next_move(env.position(), env.last_reading());
+        if (preset == "all_random") ASSERT_EQ(move, reference) << "seed " << seed << " step " << env.steps();
+        if (preset == "no_walls" && !met) {
+          ++open_blind_moves;
+          open_differs += move != reference;
         }
         env.step(move);
       }
     }
   }
-  EXPECT_GT(after, 50);
-  EXPECT_GT(blind_differs, blind_moves / 10) << blind_moves << " blind moves";  // the sweep is not SAI before it
+  EXPECT_GT(open_differs, open_blind_moves / 20) << open_blind_moves << " blind moves in the open";
+}
+
+TEST(BlindWalk, HeadsForACertainSourceLeadsARobotBackOntoItsWalkAndPlansAgainFartherOff) {
+  // The source is certainly at (3, 10), downwind of nothing the robot passes: the walk of least
+  // wait runs straight along row 3.
+  plume::EnvConfig config = plume::EnvConfig::preset("no_walls");
+  config.height = config.width = 12;
+  const plume::WallMap open = plume::WallMap::Zero(12, 12);
+  plume::SourceBelief belief;
+  belief.reset(config, open, {3, 2}, 0.0);
+  std::vector<double> p(144, 0.0);
+  p[3 * 12 + 10] = 1.0;
+  belief.set_probabilities(p);
+  plume::BlindWalk walk;
+  walk.reset();
+  EXPECT_EQ(walk.next_move(belief, {3, 2}), 3);  // right, onto (3, 3)
+  // A step up instead, to (2, 2): two moves from (3, 3), led back by the first move that gets
+  // within one of it (down, to (3, 2)).
+  EXPECT_EQ(walk.next_move(belief, {2, 2}), 1);
+  EXPECT_EQ(walk.next_move(belief, {3, 2}), 3);  // and on along the walk
+  EXPECT_EQ(walk.next_move(belief, {3, 3}), 3);
+  // Five cells off, below the source: planned again from there, straight up at it.
+  EXPECT_EQ(walk.next_move(belief, {8, 10}), 0);
+  // A wall at column 3 over rows 0-4 beside the robot: down to the gap at row 5, as the sweep.
+  plume::WallMap walls = plume::WallMap::Zero(12, 12);
+  for (int row = 0; row <= 4; ++row) walls(row, 3) = 1;
+  plume::SourceBelief walled;
+  walled.reset(config, walls, {2, 2}, 0.0);
+  walled.set_probabilities(p);
+  walk.reset();
+  EXPECT_EQ(walk.next_move(walled, {2, 2}), 1);
 }
 
 TEST(BlindSweep, WalksAroundAWallToTheLikelySourceAndNotIntoIt) {
@@ -1015,7 +1076,7 @@ TEST(ReadingSearcher, RefusesBadInputNamingTheValue) {
     plume::ReadingSearcher unknown("sweep");
     ADD_FAILURE() << "accepted 'sweep'";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("sweep_infotaxis, got 'sweep'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("walk_infotaxis, got 'sweep'"), std::string::npos) << e.what();
   }
   plume::ReadingSearcher searcher("space_aware_infotaxis");
   EXPECT_THROW(searcher.next_move({0, 0}, 0.0), std::logic_error);  // before begin()

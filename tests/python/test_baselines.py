@@ -553,12 +553,14 @@ def test_score_move_is_the_same_with_one_hypothesis_and_two_copies_of_it(preset)
     assert scored > 150
 
 
-def blind_sweep_reference(belief, walls, position, success_distance, horizon=10):
-    """BlindSweep's move written again with numpy: of the walks of `horizon` moves, kept best per
-    end cell at each length, the first move of the one of least S_1 + ... + S_horizon, S_j the
-    chance of no reading above 0 and no source found on its first j cells."""
+def planned_walk_reference(belief, walls, position, success_distance, length, beam=None, weight=0.0):
+    """BlindSweep's and BlindWalk's programme written again with numpy: the moves of the walk of
+    `length` moves of least S_1 + ... + S_length (S_j the chance of no reading above 0 and no source
+    found on its first j cells) plus `weight` times the expected walking distance from where the
+    first event comes to the source, of the walks kept best per end cell at each length and, with
+    `beam`, only that many of the cheapest."""
     rows, cols = (index.ravel() for index in np.indices(walls.shape))
-    silent = {}
+    silent, tracking = {}, {}
 
     def silent_at(cell):
         if cell not in silent:
@@ -566,20 +568,27 @@ def blind_sweep_reference(belief, walls, position, success_distance, horizon=10)
             silent[cell] = np.exp(-np.asarray(belief.lambda_at(*cell)).ravel()) * far
         return silent[cell]
 
-    walks = [(position, -1, 0.0, belief.probabilities.ravel())]
-    for _ in range(horizon):
+    def tracking_at(cell):
+        if cell not in tracking:
+            distance = np.maximum(np.asarray(bfs_distances(walls, cell)).ravel(), 0)
+            tracking[cell] = (1.0 - silent_at(cell)) * distance
+        return tracking[cell]
+
+    walks = [((position,), (), 0.0, belief.probabilities.ravel())]
+    for _ in range(length):
         children = []
-        for end, first, wait, survival in walks:
+        for cells, moves, cost, survival in walks:
             for action in range(4):
-                cell = moved(end, action)
+                cell = moved(cells[-1], action)
                 if is_free(walls, cell):
                     grown = survival * silent_at(cell)
-                    children.append((cell, action if first < 0 else first, wait + grown.sum(), grown))
+                    tracked = weight * (survival @ tracking_at(cell)) if weight else 0.0
+                    children.append((cells + (cell,), moves + (action,), cost + grown.sum() + tracked, grown))
         kept = {}
         for child in sorted(children, key=lambda walk: walk[2]):
-            kept.setdefault(child[0], child)
-        walks = list(kept.values())
-    return walks[0][1]
+            kept.setdefault(child[0][-1], child)
+        walks = list(kept.values())[:beam]
+    return list(walks[0][1])
 
 
 @pytest.mark.parametrize("preset", ["all_random", "room"])
@@ -596,12 +605,33 @@ def test_the_sweep_plans_its_blind_moves_as_a_numpy_rewrite_does(preset):
             met = met or env.last_reading > 0
             action = policy.act(env)
             if not met:
-                assert action == blind_sweep_reference(belief, env.walls, env.position, env.config.success_distance)
+                assert action == planned_walk_reference(belief, env.walls, env.position, env.config.success_distance, 10)[0]
                 scores = {a: belief.score_move(*moved(env.position, a))["expected_space_aware"] for a in legal_actions(env)}
                 differs_from_space_aware += action != min(scores, key=scores.get)
                 compared += 1
             env.step(action)
     assert compared >= 25 and differs_from_space_aware >= 4, (compared, differs_from_space_aware)
+
+
+def test_the_walk_follows_its_plan_as_a_numpy_rewrite_plans_it():
+    """On an open 24 x 24 map (576 cells, so the beam of 400 binds), every blind move of a search
+    is the next move of the walk planned at its start, until the walk is used up."""
+    config = EnvConfig.preset("no_walls").at_size(24, 24, 0.5)
+    env, policy = Env(config), make_policy("walk_infotaxis")
+    compared = 0
+    for seed in episode_seeds(5, 8):
+        start_episode(env, policy, seed)
+        belief = SourceBelief()
+        belief.reset(env)
+        belief.observe(*env.position, env.last_reading)
+        planned = planned_walk_reference(belief, env.walls, env.position, config.success_distance, 100, beam=400, weight=0.5)
+        for expected in planned:
+            if env.done or env.last_reading > 0:
+                break
+            assert policy.act(env) == expected, (seed, env.steps)
+            compared += 1
+            env.step(expected)
+    assert compared >= 40, compared
 
 
 def test_the_sweep_over_two_copies_of_one_hypothesis_plays_as_over_one():

@@ -199,7 +199,7 @@ def test_evaluate_and_compare_take_the_marginalising_searchers_by_name(capsys):
     assert (printed["policy"], printed["steps_mean"]) == ("infotaxis+marginal", exact.steps_mean)
     assert main(["evaluate", "--config", "no_walls", "--episodes", "5", "--policy", "greedy", "--prior-points", "3"]) == 2
     assert (
-        "only a +marginal searcher (infotaxis+marginal, space_aware_infotaxis+marginal, sweep_infotaxis+marginal) takes a prior, "
+        "only a +marginal searcher (infotaxis+marginal, space_aware_infotaxis+marginal, sweep_infotaxis+marginal, walk_infotaxis+marginal) takes a prior, "
         "not 'greedy'" in capsys.readouterr().err
     )
     assert main([*command, "--prior", "sensor_dropout=0:1"]) == 2

@@ -87,8 +87,8 @@ class InfotaxisPolicy final : public Policy {
 }  // namespace
 
 const std::vector<std::string>& policy_names() {
-  static const std::vector<std::string> names = {"random",         "greedy", "oracle", "infotaxis", "space_aware_infotaxis",
-                                                 "sweep_infotaxis"};
+  static const std::vector<std::string> names = {
+      "random", "greedy", "oracle", "infotaxis", "space_aware_infotaxis", "sweep_infotaxis", "walk_infotaxis"};
   return names;
 }
 
@@ -96,10 +96,11 @@ std::unique_ptr<Policy> make_policy(const std::string& name, const PolicyOptions
   if (name == "random") return std::make_unique<RandomPolicy>();
   if (name == "greedy") return std::make_unique<GreedyPolicy>(options.greedy_random_ties);
   if (name == "oracle") return std::make_unique<OraclePolicy>();
-  if (name == "infotaxis" || name == "space_aware_infotaxis" || name == "sweep_infotaxis")
+  if (name == "infotaxis" || name == "space_aware_infotaxis" || name == "sweep_infotaxis" || name == "walk_infotaxis")
     return std::make_unique<InfotaxisPolicy>(name, options.model, options.hypotheses);
   throw std::invalid_argument("unknown policy '" + name +
-                              "': expected one of random, greedy, oracle, infotaxis, space_aware_infotaxis, sweep_infotaxis");
+                              "': expected one of random, greedy, oracle, infotaxis, space_aware_infotaxis, sweep_infotaxis, "
+                              "walk_infotaxis");
 }
 
 std::uint64_t policy_seed(std::uint64_t episode_seed) { return splitmix64(episode_seed ^ kPolicyStream); }
@@ -203,7 +204,7 @@ MoveScores score_move(SourceBelief& belief, Cell cell) {
   return out;
 }
 
-void BlindSweep::reset() {
+void CellColumns::clear() {
   slot_of_cell_.clear();
   cell_of_slot_.clear();
   columns_.clear();
@@ -211,20 +212,21 @@ void BlindSweep::reset() {
   uses_ = 0;
 }
 
-const Eigen::VectorXd& BlindSweep::silent_column(SourceBelief& belief, Cell cell) {
-  const std::size_t cells = belief.probabilities().size();
-  const int width = belief.width();
+const Eigen::VectorXd* CellColumns::find(std::size_t cells, int cell) {
   if (slot_of_cell_.size() != cells) {
-    reset();
+    clear();
     slot_of_cell_.assign(cells, -1);
+    columns_.reserve(static_cast<std::size_t>(capacity_));  // a column returned stays where it is
   }
-  const int c = cell.row * width + cell.col;
-  if (const int slot = slot_of_cell_[static_cast<std::size_t>(c)]; slot >= 0) {
-    slot_used_[static_cast<std::size_t>(slot)] = ++uses_;
-    return columns_[static_cast<std::size_t>(slot)];
-  }
+  const int slot = slot_of_cell_[static_cast<std::size_t>(cell)];
+  if (slot < 0) return nullptr;
+  slot_used_[static_cast<std::size_t>(slot)] = ++uses_;
+  return &columns_[static_cast<std::size_t>(slot)];
+}
+
+Eigen::VectorXd& CellColumns::add(int cell) {
   std::size_t slot = columns_.size();
-  if (columns_.size() < static_cast<std::size_t>(kCachedColumns)) {
+  if (columns_.size() < static_cast<std::size_t>(capacity_)) {
     columns_.emplace_back();
     cell_of_slot_.push_back(-1);
     slot_used_.push_back(0);
@@ -232,12 +234,23 @@ const Eigen::VectorXd& BlindSweep::silent_column(SourceBelief& belief, Cell cell
     slot = static_cast<std::size_t>(std::min_element(slot_used_.begin(), slot_used_.end()) - slot_used_.begin());
     slot_of_cell_[static_cast<std::size_t>(cell_of_slot_[slot])] = -1;
   }
-  cell_of_slot_[slot] = c;
-  slot_of_cell_[static_cast<std::size_t>(c)] = static_cast<int>(slot);
+  cell_of_slot_[slot] = cell;
+  slot_of_cell_[static_cast<std::size_t>(cell)] = static_cast<int>(slot);
   slot_used_[slot] = ++uses_;
-  // A pair ruled out when the column is computed has lambda 0 here, and P(pair) 0 ever after.
+  return columns_[slot];
+}
+
+namespace {
+
+// P(reading 0 at `cell`, and the source not found there | pair), per (hypothesis, source) pair. A
+// pair ruled out when the column is computed has lambda 0 here, and P(pair) 0 ever after.
+const Eigen::VectorXd& silent_column(CellColumns& kept, SourceBelief& belief, Cell cell) {
+  const std::size_t cells = belief.probabilities().size();
+  const int width = belief.width();
+  const int c = cell.row * width + cell.col;
+  if (const Eigen::VectorXd* column = kept.find(cells, c)) return *column;
   const std::vector<double>& lambda = belief.lambda_at(cell);
-  Eigen::VectorXd& column = columns_[slot];
+  Eigen::VectorXd& column = kept.add(c);
   column.resize(static_cast<Eigen::Index>(lambda.size()));
   for (std::size_t k = 0; k < lambda.size(); ++k) {
     const int i = static_cast<int>(k % cells);
@@ -246,6 +259,37 @@ const Eigen::VectorXd& BlindSweep::silent_column(SourceBelief& belief, Cell cell
   }
   return column;
 }
+
+// P(an event at `cell` | pair): 1 - its silent column, times the walking distance from `cell` to
+// the pair's source (0 where none).
+const Eigen::VectorXd& tracking_column(CellColumns& kept, CellColumns& silent, SourceBelief& belief, Cell cell) {
+  const std::size_t cells = belief.probabilities().size();
+  const int c = cell.row * belief.width() + cell.col;
+  if (const Eigen::VectorXd* column = kept.find(cells, c)) return *column;
+  const Eigen::VectorXd& quiet = silent_column(silent, belief, cell);
+  const std::vector<int> distance = bfs_distances(belief.walls(), cell);
+  Eigen::VectorXd& column = kept.add(c);
+  column.resize(quiet.size());
+  for (Eigen::Index k = 0; k < quiet.size(); ++k)
+    column[k] = (1.0 - quiet[k]) * std::max(0, distance[static_cast<std::size_t>(k) % cells]);
+  return column;
+}
+
+int move_between(Cell from, Cell to) {
+  for (int a = 0; a < kNumActions; ++a)
+    if (moved(from, a) == to) return a;
+  throw std::logic_error("no move leads from (" + std::to_string(from.row) + ", " + std::to_string(from.col) + ") to (" +
+                         std::to_string(to.row) + ", " + std::to_string(to.col) + ")");
+}
+
+[[noreturn]] void walled_in(Cell position) {
+  throw std::logic_error("the robot is walled in at (" + std::to_string(position.row) + ", " + std::to_string(position.col) +
+                         ")");
+}
+
+}  // namespace
+
+void BlindSweep::reset() { silent_.clear(); }
 
 int BlindSweep::first_move(SourceBelief& belief, Cell position) {
   const std::vector<double>& joint = belief.joint();
@@ -269,14 +313,12 @@ int BlindSweep::first_move(SourceBelief& belief, Cell position) {
       for (int a = 0; a < kNumActions; ++a) {
         const Cell next = moved(walks[w].end, a);
         if (!is_free(belief.walls(), next)) continue;
-        const double no_event = survival.col(static_cast<Eigen::Index>(w)).dot(silent_column(belief, next));
+        const double no_event = survival.col(static_cast<Eigen::Index>(w)).dot(silent_column(silent_, belief, next));
         children.push_back({next, walks[w].first_move < 0 ? a : walks[w].first_move, walks[w].expected_wait + no_event,
                             static_cast<Eigen::Index>(w)});
       }
     }
-    if (children.empty())
-      throw std::logic_error("the robot is walled in at (" + std::to_string(position.row) + ", " + std::to_string(position.col) +
-                             ")");
+    if (children.empty()) walled_in(position);
     order.resize(children.size());
     for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
     std::stable_sort(order.begin(), order.end(),
@@ -290,7 +332,8 @@ int BlindSweep::first_move(SourceBelief& belief, Cell position) {
     grown.resize(pairs, static_cast<Eigen::Index>(kept.size()));
     for (std::size_t i = 0; i < kept.size(); ++i) {
       ends[static_cast<std::size_t>(kept[i].end.row * width + kept[i].end.col)] = 0;
-      grown.col(static_cast<Eigen::Index>(i)) = survival.col(kept[i].parent).cwiseProduct(silent_column(belief, kept[i].end));
+      grown.col(static_cast<Eigen::Index>(i)) =
+          survival.col(kept[i].parent).cwiseProduct(silent_column(silent_, belief, kept[i].end));
     }
     walks.swap(kept);
     survival.swap(grown);
@@ -298,10 +341,95 @@ int BlindSweep::first_move(SourceBelief& belief, Cell position) {
   return walks.front().first_move;  // kept in order of expected wait
 }
 
+void BlindWalk::reset() {
+  silent_.clear();
+  tracking_.clear();
+  route_.clear();
+  reached_ = 0;
+}
+
+int BlindWalk::next_move(SourceBelief& belief, Cell position) {
+  for (std::size_t m = reached_ + 1; m < route_.size() && m <= reached_ + 2; ++m)
+    if (route_[m] == position) {
+      reached_ = m;
+      break;
+    }
+  if (reached_ + 1 < route_.size()) {
+    const Cell next = route_[reached_ + 1];
+    if (manhattan(position, next) == 1) return move_between(position, next);
+    if (manhattan(position, next) == 2)  // a step off: back onto the walk
+      for (int a = 0; a < kNumActions; ++a)
+        if (is_free(belief.walls(), moved(position, a)) && manhattan(moved(position, a), next) == 1) return a;
+  }
+  plan(belief, position);
+  return move_between(route_[0], route_[1]);
+}
+
+void BlindWalk::plan(SourceBelief& belief, Cell position) {
+  const std::vector<double>& joint = belief.joint();
+  const std::size_t cells = belief.probabilities().size();
+  const int width = belief.width();
+  const auto pairs = static_cast<Eigen::Index>(joint.size());
+  struct Walk {
+    Cell end;
+    double cost;  // S_1 + ... + S_length + kTrackingWeight x the expected distance tracked
+    Eigen::Index parent;
+  };
+  std::vector<Walk> walks{{position, 0.0, -1}}, children, kept;
+  // One column per walk: P(pair and no event on the walk).
+  Eigen::MatrixXd survival = Eigen::Map<const Eigen::VectorXd>(joint.data(), pairs), grown;
+  std::vector<std::vector<Walk>> history;  // the walks kept at each length
+  std::vector<std::size_t> order;
+  std::vector<char> ends(cells, 0);
+  for (int length = 0; length < kLength; ++length) {
+    children.clear();
+    for (std::size_t w = 0; w < walks.size(); ++w) {
+      const auto walk_survival = survival.col(static_cast<Eigen::Index>(w));
+      for (int a = 0; a < kNumActions; ++a) {
+        const Cell next = moved(walks[w].end, a);
+        if (!is_free(belief.walls(), next)) continue;
+        const double no_event = walk_survival.dot(silent_column(silent_, belief, next));
+        const double tracked = walk_survival.dot(tracking_column(tracking_, silent_, belief, next));
+        children.push_back({next, walks[w].cost + no_event + kTrackingWeight * tracked, static_cast<Eigen::Index>(w)});
+      }
+    }
+    if (children.empty()) walled_in(position);
+    order.resize(children.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(),
+                     [&](std::size_t x, std::size_t y) { return children[x].cost < children[y].cost; });
+    kept.clear();
+    for (const std::size_t i : order) {
+      char& seen = ends[static_cast<std::size_t>(children[i].end.row * width + children[i].end.col)];
+      if (!seen && kept.size() < static_cast<std::size_t>(kBeam)) kept.push_back(children[i]);
+      seen = 1;
+    }
+    for (const Walk& child : children) ends[static_cast<std::size_t>(child.end.row * width + child.end.col)] = 0;
+    grown.resize(pairs, static_cast<Eigen::Index>(kept.size()));
+    for (std::size_t i = 0; i < kept.size(); ++i)
+      grown.col(static_cast<Eigen::Index>(i)) =
+          survival.col(kept[i].parent).cwiseProduct(silent_column(silent_, belief, kept[i].end));
+    history.push_back(kept);
+    walks.swap(kept);
+    survival.swap(grown);
+  }
+  // The cheapest walk (kept in order of cost), traced back to the robot.
+  route_.assign(static_cast<std::size_t>(kLength) + 1, position);
+  Eigen::Index k = 0;
+  for (std::size_t length = history.size(); length-- > 0;) {
+    route_[length + 1] = history[length][static_cast<std::size_t>(k)].end;
+    k = history[length][static_cast<std::size_t>(k)].parent;
+  }
+  reached_ = 0;
+}
+
 ReadingSearcher::ReadingSearcher(const std::string& name)
-    : space_aware_(name == "space_aware_infotaxis" || name == "sweep_infotaxis"), sweep_(name == "sweep_infotaxis") {
-  if (name != "infotaxis" && name != "space_aware_infotaxis" && name != "sweep_infotaxis")
-    throw std::invalid_argument("searcher must be infotaxis, space_aware_infotaxis or sweep_infotaxis, got '" + name + "'");
+    : space_aware_(name != "infotaxis"),
+      among_walls_(name == "sweep_infotaxis" || name == "walk_infotaxis" ? BlindPhase::kSweep : BlindPhase::kScored),
+      in_the_open_(name == "walk_infotaxis" ? BlindPhase::kWalk : among_walls_) {
+  if (name != "infotaxis" && name != "space_aware_infotaxis" && name != "sweep_infotaxis" && name != "walk_infotaxis")
+    throw std::invalid_argument("searcher must be infotaxis, space_aware_infotaxis, sweep_infotaxis or walk_infotaxis, got '" +
+                                name + "'");
 }
 
 void ReadingSearcher::begin(const EnvConfig& config, const WallMap& walls, Cell start, double wind_angle,
@@ -319,6 +447,8 @@ void ReadingSearcher::begin(const EnvConfig& config, const WallMap& walls, Cell 
   walls_ = walls;
   belief_.reset(config, walls_, start, wind_angle, hypotheses);
   blind_sweep_.reset();
+  blind_walk_.reset();
+  blind_phase_ = (walls_ != 0).any() ? among_walls_ : in_the_open_;
   plume_met_ = false;
 }
 
@@ -337,7 +467,8 @@ int ReadingSearcher::next_move(Cell position, double reading) {
   if (n == 0)
     throw std::logic_error("the robot is walled in at (" + std::to_string(position.row) + ", " + std::to_string(position.col) +
                            ")");
-  if (sweep_ && !plume_met_) return blind_sweep_.first_move(belief_, position);
+  if (!plume_met_ && blind_phase_ == BlindPhase::kSweep) return blind_sweep_.first_move(belief_, position);
+  if (!plume_met_ && blind_phase_ == BlindPhase::kWalk) return blind_walk_.next_move(belief_, position);
   // Ties (for instance every move scoring 0 once the posterior is certain) go to the move more
   // likely to end the search, then to the first in action order.
   int best = moves[0];

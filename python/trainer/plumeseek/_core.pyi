@@ -325,7 +325,7 @@ class Policy:
 
 class ReadingSearcher:
     """
-    Infotaxis, space-aware infotaxis or the sweep driven by a robot's own map, wind and readings.
+    Infotaxis, space-aware infotaxis, the sweep or the walk driven by a robot's own map, wind and readings.
     """
     def __init__(self, name: str) -> None: ...
     def begin(

@@ -24,7 +24,7 @@ from plumeseek.worlds import World, preset_world
 
 BASELINES = tuple(policy_names())
 # The baselines that keep a belief, which `hypotheses` can make marginalise.
-BELIEF_SEARCHERS = ("infotaxis", "space_aware_infotaxis", "sweep_infotaxis")
+BELIEF_SEARCHERS = ("infotaxis", "space_aware_infotaxis", "sweep_infotaxis", "walk_infotaxis")
 # A belief searcher named with MARGINAL marginalises over DEFAULT_PRIOR unless given `hypotheses`.
 MARGINAL = "+marginal"
 MARGINALISING = tuple(name + MARGINAL for name in BELIEF_SEARCHERS)

@@ -27,7 +27,7 @@ from torch.nn import functional as F
 import plumeseek
 from plumeseek import torch_files
 from plumeseek._core import NUM_ACTIONS, Env, EnvConfig
-from plumeseek.evaluation import evaluate
+from plumeseek.evaluation import BELIEF_SEARCHERS, evaluate
 from plumeseek.expected_target import ExpectedTargetInputs, expected_targets, unrolled
 from plumeseek.model import DRQN, VIEWS, NetworkConfig
 from plumeseek.policy_files import TorchPolicy, save_policy
@@ -46,7 +46,7 @@ LOSSES = ("mse", "huber")
 SEQUENCE_STATES = ("zeros", "stored")
 TD_TARGETS = ("sampled", "expected")
 # Searchers that act on what the robot observes (the oracle is told the source: no teacher).
-TEACHERS = ("none", "infotaxis", "space_aware_infotaxis", "sweep_infotaxis")
+TEACHERS = ("none", *BELIEF_SEARCHERS)
 # EnvConfig fields that are training settings too (a world file may set them; they must agree).
 WORLD_SETTINGS = ("height", "width", "trajectory", "observation")
 
@@ -140,7 +140,7 @@ class TrainConfig:
     # its move and plays the warm-up episodes.
     teacher: str = setting(
         "space_aware_infotaxis",
-        "searcher whose moves the margin loss teaches: none (the paper's learner, from rewards alone), infotaxis, space_aware_infotaxis or sweep_infotaxis",
+        "searcher whose moves the margin loss teaches: none (the paper's learner, from rewards alone), infotaxis, space_aware_infotaxis, sweep_infotaxis or walk_infotaxis",
     )
     teacher_weight: float = setting(10.0, "weight of the margin loss beside the TD loss (research/learner-log.md)")
     # Annealing hands the policy over to the TD targets once the teacher is matched, so they can improve on it.

@@ -37,7 +37,8 @@ class PLUME_API Policy {
   virtual int act(Env& env) = 0;
 };
 
-// "random", "greedy", "oracle", "infotaxis", "space_aware_infotaxis" or "sweep_infotaxis".
+// "random", "greedy", "oracle", "infotaxis", "space_aware_infotaxis", "sweep_infotaxis" or
+// "walk_infotaxis".
 PLUME_API std::unique_ptr<Policy> make_policy(const std::string& name, const PolicyOptions& options = {});
 PLUME_API const std::vector<std::string>& policy_names();
 
@@ -56,6 +57,27 @@ struct MoveScores {
 };
 PLUME_API MoveScores score_move(SourceBelief& belief, Cell cell);
 
+// Columns over a belief's (hypothesis, source) pairs, one per cell, computed on first use and kept
+// for the `capacity` cells used last. They depend on the map and the wind: clear() at every new
+// search.
+class PLUME_API CellColumns {
+ public:
+  explicit CellColumns(int capacity) : capacity_(capacity) {}
+  void clear();
+  // The column of cell index `cell` (row * width + col) of a grid of `cells` cells, marked used,
+  // or nullptr if it is not kept.
+  const Eigen::VectorXd* find(std::size_t cells, int cell);
+  // The slot for the column of `cell` (after find() returned nullptr), for the caller to fill.
+  Eigen::VectorXd& add(int cell);
+
+ private:
+  int capacity_;
+  std::vector<int> slot_of_cell_, cell_of_slot_;
+  std::vector<Eigen::VectorXd> columns_;
+  std::vector<std::uint64_t> slot_used_;
+  std::uint64_t uses_ = 0;
+};
+
 // The blind phase of a search, before its first reading above 0, planned: the first move of the
 // walk of kHorizon moves that least expects to wait for the first event (a reading above 0, or the
 // source found). Under the belief, the chance that no event has come after the cells c_1..c_j is
@@ -70,32 +92,55 @@ class PLUME_API BlindSweep {
   // Chosen on validation episodes of the warehouse (docs/baselines.md): 10 moves walked less
   // than 4 and than 20.
   static constexpr int kHorizon = 10;
-  // P(reading 0 and source not found) columns kept, least recently used out first: the cells a
-  // plan reaches from one step to the next, with room.
-  static constexpr int kCachedColumns = 4 * kHorizon * kHorizon;
 
-  // Forgets the cached columns: call at every new search (they depend on the map and the wind).
+  // Forgets the cached columns: call at every new search.
   void reset();
   // The first move of the best walk from `position` under `belief` (moves: 0 up, 1 down, 2 left,
   // 3 right); `position` must have a free neighbour.
   int first_move(SourceBelief& belief, Cell position);
 
  private:
-  const Eigen::VectorXd& silent_column(SourceBelief& belief, Cell cell);
-
-  std::vector<int> slot_of_cell_, cell_of_slot_;
-  std::vector<Eigen::VectorXd> columns_;
-  std::vector<std::uint64_t> slot_used_;
-  std::uint64_t uses_ = 0;
+  // The cells a plan reaches from one step to the next, with room.
+  CellColumns silent_{4 * kHorizon * kHorizon};
 };
 
-// Infotaxis, space-aware infotaxis or the sweep driven by a robot's own map, wind and readings:
-// no simulator state and no random numbers. The simulator's infotaxis policies are this, fed from
-// an Env. "sweep_infotaxis" moves by BlindSweep until the first reading above 0, then as
-// space-aware infotaxis.
+// The blind phase planned whole, for open maps: the walk of kLength moves of least
+// S_1 + ... + S_kLength (BlindSweep's S_j) plus kTrackingWeight times the expected walking
+// distance from where its first event comes to the source (the tracking still to walk), by
+// BlindSweep's programme with the kBeam cheapest walks kept at each length. Its legs run the
+// width of the map, farther than kHorizon moves can see. The walk is followed while every
+// reading is 0 (the posterior then evolves as the plan assumed) and planned again when used up.
+// A robot a step off it (a learner the searcher teaches) is led back onto its next cell; farther
+// off, the walk is planned again from where the robot is.
+class PLUME_API BlindWalk {
+ public:
+  // Chosen on validation episodes of the hall (docs/baselines.md).
+  static constexpr int kLength = 100;
+  static constexpr int kBeam = 400;
+  static constexpr double kTrackingWeight = 0.5;
+
+  // Forgets the plan and the cached columns: call at every new search.
+  void reset();
+  // The next move from `position` (0 up, 1 down, 2 left, 3 right); `position` must have a free
+  // neighbour.
+  int next_move(SourceBelief& belief, Cell position);
+
+ private:
+  void plan(SourceBelief& belief, Cell position);
+
+  CellColumns silent_{4 * kBeam}, tracking_{4 * kBeam};
+  std::vector<Cell> route_;  // the robot's cell when planned, then the walk's cells
+  std::size_t reached_ = 0;  // the last cell of route_ the robot has stood on
+};
+
+// Infotaxis, space-aware infotaxis, the sweep or the walk driven by a robot's own map, wind and
+// readings: no simulator state and no random numbers. The simulator's infotaxis policies are this,
+// fed from an Env. "sweep_infotaxis" moves by BlindSweep until the first reading above 0, then as
+// space-aware infotaxis; "walk_infotaxis" the same, but by BlindWalk on a map without walls (where
+// it walks less than the sweep; among walls the sweep walks less, docs/baselines.md).
 class PLUME_API ReadingSearcher {
  public:
-  // name: "infotaxis", "space_aware_infotaxis" or "sweep_infotaxis".
+  // name: "infotaxis", "space_aware_infotaxis", "sweep_infotaxis" or "walk_infotaxis".
   explicit ReadingSearcher(const std::string& name);
   ReadingSearcher(const ReadingSearcher&) = delete;  // the belief points into walls_
   ReadingSearcher& operator=(const ReadingSearcher&) = delete;
@@ -118,11 +163,15 @@ class PLUME_API ReadingSearcher {
   int width() const { return static_cast<int>(walls_.cols()); }
 
  private:
-  bool space_aware_, sweep_;
-  bool plume_met_ = false;  // a reading above 0 has come: the sweep hands over
+  enum class BlindPhase { kScored, kSweep, kWalk };  // how it moves until a reading above 0
+  bool space_aware_;
+  BlindPhase among_walls_, in_the_open_;          // by the name
+  BlindPhase blind_phase_ = BlindPhase::kScored;  // on this search's map
+  bool plume_met_ = false;                        // a reading above 0 has come: the plan hands over
   WallMap walls_;
   SourceBelief belief_;
   BlindSweep blind_sweep_;
+  BlindWalk blind_walk_;
 };
 
 // The paper's greedy, driven by readings a robot takes at its free neighbours: readings[a] is the
