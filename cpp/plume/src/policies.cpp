@@ -287,58 +287,78 @@ int move_between(Cell from, Cell to) {
                          ")");
 }
 
-}  // namespace
-
-void BlindSweep::reset() { silent_.clear(); }
-
-int BlindSweep::first_move(SourceBelief& belief, Cell position) {
+// The programme of BlindSweep and BlindWalk: walks from `position` grown a move at a time, keeping
+// at each length the cheapest walk ending in each cell (of equal costs, the first found, moves in
+// the order up, down, left, right) and at most `beam` of them. A walk's cost is S_1 + ... +
+// S_length, plus `tracking_weight` times the expected walking distance from the cell of its first
+// event to the source (`tracking`'s columns; none needed at weight 0). Returns the cheapest walk
+// of `length` moves, its cells from `position` on.
+std::vector<Cell> cheapest_walk(SourceBelief& belief, Cell position, int length, std::size_t beam, double tracking_weight,
+                                CellColumns& silent, CellColumns* tracking) {
   const std::vector<double>& joint = belief.joint();
   const std::size_t cells = belief.probabilities().size();
   const int width = belief.width();
   const auto pairs = static_cast<Eigen::Index>(joint.size());
   struct Walk {
     Cell end;
-    int first_move;
-    double expected_wait;  // S_1 + ... + S_length
-    Eigen::Index parent;
+    double cost;
+    Eigen::Index parent;  // in the walks kept one move shorter
   };
-  std::vector<Walk> walks{{position, -1, 0.0, 0}}, children, kept;
+  std::vector<Walk> walks{{position, 0.0, -1}}, children, kept;
   // One column per walk: P(pair and no event on the walk), 0 for a pair ruled out.
   Eigen::MatrixXd survival = Eigen::Map<const Eigen::VectorXd>(joint.data(), pairs), grown;
+  std::vector<std::vector<Walk>> history;  // the walks kept at each length
   std::vector<std::size_t> order;
   std::vector<char> ends(cells, 0);
-  for (int length = 0; length < kHorizon; ++length) {
+  for (int moves = 0; moves < length; ++moves) {
     children.clear();
     for (std::size_t w = 0; w < walks.size(); ++w) {
+      const auto walk_survival = survival.col(static_cast<Eigen::Index>(w));
       for (int a = 0; a < kNumActions; ++a) {
         const Cell next = moved(walks[w].end, a);
         if (!is_free(belief.walls(), next)) continue;
-        const double no_event = survival.col(static_cast<Eigen::Index>(w)).dot(silent_column(silent_, belief, next));
-        children.push_back({next, walks[w].first_move < 0 ? a : walks[w].first_move, walks[w].expected_wait + no_event,
-                            static_cast<Eigen::Index>(w)});
+        double cost = walks[w].cost + walk_survival.dot(silent_column(silent, belief, next));
+        if (tracking_weight != 0.0) cost += tracking_weight * walk_survival.dot(tracking_column(*tracking, silent, belief, next));
+        children.push_back({next, cost, static_cast<Eigen::Index>(w)});
       }
     }
     if (children.empty()) walled_in(position);
     order.resize(children.size());
     for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
     std::stable_sort(order.begin(), order.end(),
-                     [&](std::size_t x, std::size_t y) { return children[x].expected_wait < children[y].expected_wait; });
+                     [&](std::size_t x, std::size_t y) { return children[x].cost < children[y].cost; });
     kept.clear();
     for (const std::size_t i : order) {
       char& seen = ends[static_cast<std::size_t>(children[i].end.row * width + children[i].end.col)];
-      if (!seen) kept.push_back(children[i]);
+      if (!seen && kept.size() < beam) kept.push_back(children[i]);
       seen = 1;
     }
+    for (const Walk& child : children) ends[static_cast<std::size_t>(child.end.row * width + child.end.col)] = 0;
     grown.resize(pairs, static_cast<Eigen::Index>(kept.size()));
-    for (std::size_t i = 0; i < kept.size(); ++i) {
-      ends[static_cast<std::size_t>(kept[i].end.row * width + kept[i].end.col)] = 0;
+    for (std::size_t i = 0; i < kept.size(); ++i)
       grown.col(static_cast<Eigen::Index>(i)) =
-          survival.col(kept[i].parent).cwiseProduct(silent_column(silent_, belief, kept[i].end));
-    }
+          survival.col(kept[i].parent).cwiseProduct(silent_column(silent, belief, kept[i].end));
+    history.push_back(kept);
     walks.swap(kept);
     survival.swap(grown);
   }
-  return walks.front().first_move;  // kept in order of expected wait
+  std::vector<Cell> walk(static_cast<std::size_t>(length) + 1, position);
+  Eigen::Index k = 0;  // the cheapest: kept in order of cost
+  for (std::size_t moves = history.size(); moves-- > 0;) {
+    walk[moves + 1] = history[moves][static_cast<std::size_t>(k)].end;
+    k = history[moves][static_cast<std::size_t>(k)].parent;
+  }
+  return walk;
+}
+
+}  // namespace
+
+void BlindSweep::reset() { silent_.clear(); }
+
+int BlindSweep::first_move(SourceBelief& belief, Cell position) {
+  const std::vector<Cell> walk =
+      cheapest_walk(belief, position, kHorizon, std::numeric_limits<std::size_t>::max(), 0.0, silent_, nullptr);
+  return move_between(walk[0], walk[1]);
 }
 
 void BlindWalk::reset() {
@@ -366,60 +386,7 @@ int BlindWalk::next_move(SourceBelief& belief, Cell position) {
 }
 
 void BlindWalk::plan(SourceBelief& belief, Cell position) {
-  const std::vector<double>& joint = belief.joint();
-  const std::size_t cells = belief.probabilities().size();
-  const int width = belief.width();
-  const auto pairs = static_cast<Eigen::Index>(joint.size());
-  struct Walk {
-    Cell end;
-    double cost;  // S_1 + ... + S_length + kTrackingWeight x the expected distance tracked
-    Eigen::Index parent;
-  };
-  std::vector<Walk> walks{{position, 0.0, -1}}, children, kept;
-  // One column per walk: P(pair and no event on the walk).
-  Eigen::MatrixXd survival = Eigen::Map<const Eigen::VectorXd>(joint.data(), pairs), grown;
-  std::vector<std::vector<Walk>> history;  // the walks kept at each length
-  std::vector<std::size_t> order;
-  std::vector<char> ends(cells, 0);
-  for (int length = 0; length < kLength; ++length) {
-    children.clear();
-    for (std::size_t w = 0; w < walks.size(); ++w) {
-      const auto walk_survival = survival.col(static_cast<Eigen::Index>(w));
-      for (int a = 0; a < kNumActions; ++a) {
-        const Cell next = moved(walks[w].end, a);
-        if (!is_free(belief.walls(), next)) continue;
-        const double no_event = walk_survival.dot(silent_column(silent_, belief, next));
-        const double tracked = walk_survival.dot(tracking_column(tracking_, silent_, belief, next));
-        children.push_back({next, walks[w].cost + no_event + kTrackingWeight * tracked, static_cast<Eigen::Index>(w)});
-      }
-    }
-    if (children.empty()) walled_in(position);
-    order.resize(children.size());
-    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
-    std::stable_sort(order.begin(), order.end(),
-                     [&](std::size_t x, std::size_t y) { return children[x].cost < children[y].cost; });
-    kept.clear();
-    for (const std::size_t i : order) {
-      char& seen = ends[static_cast<std::size_t>(children[i].end.row * width + children[i].end.col)];
-      if (!seen && kept.size() < static_cast<std::size_t>(kBeam)) kept.push_back(children[i]);
-      seen = 1;
-    }
-    for (const Walk& child : children) ends[static_cast<std::size_t>(child.end.row * width + child.end.col)] = 0;
-    grown.resize(pairs, static_cast<Eigen::Index>(kept.size()));
-    for (std::size_t i = 0; i < kept.size(); ++i)
-      grown.col(static_cast<Eigen::Index>(i)) =
-          survival.col(kept[i].parent).cwiseProduct(silent_column(silent_, belief, kept[i].end));
-    history.push_back(kept);
-    walks.swap(kept);
-    survival.swap(grown);
-  }
-  // The cheapest walk (kept in order of cost), traced back to the robot.
-  route_.assign(static_cast<std::size_t>(kLength) + 1, position);
-  Eigen::Index k = 0;
-  for (std::size_t length = history.size(); length-- > 0;) {
-    route_[length + 1] = history[length][static_cast<std::size_t>(k)].end;
-    k = history[length][static_cast<std::size_t>(k)].parent;
-  }
+  route_ = cheapest_walk(belief, position, kLength, kBeam, kTrackingWeight, silent_, &tracking_);
   reached_ = 0;
 }
 
