@@ -415,7 +415,7 @@ void ReadingSearcher::begin(const EnvConfig& config, const WallMap& walls, Cell 
   belief_.reset(config, walls_, start, wind_angle, hypotheses);
   blind_sweep_.reset();
   blind_walk_.reset();
-  blind_phase_ = (walls_ != 0).any() ? among_walls_ : in_the_open_;
+  blind_phase_ = belief_.has_walls() ? among_walls_ : in_the_open_;
   plume_met_ = false;
 }
 
