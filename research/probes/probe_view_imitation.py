@@ -1,10 +1,11 @@
-"""Can the size-free network copy the sweep's moves, and what would let it: more capacity, or a
-wider view?
+"""Can the size-free network copy a teacher's moves (the sweep's, or the walk's), and what would
+let it: more capacity, or a wider view?
 
 A diagnostic behind research/size-free.md (lever 7: the learner takes space-aware infotaxis's
-blind moves more often than its teacher's). The sweep (ReadingSearcher "sweep_infotaxis") plays
-validation episodes with a share of random legal moves, so that states off its own walk are
-labelled too; at every state the sweep and space-aware infotaxis name their move. Classifiers
+blind moves more often than its teacher's). The teacher (`--teacher`, a ReadingSearcher:
+"sweep_infotaxis" by default, or "walk_infotaxis") plays validation episodes with a share of
+random legal moves, so that states off its own walk are labelled too; at every state the teacher
+and space-aware infotaxis name their move. Classifiers
 then learn those moves from the state alone (cross-entropy over the legal moves, one fixed
 number of updates each, one seed) and are scored on other validation episodes, in the blind
 phase (before the first reading above 0) and after it. Each is the size-free DRQN, run one step
@@ -15,9 +16,9 @@ from the zero LSTM state (what its state holds at a search's first step), on:
   big     the same view, 64 channels and LSTMs of 256
   wide    the view at 21 view cells a side (the finest scale reaches 10 cells each way, the
           sweep's horizon), the shipped width
-Trained on the sweep's labels; `view` also on space-aware infotaxis's, for comparison. Train
+Trained on the teacher's labels; `view` also on space-aware infotaxis's, for comparison. Train
 accuracy beside held-out accuracy separates a network that cannot fit the moves (capacity) from
-one that fits and does not generalise; a wider view that fits the sweep better says the view
+one that fits and does not generalise; a wider view that fits the teacher better says the view
 lacks what the plan is made of.
 
     python research/probes/probe_view_imitation.py --config room hall warehouse --episodes 400 --held-out 100 --updates 4000 --play 200
@@ -46,14 +47,14 @@ from plumeseek_runtime import OnnxPolicy, egocentric
 from plumeseek_runtime.belief import MOVES
 from plumeseek_runtime.revisits import RevisitRule
 
-SEARCHERS = ("sweep_infotaxis", "space_aware_infotaxis")
+SAI = "space_aware_infotaxis"
 WIDE = 21
 CHUNK = 400  # searches played at once while collecting
-VARIANTS = {  # name: (view window, channels, LSTM units, labels)
-    "view": (egocentric.WINDOW, 16, 128, "sweep_infotaxis"),
-    "view, SAI's labels": (egocentric.WINDOW, 16, 128, "space_aware_infotaxis"),
-    "big": (egocentric.WINDOW, 64, 256, "sweep_infotaxis"),
-    "wide": (WIDE, 16, 128, "sweep_infotaxis"),
+VARIANTS = {  # name: (view window, channels, LSTM units, labels: the teacher's or SAI's)
+    "view": (egocentric.WINDOW, 16, 128, "teacher"),
+    "view, SAI's labels": (egocentric.WINDOW, 16, 128, SAI),
+    "big": (egocentric.WINDOW, 64, 256, "teacher"),
+    "wide": (WIDE, 16, 128, "teacher"),
 }
 ILLEGAL = -1e9
 
@@ -79,22 +80,23 @@ def legal_moves(obs: np.ndarray, trajectory: str) -> tuple[np.ndarray, np.ndarra
 
 
 class Collector:
-    """The behaviour policy for evaluate(): on each env's first search, the sweep's move, or with
-    probability `epsilon` a random legal one; at every state of those searches, both searchers'
-    moves, the views at the windows asked for, the legal moves and the phase."""
+    """The behaviour policy for evaluate(): on each env's first search, the teacher's move, or with
+    probability `epsilon` a random legal one; at every state of those searches, the teacher's and
+    SAI's moves, the views at the windows asked for, the legal moves and the phase."""
 
     observation = "belief"
 
-    def __init__(self, config: plumeseek.EnvConfig, epsilon: float, seed: int, windows: dict[str, int]):
-        self.config, self.epsilon, self.seed, self.windows = config, epsilon, seed, windows
+    def __init__(self, config: plumeseek.EnvConfig, teacher: str, epsilon: float, seed: int, windows: dict[str, int]):
+        self.config, self.teacher, self.epsilon, self.seed, self.windows = config, teacher, epsilon, seed, windows
 
     def reset(self, batch: int) -> None:
         self.rng = np.random.default_rng(self.seed)
-        self.searchers = [{name: plumeseek.ReadingSearcher(name) for name in SEARCHERS} for _ in range(batch)]
+        names = {"teacher": self.teacher, SAI: SAI}
+        self.searchers = [{key: plumeseek.ReadingSearcher(name) for key, name in names.items()} for _ in range(batch)]
         self.first_episode = np.ones(batch, bool)
         self.seen_reading = np.zeros(batch, bool)
         self.calls = 0
-        self.kept = {key: [] for key in (*self.windows, "legal", "blind", *SEARCHERS)}
+        self.kept = {key: [] for key in (*self.windows, "legal", "blind", "teacher", SAI)}
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         rows, cols, legal_all = legal_moves(obs, self.config.trajectory)
@@ -119,7 +121,7 @@ class Collector:
                 self.kept[name].append(move)
             self.kept["legal"].append(legal)
             self.kept["blind"].append(not self.seen_reading[i])
-            actions[i] = random_move if self.rng.random() < self.epsilon else labels["sweep_infotaxis"]
+            actions[i] = random_move if self.rng.random() < self.epsilon else labels["teacher"]
         if active:
             batch = obs[active]
             for key, window in self.windows.items():
@@ -174,7 +176,7 @@ def play(net: DRQN, window: int, trajectory: str, worlds: list[str], episodes: i
     return played
 
 
-def collect(worlds: list[str], episodes: int, seeds: list[int], epsilon: float, windows: dict[str, int]) -> dict:
+def collect(worlds: list[str], teacher: str, episodes: int, seeds: list[int], epsilon: float, windows: dict[str, int]) -> dict:
     """The states of `episodes` validation searches per world, joined, with each state's world
     index: CHUNK searches of each seed in turn (every search holds both searchers' tables while
     it plays, so the searches of one call are bounded)."""
@@ -184,7 +186,7 @@ def collect(worlds: list[str], episodes: int, seeds: list[int], epsilon: float, 
         started = time.perf_counter()
         found, states = 0.0, []
         for chunk, seed in zip(range(0, episodes, CHUNK), seeds, strict=True):
-            collector = Collector(config, epsilon, seed, windows)
+            collector = Collector(config, teacher, epsilon, seed, windows)
             count = min(CHUNK, episodes - chunk)
             outcome = evaluate(collector, observed_by(collector, config), episodes=count, seed=seed, stream="validation")
             found += outcome.success_rate * count
@@ -194,7 +196,7 @@ def collect(worlds: list[str], episodes: int, seeds: list[int], epsilon: float, 
         parts.append(part)
         print(
             f"{name}: {len(part['blind'])} states from {episodes} searches ({100 * found / episodes:.1f} % found), "
-            f"{100 * part['blind'].mean():.0f} % blind, labels agree on {100 * (part[SEARCHERS[0]] == part[SEARCHERS[1]]).mean():.1f} %, "
+            f"{100 * part['blind'].mean():.0f} % blind, labels agree on {100 * (part['teacher'] == part[SAI]).mean():.1f} %, "
             f"{time.perf_counter() - started:.0f} s",
             flush=True,
         )
@@ -259,10 +261,10 @@ def train(
     result["held_out"] = float(right.mean())
     result["blind"] = float(right[held["blind"]].mean())
     result["after"] = float(right[~held["blind"]].mean())
-    # Where the two searchers' moves differ (blind states only): whose move the classifier makes.
-    differ = held[SEARCHERS[0]] != held[SEARCHERS[1]]
-    result["differ_sweep"] = float((picks == held[SEARCHERS[0]])[differ].mean())
-    result["differ_sai"] = float((picks == held[SEARCHERS[1]])[differ].mean())
+    # Where the two searchers' moves differ: whose move the classifier makes.
+    differ = held["teacher"] != held[SAI]
+    result["differ_teacher"] = float((picks == held["teacher"])[differ].mean())
+    result["differ_sai"] = float((picks == held[SAI])[differ].mean())
     result["worlds"] = [float(right[held["world"] == w].mean()) for w in range(int(held["world"].max()) + 1)]
     result["worlds_blind"] = [
         float(right[(held["world"] == w) & held["blind"]].mean()) for w in range(int(held["world"].max()) + 1)
@@ -275,7 +277,8 @@ def main() -> None:
     parser.add_argument("--config", nargs="+", default=["room", "hall", "warehouse"], help="presets, or PRESET@N")
     parser.add_argument("--episodes", type=int, default=400, help="training searches per world")
     parser.add_argument("--held-out", type=int, default=100, help="held-out searches per world")
-    parser.add_argument("--epsilon", type=float, default=0.2, help="share of random legal moves in the sweep's walks")
+    parser.add_argument("--teacher", default="sweep_infotaxis", choices=("sweep_infotaxis", "walk_infotaxis"))
+    parser.add_argument("--epsilon", type=float, default=0.2, help="share of random legal moves in the teacher's walks")
     parser.add_argument("--updates", type=int, default=4000)
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--lr", type=float, default=1e-3)
@@ -293,12 +296,17 @@ def main() -> None:
     if args.held_out > CHUNK:
         parser.error(f"--held-out {args.held_out}: at most {CHUNK}")
     data = collect(
-        args.config, args.episodes, list(range(11, 11 + 2 * math.ceil(args.episodes / CHUNK), 2)), args.epsilon, windows
+        args.config,
+        args.teacher,
+        args.episodes,
+        list(range(11, 11 + 2 * math.ceil(args.episodes / CHUNK), 2)),
+        args.epsilon,
+        windows,
     )
-    held = collect(args.config, args.held_out, [12], args.epsilon, windows)
-    agree = held[SEARCHERS[0]] == held[SEARCHERS[1]]
+    held = collect(args.config, args.teacher, args.held_out, [12], args.epsilon, windows)
+    agree = held["teacher"] == held[SAI]
     print(
-        f"held out: {len(agree)} states; SAI's move is the sweep's on {100 * agree.mean():.1f} % "
+        f"held out: {len(agree)} states; SAI's move is the teacher's on {100 * agree.mean():.1f} % "
         f"(blind {100 * agree[held['blind']].mean():.1f} %, after {100 * agree[~held['blind']].mean():.1f} %)",
         flush=True,
     )
@@ -313,7 +321,7 @@ def main() -> None:
         print(
             f"{variant} ({result['labels']}, {result['seconds']} s): train {100 * result['train']:.1f} %, held out "
             f"{100 * result['held_out']:.1f} % (blind {100 * result['blind']:.1f}, after {100 * result['after']:.1f}); "
-            f"where the searchers differ, the sweep's move {100 * result['differ_sweep']:.1f} %, SAI's {100 * result['differ_sai']:.1f} %; "
+            f"where the searchers differ, the teacher's move {100 * result['differ_teacher']:.1f} %, SAI's {100 * result['differ_sai']:.1f} %; "
             f"per world, all / blind: {worlds}",
             flush=True,
         )
@@ -330,7 +338,7 @@ def main() -> None:
             )
     if args.out:
         with open(args.out, "w") as file:
-            json.dump({"args": vars(args), "sai_is_sweep": float(agree.mean()), "results": results}, file, indent=1)
+            json.dump({"args": vars(args), "sai_is_teacher": float(agree.mean()), "results": results}, file, indent=1)
 
 
 if __name__ == "__main__":
