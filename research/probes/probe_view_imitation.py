@@ -5,9 +5,9 @@ A diagnostic behind research/size-free.md (lever 7: the learner takes space-awar
 blind moves more often than its teacher's). The teacher (`--teacher`, a ReadingSearcher:
 "sweep_infotaxis" by default, or "walk_infotaxis") plays validation episodes with a share of
 random legal moves, so that states off its own walk are labelled too; at every state the teacher
-and space-aware infotaxis name their move. Classifiers
-then learn those moves from the state alone (cross-entropy over the legal moves, one fixed
-number of updates each, one seed) and are scored on other validation episodes, in the blind
+and space-aware infotaxis name their move. Classifiers then learn those moves from the state
+alone (cross-entropy over the legal moves, one fixed number of updates each, one seed) and are
+scored on other validation episodes, in the blind
 phase (before the first reading above 0) and after it. Each is the size-free DRQN, run one step
 from the zero LSTM state (what its state holds at a search's first step), on:
 
@@ -49,7 +49,7 @@ from plumeseek_runtime.revisits import RevisitRule
 
 SAI = "space_aware_infotaxis"
 WIDE = 21
-CHUNK = 400  # searches played at once while collecting
+CHUNK = 400  # searches played at once while collecting (the walk holds about 36 MB a search at 40 x 40)
 VARIANTS = {  # name: (view window, channels, LSTM units, labels: the teacher's or SAI's)
     "view": (egocentric.WINDOW, 16, 128, "teacher"),
     "view, SAI's labels": (egocentric.WINDOW, 16, 128, SAI),
