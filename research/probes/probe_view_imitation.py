@@ -7,9 +7,9 @@ blind moves more often than its teacher's). The teacher (`--teacher`, a ReadingS
 random legal moves, so that states off its own walk are labelled too; at every state the teacher
 and space-aware infotaxis name their move. Classifiers then learn those moves from the state
 alone (cross-entropy over the legal moves, one fixed number of updates each, one seed) and are
-scored on other validation episodes, in the blind
-phase (before the first reading above 0) and after it. Each is the size-free DRQN, run one step
-from the zero LSTM state (what its state holds at a search's first step), on:
+scored on other validation episodes, in the blind phase (before the first reading above 0) and
+after it. Each is the size-free DRQN, run one step from the zero LSTM state (what its state
+holds at a search's first step), on:
 
   view    the policies' view (plumeseek_runtime.egocentric: 11 view cells a side at 1, 4 and
           15 grid cells each), the shipped width (16 channels, LSTMs of 128)
