@@ -427,7 +427,13 @@ int ReadingSearcher::next_move(Cell position, double reading) {
   if (!std::isfinite(reading) || reading < 0.0 || reading != std::floor(reading) || reading > kMaxExpectedReading * 10)
     throw std::invalid_argument("reading must be a whole count in 0..1e7, got " + std::to_string(reading));
   belief_.observe(position, static_cast<int>(reading));
-  plume_met_ = plume_met_ || reading > 0.0;
+  if (!plume_met_ && reading > 0.0) {
+    plume_met_ = true;
+    // The plans are no longer used: their columns (tens of MB a search at 40 x 40) are freed for
+    // the rest of the search, which matters to the many searchers a teacher keeps.
+    blind_sweep_.reset();
+    blind_walk_.reset();
+  }
   int moves[kNumActions], n = 0;
   for (int a = 0; a < kNumActions; ++a)
     if (is_free(walls_, moved(position, a))) moves[n++] = a;
