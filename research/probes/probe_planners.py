@@ -23,16 +23,17 @@ reading), and the planner knows that map alone.
            algorithm): at every decision each legal move is scored by searches that make it and
            then follow space-aware infotaxis (the core's ReadingSearcher, its belief replayed)
            to the end, each source drawn from the posterior, the same sources and reading
-           streams for every move; space-aware infotaxis's own move is kept unless another
+           tables for every move; space-aware infotaxis's own move is kept unless another
            leads it by `--margin` standard errors of the paired difference.
 
-Each map plays `--play` sources drawn from the prior, the same source and reading stream for the
-planner and space-aware infotaxis, with the oracle's shortest walk beside them.
+Each map plays `--play` sources drawn from the prior, each searched by the planner and by
+space-aware infotaxis with one ReadingTable (a reading drawn once per cell and visit, so the two
+read alike where they walk alike), and the oracle's shortest walk beside them.
 
     python research/probes/probe_planners.py --planner pbvi --config room --maps 3 --searches 150 --play 50 \
       --out research/size-free/planners-pbvi-room.json
     python research/probes/probe_planners.py --planner rollout --config room --maps 100 --play 1 --first-map 0 \
-      --out research/size-free/planners-rollout-room-0.json
+      --out research/size-free/planners-rollout-table-room-0.json
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ import argparse
 import json
 import math
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -95,6 +97,7 @@ class MapModel:
             self.next_cell[ok, move] = (r * self.width + c)[ok]
         self.next_cell[self.walls.ravel() != 0] = -1
         self.start_cell = here
+        self.start_distances = bfs_distances(self.walls, self.start).ravel()
 
     def update(self, belief: np.ndarray, cell: int, reading: int) -> np.ndarray:
         """The posterior after `reading` at `cell` (the search not ended there)."""
@@ -105,11 +108,8 @@ class MapModel:
 
     def oracle_steps(self, source_index: int) -> int:
         """The fewest moves from the start to a cell within success distance of the source."""
-        row, col = divmod(int(self.sources[source_index]), self.width)
-        distances = bfs_distances(self.walls, (row, col)).ravel()
-        ends = (self.outside[:, source_index] == 0) & (distances >= 0)
-        starts = bfs_distances(self.walls, self.start).ravel()
-        return int(starts[ends].min())
+        ends = (self.outside[:, source_index] == 0) & (self.start_distances >= 0)
+        return int(self.start_distances[ends].min())
 
 
 class PointPolicy:
@@ -178,11 +178,32 @@ class PointPolicy:
         return int(q[0].argmax())
 
 
-def play(model: MapModel, source_index: int, rng: np.random.Generator, chooser, record=None) -> tuple[bool, int]:
-    """One search for the source, readings drawn from the plume model; chooser(cell, belief,
-    reading) names each move. Returns (found, steps)."""
+class ReadingTable:
+    """The Poisson readings of one source, each (cell, visit) drawn once: searchers that share a
+    table read alike wherever they stand at a cell for the same time, which pairs their steps far
+    more tightly than a stream of draws each (each searcher's readings are still independent draws)."""
+
+    def __init__(self, model: MapModel, source_index: int, rng: np.random.Generator):
+        self.means, self.rng, self.draws = model.lam[:, source_index], rng, {}
+
+    def reader(self):
+        visits: Counter = Counter()
+
+        def read(cell: int) -> int:
+            key = (cell, visits[cell])
+            visits[cell] += 1
+            if key not in self.draws:
+                self.draws[key] = int(self.rng.poisson(self.means[cell]))
+            return self.draws[key]
+
+        return read
+
+
+def play(model: MapModel, source_index: int, read, chooser, record=None) -> tuple[bool, int]:
+    """One search for the source, read(cell) its readings; chooser(cell, belief, reading) names
+    each move. Returns (found, steps)."""
     cell, belief = model.start_cell, model.prior.copy()
-    reading = int(rng.poisson(model.lam[cell, source_index]))
+    reading = read(cell)
     for step in range(1, model.episode_length + 1):
         belief = model.update(belief, cell, reading)
         if record is not None:
@@ -192,7 +213,7 @@ def play(model: MapModel, source_index: int, rng: np.random.Generator, chooser, 
         assert cell >= 0, "a searcher moved into a wall"
         if model.outside[cell, source_index] == 0:
             return True, step
-        reading = int(rng.poisson(model.lam[cell, source_index]))
+        reading = read(cell)
     return False, model.episode_length
 
 
@@ -200,7 +221,7 @@ class RolloutChooser:
     """One step of policy improvement over space-aware infotaxis (Bertsekas's rollout algorithm):
     each legal move is scored by the steps of searches that make it and then follow space-aware
     infotaxis to the end (or to the episode's length), each source drawn from the posterior, the
-    same sources and reading streams for every move. Space-aware infotaxis's own move is kept
+    same sources and reading tables for every move. Space-aware infotaxis's own move is kept
     unless another's mean is below it by `margin` standard errors of the paired difference;
     samples are added `batch` at a time up to `most` while a move might be better."""
 
@@ -221,8 +242,9 @@ class RolloutChooser:
         while others and len(costs[0]) < self.most:
             sources = self.rng.choice(len(model.sources), size=self.batch, p=belief)
             streams = self.rng.integers(2**63, size=self.batch)
+            tables = [ReadingTable(model, source, np.random.default_rng(int(stream))) for source, stream in zip(sources, streams)]
             for row, move in zip(costs, [own, *others]):
-                row += [self.rollout(cell, move, source, stream, moves_left) for source, stream in zip(sources, streams)]
+                row += [self.rollout(cell, move, source, table.reader(), moves_left) for source, table in zip(sources, tables)]
             self.samples += self.batch
             gains = np.array(costs[1:], np.float64) - np.array(costs[0], np.float64)  # (others, samples)
             mean, error = gains.mean(1), gains.std(1, ddof=1) / math.sqrt(gains.shape[1]) + 1e-12
@@ -233,17 +255,16 @@ class RolloutChooser:
                 break  # no move is ahead of space-aware infotaxis's
         return int(own)
 
-    def rollout(self, cell: int, move: int, source: int, stream: int, moves_left: int) -> int:
+    def rollout(self, cell: int, move: int, source: int, read, moves_left: int) -> int:
         model = self.model
         searcher = reference_searcher(model)
         for visited, reading in self.history:  # the searcher has no copy: its belief is replayed
             searcher.next_move(divmod(visited, model.width), reading)
-        readings = np.random.default_rng(int(stream))
         cell = int(model.next_cell[cell, move])
         for step in range(1, moves_left):
             if model.outside[cell, source] == 0:
                 return step
-            reading = int(readings.poisson(model.lam[cell, source]))
+            reading = read(cell)
             cell = int(model.next_cell[cell, searcher.next_move(divmod(cell, model.width), reading)])
         return moves_left
 
@@ -274,7 +295,7 @@ def collect(model: MapModel, rng: np.random.Generator, searches: int, share: flo
     points: list = []
     for _ in range(searches):
         source = int(rng.choice(len(model.sources), p=model.prior))
-        play(model, source, rng, explorer(make_chooser(), rng, model, share), points)
+        play(model, source, ReadingTable(model, source, rng).reader(), explorer(make_chooser(), rng, model, share), points)
     return points
 
 
@@ -315,9 +336,10 @@ def probe_map(config, seed: int, args, rng: np.random.Generator) -> dict:
     for _ in range(args.play):
         source = int(rng.choice(len(model.sources), p=model.prior))
         stream = int(rng.integers(2**63))
-        reference = play(model, source, np.random.default_rng(stream), reference_chooser(model))
+        table = ReadingTable(model, source, np.random.default_rng(stream))
+        reference = play(model, source, table.reader(), reference_chooser(model))
         planner = make_planner()
-        planned = play(model, source, np.random.default_rng(stream), planner)
+        planned = play(model, source, table.reader(), planner)
         rows.append((*reference, *planned, model.oracle_steps(source)))
         if isinstance(planner, RolloutChooser):  # how often, and at what cost, it left SAI's move
             for key in counts:
