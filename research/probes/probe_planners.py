@@ -180,8 +180,8 @@ class PointPolicy:
 
 class ReadingTable:
     """The Poisson readings of one source, each (cell, visit) drawn once: searchers that share a
-    table read alike wherever they stand at a cell for the same time, which pairs their steps far
-    more tightly than a stream of draws each (each searcher's readings are still independent draws)."""
+    table read alike wherever they stand at a cell for the same time (each searcher's readings are
+    still independent draws)."""
 
     def __init__(self, model: MapModel, source_index: int, rng: np.random.Generator):
         self.means, self.rng, self.draws = model.lam[:, source_index], rng, {}
