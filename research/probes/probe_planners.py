@@ -49,6 +49,7 @@ import numpy as np
 
 from plumeseek._core import Env, ReadingSearcher
 from plumeseek.evaluation import episode_seeds
+from plumeseek.stats import paired_difference
 from plumeseek.worlds import sized_preset
 from plumeseek_runtime.belief import MOVES, BeliefTracker, bfs_distances
 
@@ -309,12 +310,17 @@ def probe_map(config, seed: int, args, rng: np.random.Generator) -> dict:
     result = {"seed": int(seed), "sources": len(model.sources)}
     if args.planner == "pbvi":
         policy = PointPolicy(model)
+
+        def solved_move(cell, belief, reading):
+            return policy.move(cell, belief)
+
+        def make_planner():
+            return solved_move
+
         points = collect(model, rng, args.searches, args.random_share, lambda: reference_chooser(model))
         sweeps = [policy.solve(*as_arrays(points), args.max_sweeps, args.tolerance)]
         for _ in range(args.rounds - 1):
-            points += collect(
-                model, rng, args.searches, args.random_share, lambda: lambda cell, belief, reading: policy.move(cell, belief)
-            )
+            points += collect(model, rng, args.searches, args.random_share, make_planner)
             sweeps.append(policy.solve(*as_arrays(points), args.max_sweeps, args.tolerance))
         result |= {
             "points": len(points),
@@ -324,15 +330,12 @@ def probe_map(config, seed: int, args, rng: np.random.Generator) -> dict:
             # The steps the solved vectors promise from the start: what the point set supports.
             "prior_value_steps": float(-policy.value(np.array([model.start_cell]), model.prior[None])[0]),
         }
-
-        def make_planner():
-            return lambda cell, belief, reading: policy.move(cell, belief)
     else:
 
         def make_planner():
             return RolloutChooser(model, args.batch, args.most, args.margin, np.random.default_rng(int(rng.integers(2**63))))
 
-    rows, counts = [], {"decisions": 0, "switches": 0, "samples": 0}
+    rows, counts = [], dict.fromkeys(("decisions", "switches", "samples"), 0)
     for _ in range(args.play):
         source = int(rng.choice(len(model.sources), p=model.prior))
         stream = int(rng.integers(2**63))
@@ -341,7 +344,7 @@ def probe_map(config, seed: int, args, rng: np.random.Generator) -> dict:
         planner = make_planner()
         planned = play(model, source, table.reader(), planner)
         rows.append((*reference, *planned, model.oracle_steps(source)))
-        if isinstance(planner, RolloutChooser):  # how often, and at what cost, it left SAI's move
+        if args.planner == "rollout":  # how often, and at what cost, it left SAI's move
             for key in counts:
                 counts[key] += getattr(planner, key)
     if args.planner == "rollout":
@@ -360,22 +363,20 @@ def probe_map(config, seed: int, args, rng: np.random.Generator) -> dict:
 
 
 def summary(maps: list) -> dict:
-    def mean_ci(values):
-        values = np.asarray(values, np.float64)
-        half = 1.96 * values.std(ddof=1) / math.sqrt(len(values)) if len(values) > 1 else float("nan")
-        return [round(float(values.mean()), 3), round(half, 3)]
+    """The means over the maps, and the paired difference of their mean steps (planner minus SAI;
+    its 95 % interval is 1.96 standard errors either side)."""
+
+    def mean(key: str) -> float:
+        return round(float(np.mean([m[key] for m in maps])), 3)
 
     reference = np.array([m["reference_steps"] for m in maps])
     planned = np.array([m["planned_steps"] for m in maps])
+    keys = ("reference_steps", "planned_steps", "oracle_steps", "reference_found", "planned_found")
     return {
         "maps": len(maps),
-        "reference_steps": mean_ci(reference),
-        "planned_steps": mean_ci(planned),
-        "oracle_steps": mean_ci([m["oracle_steps"] for m in maps]),
-        "paired_steps": mean_ci(planned - reference),
+        **{key: mean(key) for key in keys},
+        "paired_steps": paired_difference(planned, reference) if len(maps) > 1 else None,
         "ratio_of_means": round(float(planned.mean() / reference.mean()), 4),
-        "reference_found": mean_ci([m["reference_found"] for m in maps]),
-        "planned_found": mean_ci([m["planned_found"] for m in maps]),
     }
 
 
